@@ -1,0 +1,169 @@
+"""The ``motovg`` command.
+
+Subcommands that compute something accept ``--json`` and then print exactly one JSON
+object on stdout, with units in the keys.
+"""
+
+import argparse
+import json
+import os
+import sys
+from pathlib import Path
+
+
+def _enable_compilation_cache():
+    """Persistent XLA compilation cache, so a repeated command does not compile twice.
+
+    Directory: ``$MOTOVG_CACHE_DIR`` or ``~/.cache/motovg_jax/xla``.
+    """
+    import jax
+
+    cache = os.environ.get("MOTOVG_CACHE_DIR") or str(Path.home() / ".cache" / "motovg_jax" / "xla")
+    Path(cache).mkdir(parents=True, exist_ok=True)
+    jax.config.update("jax_compilation_cache_dir", cache)
+    jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
+    jax.config.update("jax_persistent_cache_min_entry_size_bytes", 0)
+
+
+def _emit(args, obj: dict, text: str):
+    if args.json:
+        print(json.dumps(obj))
+    else:
+        print(text)
+
+
+def _params(args):
+    from . import load_parameters
+
+    return load_parameters(args.params) if args.params else load_parameters()
+
+
+def cmd_linkage(args):
+    from . import calibrate_rear_free_length
+    from .forces import rear_suspension
+    from .geometry import linkage_closure_residual, swingarm_angle_nominal
+
+    params = _params(args)
+    free_source = "parameter file"
+    if not args.no_calibration:
+        params, _ = calibrate_rear_free_length(params)
+        free_source = "static planar calibration (theta=0.0794 rad, da=15 mm, 15 deg roll)"
+    st = rear_suspension(params, args.theta, args.da, args.theta_dot, args.da_dot)
+    out = {
+        "theta_rad": args.theta,
+        "da_m": args.da,
+        "theta_dot_rad_s": args.theta_dot,
+        "da_dot_m_s": args.da_dot,
+        "l0_m": float(st.l0_m),
+        "l_m": float(st.l_m),
+        "dl0_dtheta_m_per_rad": float(st.dl0_dtheta_m_per_rad),
+        "dl_dtheta_m_per_rad": float(st.dl_dtheta_m_per_rad),
+        "dl_dda": float(st.dl_dda),
+        "spring_force_N": float(st.spring_force_N),
+        "actuator_force_N": float(st.actuator_force_N),
+        "moment_Nm": float(st.moment_Nm),
+        "actuator_power_W": float(st.actuator_power_W),
+        "free_length_m": float(params.rear_unit.free_length_m),
+        "free_length_source": free_source,
+        "theta_nominal_rad": float(swingarm_angle_nominal(params)),
+        "closure_residual_m": float(linkage_closure_residual(params, args.theta)),
+    }
+    text = "\n".join(f"{k:24s} {v}" for k, v in out.items())
+    _emit(args, out, text)
+
+
+def cmd_compensator(args):
+    import jax.numpy as jnp
+    import numpy as np
+
+    from .analysis import compensator_bode, frequency_response
+    from .control import CompensatorParams, compensator_frequency_response, linearise_compensator
+
+    comp = CompensatorParams(kc=args.kc, zeta=args.zeta, omega_rad_s=args.omega, da0_m=args.da0)
+    w = jnp.asarray(args.freq, dtype=jnp.float64)
+    k = compensator_frequency_response(comp, w)
+    mag_db, ph_unwrapped = compensator_bode(comp, w)
+    A, B, C, D = linearise_compensator(comp, 0.0)
+    g = frequency_response(A, B, C, D, w)[:, 0, 0]
+    rel = np.abs(np.asarray(g) / np.asarray(k) - 1.0)
+    pts = []
+    for i, wi in enumerate(args.freq):
+        pts.append({
+            "omega_rad_s": wi,
+            "magnitude": float(jnp.abs(k[i])),
+            "magnitude_db": float(mag_db[i]),
+            "phase_deg": float(jnp.mod(jnp.rad2deg(jnp.angle(k[i])), 360.0)),
+            "phase_deg_unwrapped": float(ph_unwrapped[i]),
+            "real": float(k[i].real),
+            "imag": float(k[i].imag),
+            "antiwindup_block_small_signal_rel_dev": float(rel[i]),
+        })  # fmt: skip
+    out = {"kc_m_per_rad": args.kc, "zeta": args.zeta, "omega_rad_s": args.omega,
+           "da0_m": args.da0, "units": "K in m per (rad/s) of yaw rate",
+           **({"points": pts} if len(pts) > 1 else pts[0])}
+    text = "\n".join(
+        f"omega {p['omega_rad_s']:g} rad/s: |K| = {p['magnitude']:.6g} ({p['magnitude_db']:.3f}"
+        f" dB), phase {p['phase_deg']:.2f} deg (unwrapped {p['phase_deg_unwrapped']:.2f})"
+        for p in pts
+    )
+    _emit(args, out, text)
+
+
+def cmd_reproduce(args):
+    from .reproduce import reproduce
+
+    text = reproduce(args.out, progress=not args.json)
+    if args.json:
+        rows = json.loads((Path(args.out) / "summary.json").read_text())
+        print(json.dumps({"out_dir": str(args.out), "summary": rows}))
+    else:
+        print(text)
+        print(f"figures, data and summary written to {args.out}")
+
+
+def build_parser():
+    p = argparse.ArgumentParser(prog="motovg", description=__doc__.split("\n")[0])
+    sub = p.add_subparsers(dest="command", required=True)
+
+    lk = sub.add_parser("linkage", help="rear linkage and variable-geometry unit (eqs 1-7)")
+    lk.add_argument("--theta", type=float, required=True, help="swing-arm angle, rad")
+    lk.add_argument("--da", type=float, default=0.0, help="actuator displacement, m")
+    lk.add_argument("--theta-dot", type=float, default=0.0, help="swing-arm rate, rad/s")
+    lk.add_argument("--da-dot", type=float, default=0.0, help="actuator rate, m/s")
+    lk.add_argument("--params", type=Path, default=None, help="parameter TOML file")
+    lk.add_argument("--no-calibration", action="store_true",
+                    help="use the file's free length instead of the static calibration")
+    lk.add_argument("--json", action="store_true")
+    lk.set_defaults(fn=cmd_linkage)
+
+    cp = sub.add_parser("compensator", help="frequency response of K(s) (eq 8)")
+    cp.add_argument("--freq", type=float, nargs="+", required=True, help="rad/s")
+    cp.add_argument("--kc", type=float, default=-5.0, help="gain, m/rad")
+    cp.add_argument("--zeta", type=float, default=0.5)
+    cp.add_argument("--omega", type=float, default=10.0, help="rad/s")
+    cp.add_argument("--da0", type=float, default=0.015, help="offset, m")
+    cp.add_argument("--json", action="store_true")
+    cp.set_defaults(fn=cmd_compensator)
+
+    rp = sub.add_parser("reproduce", help="run every figure study and the summary table")
+    rp.add_argument("--out", type=Path, default=Path("results"))
+    rp.add_argument("--json", action="store_true")
+    rp.set_defaults(fn=cmd_reproduce)
+    return p
+
+
+def main(argv=None):
+    args = build_parser().parse_args(argv)
+    _enable_compilation_cache()
+    import motovg_jax  # noqa: F401  (enables float64)
+
+    try:
+        args.fn(args)
+    except ValueError as e:
+        print(f"motovg {args.command}: error: {e}", file=sys.stderr)
+        return 2
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,89 @@
+"""The variable-geometry rear spring/damper unit as forces (paper §II-B, eqs 5-7).
+
+Sign conventions (docs/conventions.md): the unit force ``Fs`` is positive in compression
+(pushing p13 and p21' apart); the swing-arm moment ``M`` is the generalised force on the
+swing-arm angle theta, positive in the direction of increasing theta (rebound: wheel away
+from the frame), so the spring's static moment is positive.
+"""
+
+import equinox as eqx
+import jax.numpy as jnp
+
+from .._types import Scalar
+from ..geometry import dl_dda, leverage_ratio, spring_length, spring_length_l0
+from ..geometry._linkage import dl0_dtheta
+
+
+def rear_unit_force(rear_unit, l, l_dot=0.0):
+    """Spring/damper force f(l, l_dot) = k (free_length - l) - c l_dot (N, compression > 0).
+
+    Args:
+        rear_unit: ``RearUnitParams`` (or a ``MotorcycleParams``).
+        l: unit length, m. l_dot: its rate, m/s.
+    """
+    ru = rear_unit.rear_unit if hasattr(rear_unit, "rear_unit") else rear_unit
+    return ru.stiffness_N_per_m * (ru.free_length_m - l) - ru.damping_Ns_per_m * l_dot
+
+
+def actuator_force_static(spring_force_N, l, da):
+    """Actuator force Fa = Fs da / l (N) needed to hold the displacement da — eq (5).
+
+    ``spring_force_N`` may be the static spring force or the dynamic spring/damper force.
+    Positive Fa acts in the direction of increasing da.
+    """
+    return spring_force_N * jnp.asarray(da, dtype=jnp.float64) / l
+
+
+class RearSuspensionState(eqx.Module):
+    """Everything eqs (1)-(7) give at one (theta, da, theta_dot, da_dot)."""
+
+    l0_m: Scalar
+    l_m: Scalar
+    dl0_dtheta_m_per_rad: Scalar
+    dl_dtheta_m_per_rad: Scalar
+    dl_dda: Scalar
+    l_dot_m_s: Scalar
+    spring_force_N: Scalar
+    actuator_force_N: Scalar
+    moment_Nm: Scalar
+    actuator_power_W: Scalar
+
+
+def rear_suspension(params, theta, da=0.0, theta_dot=0.0, da_dot=0.0) -> RearSuspensionState:
+    """Evaluate the variable-geometry rear suspension (eqs 1-7).
+
+    Args:
+        params: ``MotorcycleParams`` (linkage points and rear unit).
+        theta: swing-arm angle, rad. da: actuator displacement, m.
+        theta_dot: rad/s. da_dot: m/s.
+
+    Returns:
+        :class:`RearSuspensionState`; ``moment_Nm`` is eq (7), M = f(l, l_dot) dl/dtheta
+        with l_dot = dl/dtheta theta_dot + dl/dda da_dot; ``actuator_force_N`` is eq (5) with
+        the dynamic spring/damper force; ``actuator_power_W`` = Fa da_dot.
+    """
+    theta = jnp.asarray(theta, dtype=jnp.float64)
+    l0 = spring_length_l0(params, theta)
+    l = spring_length(params, theta, da)
+    lt = leverage_ratio(params, theta, da)
+    ld = dl_dda(params, theta, da)
+    l_dot = lt * theta_dot + ld * da_dot
+    fs = rear_unit_force(params, l, l_dot)
+    fa = actuator_force_static(fs, l, da)
+    return RearSuspensionState(
+        l0_m=l0,
+        l_m=l,
+        dl0_dtheta_m_per_rad=dl0_dtheta(params, theta),
+        dl_dtheta_m_per_rad=lt,
+        dl_dda=ld,
+        l_dot_m_s=l_dot,
+        spring_force_N=fs,
+        actuator_force_N=fa,
+        moment_Nm=fs * lt,
+        actuator_power_W=fa * da_dot,
+    )
+
+
+def suspension_moment(params, theta, da=0.0, theta_dot=0.0, da_dot=0.0):
+    """Equivalent swing-arm moment M(theta, da, theta_dot, da_dot) (N m) — eq (7)."""
+    return rear_suspension(params, theta, da, theta_dot, da_dot).moment_Nm

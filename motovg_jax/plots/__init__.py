@@ -1,0 +1,7 @@
+"""Plots: one function per figure kind. Each takes the data dict a study computed and
+returns a matplotlib Figure (the Agg backend is used; nothing is shown)."""
+
+from ._figures import plot_actuator_force as plot_actuator_force
+from ._figures import plot_bode as plot_bode
+from ._figures import plot_spring_vs_da as plot_spring_vs_da
+from ._figures import plot_spring_vs_theta as plot_spring_vs_theta

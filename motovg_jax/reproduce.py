@@ -1,0 +1,244 @@
+"""Figure studies and the reproduction summary (``motovg reproduce``).
+
+Each ``run_*`` function computes one figure's data through the public API, writes
+``<name>.json`` (+ ``<name>.csv``) and ``<name>.png`` into ``out_dir`` and returns the
+numbers that go into the summary table. The scripts in ``studies/`` are thin wrappers.
+"""
+
+import csv
+import json
+from pathlib import Path
+
+import jax.numpy as jnp
+import numpy as np
+
+from .analysis import calibrate_rear_free_length, compensator_bode, suspension_grid
+from .control import CompensatorParams, compensator_frequency_response
+from .geometry import leverage_ratio, spring_length, swingarm_angle_nominal
+from .params import default_parameters
+
+THETA_TRIM_RAD = 0.0794  # the paper's '+' point (Figs 3, 5): swing-arm angle at trim
+DA_TRIM_M = 0.015  # da0
+
+#: Numbers stated in, or read from, the paper (and where each comes from). Readings from
+#: figures are approximate (to the resolution of the printed axes).
+PAPER = {
+    "l_da0_m": (0.301, "Fig. 4, l at theta = 0.0794, da = 0 (read)"),
+    "l_da30_m": (0.2995, "Fig. 4, l at theta = 0.0794, da = +-30 mm (read)"),
+    "dl_dtheta_da0": (0.314, "Fig. 4, dl/dtheta at da = 0 (read)"),
+    "dl_dtheta_da30": (0.316, "Fig. 4, dl/dtheta at da = +-30 mm (read)"),
+    "K_db_27_5": (-14.28, "eq (8) with kc=-5, zeta=0.5, omega=10 at 27.5 rad/s"),
+    "K_phase_27_5": (112.74, "eq (8) at 27.5 rad/s (== -247.26 deg)"),
+    "K_peak_db": (-6.02, "eq (8): |K(j omega_n)| = |kc|/(2 zeta omega_n), Fig. 7 peak"),
+    "free_length_tum_m": (0.3467, "TUM MBSim (SEL-derived) unloaded length; SEL not public"),
+    "fa_range_N": (500.0, "Fig. 5 axis range +-500 N over theta 0..0.2, |da| <= 30 mm"),
+}
+
+
+def _write(out_dir: Path, name: str, data: dict, columns: dict | None = None, fig=None):
+    out_dir.mkdir(parents=True, exist_ok=True)
+
+    def conv(x):
+        if isinstance(x, dict):
+            return {k: conv(v) for k, v in x.items()}
+        if isinstance(x, list | tuple):
+            return [conv(v) for v in x]
+        a = np.asarray(x)
+        return a.tolist() if a.ndim else float(a) if a.dtype.kind == "f" else a.item()
+
+    (out_dir / f"{name}.json").write_text(json.dumps(conv(data), indent=1))
+    if columns:
+        keys = list(columns)
+        rows = zip(*(np.asarray(columns[k]).ravel() for k in keys), strict=True)
+        with open(out_dir / f"{name}.csv", "w", newline="") as fh:
+            w = csv.writer(fh)
+            w.writerow(keys)
+            w.writerows(rows)
+    if fig is not None:
+        fig.savefig(out_dir / f"{name}.png", dpi=120)
+        import matplotlib.pyplot as plt
+
+        plt.close(fig)
+
+
+def _long_columns(theta, da, fields: dict):
+    tt, dd = np.meshgrid(np.asarray(theta), np.asarray(da))
+    cols = {"theta_rad": tt, "da_m": dd}
+    cols.update({k: np.asarray(v) for k, v in fields.items()})
+    return cols
+
+
+def run_fig3(out_dir, params=None):
+    """Fig. 3: l and dl/dtheta vs theta in [0.05, 0.11] rad for da = 0, 10, 20, 30 mm."""
+    from .plots import plot_spring_vs_theta
+
+    params = default_parameters() if params is None else params
+    theta = jnp.linspace(0.05, 0.11, 121)
+    da = jnp.array([0.0, 0.01, 0.02, 0.03])
+    g = suspension_grid(params, theta, da)
+    mark = {
+        "theta_rad": THETA_TRIM_RAD,
+        "da_m": DA_TRIM_M,
+        "l_m": float(spring_length(params, THETA_TRIM_RAD, DA_TRIM_M)),
+        "dl_dtheta_m_per_rad": float(leverage_ratio(params, THETA_TRIM_RAD, DA_TRIM_M)),
+    }
+    data = {"theta_rad": theta, "da_m": da, "l_m": g.l_m,
+            "dl_dtheta_m_per_rad": g.dl_dtheta_m_per_rad, "mark": mark}
+    cols = _long_columns(theta, da, {"l_m": g.l_m, "dl_dtheta_m_per_rad": g.dl_dtheta_m_per_rad})
+    _write(Path(out_dir), "fig03_spring_length_vs_theta", data, cols, plot_spring_vs_theta(data))
+    return {"fig3_mark_l_m": mark["l_m"], "fig3_mark_dl_dtheta": mark["dl_dtheta_m_per_rad"]}
+
+
+def run_fig4(out_dir, params=None):
+    """Fig. 4: l and dl/dtheta vs da in [-30, 30] mm at theta = 0.0794 rad."""
+    from .plots import plot_spring_vs_da
+
+    params = default_parameters() if params is None else params
+    da = jnp.linspace(-0.03, 0.03, 121)
+    g = suspension_grid(params, jnp.array([THETA_TRIM_RAD]), da)
+    l, lt = g.l_m[:, 0], g.dl_dtheta_m_per_rad[:, 0]
+    ref = {"da_m": [-0.03, 0.0, 0.03],
+           "l_m": [PAPER["l_da30_m"][0], PAPER["l_da0_m"][0], PAPER["l_da30_m"][0]],
+           "dl_dtheta_m_per_rad": [PAPER["dl_dtheta_da30"][0], PAPER["dl_dtheta_da0"][0],
+                                   PAPER["dl_dtheta_da30"][0]]}  # fmt: skip
+    data = {"theta_rad": THETA_TRIM_RAD, "da_m": da, "l_m": l, "dl_dtheta_m_per_rad": lt,
+            "paper_reading": ref}
+    cols = {"da_m": da, "l_m": l, "dl_dtheta_m_per_rad": lt}
+    _write(Path(out_dir), "fig04_spring_length_vs_da", data, cols, plot_spring_vs_da(data))
+    i0, i30 = 60, 120
+    return {"l_da0_m": float(l[i0]), "l_da30_m": float(l[i30]),
+            "dl_dtheta_da0": float(lt[i0]), "dl_dtheta_da30": float(lt[i30]),
+            "symmetry_max_abs_m": float(jnp.max(jnp.abs(l - l[::-1])))}
+
+
+def run_fig5(out_dir, params=None):
+    """Fig. 5: static actuation force vs theta in [0, 0.2] rad, da = -30..30 mm, with the
+    provisional (static-balance) rear-unit free length."""
+    from .plots import plot_actuator_force
+
+    params = default_parameters() if params is None else params
+    cal, info = calibrate_rear_free_length(params, THETA_TRIM_RAD, DA_TRIM_M)
+    theta = jnp.linspace(0.0, 0.2, 201)
+    da = jnp.array([-0.03, -0.02, -0.01, 0.0, 0.01, 0.02, 0.03])
+    g = suspension_grid(cal, theta, da)
+    mk = suspension_grid(cal, jnp.array([THETA_TRIM_RAD]), jnp.array([DA_TRIM_M]))
+    mark = {"theta_rad": THETA_TRIM_RAD, "da_m": DA_TRIM_M,
+            "actuator_force_N": float(mk.actuator_force_N[0, 0]),
+            "spring_force_N": float(mk.spring_force_N[0, 0])}
+    data = {"theta_rad": theta, "da_m": da, "actuator_force_N": g.actuator_force_N,
+            "spring_force_N": g.spring_force_N, "free_length_m": info["free_length_m"],
+            "calibration": info, "mark": mark}
+    cols = _long_columns(theta, da, {"actuator_force_N": g.actuator_force_N,
+                                     "spring_force_N": g.spring_force_N})
+    _write(Path(out_dir), "fig05_actuator_force", data, cols, plot_actuator_force(data))
+    return {"free_length_m": info["free_length_m"], "fa_mark_N": mark["actuator_force_N"],
+            "fs_mark_N": mark["spring_force_N"],
+            "fa_max_abs_N": float(jnp.max(jnp.abs(g.actuator_force_N)))}
+
+
+def run_fig7(out_dir, comp=None):
+    """Fig. 7: Bode plot of K(s), 1-100 rad/s (phase shown in [90, 270] deg as the paper)."""
+    from .plots import plot_bode
+
+    comp = CompensatorParams() if comp is None else comp
+    w = jnp.logspace(0, 2, 201)
+    mag, ph = compensator_bode(comp, w)
+    ph360 = jnp.mod(ph, 360.0)
+    k = compensator_frequency_response(comp, 27.5)
+    mark = {"omega_rad_s": 27.5, "magnitude_db": float(20 * jnp.log10(jnp.abs(k))),
+            "phase_deg": float(jnp.mod(jnp.rad2deg(jnp.angle(k)), 360.0))}
+    data = {"omega_rad_s": w, "magnitude_db": mag, "phase_deg": ph360,
+            "phase_deg_unwrapped": ph, "mark": mark,
+            "title": "Fig. 7 (motovg_jax): K(s) = kc s/(s²+2ζωs+ω²)"}
+    cols = {"omega_rad_s": w, "magnitude_db": mag, "phase_deg": ph360}
+    _write(Path(out_dir), "fig07_compensator_bode", data, cols, plot_bode(data))
+    peak = compensator_frequency_response(comp, comp.omega_rad_s)
+    return {"K_db_27_5": mark["magnitude_db"], "K_phase_27_5": mark["phase_deg"],
+            "K_peak_db": float(20 * jnp.log10(jnp.abs(peak)))}
+
+
+STUDIES = {"fig3": run_fig3, "fig4": run_fig4, "fig5": run_fig5, "fig7": run_fig7}
+
+
+def _row(name, ours, paper_key, unit, tol_rel=None, note=""):
+    ref, source = PAPER[paper_key]
+    diff = ours - ref
+    rel = diff / abs(ref)
+    verdict = ""
+    if tol_rel is not None:
+        verdict = "holds" if abs(rel) <= tol_rel else "does not hold"
+    return {"quantity": name, "ours": ours, "paper": ref, "unit": unit, "diff": diff,
+            "rel_diff_pct": 100 * rel, "verdict": verdict, "paper_source": source,
+            "note": note}
+
+
+def summary_rows(res: dict, params=None) -> list[dict]:
+    params = default_parameters() if params is None else params
+    th0 = float(swingarm_angle_nominal(params))
+    rows = [
+        _row("l at theta=0.0794, da=0", res["l_da0_m"], "l_da0_m", "m", 0.005),
+        _row("l at theta=0.0794, da=30 mm", res["l_da30_m"], "l_da30_m", "m", 0.005),
+        _row("dl/dtheta at theta=0.0794, da=0", res["dl_dtheta_da0"], "dl_dtheta_da0",
+             "m/rad", 0.01),
+        _row("dl/dtheta at theta=0.0794, da=30 mm", res["dl_dtheta_da30"], "dl_dtheta_da30",
+             "m/rad", 0.01),
+        _row("|K(j27.5)|", res["K_db_27_5"], "K_db_27_5", "dB", 0.001),
+        _row("phase K(j27.5)", res["K_phase_27_5"], "K_phase_27_5", "deg", 0.001),
+        _row("peak |K| (omega_n)", res["K_peak_db"], "K_peak_db", "dB", 0.001),
+        _row("rear unit free length (static calibration, provisional)", res["free_length_m"],
+             "free_length_tum_m", "m", None,
+             "not a paper number: TUM's value for comparison; fitted so theta=0.0794 at "
+             "da=15 mm under the static 15 deg load, see docs/parameters.md"),
+        _row("max |Fa| static, theta 0..0.2, |da|<=30 mm", res["fa_max_abs_N"], "fa_range_N",
+             "N", None, "Fig. 5's axis limit, only an order-of-magnitude check"),
+    ]
+    rows.append({"quantity": "nominal swing-arm angle (p11->p7 below x)", "ours": th0,
+                 "paper": None, "unit": "rad", "diff": None, "rel_diff_pct": None,
+                 "verdict": "", "paper_source": "reference sheet: 0.1158", "note": ""})
+    rows.append({"quantity": "l(da) = l(-da) at theta=0.0794 (max |difference|)",
+                 "ours": res["symmetry_max_abs_m"], "paper": 0.0, "unit": "m",
+                 "diff": res["symmetry_max_abs_m"], "rel_diff_pct": None,
+                 "verdict": "holds" if res["symmetry_max_abs_m"] < 1e-12 else "does not hold",
+                 "paper_source": "text below eq (7)", "note": ""})
+    return rows
+
+
+def _fmt(x, unit):
+    if x is None:
+        return "-"
+    if isinstance(x, float):
+        return f"{x:.5g}"
+    return str(x)
+
+
+def write_summary(out_dir, rows):
+    out_dir = Path(out_dir)
+    (out_dir / "summary.json").write_text(json.dumps(rows, indent=1))
+    lines = ["# motovg_jax reproduction summary (Evangelou, IEEE CCA 2010)", "",
+             "| quantity | ours | paper | unit | diff % | verdict | paper source / note |",
+             "|---|---|---|---|---|---|---|"]
+    for r in rows:
+        pct = "-" if r["rel_diff_pct"] is None else f"{r['rel_diff_pct']:+.2f}"
+        src = r["paper_source"] + (f"; {r['note']}" if r["note"] else "")
+        lines.append(f"| {r['quantity']} | {_fmt(r['ours'], r['unit'])} | "
+                     f"{_fmt(r['paper'], r['unit'])} | {r['unit']} | {pct} | {r['verdict']} | "
+                     f"{src} |")
+    text = "\n".join(lines) + "\n"
+    (out_dir / "summary.md").write_text(text)
+    return text
+
+
+def reproduce(out_dir, studies=None, progress=True):
+    """Run every available figure study into ``out_dir`` and write ``summary.md/json``."""
+    from tqdm.auto import tqdm
+
+    names = list(STUDIES) if studies is None else list(studies)
+    bad = sorted(set(names) - set(STUDIES))
+    if bad:
+        raise ValueError(f"`studies` must be a subset of {sorted(STUDIES)}, got {bad}")
+    res = {}
+    for n in tqdm(names, desc="motovg reproduce", disable=not progress):
+        res.update(STUDIES[n](out_dir))
+    if studies is None:
+        return write_summary(out_dir, summary_rows(res))
+    return res

@@ -1,0 +1,45 @@
+"""Shared test helpers: tolerances by dtype, tree comparison, finite differences."""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+#: Tolerances set centrally (float64 analysis).
+TOL = {
+    "exact": 1e-12,  # closed-form identities
+    "fd_rel": 1e-6,  # autodiff vs central finite differences (relative)
+}
+
+
+def tree_allclose(a, b, rtol=1e-12, atol=1e-12):
+    la, lb = jax.tree_util.tree_leaves(a), jax.tree_util.tree_leaves(b)
+    return len(la) == len(lb) and all(
+        np.allclose(np.asarray(x), np.asarray(y), rtol=rtol, atol=atol) for x, y in zip(la, lb)
+    )
+
+
+def central_difference(f, x, scale=None):
+    """Central finite difference of scalar f at scalar x, eps = cbrt(machine eps) * scale."""
+    x = float(x)
+    scale = max(abs(x), 1.0) if scale is None else scale
+    eps = np.finfo(np.float64).eps ** (1 / 3) * scale
+    return (float(f(x + eps)) - float(f(x - eps))) / (2 * eps)
+
+
+def rel_err(a, b):
+    a, b = float(a), float(b)
+    return abs(a - b) / max(abs(b), 1e-300)
+
+
+def fd_grad_leaf(f, tree, get, set_, scale=None):
+    """Central FD of scalar f(tree) w.r.t. the array ``get(tree)`` (elementwise)."""
+    base = np.asarray(get(tree), dtype=np.float64)
+    out = np.zeros_like(base)
+    for idx in np.ndindex(base.shape):
+        def g(v, idx=idx):
+            arr = base.copy()
+            arr[idx] = v
+            return f(set_(tree, jnp.asarray(arr)))
+
+        out[idx] = central_difference(g, base[idx], scale)
+    return out
