@@ -168,8 +168,8 @@ def _row(name, ours, paper_key, unit, tol_rel=None, note=""):
     if tol_rel is not None:
         verdict = "holds" if abs(rel) <= tol_rel else "does not hold"
     return {"quantity": name, "ours": ours, "paper": ref, "unit": unit, "diff": diff,
-            "rel_diff_pct": 100 * rel, "verdict": verdict, "paper_source": source,
-            "note": note}
+            "rel_diff_pct": 100 * rel, "tolerance_pct": None if tol_rel is None else 100 * tol_rel,
+            "verdict": verdict, "paper_source": source, "note": note}
 
 
 def summary_rows(res: dict, params=None) -> list[dict]:
@@ -182,20 +182,20 @@ def summary_rows(res: dict, params=None) -> list[dict]:
              "m/rad", 0.01),
         _row("dl/dtheta at theta=0.0794, da=30 mm", res["dl_dtheta_da30"], "dl_dtheta_da30",
              "m/rad", 0.01),
-        _row("|K(j27.5)|", res["K_db_27_5"], "K_db_27_5", "dB", 0.001),
+        _row("abs K(j27.5)", res["K_db_27_5"], "K_db_27_5", "dB", 0.001),
         _row("phase K(j27.5)", res["K_phase_27_5"], "K_phase_27_5", "deg", 0.001),
-        _row("peak |K| (omega_n)", res["K_peak_db"], "K_peak_db", "dB", 0.001),
+        _row("peak abs K (omega_n)", res["K_peak_db"], "K_peak_db", "dB", 0.001),
         _row("rear unit free length (static calibration, provisional)", res["free_length_m"],
              "free_length_tum_m", "m", None,
              "not a paper number: TUM's value for comparison; fitted so theta=0.0794 at "
              "da=15 mm under the static 15 deg load, see docs/parameters.md"),
-        _row("max |Fa| static, theta 0..0.2, |da|<=30 mm", res["fa_max_abs_N"], "fa_range_N",
+        _row("max abs Fa static, theta 0..0.2, abs da <= 30 mm", res["fa_max_abs_N"], "fa_range_N",
              "N", None, "Fig. 5's axis limit, only an order-of-magnitude check"),
     ]
     rows.append({"quantity": "nominal swing-arm angle (p11->p7 below x)", "ours": th0,
                  "paper": None, "unit": "rad", "diff": None, "rel_diff_pct": None,
                  "verdict": "", "paper_source": "reference sheet: 0.1158", "note": ""})
-    rows.append({"quantity": "l(da) = l(-da) at theta=0.0794 (max |difference|)",
+    rows.append({"quantity": "l(da) = l(-da) at theta=0.0794 (max abs difference)",
                  "ours": res["symmetry_max_abs_m"], "paper": 0.0, "unit": "m",
                  "diff": res["symmetry_max_abs_m"], "rel_diff_pct": None,
                  "verdict": "holds" if res["symmetry_max_abs_m"] < 1e-12 else "does not hold",
@@ -215,13 +215,17 @@ def write_summary(out_dir, rows):
     out_dir = Path(out_dir)
     (out_dir / "summary.json").write_text(json.dumps(rows, indent=1))
     lines = ["# motovg_jax reproduction summary (Evangelou, IEEE CCA 2010)", "",
-             "| quantity | ours | paper | unit | diff % | verdict | paper source / note |",
-             "|---|---|---|---|---|---|---|"]
+             "Verdicts: 'holds' when |diff| is within the stated tolerance, chosen as the",
+             "reading resolution of the printed figure (0.5 % on lengths, 1 % on slopes) or",
+             "0.1 % for numbers computed from a stated formula.", "",
+             "| quantity | ours | paper | unit | diff % | tol % | verdict | paper source / note |",
+             "|---|---|---|---|---|---|---|---|"]
     for r in rows:
         pct = "-" if r["rel_diff_pct"] is None else f"{r['rel_diff_pct']:+.2f}"
+        tol = "-" if r.get("tolerance_pct") is None else f"{r['tolerance_pct']:.2g}"
         src = r["paper_source"] + (f"; {r['note']}" if r["note"] else "")
         lines.append(f"| {r['quantity']} | {_fmt(r['ours'], r['unit'])} | "
-                     f"{_fmt(r['paper'], r['unit'])} | {r['unit']} | {pct} | {r['verdict']} | "
+                     f"{_fmt(r['paper'], r['unit'])} | {r['unit']} | {pct} | {tol} | {r['verdict']} | "
                      f"{src} |")
     text = "\n".join(lines) + "\n"
     (out_dir / "summary.md").write_text(text)

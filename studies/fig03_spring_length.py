@@ -1,0 +1,17 @@
+"""Fig. 3: spring unit length and leverage ratio vs swing-arm angle (paper §II-B).
+
+Usage: python studies/fig03_spring_length.py [--out results/]
+Writes PNG + JSON + CSV through motovg_jax.reproduce.run_fig3 (the same code path as
+`motovg reproduce`).
+"""
+
+import argparse
+import json
+
+from motovg_jax.reproduce import run_fig3
+
+if __name__ == "__main__":
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--out", default="results")
+    res = run_fig3(ap.parse_args().out)
+    print(json.dumps(res, indent=1))

@@ -1,0 +1,17 @@
+"""Fig. 4: spring unit length and leverage ratio vs actuator displacement (paper §II-B).
+
+Usage: python studies/fig04_spring_vs_da.py [--out results/]
+Writes PNG + JSON + CSV through motovg_jax.reproduce.run_fig4 (the same code path as
+`motovg reproduce`).
+"""
+
+import argparse
+import json
+
+from motovg_jax.reproduce import run_fig4
+
+if __name__ == "__main__":
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--out", default="results")
+    res = run_fig4(ap.parse_args().out)
+    print(json.dumps(res, indent=1))

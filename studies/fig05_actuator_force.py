@@ -1,0 +1,17 @@
+"""Fig. 5: static actuation force vs swing-arm angle (paper §II-B).
+
+Usage: python studies/fig05_actuator_force.py [--out results/]
+Writes PNG + JSON + CSV through motovg_jax.reproduce.run_fig5 (the same code path as
+`motovg reproduce`).
+"""
+
+import argparse
+import json
+
+from motovg_jax.reproduce import run_fig5
+
+if __name__ == "__main__":
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--out", default="results")
+    res = run_fig5(ap.parse_args().out)
+    print(json.dumps(res, indent=1))

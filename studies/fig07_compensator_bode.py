@@ -1,0 +1,17 @@
+"""Fig. 7: frequency response of the compensator K(s) (paper §III).
+
+Usage: python studies/fig07_compensator_bode.py [--out results/]
+Writes PNG + JSON + CSV through motovg_jax.reproduce.run_fig7 (the same code path as
+`motovg reproduce`).
+"""
+
+import argparse
+import json
+
+from motovg_jax.reproduce import run_fig7
+
+if __name__ == "__main__":
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--out", default="results")
+    res = run_fig7(ap.parse_args().out)
+    print(json.dumps(res, indent=1))

@@ -1,0 +1,94 @@
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+import motovg_jax as mv
+from motovg_jax.analysis import rear_spring_force_for_balance
+from motovg_jax.cli import main
+
+
+def test_static_loads_sum_to_weight(params):
+    f, r = mv.static_wheel_loads(params)
+    w = float(params.total_mass_kg * params.gravity_m_s2)
+    assert abs(float(f + r) - w) < 1e-9 * w
+    # moment balance about the rear contact
+    m = sum(float(getattr(params.bodies, b).mass_kg) *
+            float(getattr(params.points, mv.params.BODY_COM_POINT[b])[0])
+            for b in mv.params.BODY_NAMES) * float(params.gravity_m_s2)
+    assert abs(float(f) * float(params.points.p6[0]) - m) < 1e-9 * m
+
+
+def test_calibrated_free_length_puts_swing_arm_at_trim_angle(params):
+    """Independent check: with the calibrated free length, find the static swing-arm angle
+    by bisection on the virtual-work residual; it must be the target 0.0794 rad."""
+    cal, info = mv.calibrate_rear_free_length(params, 0.0794, 0.015)
+    assert 0.31 < info["free_length_m"] < 0.36
+
+    def residual(theta):
+        need = rear_spring_force_for_balance(cal, theta, 0.015, info["load_factor"])
+        have = mv.rear_unit_force(cal, mv.spring_length(cal, theta, 0.015))
+        return float(have - need)
+
+    lo, hi = 0.0, 0.2
+    assert residual(lo) > 0 > residual(hi)
+    for _ in range(60):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if residual(mid) > 0 else (lo, mid)
+    assert abs(0.5 * (lo + hi) - 0.0794) < 1e-10
+
+
+def _run(capsys, *argv):
+    rc = main(list(argv))
+    out = capsys.readouterr().out
+    return rc, out
+
+
+def test_cli_linkage_json(capsys):
+    rc, out = _run(capsys, "linkage", "--theta", "0.0794", "--da", "0", "--json")
+    assert rc == 0
+    d = json.loads(out)
+    assert 0.298 <= d["l_m"] <= 0.303
+    assert 0.310 <= d["dl_dtheta_m_per_rad"] <= 0.320
+    rc, out = _run(capsys, "linkage", "--theta", "0.0794", "--da", "0.02", "--json")
+    d2 = json.loads(out)
+    assert abs(d2["l_m"] - np.sqrt(d["l0_m"] ** 2 - 0.02**2)) < 1e-15  # eq (2) exactly
+
+
+def test_cli_compensator_json(capsys):
+    rc, out = _run(capsys, "compensator", "--freq", "27.5", "--json")
+    assert rc == 0
+    d = json.loads(out)
+    assert abs(d["magnitude_db"] - (-14.3)) < 0.05
+    assert abs(d["phase_deg"] - 112.7) < 0.05
+    assert abs(d["phase_deg_unwrapped"] - (-247.3)) < 0.05
+
+
+def test_cli_errors(capsys):
+    assert main(["linkage", "--theta", "2.5"]) == 2
+    assert "cannot assemble" in capsys.readouterr().err
+    assert main(["compensator", "--freq", "10", "--zeta", "-1"]) == 2
+    assert "must be positive" in capsys.readouterr().err
+
+
+def test_console_entry_point_runs():
+    r = subprocess.run([sys.executable, "-m", "motovg_jax", "linkage", "--theta", "0.1",
+                        "--json"], capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr
+    assert json.loads(r.stdout)["theta_rad"] == 0.1
+
+
+@pytest.mark.timeout(600)
+def test_reproduce_writes_figures_and_summary(tmp_path, capsys):
+    rc = main(["reproduce", "--out", str(tmp_path), "--json"])
+    assert rc == 0
+    d = json.loads(capsys.readouterr().out)
+    names = [r["quantity"] for r in d["summary"]]
+    assert any("dl/dtheta" in n for n in names)
+    for stem in ("fig03_spring_length_vs_theta", "fig04_spring_length_vs_da",
+                 "fig05_actuator_force", "fig07_compensator_bode"):
+        for ext in ("png", "json", "csv"):
+            assert (tmp_path / f"{stem}.{ext}").stat().st_size > 0
+    assert (tmp_path / "summary.md").read_text().count("|") > 40
