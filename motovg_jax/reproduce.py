@@ -224,9 +224,9 @@ def write_summary(out_dir, rows):
         pct = "-" if r["rel_diff_pct"] is None else f"{r['rel_diff_pct']:+.2f}"
         tol = "-" if r.get("tolerance_pct") is None else f"{r['tolerance_pct']:.2g}"
         src = r["paper_source"] + (f"; {r['note']}" if r["note"] else "")
-        lines.append(f"| {r['quantity']} | {_fmt(r['ours'], r['unit'])} | "
-                     f"{_fmt(r['paper'], r['unit'])} | {r['unit']} | {pct} | {tol} | {r['verdict']} | "
-                     f"{src} |")
+        cells = [r["quantity"], _fmt(r["ours"], r["unit"]), _fmt(r["paper"], r["unit"]),
+                 r["unit"], pct, tol, r["verdict"], src]
+        lines.append("| " + " | ".join(cells) + " |")
     text = "\n".join(lines) + "\n"
     (out_dir / "summary.md").write_text(text)
     return text

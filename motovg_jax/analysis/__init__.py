@@ -1,6 +1,7 @@
 """Analysis: static balance, frequency response (trim, linearisation and simulation of the
 full model come with the multibody model)."""
 
+from ._compensator_sim import simulate_compensator as simulate_compensator
 from ._freq import frequency_response as frequency_response
 from ._freq import magnitude_db as magnitude_db
 from ._freq import phase_deg_0_360 as phase_deg_0_360
@@ -9,4 +10,3 @@ from ._static import rear_spring_force_for_balance as rear_spring_force_for_bala
 from ._static import static_wheel_loads as static_wheel_loads
 from ._sweeps import compensator_bode as compensator_bode
 from ._sweeps import suspension_grid as suspension_grid
-from ._compensator_sim import simulate_compensator as simulate_compensator

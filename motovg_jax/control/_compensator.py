@@ -109,7 +109,9 @@ class CompensatorParams(eqx.Module):
         if is_concrete(*vals.values()):
             for k in ("zeta", "omega_rad_s", "sc_d_per_m", "sc_v_s_per_m"):
                 if not jnp.all(vals[k] > 0):
-                    raise ValueError(f"`CompensatorParams({k}=...)` must be positive, got {vals[k]}")
+                    raise ValueError(
+                        f"`CompensatorParams({k}=...)` must be positive, got {vals[k]}"
+                    )
             for k in ("kd_per_s", "kv_per_s"):
                 if not jnp.all(_f64(vals[k]) >= 0):
                     raise ValueError(
