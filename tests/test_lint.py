@@ -1,15 +1,13 @@
-import shutil
 import subprocess
+import sys
 from pathlib import Path
 
 import pytest
 
 
 def test_ruff_clean():
-    ruff = shutil.which("ruff")
-    if ruff is None:
-        pytest.skip("ruff not installed")
+    pytest.importorskip("ruff")
     root = Path(__file__).parent.parent
-    r = subprocess.run([ruff, "check", "--quiet", str(root)], capture_output=True, text=True,
-                       timeout=120)
+    r = subprocess.run([sys.executable, "-m", "ruff", "check", "--quiet", str(root)],
+                       capture_output=True, text=True, timeout=120)
     assert r.returncode == 0, r.stdout + r.stderr
