@@ -23,7 +23,7 @@ import jax
 import jax.numpy as jnp
 import optimistix as optx
 
-from .._errors import is_concrete
+from .._errors import check, is_concrete
 from .._types import Scalar
 
 COMPENSATOR_STATE_NAMES = ("w_m_s", "da_tilde_m")
@@ -215,16 +215,28 @@ def compensator_init(params: CompensatorParams, yaw_rate_rad_s=0.0):
 
 def compensator_equilibrium(params: CompensatorParams, yaw_rate_rad_s=0.0):
     """Exact equilibrium state of the anti-windup block at a constant yaw rate (Newton,
-    optimistix; differentiable by the implicit function theorem)."""
+    optimistix; differentiable by the implicit function theorem).
+
+    Raises ``ValueError`` (``eqx.error_if`` under jit) if Newton does not reach a residual
+    below 1e-10 in 50 steps. The solve itself runs with ``throw=False`` so that compiled
+    programs containing it stay cacheable by JAX's persistent compilation cache.
+    """
     r = jnp.asarray(yaw_rate_rad_s, dtype=jnp.float64)
 
     def fn(y, args):
-        return compensator_vector_field(params, y, r) * jnp.array([1.0, 1.0])
+        return compensator_vector_field(params, y, r)
 
     y0 = compensator_init(params, r)
     sol = optx.root_find(fn, optx.Newton(rtol=1e-13, atol=1e-15), y0, max_steps=50,
-                         throw=True)
-    return sol.value
+                         throw=False)
+    res = jnp.max(jnp.abs(fn(sol.value, None)))
+    return check(
+        sol.value,
+        ~(res < 1e-10),
+        "compensator_equilibrium: Newton did not converge (residual >= 1e-10 after 50 "
+        "steps); check that da0 lies well inside the displacement limits and that the "
+        "yaw rate keeps the unsaturated velocity inside its limits",
+    )
 
 
 def linearise_compensator(params: CompensatorParams, yaw_rate_rad_s=0.0, state=None):

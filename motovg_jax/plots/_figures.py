@@ -9,6 +9,17 @@ def _mark(ax, x, y, label):
     ax.plot([x], [y], "k+", markersize=12, markeredgewidth=2, label=label)
 
 
+def _finish_spring_panels(fig, a1, a2, xlabel, title):
+    a1.set_ylabel("Spring unit length l (m)")
+    a2.set_ylabel("Leverage ratio dl/dθ (m/rad)")
+    a2.set_xlabel(xlabel)
+    a1.set_title(title)
+    for a in (a1, a2):
+        a.grid(alpha=0.3)
+    fig.tight_layout()
+    return fig
+
+
 def plot_spring_vs_theta(data):
     """Fig. 3: spring unit length and leverage ratio against swing-arm angle, per da."""
     fig, (a1, a2) = plt.subplots(2, 1, figsize=(6, 6), sharex=True)
@@ -19,15 +30,9 @@ def plot_spring_vs_theta(data):
     m = data["mark"]
     _mark(a1, m["theta_rad"], m["l_m"], "theta = 0.0794 rad, da = 15 mm")
     _mark(a2, m["theta_rad"], m["dl_dtheta_m_per_rad"], None)
-    a1.set_ylabel("Spring unit length l (m)")
-    a2.set_ylabel("Leverage ratio dl/dθ (m/rad)")
-    a2.set_xlabel("Swinging arm angle θ (rad)")
     a1.legend(fontsize=8)
-    a1.set_title("Fig. 3 (motovg_jax): eqs (1)-(3)")
-    for a in (a1, a2):
-        a.grid(alpha=0.3)
-    fig.tight_layout()
-    return fig
+    return _finish_spring_panels(fig, a1, a2, "Swinging arm angle θ (rad)",
+                                 "Fig. 3 (motovg_jax): eqs (1)-(3)")
 
 
 def plot_spring_vs_da(data):
@@ -41,14 +46,8 @@ def plot_spring_vs_da(data):
         a1.plot(ref["da_m"], ref["l_m"], "o", mfc="none", label="paper Fig. 4 (read)")
         a2.plot(ref["da_m"], ref["dl_dtheta_m_per_rad"], "o", mfc="none")
         a1.legend(fontsize=8)
-    a1.set_ylabel("Spring unit length l (m)")
-    a2.set_ylabel("Leverage ratio dl/dθ (m/rad)")
-    a2.set_xlabel("Actuator displacement da (m)")
-    a1.set_title(f"Fig. 4 (motovg_jax): θ = {data['theta_rad']:.4f} rad")
-    for a in (a1, a2):
-        a.grid(alpha=0.3)
-    fig.tight_layout()
-    return fig
+    return _finish_spring_panels(fig, a1, a2, "Actuator displacement da (m)",
+                                 f"Fig. 4 (motovg_jax): θ = {data['theta_rad']:.4f} rad")
 
 
 def plot_actuator_force(data):
