@@ -10,3 +10,5 @@ from ._static import rear_spring_force_for_balance as rear_spring_force_for_bala
 from ._static import static_wheel_loads as static_wheel_loads
 from ._sweeps import compensator_bode as compensator_bode
 from ._sweeps import suspension_grid as suspension_grid
+from ._simulate import Simulation as Simulation
+from ._simulate import simulate as simulate

@@ -11,3 +11,4 @@ from ._linkage import spring_length as spring_length
 from ._linkage import spring_length_l0 as spring_length_l0
 from ._linkage import swingarm_angle_nominal as swingarm_angle_nominal
 from ._linkage import swingarm_point as swingarm_point
+from ._contact import torus_contact as torus_contact

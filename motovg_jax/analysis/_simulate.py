@@ -1,0 +1,101 @@
+"""Nonlinear simulation of a model with diffrax."""
+
+import diffrax
+import equinox as eqx
+import jax.numpy as jnp
+
+from ..models import Inputs
+
+
+class Simulation(eqx.Module):
+    """Result of :func:`simulate`: save times ``ts`` (n,), states ``ys`` (n, n_state) with the
+    model's named layout, and the solver's step count."""
+
+    ts: jnp.ndarray
+    ys: jnp.ndarray
+    num_steps: jnp.ndarray
+    state_names: tuple = eqx.field(static=True)
+
+    def __getitem__(self, name):
+        """Time history of a named state, e.g. ``sim["roll"]``."""
+        if name not in self.state_names:
+            raise ValueError(f"unknown state {name!r}; states are {self.state_names}")
+        return self.ys[:, self.state_names.index(name)]
+
+
+def _rhs(t, y, args):
+    model, inputs, controller, road_args = args
+    if controller is None:
+        return model.vector_field(t, y, inputs, road_args)
+    n = len(model.state_names)
+    inp, dc = controller(t, y[:n], y[n:], inputs)
+    return jnp.concatenate([model.vector_field(t, y[:n], inp, road_args), dc])
+
+
+@eqx.filter_jit
+def simulate(
+    model,
+    y0,
+    t1,
+    saveat=None,
+    inputs=None,
+    controller=None,
+    controller_state0=None,
+    road_args=None,
+    rtol=1e-6,
+    atol=1e-8,
+    max_steps=200_000,
+    dt0=1e-3,
+    throw=True,
+):
+    """Integrate a model from ``y0`` at t = 0 to ``t1`` (s).
+
+    Solver: Tsit5 (explicit 5th-order Runge-Kutta) with a PID step-size controller
+    (rtol 1e-6, atol 1e-8 by default). The fastest poles of the SEL model at 20-75 m/s are
+    the tyre relaxation lags (V/sigma ~ 100-250 1/s), the frame twist (~330 rad/s) and the
+    longitudinal slip/wheel-spin coupling (~R^2 K_x / (V I), a few hundred 1/s above
+    20 m/s); an explicit solver resolves them with steps of ~5 ms, cheaper than an implicit
+    one at these tolerances (shared/reference/jax_numerics.md). Below ~5 m/s the slip
+    coupling stiffens as 1/V: raise ``max_steps``.
+
+    Args:
+        model: e.g. :class:`~motovg_jax.models.SELModel`.
+        y0: initial reduced state (model.state_names layout).
+        t1: final time, s.
+        saveat: save times (n,), default 501 points on [0, t1].
+        inputs: constant :class:`~motovg_jax.models.Inputs` (default zeros).
+        controller: optional ``controller(t, y, c, inputs) -> (inputs_t, c_dot)`` with its
+            own states ``c`` (initial ``controller_state0``), e.g. the trim loops.
+        road_args: pytree passed to the model's road profile.
+        throw: raise when the solver fails ("The maximum number of solver steps was
+            reached. Try increasing `max_steps`."); with False, check ``num_steps``.
+
+    Returns:
+        :class:`Simulation` (controller states are appended after the model states).
+    """
+    inputs = Inputs() if inputs is None else inputs
+    y0 = jnp.asarray(y0, dtype=jnp.float64)
+    n = len(model.state_names)
+    if y0.shape != (n,):
+        raise ValueError(f"`y0` must have shape ({n},) for this model, got {y0.shape}")
+    names = model.state_names
+    if controller is not None:
+        c0 = jnp.asarray(controller_state0, dtype=jnp.float64)
+        y0 = jnp.concatenate([y0, c0])
+        names = names + tuple(f"controller_{i}" for i in range(c0.shape[0]))
+    ts = jnp.linspace(0.0, t1, 501) if saveat is None else jnp.asarray(saveat)
+    sol = diffrax.diffeqsolve(
+        diffrax.ODETerm(_rhs),
+        diffrax.Tsit5(),
+        t0=0.0,
+        t1=t1,
+        dt0=dt0,
+        y0=y0,
+        args=(model, inputs, controller, road_args),
+        saveat=diffrax.SaveAt(ts=ts),
+        stepsize_controller=diffrax.PIDController(rtol=rtol, atol=atol, pcoeff=0.3,
+                                                  icoeff=0.4),
+        max_steps=max_steps,
+        throw=throw,
+    )
+    return Simulation(ts=sol.ts, ys=sol.ys, num_steps=sol.stats["num_steps"], state_names=names)

@@ -1,0 +1,9 @@
+"""Model assemblies on the multibody engine."""
+
+from ._sel import COORDS as COORDS
+from ._sel import LOCKABLE as LOCKABLE
+from ._sel import SPEEDS as SPEEDS
+from ._sel import Inputs as Inputs
+from ._sel import LinearTyre as LinearTyre
+from ._sel import SELModel as SELModel
+from ._sel import flat_road as flat_road

@@ -1,0 +1,390 @@
+"""The Sharp-Evangelou-Limebeer (SEL) type motorcycle assembled on the generic engine.
+
+Bodies (tree): main frame (6 DOF) -> rider upper body (lean about x through p9);
+main frame -> swing arm (pitch about y through p11) -> rear wheel (spin about the axle at
+p7); main frame -> [massless twist frame: rotation about the twist axis through p2,
+perpendicular to the steering axis in the plane of symmetry] -> front frame (steer about
+the steering axis through p2) -> front unsprung mass (slides along the steering axis) ->
+front wheel (spin about the axle at p6). 13 degrees of freedom.
+
+Coordinates q (13): see :data:`COORDS`. Generalised speeds nu (13): :data:`SPEEDS`; the
+first two are the main-frame origin's velocity components in the yaw frame (forward u,
+lateral v), the rest are coordinate rates (yaw rate, roll rate, ...). x, y, yaw and the two
+wheel spin angles are cyclic: the reduced state leaves them out, so that steady cornering
+at constant speed and yaw rate is an equilibrium.
+
+Main-frame orientation R = Rz(yaw) Rx(roll) Ry(pitch): positive roll leans the machine to
+its right (towards -y), positive pitch is nose-down, positive steer turns the front wheel
+to the left. The swing-arm coordinate is the paper's absolute swing-arm angle theta
+(docs/conventions.md); the fork coordinate is the compression along the steering axis.
+"""
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+
+from .. import multibody as mb
+from ..forces import rear_suspension
+from ..forces._tyre import mf_mc, normal_force, relaxation_length, rolling_resistance_coefficient
+from ..geometry import swingarm_angle_nominal, torus_contact
+from ..params import BODY_COM_POINT
+
+COORDS = ("x", "y", "z", "yaw", "roll", "pitch", "lean", "swingarm_angle", "rear_spin",
+          "twist", "steer", "fork", "front_spin")  # fmt: skip
+SPEEDS = ("u", "v", "w", "yaw_rate", "roll_rate", "pitch_rate", "lean_rate",
+          "swingarm_rate", "rear_spin_rate", "twist_rate", "steer_rate", "fork_rate",
+          "front_spin_rate")  # fmt: skip
+CYCLIC = ("x", "y", "yaw", "rear_spin", "front_spin")
+BODIES = ("main_frame", "rider_upper", "swing_arm", "rear_wheel", "front_frame",
+          "front_unsprung", "front_wheel")  # fmt: skip
+#: Joints that can be locked (their coordinate frozen at its nominal value).
+LOCKABLE = ("lean", "swingarm_angle", "twist", "fork")
+TYRE_STATES = ("rear_Fy", "rear_Mz", "front_Fy", "front_Mz")
+ROAD_STATES = ("rear_distance", "front_distance")
+
+
+def _p3(pt):
+    """(x, z) point -> (x, 0, z)."""
+    return jnp.stack([pt[0], jnp.zeros_like(pt[0]), pt[1]])
+
+
+class LinearTyre(eqx.Module):
+    """Linear slip tyre: Fx = c_kappa Fz kappa, Fy = c_alpha Fz alpha, no camber force, no
+    aligning moment, relaxation length ``sigma_m`` (for the benchmark bicycle)."""
+
+    c_alpha_per_rad: jax.Array
+    c_kappa: jax.Array
+    sigma_m: jax.Array
+
+
+class Inputs(eqx.Module):
+    """Inputs held over a vector-field evaluation (all differentiable arrays).
+
+    steer_torque_Nm: front frame relative to the main frame (positive steers left).
+    drive_torque_Nm: on the rear wheel, reacted by the swing arm (chain forces not modelled).
+    da_m, da_dot_m_s: variable-geometry actuator displacement and rate (eqs 2-7).
+    """
+
+    steer_torque_Nm: jax.Array = eqx.field(converter=jnp.asarray, default=0.0)
+    drive_torque_Nm: jax.Array = eqx.field(converter=jnp.asarray, default=0.0)
+    da_m: jax.Array = eqx.field(converter=jnp.asarray, default=0.0)
+    da_dot_m_s: jax.Array = eqx.field(converter=jnp.asarray, default=0.0)
+
+
+def flat_road(distance_m, road_args=None):
+    return jnp.zeros_like(distance_m)
+
+
+class SELModel(eqx.Module):
+    """The SEL motorcycle: parameters (a differentiable pytree) + static configuration.
+
+    Args:
+        params: ``MotorcycleParams``.
+        locked: names from :data:`LOCKABLE` to freeze at their nominal value.
+        tyre_model: ``"mf_mc"`` (default), ``"linear"`` (needs ``linear_tyre``) or ``"none"``
+            (no contact at all: free flight).
+        aero: include aerodynamic drag, lift and pitching moment.
+        rolling_resistance: include rolling resistance.
+        dissipation: include joint/suspension/tyre dampers (False for energy checks).
+        road: ``road(distance_m, road_args) -> height_m`` under each wheel (default flat).
+        full_state: keep the cyclic coordinates (x, y, yaw, wheel spin angles) in the state
+            (for trajectories and momentum checks; steady cornering is then not an
+            equilibrium).
+    """
+
+    params: object
+    linear_tyre: LinearTyre | None = None
+    locked: tuple = eqx.field(static=True, default=())
+    tyre_model: str = eqx.field(static=True, default="mf_mc")
+    aero: bool = eqx.field(static=True, default=True)
+    rolling_resistance: bool = eqx.field(static=True, default=True)
+    dissipation: bool = eqx.field(static=True, default=True)
+    road: object = eqx.field(static=True, default=flat_road)
+    full_state: bool = eqx.field(static=True, default=False)
+
+    def __check_init__(self):
+        bad = sorted(set(self.locked) - set(LOCKABLE))
+        if bad:
+            raise ValueError(f"`SELModel(locked=...)`: unknown joints {bad}; allowed {LOCKABLE}")
+        if self.tyre_model not in ("mf_mc", "linear", "none"):
+            raise ValueError(
+                "`SELModel(tyre_model=...)` must be 'mf_mc', 'linear' or 'none', "
+                f"got {self.tyre_model!r}"
+            )
+        if self.tyre_model == "linear" and self.linear_tyre is None:
+            raise ValueError("`SELModel(tyre_model='linear')` needs `linear_tyre=LinearTyre(...)`")
+
+    # ------------------------------------------------------------------ layout
+    @property
+    def free_speeds(self):
+        return tuple(s for s, c in zip(SPEEDS, COORDS) if c not in self.locked)
+
+    @property
+    def position_states(self):
+        cyc = () if self.full_state else CYCLIC
+        return tuple(c for c in COORDS if c not in cyc and c not in self.locked)
+
+    @property
+    def has_tyres(self):
+        return self.tyre_model != "none"
+
+    @property
+    def state_names(self):
+        names = self.position_states + self.free_speeds
+        if self.has_tyres:
+            names = names + TYRE_STATES + ROAD_STATES
+        return names
+
+    def index(self, name):
+        """Index of a named state (e.g. ``"roll"``, ``"yaw_rate"``, ``"swingarm_angle"``)."""
+        names = self.state_names
+        if name not in names:
+            raise ValueError(f"unknown state {name!r}; this model's states are {names}")
+        return names.index(name)
+
+    def _selection(self):
+        free = [SPEEDS.index(s) for s in self.free_speeds]
+        return jnp.eye(len(SPEEDS))[:, free]  # (13, nf): nu = S nu_free
+
+    # ------------------------------------------------------------ kinematics
+    def nominal_coordinates(self):
+        """Coordinates of the nominal geometry (all zero except the swing-arm angle)."""
+        q = jnp.zeros(len(COORDS))
+        return q.at[COORDS.index("swingarm_angle")].set(swingarm_angle_nominal(self.params))
+
+    def full_coordinates(self, y):
+        q = self.nominal_coordinates()
+        for i, name in enumerate(self.position_states):
+            q = q.at[COORDS.index(name)].set(y[i])
+        return q
+
+    def full_speeds(self, y):
+        n0 = len(self.position_states)
+        nf = len(self.free_speeds)
+        return self._selection() @ y[n0:n0 + nf]
+
+    def _frames(self, q):
+        """Rotation and origin of each body frame + the points needed for forces."""
+        p = self.params
+        pts = p.points
+        o = q[0:3]
+        R0 = mb.rot_z(q[3]) @ mb.rot_x(q[4]) @ mb.rot_y(q[5])
+        th0 = swingarm_angle_nominal(p)
+        eps = p.geometry.caster_rad
+        d = jnp.stack([-jnp.sin(eps), 0.0 * eps, jnp.cos(eps)])  # steering axis (up)
+        t = jnp.stack([jnp.cos(eps), 0.0 * eps, jnp.sin(eps)])  # twist axis
+        Rlean = mb.rot_x(q[6])
+        Rsa = mb.rot_y(-(q[7] - th0))  # +theta rotates x towards z about p11
+        Rtw = mb.rot_axis(t, q[9])
+        Rst = mb.rot_axis(d, q[10])
+        # positions in the main-frame coordinates
+        def main(pt):
+            return o + R0 @ pt
+
+        p2, p9, p11 = _p3(pts.p2), _p3(pts.p9), _p3(pts.p11)
+        front = Rtw @ Rst  # front frame relative to the main frame
+        fork = q[11] * d  # slider displacement (front-frame coordinates)
+        frames = {
+            "R_main": R0,
+            "R_rider": R0 @ Rlean,
+            "R_swing": R0 @ Rsa,
+            "R_rear_wheel": R0 @ Rsa @ mb.rot_y(q[8]),
+            "R_front": R0 @ front,
+            "R_front_wheel": R0 @ front @ mb.rot_y(q[12]),
+            "main": main,
+            "swing": lambda pt: main(p11 + Rsa @ (pt - p11)),
+            "rider": lambda pt: main(p9 + Rlean @ (pt - p9)),
+            "front": lambda pt: main(p2 + front @ (pt - p2)),
+            "unsprung": lambda pt: main(p2 + front @ (pt + fork - p2)),
+        }
+        return frames
+
+    def kinematics(self, q):
+        """Body rotations (7, 3, 3) and centre-of-mass positions (7, 3), inertial frame."""
+        f = self._frames(q)
+        pts = self.params.points
+        com = {b: _p3(getattr(pts, BODY_COM_POINT[b])) for b in BODIES}
+        R = jnp.stack([f["R_main"], f["R_rider"], f["R_swing"], f["R_rear_wheel"],
+                       f["R_front"], f["R_front"], f["R_front_wheel"]])
+        P = jnp.stack([f["main"](com["main_frame"]), f["rider"](com["rider_upper"]),
+                       f["swing"](com["swing_arm"]), f["swing"](com["rear_wheel"]),
+                       f["front"](com["front_frame"]), f["unsprung"](com["front_unsprung"]),
+                       f["unsprung"](com["front_wheel"])])  # fmt: skip
+        return R, P
+
+    def qdot(self, q, nu):
+        """Coordinate rates from speeds (yaw-frame velocities u, v -> x_dot, y_dot)."""
+        c, s = jnp.cos(q[3]), jnp.sin(q[3])
+        xd = c * nu[0] - s * nu[1]
+        yd = s * nu[0] + c * nu[1]
+        return jnp.concatenate([jnp.stack([xd, yd]), nu[2:]])
+
+    def masses_inertias(self):
+        b = self.params.bodies
+        m = jnp.stack([getattr(b, n).mass_kg for n in BODIES])
+        inertia = jnp.stack([getattr(b, n).inertia_kgm2 for n in BODIES])
+        return m, inertia
+
+    # ----------------------------------------------------------------- energy
+    def potential_energy(self, q, inputs=Inputs()):
+        """Gravity + conservative springs (rear unit, fork with preload, twist, lean), J."""
+        p = self.params
+        m, _ = self.masses_inertias()
+        _, P = self.kinematics(q)
+        v = p.gravity_m_s2 * jnp.sum(m * P[:, 2])
+        ru = p.rear_unit
+        st = rear_suspension(p, q[7], inputs.da_m)
+        v = v + 0.5 * ru.stiffness_N_per_m * (ru.free_length_m - st.l_m) ** 2
+        v = v + p.fork.preload_N * q[11] + 0.5 * p.fork.stiffness_N_per_m * q[11] ** 2
+        v = v + 0.5 * p.twist.stiffness_Nm_per_rad * q[9] ** 2
+        v = v + 0.5 * p.lean.stiffness_Nm_per_rad * q[6] ** 2
+        return v
+
+    def kinetic_energy(self, q, nu):
+        m, inertia = self.masses_inertias()
+        return mb.kinetic_energy(self.kinematics, self.qdot, m, inertia, q, nu)
+
+    def momenta(self, q, nu):
+        m, inertia = self.masses_inertias()
+        return mb.momenta(self.kinematics, self.qdot, m, inertia, q, nu)
+
+    # ------------------------------------------------------------------ forces
+    def _wheel(self, q, nu, which):
+        """Centre, axle, centre velocity and wheel angular velocity of a wheel."""
+        f = self._frames(q)
+        pts = self.params.points
+        if which == "rear":
+            b, R, centre_fn = 3, f["R_rear_wheel"], lambda qq: self._frames(qq)["swing"](
+                _p3(pts.p7))
+        else:
+            b, R, centre_fn = 6, f["R_front_wheel"], lambda qq: self._frames(qq)["unsprung"](
+                _p3(pts.p6))
+        qd = self.qdot(q, nu)
+        centre, vc = jax.jvp(centre_fn, (q,), (qd,))
+        _, w = mb.body_velocities(self.kinematics, self.qdot, q, nu)
+        axle = R[:, 1]
+        return b, centre, vc, w[b], axle
+
+    def tyre_forces(self, q, nu, lag, road_h, road_rate):
+        """Per-wheel contact quantities and the forces applied at the contact points."""
+        p = self.params
+        out = {}
+        for k, which in enumerate(("rear", "front")):
+            tyre = p.rear_tyre if which == "rear" else p.front_tyre
+            b, centre, vc, w, axle = self._wheel(q, nu, which)
+            geo = torus_contact(centre, axle, tyre.rim_radius_m, tyre.crown_radius_m, road_h[k])
+
+            def pen(qq, which=which, tyre=tyre, k=k):
+                _, c2, _, _, ax2 = self._wheel(qq, nu, which)
+                return torus_contact(c2, ax2, tyre.rim_radius_m, tyre.crown_radius_m,
+                                     road_h[k])["penetration"]
+
+            _, pen_rate = jax.jvp(pen, (q,), (self.qdot(q, nu),))
+            pen_rate = pen_rate + road_rate[k]
+            damp = tyre.radial_damping_Ns_per_m if self.dissipation else 0.0 * tyre.radial_damping_Ns_per_m
+            fz = normal_force(eqx.tree_at(lambda t: t.radial_damping_Ns_per_m, tyre, damp),
+                              geo["penetration"], pen_rate)
+            vp = vc + jnp.cross(w, geo["arm"])  # material point at the contact
+            speed = jnp.dot(vc, geo["e_long"])
+            vref = jnp.sqrt(speed * speed + 0.01)  # smooth |V|, 0.1 m/s floor
+            kappa = -jnp.dot(vp, geo["e_long"]) / vref
+            alpha = -jnp.arctan(jnp.dot(vp, geo["e_lat"]) / vref)
+            gamma = geo["camber"]
+            if self.tyre_model == "mf_mc":
+                fx, fy_ss, mz_ss, kya = mf_mc(tyre, fz, kappa, alpha, gamma)
+                sigma = relaxation_length(tyre, kya, vref)
+            else:
+                lt = self.linear_tyre
+                fx = lt.c_kappa * fz * kappa
+                fy_ss = lt.c_alpha_per_rad * fz * alpha
+                mz_ss = 0.0 * fz
+                sigma = lt.sigma_m
+            if self.rolling_resistance:
+                fx = fx - rolling_resistance_coefficient(tyre, speed) * fz * speed / vref
+            fy, mz = lag[2 * k], lag[2 * k + 1]
+            force = fx * geo["e_long"] + fy * geo["e_lat"] + fz * geo["normal"]
+            out[which] = {
+                "body": b, "point": geo["point"], "force": force, "moment": mz * geo["normal"],
+                "Fz": fz, "Fx": fx, "Fy": fy, "Mz": mz, "Fy_ss": fy_ss, "Mz_ss": mz_ss,
+                "kappa": kappa, "alpha": alpha, "camber": gamma, "sigma": sigma,
+                "speed": speed, "vref": vref, "penetration": geo["penetration"],
+            }  # fmt: skip
+        return out
+
+    def coordinate_forces(self, q, nu, inputs):
+        """Joint springs, dampers, suspension moment (eq 7) and input torques, per coord."""
+        p = self.params
+        qd = self.qdot(q, nu)
+        c = 1.0 if self.dissipation else 0.0
+        Q = jnp.zeros(len(COORDS))
+        ru = p.rear_unit
+        if self.dissipation:
+            st = rear_suspension(p, q[7], inputs.da_m, qd[7], inputs.da_dot_m_s)
+        else:
+            st = rear_suspension(eqx.tree_at(lambda r: r.rear_unit.damping_Ns_per_m, p,
+                                             0.0 * ru.damping_Ns_per_m), q[7], inputs.da_m)
+        Q = Q.at[7].set(st.moment_Nm)
+        Q = Q.at[6].set(-p.lean.stiffness_Nm_per_rad * q[6] - c * p.lean.damping_Nms_per_rad * qd[6])
+        Q = Q.at[9].set(-p.twist.stiffness_Nm_per_rad * q[9]
+                        - c * p.twist.damping_Nms_per_rad * qd[9])
+        Q = Q.at[10].set(inputs.steer_torque_Nm - c * p.steering_damper.damping_Nms_per_rad * qd[10])
+        Q = Q.at[11].set(-(p.fork.preload_N + p.fork.stiffness_N_per_m * q[11])
+                         - c * p.fork.damping_Ns_per_m * qd[11])
+        Q = Q.at[8].set(inputs.drive_torque_Nm)
+        return Q
+
+    def generalised_forces(self, q, nu, inputs, tyres=None):
+        p = self.params
+        m, _ = self.masses_inertias()
+        R, P = self.kinematics(q)
+        g = jnp.array([0.0, 0.0, -1.0]) * p.gravity_m_s2
+        pf = [(i, P[i], m[i] * g) for i in range(len(BODIES))]
+        bm = []
+        if self.aero:
+            a = p.aero
+            qdyn = 0.5 * a.air_density_kg_m3 * nu[0] ** 2
+            fwd = jnp.stack([jnp.cos(q[3]), jnp.sin(q[3]), 0.0 * q[3]])
+            p1 = self._frames(q)["main"](_p3(p.points.p1))
+            fa = -qdyn * a.drag_area_m2 * fwd + qdyn * a.lift_area_m2 * jnp.array([0.0, 0, 1])
+            pf.append((0, p1, fa))
+            # pitching moment, nose-up positive: about -y of the main frame
+            bm.append((0, -qdyn * a.pitch_area_m3 * R[0][:, 1]))
+        if tyres is not None:
+            for w in ("rear", "front"):
+                t = tyres[w]
+                pf.append((t["body"], t["point"], t["force"]))
+                bm.append((t["body"], t["moment"]))
+        Qc = self.coordinate_forces(q, nu, inputs)
+        return mb.generalised_forces(self.kinematics, self.qdot, q, nu, pf, bm, Qc)
+
+    # ------------------------------------------------------------ vector field
+    def vector_field(self, t, y, inputs=Inputs(), road_args=None):
+        """d/dt of the reduced state ``y`` (layout :attr:`state_names`)."""
+        y = jnp.asarray(y)
+        q = self.full_coordinates(y)
+        nu = self.full_speeds(y)
+        S = self._selection()
+        m, inertia = self.masses_inertias()
+        M, h = mb.mass_matrix_and_bias(self.kinematics, self.qdot, m, inertia, q, nu)
+        n0, nf = len(self.position_states), len(self.free_speeds)
+        tyres = None
+        extra = []
+        if self.has_tyres:
+            lag = y[n0 + nf:n0 + nf + 4]
+            dist = y[n0 + nf + 4:n0 + nf + 6]
+            road = lambda s: self.road(s, road_args)  # noqa: E731
+            h_road, dh = jax.jvp(road, (dist,), (jnp.ones_like(dist),))
+            tyres_pre = self.tyre_forces(q, nu, lag, h_road, jnp.zeros(2))
+            speeds = jnp.stack([tyres_pre["rear"]["speed"], tyres_pre["front"]["speed"]])
+            tyres = self.tyre_forces(q, nu, lag, h_road, -dh * speeds)
+            dlag = []
+            for w in ("rear", "front"):
+                tw = tyres[w]
+                rate = tw["vref"] / tw["sigma"]
+                dlag += [(tw["Fy_ss"] - tw["Fy"]) * rate, (tw["Mz_ss"] - tw["Mz"]) * rate]
+            extra = [jnp.stack(dlag), speeds]
+        Q = self.generalised_forces(q, nu, inputs, tyres)
+        nud = jnp.linalg.solve(S.T @ M @ S, S.T @ (Q - h))
+        qd = self.qdot(q, nu)
+        pos_d = jnp.stack([qd[COORDS.index(c)] for c in self.position_states])
+        return jnp.concatenate([pos_d, nud] + extra)
