@@ -5,10 +5,12 @@ from ._compensator_sim import simulate_compensator as simulate_compensator
 from ._freq import frequency_response as frequency_response
 from ._freq import magnitude_db as magnitude_db
 from ._freq import phase_deg_0_360 as phase_deg_0_360
+from ._simulate import Simulation as Simulation
+from ._simulate import simulate as simulate
 from ._static import calibrate_rear_free_length as calibrate_rear_free_length
 from ._static import rear_spring_force_for_balance as rear_spring_force_for_balance
 from ._static import static_wheel_loads as static_wheel_loads
 from ._sweeps import compensator_bode as compensator_bode
 from ._sweeps import suspension_grid as suspension_grid
-from ._simulate import Simulation as Simulation
-from ._simulate import simulate as simulate
+from ._trim import Trim as Trim
+from ._trim import trim as trim

@@ -1,5 +1,6 @@
 """Geometry: rear-linkage kinematics and the variable-geometry spring length (eqs 1-4)."""
 
+from ._contact import torus_contact as torus_contact
 from ._linkage import LinkagePoints as LinkagePoints
 from ._linkage import dl0_dtheta as dl0_dtheta
 from ._linkage import dl_dda as dl_dda
@@ -11,4 +12,3 @@ from ._linkage import spring_length as spring_length
 from ._linkage import spring_length_l0 as spring_length_l0
 from ._linkage import swingarm_angle_nominal as swingarm_angle_nominal
 from ._linkage import swingarm_point as swingarm_point
-from ._contact import torus_contact as torus_contact

@@ -87,6 +87,9 @@ class SELModel(eqx.Module):
         rolling_resistance: include rolling resistance.
         dissipation: include joint/suspension/tyre dampers (False for energy checks).
         road: ``road(distance_m, road_args) -> height_m`` under each wheel (default flat).
+        drive_reaction: ``"main_frame"`` (default: the drive torque acts between the rear
+            wheel and the main frame, as a shaft/engine couple) or ``"swing_arm"`` (a hub
+            motor). Chain forces are not modelled (no sprocket data in the parameter set).
         full_state: keep the cyclic coordinates (x, y, yaw, wheel spin angles) in the state
             (for trajectories and momentum checks; steady cornering is then not an
             equilibrium).
@@ -101,11 +104,15 @@ class SELModel(eqx.Module):
     dissipation: bool = eqx.field(static=True, default=True)
     road: object = eqx.field(static=True, default=flat_road)
     full_state: bool = eqx.field(static=True, default=False)
+    drive_reaction: str = eqx.field(static=True, default="main_frame")
 
     def __check_init__(self):
         bad = sorted(set(self.locked) - set(LOCKABLE))
         if bad:
             raise ValueError(f"`SELModel(locked=...)`: unknown joints {bad}; allowed {LOCKABLE}")
+        if self.drive_reaction not in ("main_frame", "swing_arm"):
+            raise ValueError("`SELModel(drive_reaction=...)` must be 'main_frame' or "
+                             f"'swing_arm', got {self.drive_reaction!r}")
         if self.tyre_model not in ("mf_mc", "linear", "none"):
             raise ValueError(
                 "`SELModel(tyre_model=...)` must be 'mf_mc', 'linear' or 'none', "
@@ -249,47 +256,46 @@ class SELModel(eqx.Module):
         return mb.momenta(self.kinematics, self.qdot, m, inertia, q, nu)
 
     # ------------------------------------------------------------------ forces
-    def _wheel(self, q, nu, which):
-        """Centre, axle, centre velocity and wheel angular velocity of a wheel."""
+    def wheel_geometry(self, q, road_h=(0.0, 0.0)):
+        """Centre, axle and torus contact (geometry only) of the rear and front wheels."""
         f = self._frames(q)
         pts = self.params.points
-        if which == "rear":
-            b, R, centre_fn = 3, f["R_rear_wheel"], lambda qq: self._frames(qq)["swing"](
-                _p3(pts.p7))
-        else:
-            b, R, centre_fn = 6, f["R_front_wheel"], lambda qq: self._frames(qq)["unsprung"](
-                _p3(pts.p6))
-        qd = self.qdot(q, nu)
-        centre, vc = jax.jvp(centre_fn, (q,), (qd,))
-        _, w = mb.body_velocities(self.kinematics, self.qdot, q, nu)
-        axle = R[:, 1]
-        return b, centre, vc, w[b], axle
-
-    def tyre_forces(self, q, nu, lag, road_h, road_rate):
-        """Per-wheel contact quantities and the forces applied at the contact points."""
         p = self.params
         out = {}
-        for k, which in enumerate(("rear", "front")):
-            tyre = p.rear_tyre if which == "rear" else p.front_tyre
-            b, centre, vc, w, axle = self._wheel(q, nu, which)
+        for k, (which, tyre, centre, R) in enumerate((
+            ("rear", p.rear_tyre, f["swing"](_p3(pts.p7)), f["R_rear_wheel"]),
+            ("front", p.front_tyre, f["unsprung"](_p3(pts.p6)), f["R_front_wheel"]),
+        )):
+            axle = R[:, 1]
             geo = torus_contact(centre, axle, tyre.rim_radius_m, tyre.crown_radius_m, road_h[k])
+            out[which] = {"centre": centre, "axle": axle, **geo}
+        return out
 
-            def pen(qq, which=which, tyre=tyre, k=k):
-                _, c2, _, _, ax2 = self._wheel(qq, nu, which)
-                return torus_contact(c2, ax2, tyre.rim_radius_m, tyre.crown_radius_m,
-                                     road_h[k])["penetration"]
+    def tyre_forces(self, q, nu, lag, road_h, road_slope):
+        """Per-wheel contact quantities and the forces applied at the contact points.
 
-            _, pen_rate = jax.jvp(pen, (q,), (self.qdot(q, nu),))
-            pen_rate = pen_rate + road_rate[k]
-            damp = tyre.radial_damping_Ns_per_m if self.dissipation else 0.0 * tyre.radial_damping_Ns_per_m
-            fz = normal_force(eqx.tree_at(lambda t: t.radial_damping_Ns_per_m, tyre, damp),
-                              geo["penetration"], pen_rate)
-            vp = vc + jnp.cross(w, geo["arm"])  # material point at the contact
-            speed = jnp.dot(vc, geo["e_long"])
+        ``road_h``: road height under each wheel (2,), m; ``road_slope``: dh/ds (2,).
+        """
+        p = self.params
+        qd = self.qdot(q, nu)
+        geo, dgeo = jax.jvp(lambda qq: self.wheel_geometry(qq, road_h), (q,), (qd,))
+        _, w_all = mb.body_velocities(self.kinematics, self.qdot, q, nu)
+        out = {}
+        for k, (which, tyre, b) in enumerate((("rear", p.rear_tyre, 3),
+                                              ("front", p.front_tyre, 6))):
+            g, dg = geo[which], dgeo[which]
+            vc = dg["centre"]
+            speed = jnp.dot(vc, g["e_long"])
             vref = jnp.sqrt(speed * speed + 0.01)  # smooth |V|, 0.1 m/s floor
-            kappa = -jnp.dot(vp, geo["e_long"]) / vref
-            alpha = -jnp.arctan(jnp.dot(vp, geo["e_lat"]) / vref)
-            gamma = geo["camber"]
+            pen_rate = dg["penetration"] + road_slope[k] * speed
+            damp = tyre.radial_damping_Ns_per_m * (1.0 if self.dissipation else 0.0)
+            fz = normal_force(eqx.tree_at(lambda t: t.radial_damping_Ns_per_m, tyre, damp),
+                              g["penetration"], pen_rate)
+            w = w_all[b]
+            vp = vc + jnp.cross(w, g["arm"])  # wheel material point at the contact
+            kappa = -jnp.dot(vp, g["e_long"]) / vref
+            alpha = -jnp.arctan(jnp.dot(vp, g["e_lat"]) / vref)
+            gamma = g["camber"]
             if self.tyre_model == "mf_mc":
                 fx, fy_ss, mz_ss, kya = mf_mc(tyre, fz, kappa, alpha, gamma)
                 sigma = relaxation_length(tyre, kya, vref)
@@ -299,15 +305,19 @@ class SELModel(eqx.Module):
                 fy_ss = lt.c_alpha_per_rad * fz * alpha
                 mz_ss = 0.0 * fz
                 sigma = lt.sigma_m
-            if self.rolling_resistance:
-                fx = fx - rolling_resistance_coefficient(tyre, speed) * fz * speed / vref
             fy, mz = lag[2 * k], lag[2 * k + 1]
-            force = fx * geo["e_long"] + fy * geo["e_lat"] + fz * geo["normal"]
+            force = fx * g["e_long"] + fy * g["e_lat"] + fz * g["normal"]
+            moment = mz * g["normal"]
+            if self.rolling_resistance:
+                # a moment resisting the spin: the load line shifted ahead of the contact
+                rr = rolling_resistance_coefficient(tyre, speed) * fz * jnp.sqrt(
+                    jnp.sum(g["arm"] ** 2)) * speed / vref
+                moment = moment - rr * g["axle"]
             out[which] = {
-                "body": b, "point": geo["point"], "force": force, "moment": mz * geo["normal"],
+                "body": b, "point": g["point"], "force": force, "moment": moment,
                 "Fz": fz, "Fx": fx, "Fy": fy, "Mz": mz, "Fy_ss": fy_ss, "Mz_ss": mz_ss,
                 "kappa": kappa, "alpha": alpha, "camber": gamma, "sigma": sigma,
-                "speed": speed, "vref": vref, "penetration": geo["penetration"],
+                "speed": speed, "vref": vref, "penetration": g["penetration"],
             }  # fmt: skip
         return out
 
@@ -324,13 +334,18 @@ class SELModel(eqx.Module):
             st = rear_suspension(eqx.tree_at(lambda r: r.rear_unit.damping_Ns_per_m, p,
                                              0.0 * ru.damping_Ns_per_m), q[7], inputs.da_m)
         Q = Q.at[7].set(st.moment_Nm)
-        Q = Q.at[6].set(-p.lean.stiffness_Nm_per_rad * q[6] - c * p.lean.damping_Nms_per_rad * qd[6])
+        Q = Q.at[6].set(-p.lean.stiffness_Nm_per_rad * q[6]
+                        - c * p.lean.damping_Nms_per_rad * qd[6])
         Q = Q.at[9].set(-p.twist.stiffness_Nm_per_rad * q[9]
                         - c * p.twist.damping_Nms_per_rad * qd[9])
-        Q = Q.at[10].set(inputs.steer_torque_Nm - c * p.steering_damper.damping_Nms_per_rad * qd[10])
+        Q = Q.at[10].set(inputs.steer_torque_Nm
+                         - c * p.steering_damper.damping_Nms_per_rad * qd[10])
         Q = Q.at[11].set(-(p.fork.preload_N + p.fork.stiffness_N_per_m * q[11])
                          - c * p.fork.damping_Ns_per_m * qd[11])
         Q = Q.at[8].set(inputs.drive_torque_Nm)
+        if self.drive_reaction == "main_frame":
+            # wheel spin relative to the main frame is rear_spin_rate - swingarm_rate
+            Q = Q.at[7].add(-inputs.drive_torque_Nm)
         return Q
 
     def generalised_forces(self, q, nu, inputs, tyres=None):
@@ -374,9 +389,8 @@ class SELModel(eqx.Module):
             dist = y[n0 + nf + 4:n0 + nf + 6]
             road = lambda s: self.road(s, road_args)  # noqa: E731
             h_road, dh = jax.jvp(road, (dist,), (jnp.ones_like(dist),))
-            tyres_pre = self.tyre_forces(q, nu, lag, h_road, jnp.zeros(2))
-            speeds = jnp.stack([tyres_pre["rear"]["speed"], tyres_pre["front"]["speed"]])
-            tyres = self.tyre_forces(q, nu, lag, h_road, -dh * speeds)
+            tyres = self.tyre_forces(q, nu, lag, h_road, dh)
+            speeds = jnp.stack([tyres["rear"]["speed"], tyres["front"]["speed"]])
             dlag = []
             for w in ("rear", "front"):
                 tw = tyres[w]

@@ -1,0 +1,122 @@
+"""Steady-running equilibria (trim) of the SEL model by Newton's method (optimistix)."""
+
+import equinox as eqx
+import jax.numpy as jnp
+import optimistix as optx
+
+from .._errors import check
+from ..models import Inputs
+
+GIVEN = ("u", "roll")
+EXCLUDED = ("rear_distance", "front_distance")
+
+
+class Trim(eqx.Module):
+    """A trim point: the reduced state ``y`` (model layout, distances zero), the inputs that
+    hold it, and the final residual norm."""
+
+    y: jnp.ndarray
+    inputs: Inputs
+    residual: jnp.ndarray
+    state_names: tuple = eqx.field(static=True)
+
+    def __getitem__(self, name):
+        return self.y[self.state_names.index(name)]
+
+
+def _unknown_names(model):
+    return tuple(s for s in model.state_names if s not in GIVEN + EXCLUDED)
+
+
+def initial_guess(model, speed, roll=0.0):
+    """Physically informed starting point: tyres compressed by the static loads, wheels
+    rolling at V/R, swing arm at the paper's trim angle, yaw rate g tan(roll)/V."""
+    p = model.params
+    y = jnp.zeros(len(model.state_names))
+
+    def put(y, name, v):
+        return y.at[model.index(name)].set(v) if name in model.state_names else y
+
+    y = put(y, "u", speed)
+    y = put(y, "roll", roll)
+    y = put(y, "z", -0.009)
+    y = put(y, "swingarm_angle", 0.0794)
+    y = put(y, "fork", 0.005)
+    rr = p.rear_tyre.rim_radius_m + p.rear_tyre.crown_radius_m - 0.009
+    rf = p.front_tyre.rim_radius_m + p.front_tyre.crown_radius_m - 0.008
+    y = put(y, "rear_spin_rate", speed / rr)
+    y = put(y, "front_spin_rate", speed / rf)
+    y = put(y, "yaw_rate", p.gravity_m_s2 * jnp.tan(roll) / jnp.maximum(speed, 0.5))
+    if model.has_tyres and "z" in model.state_names and "pitch" in model.state_names:
+        y = _seat_on_tyres(model, y, roll)
+    return y
+
+
+def _seat_on_tyres(model, y, roll):
+    """Choose z and pitch so that each tyre is compressed by its static load / stiffness."""
+    import jax
+
+    from ._static import static_wheel_loads
+
+    p = model.params
+    n = 1.0 / jnp.cos(roll)
+    front, rear = static_wheel_loads(p, n)
+    target = jnp.stack([rear / p.rear_tyre.radial_stiffness_N_per_m,
+                        front / p.front_tyre.radial_stiffness_N_per_m])
+    iz, ip = model.index("z"), model.index("pitch")
+
+    def pens(zp):
+        yy = y.at[iz].set(zp[0]).at[ip].set(zp[1])
+        g = model.wheel_geometry(model.full_coordinates(yy))
+        return jnp.stack([g["rear"]["penetration"], g["front"]["penetration"]]) - target
+
+    zp = jnp.zeros(2)
+    for _ in range(4):  # the map is nearly linear: a few Newton steps are exact
+        zp = zp - jnp.linalg.solve(jax.jacfwd(pens)(zp), pens(zp))
+    return y.at[iz].set(zp[0]).at[ip].set(zp[1])
+
+
+def trim(model, speed, roll=0.0, inputs=None, y_guess=None, rtol=1e-12, atol=1e-12,
+         max_steps=60):
+    """Steady running at forward speed ``speed`` (m/s) and roll angle ``roll`` (rad).
+
+    Solves ``f(y, inputs) = 0`` for every reduced state except the distances (speed and roll
+    held), with the steering torque and the drive torque as the extra unknowns, the
+    actuator displacement ``inputs.da_m`` held. Newton (optimistix, implicit-function
+    derivatives).
+
+    Raises:
+        ValueError (eqx.error_if under jit): "trim did not converge at speed ..., roll ...,
+        final residual ...; try a closer `y_guess` (continuation from a neighbouring trim)".
+    """
+    inputs = Inputs() if inputs is None else inputs
+    names = _unknown_names(model)
+    idx = jnp.array([model.index(n) for n in names])
+    rows = jnp.array([i for i, n in enumerate(model.state_names) if n not in EXCLUDED])
+    y0 = initial_guess(model, speed, roll) if y_guess is None else jnp.asarray(y_guess)
+    y0 = y0.at[model.index("u")].set(speed).at[model.index("roll")].set(roll)
+    x0 = jnp.concatenate([y0[idx], jnp.stack([inputs.steer_torque_Nm * 1.0,
+                                              inputs.drive_torque_Nm * 1.0])])
+
+    def unpack(x):
+        y = y0.at[idx].set(x[:-2])
+        inp = eqx.tree_at(lambda i: (i.steer_torque_Nm, i.drive_torque_Nm), inputs,
+                          (x[-2], x[-1]))
+        return y, inp
+
+    def residual(x, args):
+        y, inp = unpack(x)
+        return model.vector_field(0.0, y, inp)[rows]
+
+    sol = optx.root_find(residual, optx.Newton(rtol=rtol, atol=atol), x0,
+                         max_steps=max_steps, throw=False)
+    y, inp = unpack(sol.value)
+    res = jnp.max(jnp.abs(residual(sol.value, None)))
+    y = check(
+        y,
+        ~(res < 1e-7),
+        "trim did not converge (max |residual| >= 1e-7 after Newton); try a closer "
+        "`y_guess` (continuation from a neighbouring trim) or check that the speed and "
+        "roll angle can be held by the tyres",
+    )
+    return Trim(y=y, inputs=inp, residual=res, state_names=model.state_names)
