@@ -5,6 +5,8 @@ from ._compensator_sim import simulate_compensator as simulate_compensator
 from ._freq import frequency_response as frequency_response
 from ._freq import magnitude_db as magnitude_db
 from ._freq import phase_deg_0_360 as phase_deg_0_360
+from ._linearise import Linearisation as Linearisation
+from ._linearise import linearise as linearise
 from ._simulate import Simulation as Simulation
 from ._simulate import simulate as simulate
 from ._static import calibrate_rear_free_length as calibrate_rear_free_length

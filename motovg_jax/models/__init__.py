@@ -1,5 +1,8 @@
 """Model assemblies on the multibody engine."""
 
+from ._benchmark import EIGENVALUES as BENCHMARK_EIGENVALUES
+from ._benchmark import benchmark_model as benchmark_model
+from ._benchmark import benchmark_parameters as benchmark_parameters
 from ._sel import COORDS as COORDS
 from ._sel import LOCKABLE as LOCKABLE
 from ._sel import SPEEDS as SPEEDS

@@ -286,7 +286,7 @@ class SELModel(eqx.Module):
             g, dg = geo[which], dgeo[which]
             vc = dg["centre"]
             speed = jnp.dot(vc, g["e_long"])
-            vref = jnp.sqrt(speed * speed + 0.01)  # smooth |V|, 0.1 m/s floor
+            vref = jnp.sqrt(speed * speed + 1e-4)  # smooth |V|, 0.01 m/s floor
             pen_rate = dg["penetration"] + road_slope[k] * speed
             damp = tyre.radial_damping_Ns_per_m * (1.0 if self.dissipation else 0.0)
             fz = normal_force(eqx.tree_at(lambda t: t.radial_damping_Ns_per_m, tyre, damp),
