@@ -1,6 +1,6 @@
 """Model assemblies on the multibody engine."""
 
-from ._benchmark import EIGENVALUES as BENCHMARK_EIGENVALUES
+from ._benchmark import BENCHMARK_EIGENVALUES as BENCHMARK_EIGENVALUES
 from ._benchmark import benchmark_model as benchmark_model
 from ._benchmark import benchmark_parameters as benchmark_parameters
 from ._sel import COORDS as COORDS

@@ -1,0 +1,153 @@
+"""Validation of the multibody engine and the SEL model (issue 3)."""
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import motovg_jax as mv
+from motovg_jax.analysis import linearise, simulate, trim
+from motovg_jax.models import BENCHMARK_EIGENVALUES, Inputs, SELModel, benchmark_model
+
+FREE_FLIGHT_STATE = {
+    "swingarm_angle": 0.1, "fork": 0.01, "twist": 0.002, "lean": 0.05, "steer": 0.1,
+    "z": 1.0, "roll": 0.2, "pitch": -0.1, "u": 10.0, "v": 1.0, "w": 2.0, "yaw_rate": 0.5,
+    "roll_rate": 1.0, "pitch_rate": -0.5, "lean_rate": 0.3, "swingarm_rate": 0.5,
+    "rear_spin_rate": 30.0, "twist_rate": 0.1, "steer_rate": -1.0, "fork_rate": 0.1,
+    "front_spin_rate": 35.0,
+}  # fmt: skip
+
+
+def _state(model, values):
+    y = jnp.zeros(len(model.state_names))
+    for k, v in values.items():
+        y = y.at[model.index(k)].set(v)
+    return y
+
+
+@pytest.fixture(scope="module")
+def calibrated(params):
+    return mv.calibrate_rear_free_length(params)[0]
+
+
+@pytest.fixture(scope="module")
+def jtrim():
+    return eqx.filter_jit(trim)
+
+
+@pytest.fixture(scope="module")
+def jlin():
+    return eqx.filter_jit(linearise)
+
+
+def test_energy_conserved_in_free_flight(params):
+    """No dissipation, tyres, aero or inputs: T + V constant to 1e-8 over 1 s."""
+    m = SELModel(params, tyre_model="none", aero=False, dissipation=False,
+                 rolling_resistance=False)
+    sim = simulate(m, _state(m, FREE_FLIGHT_STATE), 1.0, jnp.linspace(0, 1, 11),
+                   rtol=1e-11, atol=1e-12)
+
+    def energy(y):
+        q, nu = m.full_coordinates(y), m.full_speeds(y)
+        return m.kinetic_energy(q, nu) + m.potential_energy(q)
+
+    e = jax.vmap(energy)(sim.ys)
+    assert float((e.max() - e.min()) / jnp.abs(e[0])) < 1e-8
+    assert float(jnp.abs(sim["lean"] - sim["lean"][0]).max()) > 1e-3  # it did move
+
+
+def test_momenta_conserved_without_gravity(params):
+    p0 = mv.replace_values(params, {"environment.gravity": 0.0})
+    m = SELModel(p0, tyre_model="none", aero=False, dissipation=False,
+                 rolling_resistance=False, full_state=True)
+    y0 = _state(m, {**FREE_FLIGHT_STATE, "yaw": 0.3, "x": 1.0})
+    sim = simulate(m, y0, 1.0, jnp.linspace(0, 1, 6), rtol=1e-11, atol=1e-12)
+    lin, ang = jax.vmap(lambda y: m.momenta(m.full_coordinates(y), m.full_speeds(y)))(sim.ys)
+    assert float(jnp.abs(lin - lin[0:1]).max() / jnp.abs(lin[0]).max()) < 1e-8
+    assert float(jnp.abs(ang - ang[0:1]).max() / jnp.abs(ang[0]).max()) < 1e-8
+
+
+def test_static_loads(calibrated, jtrim):
+    """At rest the normal loads carry the weight and split as the moment balance of the
+    (deflected) body centres of mass about the contacts gives."""
+    m = SELModel(calibrated)
+    tr = jtrim(m, jnp.array(0.0), jnp.array(0.0), Inputs(da_m=0.015))
+    assert float(tr.residual) < 1e-9
+    q, nu = m.full_coordinates(tr.y), m.full_speeds(tr.y)
+    ty = m.tyre_forces(q, nu, tr.y[21:25], jnp.zeros(2), jnp.zeros(2))
+    mass, _ = m.masses_inertias()
+    _, P = m.kinematics(q)
+    w = float(jnp.sum(mass) * calibrated.gravity_m_s2)
+    fr, ff = float(ty["rear"]["Fz"]), float(ty["front"]["Fz"])
+    assert abs(fr + ff - w) < 1e-9 * w
+    xr, xf = float(ty["rear"]["point"][0]), float(ty["front"]["point"][0])
+    moment = float(jnp.sum(mass * calibrated.gravity_m_s2 * (P[:, 0] - xr)))
+    assert abs(ff * (xf - xr) - moment) < 1e-9 * abs(moment)
+
+
+def _blocks(lin):
+    in_plane = ("z", "pitch", "swingarm_angle", "fork", "u", "w", "pitch_rate",
+                "swingarm_rate", "rear_spin_rate", "fork_rate", "front_spin_rate")
+    i = [k for k, n in enumerate(lin.state_names) if n in in_plane]
+    o = [k for k, n in enumerate(lin.state_names) if n not in in_plane]
+    return np.asarray(lin.A), i, o
+
+
+@pytest.mark.parametrize("speed", [20.0, 75.0])
+def test_in_plane_out_of_plane_decoupling(calibrated, jtrim, jlin, speed):
+    m = SELModel(calibrated)
+    tr = jtrim(m, jnp.array(speed), jnp.array(0.0), Inputs(da_m=0.015))
+    A, i, o = _blocks(jlin(m, tr.y, tr.inputs))
+    norm = np.linalg.norm(A)
+    assert np.abs(A[np.ix_(i, o)]).max() < 1e-9 * norm
+    assert np.abs(A[np.ix_(o, i)]).max() < 1e-9 * norm
+    assert np.abs(A[np.ix_(o, o)]).max() > 1e-3 * norm  # the lateral block is not empty
+
+
+def _benchmark_errors(c, speeds, jtrim, jlin):
+    m = benchmark_model(c)
+    out = {}
+    for v in speeds:
+        tr = jtrim(m, jnp.array(float(v)), jnp.array(0.0))
+        ev = np.linalg.eigvals(np.asarray(jlin(m, tr.y, tr.inputs).A))
+        errs = []
+        for ref in BENCHMARK_EIGENVALUES[v]:
+            k = np.argmin(np.abs(ev - ref))
+            errs.append(abs(ev[k] - ref) / abs(ref))
+        out[v] = max(errs)
+    return out
+
+
+def test_benchmark_bicycle_eigenvalues(jtrim, jlin):
+    """Capsize, weave and castor of Meijaard et al. (2007) at 1..10 m/s within 0.5 % for the
+    stiffest tyres, and the error shrinks as the tyre stiffness grows."""
+    speeds = list(range(1, 11))
+    stiff = _benchmark_errors(1e5, speeds, jtrim, jlin)
+    assert max(stiff.values()) < 5e-3, stiff
+    soft = _benchmark_errors(1e3, [5, 10], jtrim, jlin)
+    assert soft[10] > 10 * stiff[10]  # convergence with growing stiffness
+
+
+def test_tyre_signs(params):
+    t = params.rear_tyre
+    _, fy, mz, kya = mv.forces.mf_mc(t, 1600.0, 0.0, 0.02, 0.0)
+    assert float(fy) > 0 and float(mz) < 0  # restoring force, aligning moment
+    assert abs(float(kya) - 21.5e3) < 0.1e3  # reference sheet sanity number
+    assert abs(float(mv.forces.relaxation_length(t, kya, 0.0)) - 0.21) < 0.005
+    _, fy, _, _ = mv.forces.mf_mc(t, 1600.0, 0.0, 0.0, 0.2)
+    assert float(fy) > 0  # camber thrust towards +e_lat for gamma > 0 (top leaning to +y)
+    fx, _, _, _ = mv.forces.mf_mc(t, 1600.0, 0.05, 0.0, 0.0)
+    assert float(fx) > 0
+
+
+@pytest.mark.parametrize("gamma", [0.0, 0.3, -0.6])
+def test_torus_contact_migration(gamma):
+    axle = jnp.array([0.0, jnp.cos(gamma), -jnp.sin(gamma)])  # top leaning to +y for gamma>0
+    g = mv.geometry.torus_contact(jnp.array([0.0, 0.0, 0.5]), axle, 0.2, 0.09)
+    assert abs(float(g["camber"]) - gamma) < 1e-14
+    knife = mv.geometry.torus_contact(jnp.array([0.0, 0.0, 0.5]), axle, 0.29, 0.0)
+    # the contact migrates by r_c sin(gamma) relative to a knife-edge wheel of equal radius
+    assert abs(float(g["point"][1] - knife["point"][1]) - 0.09 * np.sin(gamma)) < 1e-14
+    assert abs(float(g["point"][1]) + 0.2 * np.sin(gamma)) < 1e-14
+    assert abs(float(0.5 - g["point"][2]) - (0.2 * np.cos(gamma) + 0.09)) < 1e-14
