@@ -151,3 +151,84 @@ def test_torus_contact_migration(gamma):
     assert abs(float(g["point"][1] - knife["point"][1]) - 0.09 * np.sin(gamma)) < 1e-14
     assert abs(float(g["point"][1]) + 0.2 * np.sin(gamma)) < 1e-14
     assert abs(float(0.5 - g["point"][2]) - (0.2 * np.cos(gamma) + 0.09)) < 1e-14
+
+
+@pytest.fixture(scope="module")
+def sel(calibrated):
+    return SELModel(calibrated)
+
+
+@pytest.mark.parametrize("speed", [20.0, 50.0, 75.0])
+def test_trim_loops_hold_straight_running(sel, speed):
+    """From an approximate straight-running state (the trim solver's initial guess: static
+    tyre sinkage, wheels rolling at V/R, feed-forward drive torque from drag and rolling
+    resistance) the PI/PID trim loops hold speed
+    within 1 % and roll within 0.1 deg for 5 s. At 20 m/s a lateral kick (steer rate
+    0.05 rad/s) is added; at 50 and 75 m/s the start is upright, so roll stays zero by
+    symmetry: the wobble mode of the current parameter set is unstable there (docs/model.md)."""
+    from motovg_jax.analysis._trim import feedforward_drive_torque, initial_guess
+    from motovg_jax.control import TrimLoops
+
+    y0 = initial_guess(sel, speed, 0.0)
+    if speed == 20.0:
+        y0 = y0.at[sel.index("steer_rate")].set(0.05)
+    ctl = TrimLoops.for_model(sel, speed,
+                              drive_torque0_Nm=feedforward_drive_torque(sel, speed))
+    sim = simulate(sel, y0, 5.0, jnp.linspace(0, 5, 251), inputs=Inputs(da_m=0.015),
+                   controller=ctl, controller_state0=jnp.zeros(2), max_steps=100_000)
+    u, roll = np.asarray(sim["u"]), np.degrees(np.asarray(sim["roll"]))
+    assert np.abs(u / speed - 1).max() < 0.01
+    assert np.abs(roll).max() < 0.1
+    if speed == 20.0:
+        assert np.abs(roll).max() > 1e-2  # the kick did excite the lateral dynamics
+        assert np.abs(roll[-25:]).max() < 1e-3  # and the loops brought roll back
+
+
+def test_max_steps_error_is_clear(sel):
+    from motovg_jax.analysis._trim import initial_guess
+
+    with pytest.raises(Exception, match="maximum number of solver steps"):
+        simulate(sel, initial_guess(sel, 20.0), 1.0, max_steps=5).ys.block_until_ready()
+
+
+def test_batched_simulation_under_vmap(sel, jtrim):
+    tr = jtrim(sel, jnp.array(20.0), jnp.array(0.0), Inputs(da_m=0.015))
+    torques = jnp.array([1.0, -2.0])
+
+    def run(tq):
+        inp = eqx.tree_at(lambda i: i.steer_torque_Nm, tr.inputs, tq)
+        return simulate(sel, tr.y, 0.2, jnp.array([0.0, 0.2]), inputs=inp).ys[-1]
+
+    batch = eqx.filter_vmap(run)(torques)
+    single = run(torques[1])
+    assert np.allclose(batch[1], single, rtol=1e-6, atol=1e-9)
+    roll = batch[:, sel.index("roll")]
+    assert float(roll[0]) * float(roll[1]) < 0  # opposite torques, opposite roll
+
+
+def test_gradients_of_simulated_roll(calibrated, jtrim):
+    """d roll(0.5 s)/d{x of p21, front pKy1, main-frame mass} after a 3 N m steer-torque
+    step at 20 m/s, by forward-mode autodiff through diffrax, against central differences."""
+    import diffrax
+
+    m0 = SELModel(calibrated)
+    tr = jtrim(m0, jnp.array(20.0), jnp.array(0.0), Inputs(da_m=0.015))
+    inp = eqx.tree_at(lambda i: i.steer_torque_Nm, tr.inputs, jnp.array(3.0))
+    p = calibrated
+
+    def roll_at(th):
+        pp = eqx.tree_at(
+            lambda q: (q.points.p21, q.front_tyre.mf["pKy1"], q.bodies.main_frame.mass_kg),
+            p, (p.points.p21.at[0].set(th[0]), th[1], th[2]))
+        sim = simulate(SELModel(pp), tr.y, 0.5, jnp.array([0.0, 0.5]), inputs=inp,
+                       adjoint=diffrax.ForwardMode(), rtol=1e-10, atol=1e-12)
+        return sim.ys[-1, m0.index("roll")]
+
+    th = jnp.array([p.points.p21[0], p.front_tyre.mf["pKy1"], p.bodies.main_frame.mass_kg])
+    J = eqx.filter_jit(jax.jacfwd(roll_at))(th)
+    f = eqx.filter_jit(roll_at)
+    for i in range(3):
+        h = 1e-3 * abs(float(th[i]))
+        e = jnp.zeros(3).at[i].set(h)
+        fd = (float(f(th + e)) - float(f(th - e))) / (2 * h)
+        assert abs(float(J[i]) - fd) < 1e-4 * abs(fd), (i, float(J[i]), fd)

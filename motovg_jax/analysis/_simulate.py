@@ -47,6 +47,7 @@ def simulate(
     max_steps=200_000,
     dt0=1e-3,
     throw=True,
+    adjoint=None,
 ):
     """Integrate a model from ``y0`` at t = 0 to ``t1`` (s).
 
@@ -67,6 +68,9 @@ def simulate(
         controller: optional ``controller(t, y, c, inputs) -> (inputs_t, c_dot)`` with its
             own states ``c`` (initial ``controller_state0``), e.g. the trim loops.
         road_args: pytree passed to the model's road profile.
+        adjoint: a diffrax adjoint; default ``RecursiveCheckpointAdjoint`` (reverse mode,
+            ``jax.grad``); pass ``diffrax.ForwardMode()`` for ``jax.jvp``/``jax.jacfwd``,
+            the cheaper choice with a handful of parameters.
         throw: raise when the solver fails ("The maximum number of solver steps was
             reached. Try increasing `max_steps`."); with False, check ``num_steps``.
 
@@ -97,5 +101,6 @@ def simulate(
                                                   icoeff=0.4),
         max_steps=max_steps,
         throw=throw,
+        adjoint=diffrax.RecursiveCheckpointAdjoint() if adjoint is None else adjoint,
     )
     return Simulation(ts=sol.ts, ys=sol.ys, num_steps=sol.stats["num_steps"], state_names=names)

@@ -52,6 +52,18 @@ def initial_guess(model, speed, roll=0.0):
     return y
 
 
+def feedforward_drive_torque(model, speed):
+    """Drive torque (N m) that balances aerodynamic drag and rolling resistance at
+    ``speed`` (m/s) in straight running: a feed-forward estimate for trim loops."""
+    p = model.params
+    w = p.total_mass_kg * p.gravity_m_s2
+    drag = 0.5 * p.aero.air_density_kg_m3 * p.aero.drag_area_m2 * speed**2 if model.aero else 0.0
+    rr = 0.0
+    if model.rolling_resistance:
+        rr = (p.rear_tyre.rolling_c0 + p.rear_tyre.rolling_c2 * speed**2) * w
+    return (drag + rr) * (p.rear_tyre.rim_radius_m + p.rear_tyre.crown_radius_m)
+
+
 def _seat_on_tyres(model, y, roll):
     """Choose z and pitch so that each tyre is compressed by its static load / stiffness."""
     import jax
@@ -95,8 +107,9 @@ def trim(model, speed, roll=0.0, inputs=None, y_guess=None, rtol=1e-12, atol=1e-
     rows = jnp.array([i for i, n in enumerate(model.state_names) if n not in EXCLUDED])
     y0 = initial_guess(model, speed, roll) if y_guess is None else jnp.asarray(y_guess)
     y0 = y0.at[model.index("u")].set(speed).at[model.index("roll")].set(roll)
-    x0 = jnp.concatenate([y0[idx], jnp.stack([inputs.steer_torque_Nm * 1.0,
-                                              inputs.drive_torque_Nm * 1.0])])
+    td0 = jnp.where(inputs.drive_torque_Nm == 0, feedforward_drive_torque(model, speed),
+                    inputs.drive_torque_Nm)
+    x0 = jnp.concatenate([y0[idx], jnp.stack([inputs.steer_torque_Nm * 1.0, td0 * 1.0])])
 
     def unpack(x):
         y = y0.at[idx].set(x[:-2])

@@ -12,3 +12,4 @@ from ._compensator import linear_compensator_ss as linear_compensator_ss
 from ._compensator import linearise_compensator as linearise_compensator
 from ._compensator import smooth_saturation as smooth_saturation
 from ._compensator import smooth_saturation_eq9 as smooth_saturation_eq9
+from ._trim_loops import TrimLoops as TrimLoops
