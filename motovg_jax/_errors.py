@@ -14,6 +14,20 @@ def is_concrete(*xs) -> bool:
     return not any(isinstance(x, jax.core.Tracer) for x in leaves)
 
 
+#: How traced checks fail: "default" (equinox's EQX_ON_ERROR, normally raise) or "nan"
+#: (return NaN, no host callback: programs stay cacheable by the persistent compilation
+#: cache; the caller must then check results for NaN). Set with set_traced_checks().
+_ON_ERROR = "default"
+
+
+def set_traced_checks(mode: str):
+    """``"raise"`` (default) or ``"nan"``: how ``check`` behaves under tracing."""
+    global _ON_ERROR
+    if mode not in ("raise", "nan"):
+        raise ValueError(f"`mode` must be 'raise' or 'nan', got {mode!r}")
+    _ON_ERROR = "default" if mode == "raise" else "nan"
+
+
 def check(x, bad, msg: str):
     """Return ``x``, raising ``msg`` where ``bad`` holds.
 
@@ -24,4 +38,4 @@ def check(x, bad, msg: str):
         if bool(np.any(np.asarray(bad))):
             raise ValueError(msg)
         return x
-    return eqx.error_if(x, jnp.any(bad), msg)
+    return eqx.error_if(x, jnp.any(bad), msg, on_error=_ON_ERROR)

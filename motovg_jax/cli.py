@@ -109,6 +109,109 @@ def cmd_compensator(args):
     _emit(args, out, text)
 
 
+def cmd_simulate(args):
+    import time
+
+    import equinox as eqx
+    import jax.numpy as jnp
+    import numpy as np
+
+    from . import calibrate_rear_free_length
+    from .analysis import simulate, trim
+    from .analysis._trim import initial_guess
+    from .control import TrimLoops
+    from .models import Inputs, SELModel
+
+    if not 0.0 <= args.speed <= 100.0 or args.speed < 5.0:
+        raise ValueError(f"`--speed` must lie in [5, 100] m/s, got {args.speed}")
+    if not -60.0 <= args.roll <= 60.0:
+        raise ValueError(f"`--roll` must lie in [-60, 60] deg, got {args.roll}")
+    if not 0.0 < args.duration <= 60.0:
+        raise ValueError(f"`--duration` must lie in (0, 60] s, got {args.duration}")
+    from ._errors import set_traced_checks
+
+    set_traced_checks("nan")  # no host callbacks: the compiled programs are cacheable
+    params, _ = calibrate_rear_free_length(_params(args))
+    model = SELModel(params)
+    inputs = Inputs(da_m=args.da0)
+    jtrim = eqx.filter_jit(lambda m, v, r, i, g: trim(m, v, r, i, y_guess=g,
+                                                      check_result=False))
+    roll = np.deg2rad(args.roll)
+    t0 = time.time()
+    tr = jtrim(model, jnp.array(args.speed), jnp.array(0.0), inputs,
+               initial_guess(model, args.speed, 0.0))
+    t_trim = time.time() - t0
+    n_steps = int(np.ceil(abs(roll) / 0.05))
+    for k in range(1, n_steps + 1):  # continuation in roll, 0.05 rad at a time
+        tr = jtrim(model, jnp.array(args.speed), jnp.array(roll * k / n_steps), inputs, tr.y)
+    res = float(tr.residual)
+    trimmed = res < 1e-7
+    if not trimmed:
+        print(f"motovg simulate: warning: trim did not converge (residual {res:.3g}); "
+              "starting from the approximate state", file=sys.stderr)
+    ctl = TrimLoops.for_model(model, args.speed, roll,
+                              drive_torque0_Nm=tr.inputs.drive_torque_Nm,
+                              steer_torque0_Nm=tr.inputs.steer_torque_Nm)
+    ts = jnp.linspace(0.0, args.duration, int(args.duration * args.rate) + 1)
+    sim = simulate(model, tr.y, args.duration, ts, inputs=tr.inputs, controller=ctl,
+                   controller_state0=jnp.zeros(2), throw=False, max_steps=args.max_steps)
+    steps = int(sim.num_steps)
+    wall = time.time() - t0
+    if steps >= args.max_steps or not np.all(np.isfinite(np.asarray(sim.ys))):
+        raise ValueError(f"simulation failed after {steps} steps (max_steps "
+                         f"{args.max_steps}); try --max-steps larger or a shorter --duration")
+    cols = {"t_s": np.asarray(sim.ts)}
+    cols.update({n: np.asarray(sim[n]) for n in sim.state_names})
+    out = Path(args.out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    if out.suffix == ".csv":
+        np.savetxt(out, np.column_stack(list(cols.values())), delimiter=",",
+                   header=",".join(cols), comments="")
+    else:
+        np.savez(out, **cols)
+    u, r = cols["u"], np.rad2deg(cols["roll"])
+    summary = {
+        "file": str(out), "speed_m_s": args.speed, "roll_deg": args.roll,
+        "duration_s": args.duration, "trim_residual": res, "trimmed": trimmed,
+        "solver_steps": steps, "wall_s": wall, "first_trim_wall_s": t_trim,
+        "speed_final_m_s": float(u[-1]),
+        "speed_max_rel_dev": float(np.abs(u / args.speed - 1).max()),
+        "roll_final_deg": float(r[-1]),
+        "roll_max_abs_dev_deg": float(np.abs(r - args.roll).max()),
+        "yaw_rate_final_rad_s": float(cols["yaw_rate"][-1]),
+        "swingarm_angle_final_rad": float(cols["swingarm_angle"][-1]),
+    }  # fmt: skip
+    if args.plot:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+
+        chans = [("u", "speed (m/s)", 1), ("roll", "roll (deg)", 57.29577951308232),
+                 ("steer", "steer (deg)", 57.29577951308232),
+                 ("yaw_rate", "yaw rate (deg/s)", 57.29577951308232),
+                 ("swingarm_angle", "swing-arm θ (rad)", 1), ("fork", "fork (m)", 1)]
+        fig, axs = plt.subplots(3, 2, figsize=(9, 7), sharex=True)
+        for ax, (n, lab, sc) in zip(axs.ravel(), chans, strict=True):
+            yv = cols[n] * sc
+            ax.plot(cols["t_s"], yv)
+            mid, half = 0.5 * (yv.max() + yv.min()), 0.5 * (yv.max() - yv.min())
+            half = max(half, 1e-3 * max(abs(mid), 1e-3))  # do not magnify solver noise
+            ax.set_ylim(mid - 1.2 * half, mid + 1.2 * half)
+            ax.ticklabel_format(axis="y", useOffset=False)
+            ax.set_ylabel(lab)
+            ax.grid(alpha=0.3)
+        for ax in axs[-1]:
+            ax.set_xlabel("t (s)")
+        fig.suptitle(f"motovg simulate: {args.speed} m/s, {args.roll} deg, trim loops on")
+        fig.tight_layout()
+        png = out.with_suffix(".png")
+        fig.savefig(png, dpi=110)
+        summary["plot"] = str(png)
+    text = "\n".join(f"{k:26s} {v}" for k, v in summary.items())
+    _emit(args, summary, text)
+
+
 def cmd_reproduce(args):
     from .reproduce import reproduce
 
@@ -144,6 +247,19 @@ def build_parser():
     cp.add_argument("--da0", type=float, default=0.015, help="offset, m")
     cp.add_argument("--json", action="store_true")
     cp.set_defaults(fn=cmd_compensator)
+
+    sm = sub.add_parser("simulate", help="nonlinear simulation held by the trim loops")
+    sm.add_argument("--speed", type=float, required=True, help="forward speed, m/s")
+    sm.add_argument("--roll", type=float, default=0.0, help="roll angle, deg")
+    sm.add_argument("--duration", type=float, default=5.0, help="s")
+    sm.add_argument("--out", type=Path, required=True, help="output .npz or .csv")
+    sm.add_argument("--da0", type=float, default=0.015, help="actuator offset, m")
+    sm.add_argument("--rate", type=float, default=200.0, help="samples per second")
+    sm.add_argument("--max-steps", type=int, default=200_000)
+    sm.add_argument("--params", type=Path, default=None, help="parameter TOML file")
+    sm.add_argument("--plot", action="store_true", help="also write a PNG of main channels")
+    sm.add_argument("--json", action="store_true")
+    sm.set_defaults(fn=cmd_simulate)
 
     rp = sub.add_parser("reproduce", help="run every figure study and the summary table")
     rp.add_argument("--out", type=Path, default=Path("results"))

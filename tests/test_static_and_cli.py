@@ -92,3 +92,18 @@ def test_reproduce_writes_figures_and_summary(tmp_path, capsys):
         for ext in ("png", "json", "csv"):
             assert (tmp_path / f"{stem}.{ext}").stat().st_size > 0
     assert (tmp_path / "summary.md").read_text().count("|") > 40
+
+
+@pytest.mark.timeout(900)
+def test_cli_simulate(tmp_path, capsys):
+    out = tmp_path / "sim.npz"
+    rc = main(["simulate", "--speed", "20", "--roll", "5", "--duration", "0.5", "--out",
+               str(out), "--plot", "--json"])
+    assert rc == 0
+    d = json.loads(capsys.readouterr().out)
+    assert d["trimmed"] and d["trim_residual"] < 1e-7
+    assert abs(d["roll_final_deg"] - 5.0) < 0.1 and d["speed_max_rel_dev"] < 0.01
+    data = np.load(out)
+    assert {"t_s", "roll", "steer", "yaw_rate", "swingarm_angle"} <= set(data.files)
+    assert (tmp_path / "sim.png").stat().st_size > 0
+    assert main(["simulate", "--speed", "2", "--out", str(out)]) == 2

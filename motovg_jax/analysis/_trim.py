@@ -89,13 +89,16 @@ def _seat_on_tyres(model, y, roll):
 
 
 def trim(model, speed, roll=0.0, inputs=None, y_guess=None, rtol=1e-12, atol=1e-12,
-         max_steps=60):
+         max_steps=60, check_result=True):
     """Steady running at forward speed ``speed`` (m/s) and roll angle ``roll`` (rad).
 
     Solves ``f(y, inputs) = 0`` for every reduced state except the distances (speed and roll
     held), with the steering torque and the drive torque as the extra unknowns, the
     actuator displacement ``inputs.da_m`` held. Newton (optimistix, implicit-function
     derivatives).
+
+    With ``check_result=False`` no error is raised (the caller inspects ``residual``); the
+    compiled program then stays cacheable by JAX's persistent compilation cache.
 
     Raises:
         ValueError (eqx.error_if under jit): "trim did not converge at speed ..., roll ...,
@@ -125,6 +128,8 @@ def trim(model, speed, roll=0.0, inputs=None, y_guess=None, rtol=1e-12, atol=1e-
                          max_steps=max_steps, throw=False)
     y, inp = unpack(sol.value)
     res = jnp.max(jnp.abs(residual(sol.value, None)))
+    if not check_result:
+        return Trim(y=y, inputs=inp, residual=res, state_names=model.state_names)
     y = check(
         y,
         ~(res < 1e-7),
