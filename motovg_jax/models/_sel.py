@@ -348,7 +348,9 @@ class SELModel(eqx.Module):
             Q = Q.at[7].add(-inputs.drive_torque_Nm)
         return Q
 
-    def generalised_forces(self, q, nu, inputs, tyres=None):
+    def generalised_forces(self, q, nu, inputs, tyres=None, partials=None):
+        """Generalised active forces (13,). With ``partials`` (from the mass-matrix pass)
+        they are assembled from the partial velocities; without, by virtual power."""
         p = self.params
         m, _ = self.masses_inertias()
         R, P = self.kinematics(q)
@@ -370,6 +372,9 @@ class SELModel(eqx.Module):
                 pf.append((t["body"], t["point"], t["force"]))
                 bm.append((t["body"], t["moment"]))
         Qc = self.coordinate_forces(q, nu, inputs)
+        if partials is not None:
+            W = jax.jacfwd(self.qdot, argnums=1)(q, nu)
+            return mb.generalised_forces_from_partials(partials, P, pf, bm, Qc, W)
         return mb.generalised_forces(self.kinematics, self.qdot, q, nu, pf, bm, Qc)
 
     # ------------------------------------------------------------ vector field
@@ -380,7 +385,8 @@ class SELModel(eqx.Module):
         nu = self.full_speeds(y)
         S = self._selection()
         m, inertia = self.masses_inertias()
-        M, h = mb.mass_matrix_and_bias(self.kinematics, self.qdot, m, inertia, q, nu)
+        M, h, partials = mb.mass_matrix_and_bias(self.kinematics, self.qdot, m, inertia, q, nu,
+                                                 return_partials=True)
         n0, nf = len(self.position_states), len(self.free_speeds)
         tyres = None
         extra = []
@@ -397,7 +403,7 @@ class SELModel(eqx.Module):
                 rate = tw["vref"] / tw["sigma"]
                 dlag += [(tw["Fy_ss"] - tw["Fy"]) * rate, (tw["Mz_ss"] - tw["Mz"]) * rate]
             extra = [jnp.stack(dlag), speeds]
-        Q = self.generalised_forces(q, nu, inputs, tyres)
+        Q = self.generalised_forces(q, nu, inputs, tyres, partials)
         nud = jnp.linalg.solve(S.T @ M @ S, S.T @ (Q - h))
         qd = self.qdot(q, nu)
         pos_d = jnp.stack([qd[COORDS.index(c)] for c in self.position_states])

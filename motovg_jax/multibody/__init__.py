@@ -10,3 +10,4 @@ from ._kane import rot_x as rot_x
 from ._kane import rot_y as rot_y
 from ._kane import rot_z as rot_z
 from ._kane import vee as vee
+from ._kane import generalised_forces_from_partials as generalised_forces_from_partials

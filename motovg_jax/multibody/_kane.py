@@ -65,8 +65,12 @@ def body_velocities(kinematics, qdot, q, nu):
     return pd, omega
 
 
-def mass_matrix_and_bias(kinematics, qdot, masses, inertias, q, nu):
-    """``M(q)`` (n, n) and velocity-product terms ``h(q, nu)`` (n,) of Kane's equations."""
+def mass_matrix_and_bias(kinematics, qdot, masses, inertias, q, nu, return_partials=False):
+    """``M(q)`` (n, n) and velocity-product terms ``h(q, nu)`` (n,) of Kane's equations.
+
+    With ``return_partials`` also the partial velocities ``(Jv, Jw)`` (nb, 3, n), which
+    :func:`generalised_forces_from_partials` reuses.
+    """
     def vel(q_, nu_):
         return body_velocities(kinematics, qdot, q_, nu_)
 
@@ -80,7 +84,31 @@ def mass_matrix_and_bias(kinematics, qdot, masses, inertias, q, nu):
     Iww = jnp.einsum("bij,bj->bi", Iw, w)
     gyro = jnp.einsum("bij,bj->bi", Iw, aw) + jnp.cross(w, Iww)
     h = jnp.einsum("bin,b,bi->n", Jv, masses, av) + jnp.einsum("bin,bi->n", Jw, gyro)
+    if return_partials:
+        return M, h, (Jv, Jw)
     return M, h
+
+
+def generalised_forces_from_partials(partials, com, point_forces, body_moments, coord_forces,
+                                     qdot_map):
+    """Generalised active forces ``Q = sum_b Jv_b^T F_b + Jw_b^T M_b + W^T Q_c`` from the
+    partial velocities, with each body's applied forces reduced to a resultant at its
+    centre of mass (``F_b``) and a moment about it (``M_b``). Same result as
+    :func:`generalised_forces` (tested), without a reverse-mode pass.
+
+    ``qdot_map``: the (n_q, n) matrix W of q_dot = W nu.
+    """
+    Jv, Jw = partials
+    nb = Jv.shape[0]
+    F = jnp.zeros((nb, 3))
+    Mo = jnp.zeros((nb, 3))
+    for b, x, f in point_forces:
+        F = F.at[b].add(f)
+        Mo = Mo.at[b].add(jnp.cross(x - com[b], f))
+    for b, m in body_moments:
+        Mo = Mo.at[b].add(m)
+    return (jnp.einsum("bin,bi->n", Jv, F) + jnp.einsum("bin,bi->n", Jw, Mo)
+            + qdot_map.T @ coord_forces)
 
 
 def kinetic_energy(kinematics, qdot, masses, inertias, q, nu):
