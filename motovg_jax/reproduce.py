@@ -157,7 +157,23 @@ def run_fig7(out_dir, comp=None):
             "K_peak_db": float(20 * jnp.log10(jnp.abs(peak)))}
 
 
-STUDIES = {"fig3": run_fig3, "fig4": run_fig4, "fig5": run_fig5, "fig7": run_fig7}
+def run_benchmark_bicycle(out_dir):
+    """The benchmark bicycle on the SEL engine: eigenvalue errors vs Meijaard et al. 2007."""
+    from .analysis import benchmark_bicycle_errors, benchmark_table
+
+    rows = benchmark_bicycle_errors()
+    table = benchmark_table(rows)
+    out = Path(out_dir)
+    _write(out, "benchmark_bicycle", {"rows": rows})
+    (out / "benchmark_bicycle.md").write_text(table)
+    stiff = [r for r in rows if r["stiffness_per_rad"] == max(x["stiffness_per_rad"]
+                                                               for x in rows)]
+    worst = max(max(r[f"{n}_rel_err"] for n in ("capsize", "weave", "castor")) for r in stiff)
+    return {"benchmark_table": table, "benchmark_worst_rel_err": worst}
+
+
+STUDIES = {"fig3": run_fig3, "fig4": run_fig4, "fig5": run_fig5, "fig7": run_fig7,
+           "benchmark_bicycle": run_benchmark_bicycle}
 
 
 def _row(name, ours, paper_key, unit, tol_rel=None, note=""):
@@ -192,6 +208,14 @@ def summary_rows(res: dict, params=None) -> list[dict]:
         _row("max abs Fa static, theta 0..0.2, abs da <= 30 mm", res["fa_max_abs_N"], "fa_range_N",
              "N", None, "Fig. 5's axis limit, only an order-of-magnitude check"),
     ]
+    if "benchmark_worst_rel_err" in res:
+        w = res["benchmark_worst_rel_err"]
+        rows.append({"quantity": "benchmark bicycle eigenvalues 1-10 m/s, worst rel. error "
+                     "(C = 1e5)", "ours": w, "paper": 0.0, "unit": "1", "diff": w,
+                     "rel_diff_pct": None, "tolerance_pct": 0.5,
+                     "verdict": "holds" if w < 5e-3 else "does not hold",
+                     "paper_source": "Meijaard et al. 2007 Table 2 (engine validation)",
+                     "note": "benchmark_bicycle.md"})
     rows.append({"quantity": "nominal swing-arm angle (p11->p7 below x)", "ours": th0,
                  "paper": None, "unit": "rad", "diff": None, "rel_diff_pct": None,
                  "verdict": "", "paper_source": "reference sheet: 0.1158", "note": ""})

@@ -8,7 +8,7 @@ import pytest
 
 import motovg_jax as mv
 from motovg_jax.analysis import linearise, simulate, trim
-from motovg_jax.models import BENCHMARK_EIGENVALUES, Inputs, SELModel, benchmark_model
+from motovg_jax.models import Inputs, SELModel
 
 FREE_FLIGHT_STATE = {
     "swingarm_angle": 0.1, "fork": 0.01, "twist": 0.002, "lean": 0.05, "steer": 0.1,
@@ -105,28 +105,20 @@ def test_in_plane_out_of_plane_decoupling(calibrated, jtrim, jlin, speed):
     assert np.abs(A[np.ix_(o, o)]).max() > 1e-3 * norm  # the lateral block is not empty
 
 
-def _benchmark_errors(c, speeds, jtrim, jlin):
-    m = benchmark_model(c)
-    out = {}
-    for v in speeds:
-        tr = jtrim(m, jnp.array(float(v)), jnp.array(0.0))
-        ev = np.linalg.eigvals(np.asarray(jlin(m, tr.y, tr.inputs).A))
-        errs = []
-        for ref in BENCHMARK_EIGENVALUES[v]:
-            k = np.argmin(np.abs(ev - ref))
-            errs.append(abs(ev[k] - ref) / abs(ref))
-        out[v] = max(errs)
-    return out
-
-
-def test_benchmark_bicycle_eigenvalues(jtrim, jlin):
+def test_benchmark_bicycle_eigenvalues():
     """Capsize, weave and castor of Meijaard et al. (2007) at 1..10 m/s within 0.5 % for the
     stiffest tyres, and the error shrinks as the tyre stiffness grows."""
-    speeds = list(range(1, 11))
-    stiff = _benchmark_errors(1e5, speeds, jtrim, jlin)
-    assert max(stiff.values()) < 5e-3, stiff
-    soft = _benchmark_errors(1e3, [5, 10], jtrim, jlin)
-    assert soft[10] > 10 * stiff[10]  # convergence with growing stiffness
+    from motovg_jax.analysis import benchmark_bicycle_errors
+
+    def worst(rows, v=None):
+        return max(r[f"{n}_rel_err"] for r in rows for n in ("capsize", "weave", "castor")
+                   if v is None or r["speed_m_s"] == v)
+
+    stiff = benchmark_bicycle_errors((1e5,), range(1, 11))
+    assert worst(stiff) < 5e-3
+    assert all(r["trim_residual"] < 1e-7 for r in stiff)  # the trim convergence criterion
+    soft = benchmark_bicycle_errors((1e3,), [10])
+    assert worst(soft, 10) > 10 * worst(stiff, 10)  # convergence with growing stiffness
 
 
 def test_tyre_signs(params):

@@ -16,3 +16,5 @@ from ._sweeps import compensator_bode as compensator_bode
 from ._sweeps import suspension_grid as suspension_grid
 from ._trim import Trim as Trim
 from ._trim import trim as trim
+from ._validation import benchmark_bicycle_errors as benchmark_bicycle_errors
+from ._validation import benchmark_table as benchmark_table
