@@ -110,15 +110,23 @@ def cmd_compensator(args):
 
 
 def cmd_simulate(args):
+    from ._errors import set_traced_checks
+
+    set_traced_checks("nan")  # no host callbacks: the compiled programs are cacheable
+    try:
+        _simulate(args)
+    finally:
+        set_traced_checks("raise")
+
+
+def _simulate(args):
     import time
 
-    import equinox as eqx
     import jax.numpy as jnp
     import numpy as np
 
     from . import calibrate_rear_free_length
-    from .analysis import simulate, trim
-    from .analysis._trim import initial_guess
+    from .analysis import simulate, trim_continuation
     from .control import TrimLoops
     from .models import Inputs, SELModel
 
@@ -128,22 +136,13 @@ def cmd_simulate(args):
         raise ValueError(f"`--roll` must lie in [-60, 60] deg, got {args.roll}")
     if not 0.0 < args.duration <= 60.0:
         raise ValueError(f"`--duration` must lie in (0, 60] s, got {args.duration}")
-    from ._errors import set_traced_checks
-
-    set_traced_checks("nan")  # no host callbacks: the compiled programs are cacheable
     params, _ = calibrate_rear_free_length(_params(args))
     model = SELModel(params)
     inputs = Inputs(da_m=args.da0)
-    jtrim = eqx.filter_jit(lambda m, v, r, i, g: trim(m, v, r, i, y_guess=g,
-                                                      check_result=False))
     roll = np.deg2rad(args.roll)
     t0 = time.time()
-    tr = jtrim(model, jnp.array(args.speed), jnp.array(0.0), inputs,
-               initial_guess(model, args.speed, 0.0))
+    tr = trim_continuation(model, args.speed, roll, inputs, check_result=False)
     t_trim = time.time() - t0
-    n_steps = int(np.ceil(abs(roll) / 0.05))
-    for k in range(1, n_steps + 1):  # continuation in roll, 0.05 rad at a time
-        tr = jtrim(model, jnp.array(args.speed), jnp.array(roll * k / n_steps), inputs, tr.y)
     res = float(tr.residual)
     trimmed = res < 1e-7
     if not trimmed:
@@ -173,7 +172,7 @@ def cmd_simulate(args):
     summary = {
         "file": str(out), "speed_m_s": args.speed, "roll_deg": args.roll,
         "duration_s": args.duration, "trim_residual": res, "trimmed": trimmed,
-        "solver_steps": steps, "wall_s": wall, "first_trim_wall_s": t_trim,
+        "solver_steps": steps, "wall_s": wall, "trim_wall_s": t_trim,
         "speed_final_m_s": float(u[-1]),
         "speed_max_rel_dev": float(np.abs(u / args.speed - 1).max()),
         "roll_final_deg": float(r[-1]),

@@ -224,3 +224,23 @@ def test_gradients_of_simulated_roll(calibrated, jtrim):
         e = jnp.zeros(3).at[i].set(h)
         fd = (float(f(th + e)) - float(f(th - e))) / (2 * h)
         assert abs(float(J[i]) - fd) < 1e-4 * abs(fd), (i, float(J[i]), fd)
+
+
+@pytest.mark.timeout(900)
+def test_free_length_calibration_against_full_trim(sel):
+    """The full-trim calibration puts theta at 0.0794 rad at 75 m/s, 15 deg, da = 15 mm,
+    and its implicit-function derivative d theta / d free length matches central
+    differences of two independent trims."""
+    from motovg_jax.analysis import calibrate_free_length_trim, trim_continuation
+
+    cal, info = calibrate_free_length_trim(sel)
+    assert abs(info["theta_rad"] - 0.0794) < 1e-9
+    assert 0.32 < info["free_length_m"] < 0.36
+    roll, h = np.deg2rad(15.0), 1e-5
+    th = []
+    for dl in (h, -h):
+        mm = eqx.tree_at(lambda q: q.params.rear_unit.free_length_m, cal,
+                         cal.params.rear_unit.free_length_m + dl)
+        th.append(float(trim_continuation(mm, 75.0, roll, Inputs(da_m=0.015))["swingarm_angle"]))
+    fd = (th[0] - th[1]) / (2 * h)
+    assert abs(fd - info["dtheta_dfree_length_rad_per_m"]) < 1e-5 * abs(fd)

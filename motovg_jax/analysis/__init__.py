@@ -15,6 +15,8 @@ from ._static import static_wheel_loads as static_wheel_loads
 from ._sweeps import compensator_bode as compensator_bode
 from ._sweeps import suspension_grid as suspension_grid
 from ._trim import Trim as Trim
+from ._trim import calibrate_free_length_trim as calibrate_free_length_trim
 from ._trim import trim as trim
+from ._trim import trim_continuation as trim_continuation
 from ._validation import benchmark_bicycle_errors as benchmark_bicycle_errors
 from ._validation import benchmark_table as benchmark_table

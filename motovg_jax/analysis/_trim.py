@@ -138,3 +138,74 @@ def trim(model, speed, roll=0.0, inputs=None, y_guess=None, rtol=1e-12, atol=1e-
         "roll angle can be held by the tyres",
     )
     return Trim(y=y, inputs=inp, residual=res, state_names=model.state_names)
+
+
+def trim_continuation(model, speed, roll, inputs=None, n_steps=None, check_result=True):
+    """Trim at ``roll`` by continuation from upright in steps of at most 0.05 rad."""
+    import numpy as np
+
+    inputs = Inputs() if inputs is None else inputs
+    n = int(np.ceil(abs(float(roll)) / 0.05)) if n_steps is None else n_steps
+    jt = _JIT_TRIM
+    tr = jt(model, jnp.asarray(speed, dtype=jnp.float64), jnp.array(0.0), inputs,
+            initial_guess(model, speed, 0.0))
+    for k in range(1, n + 1):
+        tr = jt(model, jnp.asarray(speed, dtype=jnp.float64),
+                jnp.asarray(float(roll) * k / n), inputs, tr.y)
+    if check_result and not float(tr.residual) < 1e-7:
+        raise ValueError(
+            f"trim did not converge at speed {float(speed)} m/s, roll {float(roll)} rad: final "
+            f"residual {float(tr.residual):.3g}; try more continuation steps (`n_steps`)"
+        )
+    return tr
+
+
+_JIT_TRIM = eqx.filter_jit(
+    lambda m, v, r, i, g: trim(m, v, r, i, y_guess=g, check_result=False)
+)
+
+
+def calibrate_free_length_trim(model, speed=75.0, roll=None, da_m=0.015, theta_rad=0.0794,
+                               max_iter=8):
+    """Rear-unit free length (m) that puts the *full steady-cornering trim* at the paper's
+    swing-arm angle (default theta = 0.0794 rad at 75 m/s, 15 deg, da = 15 mm).
+
+    Newton on the free length, with d theta / d free_length from the implicit-function
+    derivative of the trim (jax.grad through optimistix). Only the free length is fitted;
+    everything else is held out. Returns ``(calibrated_model, info)``.
+    """
+    import jax
+    import numpy as np
+
+    roll = float(np.deg2rad(15.0)) if roll is None else float(roll)
+    inputs = Inputs(da_m=da_m)
+    tr = trim_continuation(model, speed, roll, inputs)
+
+    @eqx.filter_jit
+    def theta_of(L, guess):
+        mm = eqx.tree_at(lambda q: q.params.rear_unit.free_length_m, model, L)
+        t = trim(mm, jnp.asarray(speed, dtype=jnp.float64), jnp.asarray(roll), inputs,
+                 y_guess=guess, check_result=False)
+        return t["swingarm_angle"]
+
+    vg = eqx.filter_jit(jax.value_and_grad(theta_of))
+    L = model.params.rear_unit.free_length_m
+    history = []
+    for _ in range(max_iter):
+        th, d = vg(L, tr.y)
+        history.append((float(L), float(th), float(d)))
+        if abs(float(th) - theta_rad) < 1e-12:
+            break
+        L = L - (th - theta_rad) / d
+    else:
+        raise ValueError(
+            f"calibrate_free_length_trim: no convergence in {max_iter} Newton steps "
+            f"(theta {float(th):.6g} rad, target {theta_rad}); check the trim condition"
+        )
+    cal = eqx.tree_at(lambda q: q.params.rear_unit.free_length_m, model, L)
+    final = trim_continuation(cal, speed, roll, inputs)
+    info = {"free_length_m": float(L), "theta_rad": float(final["swingarm_angle"]),
+            "dtheta_dfree_length_rad_per_m": history[-1][2], "newton_history": history,
+            "speed_m_s": float(speed), "roll_rad": roll, "da_m": float(da_m),
+            "trim_residual": float(final.residual)}
+    return cal, info
