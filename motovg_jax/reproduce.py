@@ -12,7 +12,7 @@ from pathlib import Path
 import jax.numpy as jnp
 import numpy as np
 
-from .analysis import calibrate_rear_free_length, compensator_bode, suspension_grid
+from .analysis import calibrate_rear_free_length, compensator_bode, suspension_grid  # noqa: I001
 from .control import CompensatorParams, compensator_frequency_response
 from .geometry import leverage_ratio, spring_length, swingarm_angle_nominal
 from .params import default_parameters
@@ -172,8 +172,94 @@ def run_benchmark_bicycle(out_dir):
     return {"benchmark_table": table, "benchmark_worst_rel_err": worst}
 
 
+def _band(e, lo, hi):
+    s = [x for x in e if np.isfinite(x) and lo < x.imag < hi]
+    return max(s, key=lambda x: x.real) if s else complex("nan")
+
+
+def run_fig9(out_dir, params=None, n_speeds=35):
+    """Fig. 9 (preliminary): root loci 7 -> 75 m/s at 15 deg, nominal (x) and with the linear
+    compensator K(s) (o); the rear free length calibrated against the full trim (theta =
+    0.0794 rad at 75 m/s, 15 deg, da = 15 mm); weave/wobble picked by frequency band and
+    participation (named mode tracking is issue 4)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from .analysis import (
+        calibrate_free_length_trim,
+        da_to_yaw_rate,
+        phase_needed_at_mode,
+        select_mode,
+        speed_sweep,
+    )
+    from .models import SELModel
+
+    params = default_parameters() if params is None else params
+    model, cal = calibrate_free_length_trim(SELModel(calibrate_rear_free_length(params)[0]))
+    comp = CompensatorParams()
+    speeds = np.linspace(7.0, 75.0, n_speeds)
+    sw = speed_sweep(model, speeds, np.deg2rad(15.0), comp=comp)
+    lin = sw["lins"][-1]
+    weave, vw = select_mode(lin, lin.state_names, (15.0, 35.0), ("roll", "steer"))
+    wobble, _ = select_mode(lin, lin.state_names, (35.0, 70.0), ("steer",))
+    phase = phase_needed_at_mode(lin, weave, vw)
+    w = np.logspace(0, 2.3, 400)
+    g = da_to_yaw_rate(lin, w)
+    gw = da_to_yaw_rate(lin, [abs(weave.imag)])[0]
+    wea_n = np.array([_band(e, 15, 35) for e in sw["eig_nominal"]])
+    wea_c = np.array([_band(e, 15, 35) for e in sw["eig_controlled"]])
+    wob_n = np.array([_band(e, 35, 70) for e in sw["eig_nominal"]])
+    wob_c = np.array([_band(e, 35, 70) for e in sw["eig_controlled"]])
+    fig, ax = plt.subplots(figsize=(7, 5))
+    for e, mk, lab in ((sw["eig_nominal"], "x", "nominal"),
+                       (sw["eig_controlled"], "o", "controlled (K(s), no saturation)")):
+        sel = e[(e.real > -16) & (e.real < 2) & (e.imag > 0) & (e.imag < 65)]
+        ax.plot(sel.real, sel.imag, mk, ms=4, mfc="none", label=lab)
+    ax.axvline(0, color="k", lw=0.5)
+    ax.set_xlim(-16, 2)
+    ax.set_ylim(0, 65)
+    ax.set_xlabel("Real axis (1/s)")
+    ax.set_ylabel("Imaginary axis (rad/s)")
+    ax.set_title("Fig. 9 (motovg_jax, preliminary): 15 deg, 7 -> 75 m/s")
+    ax.legend(fontsize=8)
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
+    data = {"speeds_m_s": speeds, "converged": sw["converged"], "theta_rad": sw["theta"],
+            "eig_nominal_re": sw["eig_nominal"].real, "eig_nominal_im": sw["eig_nominal"].imag,
+            "eig_controlled_re": sw["eig_controlled"].real,
+            "eig_controlled_im": sw["eig_controlled"].imag, "calibration": cal}
+    _write(Path(out_dir), "fig09_root_locus_15deg", data,
+           {"speed_m_s": speeds, "weave_nom_re": wea_n.real, "weave_nom_im": wea_n.imag,
+            "weave_ctl_re": wea_c.real, "weave_ctl_im": wea_c.imag,
+            "wobble_nom_re": wob_n.real, "wobble_nom_im": wob_n.imag,
+            "wobble_ctl_re": wob_c.real, "wobble_ctl_im": wob_c.imag}, fig)
+    fig2, ax2 = plt.subplots(figsize=(6, 5))
+    ax2.plot(g.real, g.imag, label="G(jω), 1-200 rad/s")
+    ax2.plot([gw.real], [gw.imag], "k+", ms=12, label=f"weave {abs(weave.imag):.1f} rad/s")
+    ax2.plot([1], [0], "r*", label="+1 (positive feedback)")
+    ax2.set_xlabel("Real axis")
+    ax2.set_ylabel("Imaginary axis")
+    ax2.set_title("Fig. 6 (motovg_jax, preliminary): da -> yaw rate, 75 m/s, 15 deg")
+    ax2.legend(fontsize=8)
+    ax2.grid(alpha=0.3)
+    fig2.tight_layout()
+    _write(Path(out_dir), "fig06_nyquist", {"omega_rad_s": w, "re": g.real, "im": g.imag},
+           {"omega_rad_s": w, "re": g.real, "im": g.imag}, fig2)
+    ok = np.isfinite(wea_n) & np.isfinite(wea_c)
+    better = int(np.sum(wea_c[ok].real < wea_n[ok].real))
+    dwob = np.nanmax(np.abs(wob_c - wob_n) / np.abs(wob_n))
+    return {"fig9_weave_75": weave, "fig9_wobble_75": wobble, "fig9_phase_needed": phase,
+            "fig9_free_length": cal["free_length_m"], "fig9_weave_better": better,
+            "fig9_n_speeds": int(ok.sum()),
+            "fig9_wobble_range": (float(np.nanmin(wob_n.imag)), float(np.nanmax(wob_n.imag))),
+            "fig9_wobble_max_rel_change": float(dwob),
+            "fig9_weave_ctl_75": complex(wea_c[-1])}
+
+
 STUDIES = {"fig3": run_fig3, "fig4": run_fig4, "fig5": run_fig5, "fig7": run_fig7,
-           "benchmark_bicycle": run_benchmark_bicycle}
+           "benchmark_bicycle": run_benchmark_bicycle, "fig9": run_fig9}
 
 
 def _row(name, ours, paper_key, unit, tol_rel=None, note=""):
@@ -216,6 +302,38 @@ def summary_rows(res: dict, params=None) -> list[dict]:
                      "verdict": "holds" if w < 5e-3 else "does not hold",
                      "paper_source": "Meijaard et al. 2007 Table 2 (engine validation)",
                      "note": "benchmark_bicycle.md"})
+    if "fig9_weave_75" in res:
+        pre = "preliminary (band-selected modes, issue 4); free length fitted to theta at trim"
+        wv, wb = res["fig9_weave_75"], res["fig9_wobble_75"]
+        PAPER["weave_75"] = (27.5, "§IV-A: weave 27.5 rad/s at 75 m/s, 15 deg")
+        PAPER["wobble_75"] = (47.9, "§IV-A: wobble 47.9 rad/s at 75 m/s, 15 deg")
+        PAPER["phase_needed"] = (130.0, "§III: phase compensation ~+130 deg at weave")
+        rows.append(_row("weave frequency, 75 m/s 15 deg (held out)", abs(wv.imag), "weave_75",
+                         "rad/s", 0.05, f"real part {wv.real:+.2f} 1/s; {pre}"))
+        rows.append(_row("wobble frequency, 75 m/s 15 deg (held out)", abs(wb.imag),
+                         "wobble_75", "rad/s", 0.05,
+                         f"real part {wb.real:+.2f} 1/s (UNSTABLE if > 0); {pre}"))
+        rows.append(_row("phase the compensator must add at weave", res["fig9_phase_needed"],
+                         "phase_needed", "deg", 0.1,
+                         "first-order eigenvalue sensitivity to da = g e^{j phi} yaw rate"))
+        lo, hi = res["fig9_wobble_range"]
+        rows.append({"quantity": "wobble range 7-75 m/s at 15 deg", "ours": f"{lo:.1f}-{hi:.1f}",
+                     "paper": "48-56", "unit": "rad/s", "diff": None, "rel_diff_pct": None,
+                     "tolerance_pct": None,
+                     "verdict": "holds" if (abs(lo - 48) < 2.4 and abs(hi - 56) < 2.8)
+                     else "does not hold", "paper_source": "§IV-A, Fig. 9", "note": pre})
+        nb, nt = res["fig9_weave_better"], res["fig9_n_speeds"]
+        rows.append({"quantity": "controlled weave better damped at all speeds, 15 deg",
+                     "ours": f"{nb} of {nt} speeds", "paper": "all", "unit": "-", "diff": None,
+                     "rel_diff_pct": None, "tolerance_pct": None,
+                     "verdict": "holds" if nb == nt else "does not hold",
+                     "paper_source": "§IV-A, Fig. 9", "note": pre})
+        rows.append({"quantity": "wobble essentially unchanged by control, 15 deg",
+                     "ours": f"max change {100 * res['fig9_wobble_max_rel_change']:.1f} %",
+                     "paper": "unchanged", "unit": "-", "diff": None, "rel_diff_pct": None,
+                     "tolerance_pct": 5.0,
+                     "verdict": "holds" if res["fig9_wobble_max_rel_change"] < 0.05
+                     else "does not hold", "paper_source": "§IV-A", "note": pre})
     rows.append({"quantity": "nominal swing-arm angle (p11->p7 below x)", "ours": th0,
                  "paper": None, "unit": "rad", "diff": None, "rel_diff_pct": None,
                  "verdict": "", "paper_source": "reference sheet: 0.1158", "note": ""})

@@ -88,10 +88,15 @@ def test_reproduce_writes_figures_and_summary(tmp_path, capsys):
     names = [r["quantity"] for r in d["summary"]]
     assert any("dl/dtheta" in n for n in names)
     for stem in ("fig03_spring_length_vs_theta", "fig04_spring_length_vs_da",
-                 "fig05_actuator_force", "fig07_compensator_bode"):
+                 "fig05_actuator_force", "fig07_compensator_bode", "fig09_root_locus_15deg",
+                 "fig06_nyquist"):
         for ext in ("png", "json", "csv"):
             assert (tmp_path / f"{stem}.{ext}").stat().st_size > 0
     assert (tmp_path / "summary.md").read_text().count("|") > 40
+    assert (tmp_path / "benchmark_bicycle.md").stat().st_size > 0
+    rows = {r["quantity"]: r for r in d["summary"]}
+    wob = rows["wobble frequency, 75 m/s 15 deg (held out)"]
+    assert 40 < wob["ours"] < 56  # a wobble-like mode was found at the design point
 
 
 @pytest.mark.timeout(900)

@@ -7,6 +7,11 @@ from ._freq import magnitude_db as magnitude_db
 from ._freq import phase_deg_0_360 as phase_deg_0_360
 from ._linearise import Linearisation as Linearisation
 from ._linearise import linearise as linearise
+from ._loci import closed_loop_matrix as closed_loop_matrix
+from ._loci import da_to_yaw_rate as da_to_yaw_rate
+from ._loci import phase_needed_at_mode as phase_needed_at_mode
+from ._loci import select_mode as select_mode
+from ._loci import speed_sweep as speed_sweep
 from ._simulate import Simulation as Simulation
 from ._simulate import simulate as simulate
 from ._static import calibrate_rear_free_length as calibrate_rear_free_length

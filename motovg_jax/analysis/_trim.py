@@ -108,7 +108,16 @@ def trim(model, speed, roll=0.0, inputs=None, y_guess=None, rtol=1e-12, atol=1e-
     names = _unknown_names(model)
     idx = jnp.array([model.index(n) for n in names])
     rows = jnp.array([i for i, n in enumerate(model.state_names) if n not in EXCLUDED])
-    y0 = initial_guess(model, speed, roll) if y_guess is None else jnp.asarray(y_guess)
+    if y_guess is None:
+        y0 = initial_guess(model, speed, roll)
+    else:
+        # continuation: rescale the speed-proportional states of the neighbouring trim
+        y0 = jnp.asarray(y_guess)
+        ratio = speed / jnp.maximum(y0[model.index("u")], 0.1)
+        for name in ("rear_spin_rate", "front_spin_rate", "v"):
+            if name in model.state_names:
+                y0 = y0.at[model.index(name)].multiply(ratio)
+        y0 = y0.at[model.index("yaw_rate")].divide(ratio)
     y0 = y0.at[model.index("u")].set(speed).at[model.index("roll")].set(roll)
     td0 = jnp.where(inputs.drive_torque_Nm == 0, feedforward_drive_torque(model, speed),
                     inputs.drive_torque_Nm)
