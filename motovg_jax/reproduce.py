@@ -31,6 +31,9 @@ PAPER = {
     "K_phase_27_5": (112.74, "eq (8) at 27.5 rad/s (== -247.26 deg)"),
     "K_peak_db": (-6.02, "eq (8): |K(j omega_n)| = |kc|/(2 zeta omega_n), Fig. 7 peak"),
     "free_length_tum_m": (0.3467, "TUM MBSim (SEL-derived) unloaded length; SEL not public"),
+    "weave_75": (27.5, "§IV-A: weave 27.5 rad/s at 75 m/s, 15 deg"),
+    "wobble_75": (47.9, "§IV-A: wobble 47.9 rad/s at 75 m/s, 15 deg"),
+    "phase_needed": (130.0, "§III: phase compensation ~+130 deg at weave"),
     "fa_range_N": (500.0, "Fig. 5 axis range +-500 N over theta 0..0.2, |da| <= 30 mm"),
 }
 
@@ -305,9 +308,6 @@ def summary_rows(res: dict, params=None) -> list[dict]:
     if "fig9_weave_75" in res:
         pre = "preliminary (band-selected modes, issue 4); free length fitted to theta at trim"
         wv, wb = res["fig9_weave_75"], res["fig9_wobble_75"]
-        PAPER["weave_75"] = (27.5, "§IV-A: weave 27.5 rad/s at 75 m/s, 15 deg")
-        PAPER["wobble_75"] = (47.9, "§IV-A: wobble 47.9 rad/s at 75 m/s, 15 deg")
-        PAPER["phase_needed"] = (130.0, "§III: phase compensation ~+130 deg at weave")
         rows.append(_row("weave frequency, 75 m/s 15 deg (held out)", abs(wv.imag), "weave_75",
                          "rad/s", 0.05, f"real part {wv.real:+.2f} 1/s; {pre}"))
         rows.append(_row("wobble frequency, 75 m/s 15 deg (held out)", abs(wb.imag),
