@@ -244,3 +244,23 @@ def test_free_length_calibration_against_full_trim(sel):
         th.append(float(trim_continuation(mm, 75.0, roll, Inputs(da_m=0.015))["swingarm_angle"]))
     fd = (th[0] - th[1]) / (2 * h)
     assert abs(fd - info["dtheta_dfree_length_rad_per_m"]) < 1e-5 * abs(fd)
+
+
+def test_generalised_forces_two_paths_agree(sel):
+    """Cross-check: forces assembled from the mass-matrix partial velocities equal the
+    virtual-power (reverse-mode) assembly, away from any symmetry."""
+    from motovg_jax import multibody as mb
+    from motovg_jax.analysis._trim import initial_guess
+
+    m = sel
+    y = (initial_guess(m, 30.0, 0.2).at[m.index("steer_rate")].set(0.3)
+         .at[m.index("rear_Fy")].set(100.0).at[m.index("v")].set(0.5))
+    q, nu = m.full_coordinates(y), m.full_speeds(y)
+    inp = Inputs(steer_torque_Nm=2.0, drive_torque_Nm=50.0, da_m=0.015, da_dot_m_s=0.1)
+    ty = m.tyre_forces(q, nu, y[21:25], jnp.zeros(2), jnp.zeros(2))
+    mass, inertia = m.masses_inertias()
+    _, _, part = mb.mass_matrix_and_bias(m.kinematics, m.qdot, mass, inertia, q, nu,
+                                         return_partials=True)
+    q1 = m.generalised_forces(q, nu, inp, ty)
+    q2 = m.generalised_forces(q, nu, inp, ty, part)
+    assert float(jnp.max(jnp.abs(q1 - q2))) < 1e-10 * float(jnp.max(jnp.abs(q1)))
