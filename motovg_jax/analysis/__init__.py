@@ -3,8 +3,21 @@ full model come with the multibody model)."""
 
 from ._compensator_sim import simulate_compensator as simulate_compensator
 from ._freq import frequency_response as frequency_response
+from ._grid import GridResult as GridResult
+from ._grid import stack_models as stack_models
+from ._grid import sweep_grid as sweep_grid
+from ._grid import sweep_parameter_sets as sweep_parameter_sets
+from ._modes import TEMPLATES as TEMPLATES
+from ._modes import grid_modes as grid_modes
+from ._modes import identify_modes as identify_modes
+from ._modes import mode_summary as mode_summary
+from ._modes import participation_vectors as participation_vectors
+from ._modes import track_modes as track_modes
+from ._weave import damping_ratio as damping_ratio
+from ._weave import mode_eigenvalue as mode_eigenvalue
 from ._freq import magnitude_db as magnitude_db
 from ._freq import phase_deg_0_360 as phase_deg_0_360
+from ._linearise import INPUT_NAMES as INPUT_NAMES
 from ._linearise import Linearisation as Linearisation
 from ._linearise import linearise as linearise
 from ._loci import closed_loop_matrix as closed_loop_matrix

@@ -24,26 +24,20 @@ def closed_loop_matrix(lin, comp: CompensatorParams):
     Paper convention (positive feedback, §III): the actuator displacement is K(s) times the
     yaw rate, with no sign change. The compensator states ``[w, x = da - da0]`` follow
     ``linear_compensator_ss``; the plant sees da through ``B[:, da]`` and da_dot = w + kc r
-    through ``B[:, da_dot]``. Returns A_cl with states (plant..., w, x).
+    through ``B[:, da_dot]``. Returns A_cl with states (plant..., w, x). Pure jnp: jit,
+    vmap and differentiable in the compensator parameters and in ``lin``.
     """
-    A, B = np.asarray(lin.A), np.asarray(lin.B)
+    A, B = jnp.asarray(lin.A), jnp.asarray(lin.B)
     n = A.shape[0]
     r = lin.state_names.index("yaw_rate")
     b_da = B[:, lin.input_names.index("da_m")]
     b_dd = B[:, lin.input_names.index("da_dot_m_s")]
-    kc, tz, w2 = float(comp.kc), float(2 * comp.zeta * comp.omega_rad_s), float(comp.omega_rad_s**2)
-    er = np.zeros(n)
-    er[r] = 1.0
-    Acl = np.zeros((n + 2, n + 2))
-    Acl[:n, :n] = A + kc * np.outer(b_dd, er)
-    Acl[:n, n] = b_dd
-    Acl[:n, n + 1] = b_da
-    Acl[n, :n] = -tz * kc * er
-    Acl[n, n] = -tz
-    Acl[n, n + 1] = -w2
-    Acl[n + 1, :n] = kc * er
-    Acl[n + 1, n] = 1.0
-    return Acl
+    kc, tz, w2 = comp.kc, 2 * comp.zeta * comp.omega_rad_s, comp.omega_rad_s**2
+    er = jnp.zeros(n).at[r].set(1.0)
+    top = jnp.concatenate([A + kc * jnp.outer(b_dd, er), b_dd[:, None], b_da[:, None]], axis=1)
+    row_w = jnp.concatenate([-tz * kc * er, jnp.stack([-tz, -w2])])
+    row_x = jnp.concatenate([kc * er, jnp.stack([jnp.ones_like(kc), jnp.zeros_like(kc)])])
+    return jnp.concatenate([top, row_w[None], row_x[None]], axis=0)
 
 
 def da_to_yaw_rate(lin, omega_rad_s):

@@ -88,14 +88,17 @@ def _seat_on_tyres(model, y, roll):
     return y.at[iz].set(zp[0]).at[ip].set(zp[1])
 
 
-def trim(model, speed, roll=0.0, inputs=None, y_guess=None, rtol=1e-12, atol=1e-12,
+def trim(model, speed, roll=0.0, inputs=None, y_guess=None, rtol=1e-10, atol=1e-9,
          max_steps=60, check_result=True):
     """Steady running at forward speed ``speed`` (m/s) and roll angle ``roll`` (rad).
 
     Solves ``f(y, inputs) = 0`` for every reduced state except the distances (speed and roll
     held), with the steering torque and the drive torque as the extra unknowns, the
     actuator displacement ``inputs.da_m`` held. Newton (optimistix, implicit-function
-    derivatives).
+    derivatives), stopping when the step is below ``atol + rtol |x|`` *and* max |f| is
+    below ``atol`` (f in state-derivative units: rad/s^2, m/s^2, N/s). The default
+    ``atol = 1e-9`` sits just above the round-off floor of f (1e-11 to 3e-9 over the
+    Figs 9-11 grid); a smaller one cannot be met and makes Newton run to ``max_steps``.
 
     With ``check_result=False`` no error is raised (the caller inspects ``residual``); the
     compiled program then stays cacheable by JAX's persistent compilation cache.

@@ -1,0 +1,201 @@
+"""One jit-compiled program: trim + linearisation + eigen-analysis over a speed x roll grid
+(and over batches of parameter sets), nominal and with the linear compensator K(s).
+
+Layout of the computation (see docs/analysis.md):
+
+- per roll angle, a ``lax.scan`` *continuation*: the trim at the top speed is reached from
+  upright in roll steps of at most 0.05 rad, then the speeds are walked downwards, each
+  trim starting from its neighbour's solution (Newton, optimistix);
+- at each point ``jax.jacfwd`` of the vector field (A, B), ``jnp.linalg.eig`` of A and of
+  the closed loop with K(s) (:func:`closed_loop_matrix`);
+- the roll angles (and parameter sets) are batched with ``lax.map(..., batch_size=16)``:
+  vmapped in chunks of at most 16. jaxlib 0.10.2's CPU LAPACK kernels can deadlock when a
+  root-find with linear solves is vmapped over >= 128 members
+  (``shared/reference/jax_numerics.md``); chunks of 16 are measured safe.
+
+Per-point status: ``converged`` is False where Newton did not reach ``TRIM_TOL``; such a
+point's eigenvalues are NaN and the continuation carries the last good trim past it, so
+one bad point does not poison the rest.
+"""
+
+import math
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from .._errors import set_traced_checks
+from ..control import CompensatorParams
+from ..models import Inputs
+from ._linearise import linearise
+from ._loci import closed_loop_matrix
+from ._trim import initial_guess, trim
+
+TRIM_TOL = 1e-7  # max |f| (state-derivative units) accepted as a converged trim
+ROLL_STEP_RAD = 0.05
+BATCH = 16
+
+
+class GridResult(eqx.Module):
+    """Trim + eigen-analysis on a (roll, speed) grid. Arrays are indexed ``[roll, speed]``
+    (a leading parameter-set axis for :func:`sweep_parameter_sets`)."""
+
+    speeds_m_s: jnp.ndarray
+    rolls_rad: jnp.ndarray
+    y: jnp.ndarray  # trim state (model layout)
+    steer_torque_Nm: jnp.ndarray
+    drive_torque_Nm: jnp.ndarray
+    residual: jnp.ndarray
+    converged: jnp.ndarray
+    A: jnp.ndarray
+    B: jnp.ndarray
+    eig_nominal: jnp.ndarray
+    vec_nominal: jnp.ndarray
+    eig_controlled: jnp.ndarray
+    vec_controlled: jnp.ndarray
+    state_names: tuple = eqx.field(static=True)
+    lin_state_names: tuple = eqx.field(static=True)
+    input_names: tuple = eqx.field(static=True)
+
+    def __getitem__(self, name):
+        """Trim value of a named state over the grid, e.g. ``res["swingarm_angle"]``."""
+        return self.y[..., self.state_names.index(name)]
+
+
+def _check_grid(speeds, rolls):
+    s = np.asarray(speeds, dtype=float)
+    r = np.asarray(rolls, dtype=float)
+    if s.ndim != 1 or s.size < 1 or np.any(np.diff(s) <= 0) or s[0] <= 0:
+        raise ValueError("`speeds_m_s` must be a 1-D, strictly increasing array of positive "
+                         f"speeds (m/s), got {s!r}")
+    if r.ndim != 1 or r.size < 1 or np.any(np.abs(r) >= np.deg2rad(60.0)):
+        raise ValueError(f"`rolls_rad` must be a 1-D array of roll angles in (-60, 60) deg, "
+                         f"got {np.rad2deg(r)!r} deg")
+    return s, r
+
+
+def _line(model, speeds_desc, roll, inputs, comp, n_roll_steps):
+    """One roll angle: a single scan (one compiled trim) over the continuation path: roll
+    steps at the top speed, then the speeds downwards."""
+    v0 = speeds_desc[0]
+    y = initial_guess(model, v0, 0.0)
+    fracs = jnp.arange(1, n_roll_steps + 1) / n_roll_steps
+    path_v = jnp.concatenate([jnp.full(n_roll_steps, v0), speeds_desc[1:]])
+    path_r = jnp.concatenate([roll * fracs, jnp.full(speeds_desc.shape[0] - 1, roll)])
+
+    def step(y, vr):
+        v, r = vr
+        tr = trim(model, v, r, inputs, y_guess=y, check_result=False)
+        ok = jnp.isfinite(tr.residual) & (tr.residual < TRIM_TOL)
+        lin = linearise(model, tr.y, tr.inputs)
+        n = lin.A.shape[0]
+        A = jnp.where(ok, lin.A, -jnp.eye(n))  # never hand NaN to LAPACK
+        B = jnp.where(ok, lin.B, 0.0)
+        lin = eqx.tree_at(lambda q: (q.A, q.B), lin, (A, B))
+        en, vn = jnp.linalg.eig(A)
+        ec, vc = jnp.linalg.eig(closed_loop_matrix(lin, comp))
+        nan = jnp.nan + 0j
+        out = dict(y=tr.y, steer=tr.inputs.steer_torque_Nm, drive=tr.inputs.drive_torque_Nm,
+                   residual=tr.residual, converged=ok, A=A, B=B,
+                   en=jnp.where(ok, en, nan), vn=vn, ec=jnp.where(ok, ec, nan), vc=vc)
+        return jnp.where(ok, tr.y, y), out
+
+    _, out = jax.lax.scan(step, y, (path_v, path_r))
+    # the last roll step is the top-speed point; keep it and the speed steps
+    return jax.tree.map(lambda a: a[n_roll_steps - 1:][::-1], out)  # increasing speed
+
+
+def _grid_core(model, speeds, rolls, inputs, comp, n_roll_steps):
+    def one(roll):
+        return _line(model, speeds[::-1], roll, inputs, comp, n_roll_steps)
+
+    return jax.lax.map(one, rolls, batch_size=min(BATCH, rolls.shape[0]))
+
+
+_grid_program = eqx.filter_jit(_grid_core)
+
+
+def _n_roll_steps(rolls):
+    return max(1, math.ceil(float(np.max(np.abs(rolls))) / ROLL_STEP_RAD))
+
+
+def _result(model, speeds, rolls, out):
+    lin_names = tuple(s for s in model.state_names
+                      if s not in ("rear_distance", "front_distance"))
+    from ._linearise import INPUT_NAMES
+
+    return GridResult(
+        speeds_m_s=jnp.asarray(speeds), rolls_rad=jnp.asarray(rolls), y=out["y"],
+        steer_torque_Nm=out["steer"], drive_torque_Nm=out["drive"], residual=out["residual"],
+        converged=out["converged"], A=out["A"], B=out["B"], eig_nominal=out["en"],
+        vec_nominal=out["vn"], eig_controlled=out["ec"], vec_controlled=out["vc"],
+        state_names=model.state_names, lin_state_names=lin_names, input_names=INPUT_NAMES)
+
+
+def sweep_grid(model, speeds_m_s, rolls_rad, da0_m=0.015, comp=None):
+    """Trim, linearise and eigen-analyse ``model`` on every (roll, speed) point.
+
+    One compiled program (compiled once per grid shape and model structure). The actuator
+    is held at ``da0_m`` (m); the controlled eigenvalues use the linear compensator K(s)
+    with ``comp`` (paper defaults if None), positive feedback from the yaw rate.
+
+    Args:
+        speeds_m_s: strictly increasing forward speeds (m/s).
+        rolls_rad: roll angles (rad), each in (-60, 60) deg.
+
+    Returns:
+        :class:`GridResult`; ``converged`` flags each point, failed points carry NaN
+        eigenvalues. Name the modes with :func:`motovg_jax.analysis.track_modes`.
+    """
+    speeds, rolls = _check_grid(speeds_m_s, rolls_rad)
+    comp = CompensatorParams() if comp is None else comp
+    inputs = Inputs(da_m=jnp.asarray(da0_m, dtype=jnp.float64))
+    set_traced_checks("nan")
+    try:
+        out = _grid_program(model, jnp.asarray(speeds), jnp.asarray(rolls), inputs, comp,
+                            _n_roll_steps(rolls))
+    finally:
+        set_traced_checks("raise")
+    return _result(model, speeds, rolls, out)
+
+
+def stack_models(models):
+    """Stack a list of models with the same structure into one whose parameter leaves carry
+    a leading batch axis (for :func:`sweep_parameter_sets`)."""
+    if not models:
+        raise ValueError("`models` must be a non-empty list")
+    arrays = [eqx.filter(m, eqx.is_array) for m in models]
+    static = eqx.filter(models[0], eqx.is_array, inverse=True)
+    stacked = jax.tree.map(lambda *a: jnp.stack(a), *arrays)
+    return eqx.combine(stacked, static)
+
+
+@eqx.filter_jit
+def _param_program(models, speeds, rolls, inputs, comp, n_roll_steps):
+    arrays, static = eqx.partition(models, eqx.is_array)
+
+    def one(a):
+        return _grid_core(eqx.combine(a, static), speeds, rolls, inputs, comp,
+                                         n_roll_steps)
+
+    n = jax.tree.leaves(arrays)[0].shape[0]
+    return jax.lax.map(one, arrays, batch_size=min(BATCH, n))
+
+
+def sweep_parameter_sets(models, speeds_m_s, rolls_rad, da0_m=0.015, comp=None):
+    """:func:`sweep_grid` over a batch of parameter sets in one compiled call.
+
+    ``models``: a stacked model (:func:`stack_models`), every array leaf with a leading
+    batch axis. Result arrays are indexed ``[set, roll, speed]``.
+    """
+    speeds, rolls = _check_grid(speeds_m_s, rolls_rad)
+    comp = CompensatorParams() if comp is None else comp
+    inputs = Inputs(da_m=jnp.asarray(da0_m, dtype=jnp.float64))
+    set_traced_checks("nan")
+    try:
+        out = _param_program(models, jnp.asarray(speeds), jnp.asarray(rolls), inputs, comp,
+                             _n_roll_steps(rolls))
+    finally:
+        set_traced_checks("raise")
+    return _result(models, speeds, rolls, out)
