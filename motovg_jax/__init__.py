@@ -35,6 +35,7 @@ from .geometry import spring_length_l0 as spring_length_l0  # noqa: E402
 from .geometry import swingarm_angle_nominal as swingarm_angle_nominal  # noqa: E402
 from .params import MotorcycleParams as MotorcycleParams  # noqa: E402
 from .params import ParameterError as ParameterError  # noqa: E402
+from .params import calibrated_parameters as calibrated_parameters  # noqa: E402
 from .params import default_parameters as default_parameters  # noqa: E402
 from .params import load_parameters as load_parameters  # noqa: E402
 from .params import replace_values as replace_values  # noqa: E402

@@ -125,10 +125,9 @@ def _simulate(args):
     import jax.numpy as jnp
     import numpy as np
 
-    from . import calibrate_rear_free_length
     from .analysis import simulate, trim_continuation
     from .control import TrimLoops
-    from .models import Inputs, SELModel
+    from .models import Inputs
 
     if not 0.0 <= args.speed <= 100.0 or args.speed < 5.0:
         raise ValueError(f"`--speed` must lie in [5, 100] m/s, got {args.speed}")
@@ -136,8 +135,9 @@ def _simulate(args):
         raise ValueError(f"`--roll` must lie in [-60, 60] deg, got {args.roll}")
     if not 0.0 < args.duration <= 60.0:
         raise ValueError(f"`--duration` must lie in (0, 60] s, got {args.duration}")
-    params, _ = calibrate_rear_free_length(_params(args))
-    model = SELModel(params)
+    from ._cli_analysis import model_from_args
+
+    model, _ = model_from_args(args)
     inputs = Inputs(da_m=args.da0)
     roll = np.deg2rad(args.roll)
     t0 = time.time()
@@ -256,9 +256,15 @@ def build_parser():
     sm.add_argument("--rate", type=float, default=200.0, help="samples per second")
     sm.add_argument("--max-steps", type=int, default=200_000)
     sm.add_argument("--params", type=Path, default=None, help="parameter TOML file")
+    sm.add_argument("--no-calibration", action="store_true",
+                    help="shipped set without the calibrated free length")
     sm.add_argument("--plot", action="store_true", help="also write a PNG of main channels")
     sm.add_argument("--json", action="store_true")
     sm.set_defaults(fn=cmd_simulate)
+
+    from ._cli_analysis import add_parsers
+
+    add_parsers(sub)
 
     rp = sub.add_parser("reproduce", help="run every figure study and the summary table")
     rp.add_argument("--out", type=Path, default=Path("results"))

@@ -4,6 +4,7 @@ full model come with the multibody model)."""
 from ._compensator_sim import simulate_compensator as simulate_compensator
 from ._freq import frequency_response as frequency_response
 from ._grid import GridResult as GridResult
+from ._grid import root_loci as root_loci
 from ._grid import stack_models as stack_models
 from ._grid import sweep_grid as sweep_grid
 from ._grid import sweep_parameter_sets as sweep_parameter_sets

@@ -4,7 +4,7 @@
 Layout of the computation (see docs/analysis.md):
 
 - per roll angle, a ``lax.scan`` *continuation*: the trim at the top speed is reached from
-  upright in roll steps of at most 0.05 rad, then the speeds are walked downwards, each
+  upright in 20 equal roll steps (<= 0.053 rad up to 60 deg), then the speeds are walked downwards, each
   trim starting from its neighbour's solution (Newton, optimistix);
 - at each point ``jax.jacfwd`` of the vector field (A, B), ``jnp.linalg.eig`` of A and of
   the closed loop with K(s) (:func:`closed_loop_matrix`);
@@ -17,8 +17,6 @@ Per-point status: ``converged`` is False where Newton did not reach ``TRIM_TOL``
 point's eigenvalues are NaN and the continuation carries the last good trim past it, so
 one bad point does not poison the rest.
 """
-
-import math
 
 import equinox as eqx
 import jax
@@ -33,7 +31,7 @@ from ._loci import closed_loop_matrix
 from ._trim import initial_guess, trim
 
 TRIM_TOL = 1e-7  # max |f| (state-derivative units) accepted as a converged trim
-ROLL_STEP_RAD = 0.05
+N_ROLL_STEPS = 20  # roll continuation at the top speed: <= 0.053 rad per step up to 60 deg
 BATCH = 16
 
 
@@ -117,7 +115,8 @@ _grid_program = eqx.filter_jit(_grid_core)
 
 
 def _n_roll_steps(rolls):
-    return max(1, math.ceil(float(np.max(np.abs(rolls))) / ROLL_STEP_RAD))
+    # fixed (not data-dependent) so that every roll line compiles to the same program
+    return N_ROLL_STEPS
 
 
 def _result(model, speeds, rolls, out):
@@ -199,3 +198,31 @@ def sweep_parameter_sets(models, speeds_m_s, rolls_rad, da0_m=0.015, comp=None):
     finally:
         set_traced_checks("raise")
     return _result(models, speeds, rolls, out)
+
+
+def root_loci(model, speeds_m_s, rolls_rad, da0_m=0.015, comp=None, progress=False):
+    """Root loci along speed at each roll angle, nominal and controlled, with named and
+    tracked modes: one :func:`sweep_grid` call per roll line (the same compiled program for
+    every line), then :func:`grid_modes`.
+
+    Returns a dict: ``speeds_m_s``, ``rolls_rad``, ``lines`` (one :class:`GridResult`
+    with a single roll per roll angle), ``nominal`` / ``controlled`` (per roll: ``{mode
+    name: eigenvalue (S,) complex}``), ``converged`` (R, S) and ``theta_rad`` (R, S),
+    the trim swing-arm angle.
+    """
+    from tqdm.auto import tqdm
+
+    from ._modes import grid_modes
+
+    speeds, rolls = _check_grid(speeds_m_s, rolls_rad)
+    lines, nom, ctl = [], [], []
+    for r in tqdm(rolls, desc="root loci (roll lines)", disable=not progress):
+        res = sweep_grid(model, speeds, [r], da0_m, comp)
+        gm = grid_modes(res, model.params)
+        lines.append(res)
+        nom.append(gm["nominal"][0])
+        ctl.append(gm["controlled"][0])
+    return {"speeds_m_s": speeds, "rolls_rad": rolls, "lines": lines, "nominal": nom,
+            "controlled": ctl,
+            "converged": np.stack([np.asarray(x.converged[0]) for x in lines]),
+            "theta_rad": np.stack([np.asarray(x["swingarm_angle"][0]) for x in lines])}

@@ -3,11 +3,14 @@
 from ._load import PARAMETER_KEYS as PARAMETER_KEYS
 from ._load import ParameterError as ParameterError
 from ._load import build_parameters as build_parameters
+from ._load import calibrated_parameters as calibrated_parameters
+from ._load import calibration_file as calibration_file
 from ._load import default_parameter_file as default_parameter_file
 from ._load import default_parameters as default_parameters
 from ._load import load_parameters as load_parameters
 from ._load import parameter_provenance as parameter_provenance
 from ._load import parameter_values as parameter_values
+from ._load import read_calibration as read_calibration
 from ._load import read_parameter_file as read_parameter_file
 from ._load import replace_values as replace_values
 from ._records import BODY_COM_POINT as BODY_COM_POINT

@@ -372,3 +372,43 @@ def parameter_provenance(path=None) -> dict:
     """``{dotted key: {value, unit, source, kind, note, citation}}`` for a parameter file."""
     entries, sources = read_parameter_file(path)
     return {k: {**e, "citation": sources[e["source"]]} for k, e in entries.items()}
+
+
+def calibration_file():
+    """The shipped calibration file (``data/gsxr1000_calibrated.toml``)."""
+    return Path(__file__).parent / "data" / "gsxr1000_calibrated.toml"
+
+
+def read_calibration(path=None) -> dict:
+    """``{dotted key: {value, unit, protocol, fitted_to, held_out, ...}}`` of a calibration
+    file: values fitted by a study script, kept apart from the measured parameter set."""
+    import tomllib
+
+    path = calibration_file() if path is None else Path(path)
+    with open(path, "rb") as fh:
+        raw = tomllib.load(fh)
+    out = raw.get("calibrated", {})
+    unknown = sorted(set(out) - set(_SCHEMA))
+    if unknown:
+        raise ParameterError(f"calibration file {path}: unknown parameter key(s) {unknown}")
+    for k, e in out.items():
+        if "value" not in e:
+            raise ParameterError(f"calibration file {path}: entry {k!r} has no `value`")
+    return out
+
+
+_CALIBRATED = None
+
+
+def calibrated_parameters(params=None, path=None) -> MotorcycleParams:
+    """``params`` (default: the shipped set) with the calibrated values of the calibration
+    file applied (by default the rear-unit free length fitted to theta = 0.0794 rad at the
+    full trim at 75 m/s, 15 deg, da = 15 mm: studies/calibrate_free_length.py)."""
+    global _CALIBRATED
+    if params is None and path is None and _CALIBRATED is not None:
+        return _CALIBRATED
+    base = default_parameters() if params is None else params
+    out = replace_values(base, {k: e["value"] for k, e in read_calibration(path).items()})
+    if params is None and path is None:
+        _CALIBRATED = out
+    return out

@@ -1,0 +1,289 @@
+"""``motovg trim | modes | sweep | nyquist``: the analysis subcommands (issue 4)."""
+
+import json
+from pathlib import Path
+
+import numpy as np
+
+TOP_SPEED_M_S = 75.0
+LINE_POINTS = 35  # speeds on the tracking line of `motovg modes`
+
+
+def model_from_args(args):
+    """SEL model from ``--params`` (as is) or the calibrated shipped set (default) or the
+    uncalibrated shipped set (``--no-calibration``)."""
+    from .models import SELModel
+    from .params import calibrated_parameters, default_parameters, load_parameters
+
+    if getattr(args, "params", None):
+        return SELModel(load_parameters(args.params)), f"parameter file {args.params}"
+    if getattr(args, "no_calibration", False):
+        return SELModel(default_parameters()), "shipped set, uncalibrated"
+    return SELModel(calibrated_parameters()), "shipped set + gsxr1000_calibrated.toml"
+
+
+def _check_speed_roll(speed, roll_deg):
+    if not 5.0 <= speed <= 100.0:
+        raise ValueError(f"`--speed` must lie in [5, 100] m/s, got {speed}")
+    if not -60.0 < roll_deg < 60.0:
+        raise ValueError(f"`--roll` must lie in (-60, 60) deg, got {roll_deg}")
+
+
+def _emit(args, obj, text):
+    print(json.dumps(obj) if args.json else text)
+
+
+def cmd_trim(args):
+    from ._errors import set_traced_checks
+    from .analysis import trim_continuation
+    from .models import Inputs
+
+    _check_speed_roll(args.speed, args.roll)
+    model, src = model_from_args(args)
+    set_traced_checks("nan")
+    try:
+        tr = trim_continuation(model, args.speed, np.deg2rad(args.roll), Inputs(da_m=args.da0),
+                               check_result=False)
+    finally:
+        set_traced_checks("raise")
+    res = float(tr.residual)
+    if not res < 1e-7:
+        raise ValueError(f"trim did not converge at speed {args.speed} m/s, roll {args.roll} "
+                         f"deg: final residual {res:.3g}; the tyres may not hold this "
+                         "condition (try a lower roll angle or speed)")
+    names = [n for n in model.state_names if n not in ("rear_distance", "front_distance")]
+    out = {"speed_m_s": args.speed, "roll_deg": args.roll, "da0_m": args.da0,
+           "parameters": src, "residual": res,
+           "steer_torque_Nm": float(tr.inputs.steer_torque_Nm),
+           "drive_torque_Nm": float(tr.inputs.drive_torque_Nm),
+           "state": {n: float(tr[n]) for n in names},
+           "state_units": "rad, m, m/s, rad/s, N, N m (docs/model.md)"}
+    text = "\n".join([f"trim at {args.speed} m/s, {args.roll} deg, da0 = {args.da0} m "
+                      f"(residual {res:.2e})",
+                      f"  steer torque {out['steer_torque_Nm']:+.4f} N m, drive torque "
+                      f"{out['drive_torque_Nm']:+.3f} N m"]
+                     + [f"  {n:18s} {v:+.8g}" for n, v in out["state"].items()])
+    _emit(args, out, text)
+
+
+def _line(model, speed, roll_rad, da0):
+    from .analysis import sweep_grid
+
+    top = max(TOP_SPEED_M_S, speed + 1.0)
+    speeds = np.linspace(speed, top, LINE_POINTS)
+    return sweep_grid(model, speeds, [roll_rad], da0)
+
+
+def cmd_modes(args):
+    from .analysis import grid_modes, mode_summary
+
+    _check_speed_roll(args.speed, args.roll)
+    model, src = model_from_args(args)
+    res = _line(model, args.speed, np.deg2rad(args.roll), args.da0)
+    if not bool(res.converged[0, 0]):
+        raise ValueError(f"trim did not converge at speed {args.speed} m/s, roll {args.roll} "
+                         f"deg (residual {float(res.residual[0, 0]):.3g})")
+    gm = grid_modes(res, model.params)
+    table = gm["controlled" if args.controlled else "nominal"][0]
+    modes = []
+    for name, lam in table.items():
+        s = mode_summary(lam[0])
+        modes.append({"name": name, **s, "stable": s["real_1_s"] < 0})
+    modes.sort(key=lambda m: m["natural_frequency_rad_s"])
+    out = {"speed_m_s": args.speed, "roll_deg": args.roll, "da0_m": args.da0,
+           "controlled": bool(args.controlled), "parameters": src,
+           "theta_trim_rad": float(res["swingarm_angle"][0, 0]), "modes": modes,
+           "naming": f"tracked from {max(TOP_SPEED_M_S, args.speed + 1):.0f} m/s along "
+                     f"{LINE_POINTS} speeds (docs/analysis.md)"}
+    lines = [f"modes at {args.speed} m/s, {args.roll} deg ("
+             f"{'with K(s)' if args.controlled else 'nominal'}):",
+             f"  {'mode':20s} {'Re (1/s)':>10s} {'Im (rad/s)':>11s} {'f (Hz)':>8s} "
+             f"{'zeta':>8s}"]
+    for m in modes:
+        lines.append(f"  {m['name']:20s} {m['real_1_s']:+10.3f} {m['imag_rad_s']:11.3f} "
+                     f"{m['frequency_hz']:8.3f} {m['damping_ratio']:8.4f}"
+                     + ("" if m["stable"] else "  UNSTABLE"))
+    _emit(args, out, "\n".join(lines))
+
+
+def plot_root_loci(loci, names=("weave", "wobble"), title=""):
+    """Root loci: nominal (x) and controlled (o) of the named modes, one panel per roll."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    rolls = loci["rolls_rad"]
+    fig, axs = plt.subplots(1, len(rolls), figsize=(5.2 * len(rolls), 4.6), squeeze=False)
+    colors = {"weave": "C0", "wobble": "C3", "capsize": "C2", "rider lean": "C4"}
+    for ax, r, tn, tc in zip(axs[0], rolls, loci["nominal"], loci["controlled"], strict=True):
+        for nm in names:
+            c = colors.get(nm, None)
+            if nm in tn:
+                ax.plot(tn[nm].real, np.abs(tn[nm].imag), "x", ms=4, color=c,
+                        label=f"{nm} nominal")
+            if nm in tc:
+                ax.plot(tc[nm].real, np.abs(tc[nm].imag), "o", ms=4, mfc="none", color=c,
+                        label=f"{nm} with K(s)")
+        ax.axvline(0, color="k", lw=0.6)
+        ax.set_xlim(-16, 8)
+        ax.set_ylim(0, 65)
+        ax.set_xlabel("Real axis (1/s)")
+        ax.set_ylabel("Imaginary axis (rad/s)")
+        ax.set_title(f"{np.rad2deg(r):.0f} deg roll, "
+                     f"{loci['speeds_m_s'][0]:.0f} -> {loci['speeds_m_s'][-1]:.0f} m/s")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7)
+    if title:
+        fig.suptitle(title)
+    fig.tight_layout()
+    return fig
+
+
+def loci_data(loci):
+    """JSON-able dict of a :func:`root_loci` result."""
+    out = {"speeds_m_s": loci["speeds_m_s"].tolist(),
+           "rolls_deg": np.rad2deg(loci["rolls_rad"]).tolist(),
+           "converged": loci["converged"].tolist(), "theta_rad": loci["theta_rad"].tolist(),
+           "lines": []}
+    for r, tn, tc in zip(loci["rolls_rad"], loci["nominal"], loci["controlled"], strict=True):
+        out["lines"].append({
+            "roll_deg": float(np.rad2deg(r)),
+            "nominal": {k: {"re": v.real.tolist(), "im": v.imag.tolist()} for k, v in tn.items()},
+            "controlled": {k: {"re": v.real.tolist(), "im": v.imag.tolist()}
+                           for k, v in tc.items()}})
+    return out
+
+
+def cmd_sweep(args):
+    from .analysis import root_loci
+
+    if args.n < 2 or args.speed_min <= 0 or args.speed_max <= args.speed_min:
+        raise ValueError("need `--n` >= 2 and 0 < `--speed-min` < `--speed-max`, got "
+                         f"n={args.n}, {args.speed_min}..{args.speed_max} m/s")
+    for r in args.roll:
+        _check_speed_roll(args.speed_min, r)
+    model, src = model_from_args(args)
+    speeds = np.linspace(args.speed_min, args.speed_max, args.n)
+    loci = root_loci(model, speeds, np.deg2rad(args.roll), args.da0, progress=not args.json)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    data = loci_data(loci)
+    data["parameters"] = src
+    (out / "sweep.json").write_text(json.dumps(data))
+    arrays = {"speeds_m_s": speeds, "rolls_deg": np.asarray(args.roll),
+              "converged": loci["converged"], "theta_rad": loci["theta_rad"]}
+    for i, line in enumerate(loci["lines"]):
+        arrays[f"eig_nominal_roll{i}"] = np.asarray(line.eig_nominal[0])
+        arrays[f"eig_controlled_roll{i}"] = np.asarray(line.eig_controlled[0])
+    np.savez(out / "sweep.npz", **arrays)
+    fig = plot_root_loci(loci, title="motovg sweep: nominal (x) and with K(s) (o)")
+    fig.savefig(out / "root_loci.png", dpi=110)
+    summary = {"out_dir": str(out), "files": ["sweep.json", "sweep.npz", "root_loci.png"],
+               "points": int(loci["converged"].size),
+               "converged": int(loci["converged"].sum()), "parameters": src}
+    for i, r in enumerate(args.roll):
+        for nm in ("weave", "wobble"):
+            lam = loci["nominal"][i].get(nm)
+            if lam is not None:
+                summary[f"{nm}_max_real_{r:g}deg_1_s"] = float(np.nanmax(lam.real))
+    _emit(args, summary, "\n".join(f"{k:28s} {v}" for k, v in summary.items()))
+
+
+def cmd_nyquist(args):
+    from .analysis import da_to_yaw_rate, grid_modes, phase_needed_at_mode
+    from .analysis._grid import GridResult  # noqa: F401
+    from .analysis._linearise import Linearisation
+    from .control import CompensatorParams, compensator_frequency_response
+
+    _check_speed_roll(args.speed, args.roll)
+    model, src = model_from_args(args)
+    res = _line(model, args.speed, np.deg2rad(args.roll), args.da0)
+    if not bool(res.converged[0, 0]):
+        raise ValueError(f"trim did not converge at speed {args.speed} m/s, roll {args.roll} "
+                         "deg")
+    gm = grid_modes(res, model.params)
+    names = gm["names_nominal"][0][0]
+    ev = np.asarray(res.eig_nominal[0, 0])
+    weave_idx = [k for k, n in enumerate(names) if n == "weave" and ev[k].imag > 0]
+    if not weave_idx:
+        raise ValueError("no oscillatory weave mode at this condition")
+    k = weave_idx[0]
+    weave = complex(ev[k])
+    lin = Linearisation(A=res.A[0, 0], B=res.B[0, 0], C=np.zeros((0, res.A.shape[-1])),
+                        D=np.zeros((0, res.B.shape[-1])), state_names=res.lin_state_names,
+                        input_names=res.input_names)
+    phase = phase_needed_at_mode(lin, weave, np.asarray(res.vec_nominal[0, 0])[:, k])
+    w = np.logspace(0, np.log10(200.0), 600)
+    g = da_to_yaw_rate(lin, w)
+    comp = CompensatorParams()
+    kk = np.asarray(compensator_frequency_response(comp, w))
+    gw = da_to_yaw_rate(lin, [abs(weave.imag)])[0]
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axs = plt.subplots(1, 2, figsize=(11, 4.8))
+    axs[0].plot(g.real, g.imag, label="G(jω) da -> yaw rate, 1-200 rad/s")
+    axs[0].plot([gw.real], [gw.imag], "k+", ms=14, mew=2,
+                label=f"weave {abs(weave.imag):.2f} rad/s")
+    axs[0].set_title(f"Fig. 6: G(jω), {args.speed:g} m/s, {args.roll:g} deg")
+    lg = kk * g
+    axs[1].plot(lg.real, lg.imag, color="C1", label="K(jω)G(jω)")
+    axs[1].plot([1], [0], "r*", ms=10, label="+1 (positive feedback)")
+    axs[1].set_title("loop K(jω)G(jω) (paper compensator)")
+    for ax in axs:
+        ax.axhline(0, color="k", lw=0.5)
+        ax.axvline(0, color="k", lw=0.5)
+        ax.set_xlabel("Real axis")
+        ax.set_ylabel("Imaginary axis")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8)
+    fig.tight_layout()
+    out = Path(args.out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out.with_suffix(".png"), dpi=110)
+    np.savetxt(out.with_suffix(".csv"), np.column_stack([w, g.real, g.imag, lg.real, lg.imag]),
+               delimiter=",", header="omega_rad_s,G_re,G_im,KG_re,KG_im", comments="")
+    summary = {"png": str(out.with_suffix(".png")), "csv": str(out.with_suffix(".csv")),
+               "speed_m_s": args.speed, "roll_deg": args.roll, "parameters": src,
+               "weave_real_1_s": weave.real, "weave_imag_rad_s": weave.imag,
+               "G_at_weave_re": gw.real, "G_at_weave_im": gw.imag,
+               "G_at_weave_phase_deg": float(np.rad2deg(np.angle(gw))),
+               "phase_needed_deg": phase,
+               "K_phase_at_weave_deg": float(np.mod(np.rad2deg(np.angle(
+                   compensator_frequency_response(comp, abs(weave.imag)))), 360.0))}
+    _emit(args, summary, "\n".join(f"{k:24s} {v}" for k, v in summary.items()))
+
+
+def add_parsers(sub):
+    def common(p, speed=True):
+        if speed:
+            p.add_argument("--speed", type=float, required=True, help="forward speed, m/s")
+            p.add_argument("--roll", type=float, default=0.0, help="roll angle, deg")
+        p.add_argument("--da0", type=float, default=0.015, help="actuator offset, m")
+        p.add_argument("--params", type=Path, default=None, help="parameter TOML file")
+        p.add_argument("--no-calibration", action="store_true",
+                       help="shipped set without the calibrated free length")
+        p.add_argument("--json", action="store_true")
+
+    p = sub.add_parser("trim", help="steady-cornering trim (Newton)")
+    common(p)
+    p.set_defaults(fn=cmd_trim)
+    p = sub.add_parser("modes", help="named modes at a trim (nominal or with K(s))")
+    common(p)
+    p.add_argument("--controlled", action="store_true", help="with the linear K(s) loop")
+    p.set_defaults(fn=cmd_modes)
+    p = sub.add_parser("sweep", help="root loci over speed at several roll angles")
+    common(p, speed=False)
+    p.add_argument("--roll", type=float, nargs="+", default=[15.0, 30.0, 45.0], help="deg")
+    p.add_argument("--speed-min", type=float, default=7.0, help="m/s")
+    p.add_argument("--speed-max", type=float, default=75.0, help="m/s")
+    p.add_argument("--n", type=int, default=69, help="number of speeds")
+    p.add_argument("--out", type=Path, required=True, help="output directory")
+    p.set_defaults(fn=cmd_sweep)
+    p = sub.add_parser("nyquist", help="da -> yaw-rate Nyquist diagram (Fig. 6)")
+    common(p)
+    p.add_argument("--out", type=Path, required=True, help="output file (.png; .csv beside)")
+    p.set_defaults(fn=cmd_nyquist)
