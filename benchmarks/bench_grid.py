@@ -24,8 +24,12 @@ import scipy.optimize
 jax.config.update("jax_enable_x64", True)
 
 from motovg_jax.analysis import closed_loop_matrix, sweep_grid  # noqa: E402
-from motovg_jax.analysis._trim import EXCLUDED, _unknown_names, feedforward_drive_torque  # noqa: E402
-from motovg_jax.analysis._trim import trim_continuation  # noqa: E402
+from motovg_jax.analysis._trim import (  # noqa: E402
+    EXCLUDED,
+    _unknown_names,
+    feedforward_drive_torque,
+    trim_continuation,  # noqa: E402
+)
 from motovg_jax.control import CompensatorParams  # noqa: E402
 from motovg_jax.models import Inputs, SELModel  # noqa: E402
 from motovg_jax.params import default_parameters  # noqa: E402

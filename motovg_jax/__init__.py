@@ -13,6 +13,7 @@ from . import control as control  # noqa: E402
 from . import forces as forces  # noqa: E402
 from . import geometry as geometry  # noqa: E402
 from . import params as params  # noqa: E402
+from ._cache import enable_compilation_cache as enable_compilation_cache  # noqa: E402
 from .analysis import calibrate_rear_free_length as calibrate_rear_free_length  # noqa: E402
 from .analysis import frequency_response as frequency_response  # noqa: E402
 from .analysis import static_wheel_loads as static_wheel_loads  # noqa: E402

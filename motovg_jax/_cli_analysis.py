@@ -6,7 +6,7 @@ from pathlib import Path
 import numpy as np
 
 TOP_SPEED_M_S = 75.0
-LINE_POINTS = 35  # speeds on the tracking line of `motovg modes`
+LINE_POINTS = 69  # speeds on the tracking line of `motovg modes` (the sweep's program)
 
 
 def model_from_args(args):
@@ -106,55 +106,6 @@ def cmd_modes(args):
     _emit(args, out, "\n".join(lines))
 
 
-def plot_root_loci(loci, names=("weave", "wobble"), title=""):
-    """Root loci: nominal (x) and controlled (o) of the named modes, one panel per roll."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    rolls = loci["rolls_rad"]
-    fig, axs = plt.subplots(1, len(rolls), figsize=(5.2 * len(rolls), 4.6), squeeze=False)
-    colors = {"weave": "C0", "wobble": "C3", "capsize": "C2", "rider lean": "C4"}
-    for ax, r, tn, tc in zip(axs[0], rolls, loci["nominal"], loci["controlled"], strict=True):
-        for nm in names:
-            c = colors.get(nm, None)
-            if nm in tn:
-                ax.plot(tn[nm].real, np.abs(tn[nm].imag), "x", ms=4, color=c,
-                        label=f"{nm} nominal")
-            if nm in tc:
-                ax.plot(tc[nm].real, np.abs(tc[nm].imag), "o", ms=4, mfc="none", color=c,
-                        label=f"{nm} with K(s)")
-        ax.axvline(0, color="k", lw=0.6)
-        ax.set_xlim(-16, 8)
-        ax.set_ylim(0, 65)
-        ax.set_xlabel("Real axis (1/s)")
-        ax.set_ylabel("Imaginary axis (rad/s)")
-        ax.set_title(f"{np.rad2deg(r):.0f} deg roll, "
-                     f"{loci['speeds_m_s'][0]:.0f} -> {loci['speeds_m_s'][-1]:.0f} m/s")
-        ax.grid(alpha=0.3)
-        ax.legend(fontsize=7)
-    if title:
-        fig.suptitle(title)
-    fig.tight_layout()
-    return fig
-
-
-def loci_data(loci):
-    """JSON-able dict of a :func:`root_loci` result."""
-    out = {"speeds_m_s": loci["speeds_m_s"].tolist(),
-           "rolls_deg": np.rad2deg(loci["rolls_rad"]).tolist(),
-           "converged": loci["converged"].tolist(), "theta_rad": loci["theta_rad"].tolist(),
-           "lines": []}
-    for r, tn, tc in zip(loci["rolls_rad"], loci["nominal"], loci["controlled"], strict=True):
-        out["lines"].append({
-            "roll_deg": float(np.rad2deg(r)),
-            "nominal": {k: {"re": v.real.tolist(), "im": v.imag.tolist()} for k, v in tn.items()},
-            "controlled": {k: {"re": v.real.tolist(), "im": v.imag.tolist()}
-                           for k, v in tc.items()}})
-    return out
-
-
 def cmd_sweep(args):
     from .analysis import root_loci
 
@@ -168,6 +119,8 @@ def cmd_sweep(args):
     loci = root_loci(model, speeds, np.deg2rad(args.roll), args.da0, progress=not args.json)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
+    from .analysis import loci_data
+
     data = loci_data(loci)
     data["parameters"] = src
     (out / "sweep.json").write_text(json.dumps(data))
@@ -177,6 +130,8 @@ def cmd_sweep(args):
         arrays[f"eig_nominal_roll{i}"] = np.asarray(line.eig_nominal[0])
         arrays[f"eig_controlled_roll{i}"] = np.asarray(line.eig_controlled[0])
     np.savez(out / "sweep.npz", **arrays)
+    from .plots import plot_root_loci
+
     fig = plot_root_loci(loci, title="motovg sweep: nominal (x) and with K(s) (o)")
     fig.savefig(out / "root_loci.png", dpi=110)
     summary = {"out_dir": str(out), "files": ["sweep.json", "sweep.npz", "root_loci.png"],
@@ -191,10 +146,8 @@ def cmd_sweep(args):
 
 
 def cmd_nyquist(args):
-    from .analysis import da_to_yaw_rate, grid_modes, phase_needed_at_mode
-    from .analysis._grid import GridResult  # noqa: F401
-    from .analysis._linearise import Linearisation
-    from .control import CompensatorParams, compensator_frequency_response
+    from .analysis import nyquist_data
+    from .plots import plot_nyquist
 
     _check_speed_roll(args.speed, args.roll)
     model, src = model_from_args(args)
@@ -202,58 +155,22 @@ def cmd_nyquist(args):
     if not bool(res.converged[0, 0]):
         raise ValueError(f"trim did not converge at speed {args.speed} m/s, roll {args.roll} "
                          "deg")
-    gm = grid_modes(res, model.params)
-    names = gm["names_nominal"][0][0]
-    ev = np.asarray(res.eig_nominal[0, 0])
-    weave_idx = [k for k, n in enumerate(names) if n == "weave" and ev[k].imag > 0]
-    if not weave_idx:
-        raise ValueError("no oscillatory weave mode at this condition")
-    k = weave_idx[0]
-    weave = complex(ev[k])
-    lin = Linearisation(A=res.A[0, 0], B=res.B[0, 0], C=np.zeros((0, res.A.shape[-1])),
-                        D=np.zeros((0, res.B.shape[-1])), state_names=res.lin_state_names,
-                        input_names=res.input_names)
-    phase = phase_needed_at_mode(lin, weave, np.asarray(res.vec_nominal[0, 0])[:, k])
-    w = np.logspace(0, np.log10(200.0), 600)
-    g = da_to_yaw_rate(lin, w)
-    comp = CompensatorParams()
-    kk = np.asarray(compensator_frequency_response(comp, w))
-    gw = da_to_yaw_rate(lin, [abs(weave.imag)])[0]
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, axs = plt.subplots(1, 2, figsize=(11, 4.8))
-    axs[0].plot(g.real, g.imag, label="G(jω) da -> yaw rate, 1-200 rad/s")
-    axs[0].plot([gw.real], [gw.imag], "k+", ms=14, mew=2,
-                label=f"weave {abs(weave.imag):.2f} rad/s")
-    axs[0].set_title(f"Fig. 6: G(jω), {args.speed:g} m/s, {args.roll:g} deg")
-    lg = kk * g
-    axs[1].plot(lg.real, lg.imag, color="C1", label="K(jω)G(jω)")
-    axs[1].plot([1], [0], "r*", ms=10, label="+1 (positive feedback)")
-    axs[1].set_title("loop K(jω)G(jω) (paper compensator)")
-    for ax in axs:
-        ax.axhline(0, color="k", lw=0.5)
-        ax.axvline(0, color="k", lw=0.5)
-        ax.set_xlabel("Real axis")
-        ax.set_ylabel("Imaginary axis")
-        ax.grid(alpha=0.3)
-        ax.legend(fontsize=8)
-    fig.tight_layout()
+    ny = nyquist_data(res, model.params, 0, 0)
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
+    fig = plot_nyquist(ny, f"Fig. 6: G(jω), {args.speed:g} m/s, {args.roll:g} deg")
     fig.savefig(out.with_suffix(".png"), dpi=110)
-    np.savetxt(out.with_suffix(".csv"), np.column_stack([w, g.real, g.imag, lg.real, lg.imag]),
+    g, lg = ny["G"], ny["KG"]
+    np.savetxt(out.with_suffix(".csv"),
+               np.column_stack([ny["omega_rad_s"], g.real, g.imag, lg.real, lg.imag]),
                delimiter=",", header="omega_rad_s,G_re,G_im,KG_re,KG_im", comments="")
     summary = {"png": str(out.with_suffix(".png")), "csv": str(out.with_suffix(".csv")),
                "speed_m_s": args.speed, "roll_deg": args.roll, "parameters": src,
-               "weave_real_1_s": weave.real, "weave_imag_rad_s": weave.imag,
-               "G_at_weave_re": gw.real, "G_at_weave_im": gw.imag,
-               "G_at_weave_phase_deg": float(np.rad2deg(np.angle(gw))),
-               "phase_needed_deg": phase,
-               "K_phase_at_weave_deg": float(np.mod(np.rad2deg(np.angle(
-                   compensator_frequency_response(comp, abs(weave.imag)))), 360.0))}
+               **{k: v for k, v in ny.items() if np.ndim(v) == 0}}
+    summary = {k: (v.real if isinstance(v, complex) and k.endswith("_re") else v)
+               for k, v in summary.items()}
+    for k in ("weave", "G_at_weave"):
+        summary.pop(k, None)
     _emit(args, summary, "\n".join(f"{k:24s} {v}" for k, v in summary.items()))
 
 

@@ -6,23 +6,15 @@ object on stdout, with units in the keys.
 
 import argparse
 import json
-import os
 import sys
 from pathlib import Path
 
 
 def _enable_compilation_cache():
-    """Persistent XLA compilation cache, so a repeated command does not compile twice.
+    """Persistent XLA compilation cache: ``$MOTOVG_CACHE_DIR`` or ``~/.cache/motovg_jax/xla``."""
+    from ._cache import enable_compilation_cache
 
-    Directory: ``$MOTOVG_CACHE_DIR`` or ``~/.cache/motovg_jax/xla``.
-    """
-    import jax
-
-    cache = os.environ.get("MOTOVG_CACHE_DIR") or str(Path.home() / ".cache" / "motovg_jax" / "xla")
-    Path(cache).mkdir(parents=True, exist_ok=True)
-    jax.config.update("jax_compilation_cache_dir", cache)
-    jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
-    jax.config.update("jax_persistent_cache_min_entry_size_bytes", 0)
+    enable_compilation_cache()
 
 
 def _emit(args, obj: dict, text: str):

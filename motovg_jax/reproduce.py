@@ -34,6 +34,7 @@ PAPER = {
     "weave_75": (27.5, "§IV-A: weave 27.5 rad/s at 75 m/s, 15 deg"),
     "wobble_75": (47.9, "§IV-A: wobble 47.9 rad/s at 75 m/s, 15 deg"),
     "phase_needed": (130.0, "§III: phase compensation ~+130 deg at weave"),
+    "theta_trim": (0.0794, "Figs 3, 5: swing-arm angle at the 75 m/s, 15 deg trim"),
     "fa_range_N": (500.0, "Fig. 5 axis range +-500 N over theta 0..0.2, |da| <= 30 mm"),
 }
 
@@ -175,94 +176,73 @@ def run_benchmark_bicycle(out_dir):
     return {"benchmark_table": table, "benchmark_worst_rel_err": worst}
 
 
-def _band(e, lo, hi):
-    s = [x for x in e if np.isfinite(x) and lo < x.imag < hi]
-    return max(s, key=lambda x: x.real) if s else complex("nan")
-
-
-def run_fig9(out_dir, params=None, n_speeds=35):
-    """Fig. 9 (preliminary): root loci 7 -> 75 m/s at 15 deg, nominal (x) and with the linear
-    compensator K(s) (o); the rear free length calibrated against the full trim (theta =
-    0.0794 rad at 75 m/s, 15 deg, da = 15 mm); weave/wobble picked by frequency band and
-    participation (named mode tracking is issue 4)."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    from .analysis import (
-        calibrate_free_length_trim,
-        da_to_yaw_rate,
-        phase_needed_at_mode,
-        select_mode,
-        speed_sweep,
-    )
+def run_root_loci(out_dir, params=None, n_speeds=69):
+    """Figs 9, 10, 11: root loci 7 -> 75 m/s at 15, 30 and 45 deg, nominal (x) and with the
+    linear compensator K(s) (o), modes named and tracked (analysis.root_loci); Fig. 6: the
+    da -> yaw-rate Nyquist diagram at 75 m/s, 15 deg. Calibrated parameter set
+    (gsxr1000_calibrated.toml: the rear free length fitted to theta at the full trim)."""
+    from .analysis import loci_data, nyquist_data, root_loci
     from .models import SELModel
+    from .params import calibrated_parameters, read_calibration
+    from .plots import plot_nyquist, plot_root_loci
 
-    params = default_parameters() if params is None else params
-    model, cal = calibrate_free_length_trim(SELModel(calibrate_rear_free_length(params)[0]))
-    comp = CompensatorParams()
+    params = calibrated_parameters() if params is None else params
+    model = SELModel(params)
     speeds = np.linspace(7.0, 75.0, n_speeds)
-    sw = speed_sweep(model, speeds, np.deg2rad(15.0), comp=comp)
-    lin = sw["lins"][-1]
-    weave, vw = select_mode(lin, lin.state_names, (15.0, 35.0), ("roll", "steer"))
-    wobble, _ = select_mode(lin, lin.state_names, (35.0, 70.0), ("steer",))
-    phase = phase_needed_at_mode(lin, weave, vw)
-    w = np.logspace(0, 2.3, 400)
-    g = da_to_yaw_rate(lin, w)
-    gw = da_to_yaw_rate(lin, [abs(weave.imag)])[0]
-    wea_n = np.array([_band(e, 15, 35) for e in sw["eig_nominal"]])
-    wea_c = np.array([_band(e, 15, 35) for e in sw["eig_controlled"]])
-    wob_n = np.array([_band(e, 35, 70) for e in sw["eig_nominal"]])
-    wob_c = np.array([_band(e, 35, 70) for e in sw["eig_controlled"]])
-    fig, ax = plt.subplots(figsize=(7, 5))
-    for e, mk, lab in ((sw["eig_nominal"], "x", "nominal"),
-                       (sw["eig_controlled"], "o", "controlled (K(s), no saturation)")):
-        sel = e[(e.real > -16) & (e.real < 2) & (e.imag > 0) & (e.imag < 65)]
-        ax.plot(sel.real, sel.imag, mk, ms=4, mfc="none", label=lab)
-    ax.axvline(0, color="k", lw=0.5)
-    ax.set_xlim(-16, 2)
-    ax.set_ylim(0, 65)
-    ax.set_xlabel("Real axis (1/s)")
-    ax.set_ylabel("Imaginary axis (rad/s)")
-    ax.set_title("Fig. 9 (motovg_jax, preliminary): 15 deg, 7 -> 75 m/s")
-    ax.legend(fontsize=8)
-    ax.grid(alpha=0.3)
-    fig.tight_layout()
-    data = {"speeds_m_s": speeds, "converged": sw["converged"], "theta_rad": sw["theta"],
-            "eig_nominal_re": sw["eig_nominal"].real, "eig_nominal_im": sw["eig_nominal"].imag,
-            "eig_controlled_re": sw["eig_controlled"].real,
-            "eig_controlled_im": sw["eig_controlled"].imag, "calibration": cal}
-    _write(Path(out_dir), "fig09_root_locus_15deg", data,
-           {"speed_m_s": speeds, "weave_nom_re": wea_n.real, "weave_nom_im": wea_n.imag,
-            "weave_ctl_re": wea_c.real, "weave_ctl_im": wea_c.imag,
-            "wobble_nom_re": wob_n.real, "wobble_nom_im": wob_n.imag,
-            "wobble_ctl_re": wob_c.real, "wobble_ctl_im": wob_c.imag}, fig)
-    fig2, ax2 = plt.subplots(figsize=(6, 5))
-    ax2.plot(g.real, g.imag, label="G(jω), 1-200 rad/s")
-    ax2.plot([gw.real], [gw.imag], "k+", ms=12, label=f"weave {abs(weave.imag):.1f} rad/s")
-    ax2.plot([1], [0], "r*", label="+1 (positive feedback)")
-    ax2.set_xlabel("Real axis")
-    ax2.set_ylabel("Imaginary axis")
-    ax2.set_title("Fig. 6 (motovg_jax, preliminary): da -> yaw rate, 75 m/s, 15 deg")
-    ax2.legend(fontsize=8)
-    ax2.grid(alpha=0.3)
-    fig2.tight_layout()
-    _write(Path(out_dir), "fig06_nyquist", {"omega_rad_s": w, "re": g.real, "im": g.imag},
-           {"omega_rad_s": w, "re": g.real, "im": g.imag}, fig2)
-    ok = np.isfinite(wea_n) & np.isfinite(wea_c)
-    better = int(np.sum(wea_c[ok].real < wea_n[ok].real))
-    dwob = np.nanmax(np.abs(wob_c - wob_n) / np.abs(wob_n))
-    return {"fig9_weave_75": weave, "fig9_wobble_75": wobble, "fig9_phase_needed": phase,
-            "fig9_free_length": cal["free_length_m"], "fig9_weave_better": better,
-            "fig9_n_speeds": int(ok.sum()),
-            "fig9_wobble_range": (float(np.nanmin(wob_n.imag)), float(np.nanmax(wob_n.imag))),
-            "fig9_wobble_max_rel_change": float(dwob),
-            "fig9_weave_ctl_75": complex(wea_c[-1])}
+    rolls_deg = (15.0, 30.0, 45.0)
+    loci = root_loci(model, speeds, np.deg2rad(rolls_deg), progress=True)
+    out = Path(out_dir)
+    res = {"loci_converged": int(loci["converged"].sum()),
+           "loci_points": int(loci["converged"].size),
+           "calibration": {k: v["value"] for k, v in read_calibration().items()}}
+    for i, (fig_no, r) in enumerate(zip((9, 10, 11), rolls_deg, strict=True)):
+        one = {k: loci[k][i:i + 1] for k in ("rolls_rad", "nominal", "controlled",
+                                             "converged", "theta_rad")}
+        one["speeds_m_s"] = speeds
+        fig = plot_root_loci(one, title=f"Fig. {fig_no} (motovg_jax): nominal (x), with "
+                                        "K(s) (o)")
+        tn, tc = loci["nominal"][i], loci["controlled"][i]
+        cols = {"speed_m_s": speeds, "theta_rad": loci["theta_rad"][i],
+                "converged": loci["converged"][i].astype(int)}
+        for nm in ("weave", "wobble"):
+            for tag, tab in (("nom", tn), ("ctl", tc)):
+                cols[f"{nm}_{tag}_re"] = tab[nm].real
+                cols[f"{nm}_{tag}_im"] = tab[nm].imag
+        _write(out, f"fig{fig_no:02d}_root_locus_{r:.0f}deg", loci_data(one), cols, fig)
+        zn = -tn["weave"].real / np.abs(tn["weave"])
+        zc = -tc["weave"].real / np.abs(tc["weave"])
+        ok = np.isfinite(zn) & np.isfinite(zc)
+        res[f"weave_better_{r:.0f}"] = (int(np.sum(zc[ok] > zn[ok])), int(ok.sum()))
+        hi = ok & (speeds >= 50.0)
+        res[f"weave_better_high_{r:.0f}"] = (int(np.sum(zc[hi] > zn[hi])), int(hi.sum()))
+        dw = np.abs(tc["wobble"] - tn["wobble"]) / np.abs(tn["wobble"])
+        res[f"wobble_max_rel_change_{r:.0f}"] = float(np.nanmax(dw))
+        if r == 15.0:
+            res["weave_75"] = complex(tn["weave"][-1])
+            res["wobble_75"] = complex(tn["wobble"][-1])
+            res["weave_ctl_75"] = complex(tc["weave"][-1])
+            res["weave_range"] = (float(np.nanmin(tn["weave"].imag)),
+                                  float(np.nanmax(tn["weave"].imag)))
+            res["wobble_range"] = (float(np.nanmin(tn["wobble"].imag)),
+                                   float(np.nanmax(tn["wobble"].imag)))
+            res["theta_trim_75_15"] = float(loci["theta_rad"][i][-1])
+            ny = nyquist_data(loci["lines"][i], params, 0, n_speeds - 1)
+            res["phase_needed"] = ny["phase_needed_deg"]
+            res["K_phase_at_weave"] = ny["K_phase_at_weave_deg"]
+            g = ny["G"]
+            _write(out, "fig06_nyquist",
+                   {"omega_rad_s": ny["omega_rad_s"], "G_re": g.real, "G_im": g.imag,
+                    "KG_re": ny["KG"].real, "KG_im": ny["KG"].imag,
+                    **{k: v for k, v in ny.items() if np.ndim(v) == 0
+                       and not isinstance(v, complex)}},
+                   {"omega_rad_s": ny["omega_rad_s"], "G_re": g.real, "G_im": g.imag,
+                    "KG_re": ny["KG"].real, "KG_im": ny["KG"].imag},
+                   plot_nyquist(ny, "Fig. 6 (motovg_jax): da -> yaw rate, 75 m/s, 15 deg"))
+    return res
 
 
 STUDIES = {"fig3": run_fig3, "fig4": run_fig4, "fig5": run_fig5, "fig7": run_fig7,
-           "benchmark_bicycle": run_benchmark_bicycle, "fig9": run_fig9}
+           "benchmark_bicycle": run_benchmark_bicycle, "root_loci": run_root_loci}
 
 
 def _row(name, ours, paper_key, unit, tol_rel=None, note=""):
@@ -305,35 +285,8 @@ def summary_rows(res: dict, params=None) -> list[dict]:
                      "verdict": "holds" if w < 5e-3 else "does not hold",
                      "paper_source": "Meijaard et al. 2007 Table 2 (engine validation)",
                      "note": "benchmark_bicycle.md"})
-    if "fig9_weave_75" in res:
-        pre = "preliminary (band-selected modes, issue 4); free length fitted to theta at trim"
-        wv, wb = res["fig9_weave_75"], res["fig9_wobble_75"]
-        rows.append(_row("weave frequency, 75 m/s 15 deg (held out)", abs(wv.imag), "weave_75",
-                         "rad/s", 0.05, f"real part {wv.real:+.2f} 1/s; {pre}"))
-        rows.append(_row("wobble frequency, 75 m/s 15 deg (held out)", abs(wb.imag),
-                         "wobble_75", "rad/s", 0.05,
-                         f"real part {wb.real:+.2f} 1/s (UNSTABLE if > 0); {pre}"))
-        rows.append(_row("phase the compensator must add at weave", res["fig9_phase_needed"],
-                         "phase_needed", "deg", 0.1,
-                         "first-order eigenvalue sensitivity to da = g e^{j phi} yaw rate"))
-        lo, hi = res["fig9_wobble_range"]
-        rows.append({"quantity": "wobble range 7-75 m/s at 15 deg", "ours": f"{lo:.1f}-{hi:.1f}",
-                     "paper": "48-56", "unit": "rad/s", "diff": None, "rel_diff_pct": None,
-                     "tolerance_pct": None,
-                     "verdict": "holds" if (abs(lo - 48) < 2.4 and abs(hi - 56) < 2.8)
-                     else "does not hold", "paper_source": "§IV-A, Fig. 9", "note": pre})
-        nb, nt = res["fig9_weave_better"], res["fig9_n_speeds"]
-        rows.append({"quantity": "controlled weave better damped at all speeds, 15 deg",
-                     "ours": f"{nb} of {nt} speeds", "paper": "all", "unit": "-", "diff": None,
-                     "rel_diff_pct": None, "tolerance_pct": None,
-                     "verdict": "holds" if nb == nt else "does not hold",
-                     "paper_source": "§IV-A, Fig. 9", "note": pre})
-        rows.append({"quantity": "wobble essentially unchanged by control, 15 deg",
-                     "ours": f"max change {100 * res['fig9_wobble_max_rel_change']:.1f} %",
-                     "paper": "unchanged", "unit": "-", "diff": None, "rel_diff_pct": None,
-                     "tolerance_pct": 5.0,
-                     "verdict": "holds" if res["fig9_wobble_max_rel_change"] < 0.05
-                     else "does not hold", "paper_source": "§IV-A", "note": pre})
+    if "weave_75" in res:
+        rows += _loci_rows(res)
     rows.append({"quantity": "nominal swing-arm angle (p11->p7 below x)", "ours": th0,
                  "paper": None, "unit": "rad", "diff": None, "rel_diff_pct": None,
                  "verdict": "", "paper_source": "reference sheet: 0.1158", "note": ""})
@@ -342,6 +295,52 @@ def summary_rows(res: dict, params=None) -> list[dict]:
                  "diff": res["symmetry_max_abs_m"], "rel_diff_pct": None,
                  "verdict": "holds" if res["symmetry_max_abs_m"] < 1e-12 else "does not hold",
                  "paper_source": "text below eq (7)", "note": ""})
+    return rows
+
+
+def _claim(name, ours, paper, holds, source, note=""):
+    return {"quantity": name, "ours": ours, "paper": paper, "unit": "-", "diff": None,
+            "rel_diff_pct": None, "tolerance_pct": None,
+            "verdict": "holds" if holds else "does not hold", "paper_source": source,
+            "note": note}
+
+
+def _loci_rows(res):
+    """Rows for §IV-A (Figs 6, 9-11). Held out: everything except theta at trim (fitted)."""
+    held = "held out (only the rear free length is fitted, to theta at trim)"
+    wv, wb = res["weave_75"], res["wobble_75"]
+    rows = [
+        _row("weave frequency, 75 m/s 15 deg", abs(wv.imag), "weave_75", "rad/s", 0.05,
+             f"real part {wv.real:+.2f} 1/s; {held}"),
+        _row("wobble frequency, 75 m/s 15 deg", abs(wb.imag), "wobble_75", "rad/s", 0.05,
+             f"real part {wb.real:+.2f} 1/s ({'UNSTABLE' if wb.real > 0 else 'stable'}); "
+             f"{held}"),
+        _row("theta at trim, 75 m/s 15 deg, da0 = 15 mm", res["theta_trim_75_15"],
+             "theta_trim", "rad", 1e-6, "FITTED (the calibration target), not a check"),
+        _row("phase the compensator must add at weave", res["phase_needed"], "phase_needed",
+             "deg", 0.1, f"K(s) has {res['K_phase_at_weave']:.1f} deg there; first-order "
+             "eigenvalue sensitivity to da = g e^{j phi} yaw rate"),
+    ]
+    lo, hi = res["weave_range"]
+    rows.append(_claim("weave frequency range 7-75 m/s, 15 deg (rad/s)", f"{lo:.1f}-{hi:.1f}",
+                       "9-27.5", abs(lo - 9) <= 0.45 and abs(hi - 27.5) <= 1.4,
+                       "§IV-A, Fig. 9", f"5 % tolerance on each end; {held}"))
+    lo, hi = res["wobble_range"]
+    rows.append(_claim("wobble frequency range 7-75 m/s, 15 deg (rad/s)", f"{lo:.1f}-{hi:.1f}",
+                       "48-56", abs(lo - 48) <= 2.4 and abs(hi - 56) <= 2.8, "§IV-A, Fig. 9",
+                       f"5 % tolerance on each end; {held}"))
+    for r, fig in ((15, 9), (30, 10)):
+        nb, nt = res[f"weave_better_{r}"]
+        rows.append(_claim(f"controlled weave better damped (zeta) at all speeds, {r} deg",
+                           f"{nb} of {nt} speeds", "all", nb == nt, f"§IV-A, Fig. {fig}"))
+    nb, nt = res["weave_better_high_45"]
+    rows.append(_claim("controlled weave better damped at high speed (>= 50 m/s), 45 deg",
+                       f"{nb} of {nt} speeds", "all high speeds", nb == nt, "§IV-A, Fig. 11"))
+    for r, fig in ((15, 9), (30, 10), (45, 11)):
+        ch = res[f"wobble_max_rel_change_{r}"]
+        rows.append(_claim(f"wobble essentially unchanged by control, {r} deg",
+                           f"max |d lambda|/|lambda| {100 * ch:.1f} %", "unchanged", ch < 0.05,
+                           f"§IV-A, Fig. {fig}", "tolerance 5 %"))
     return rows
 
 

@@ -4,8 +4,8 @@
 Layout of the computation (see docs/analysis.md):
 
 - per roll angle, a ``lax.scan`` *continuation*: the trim at the top speed is reached from
-  upright in 20 equal roll steps (<= 0.053 rad up to 60 deg), then the speeds are walked downwards, each
-  trim starting from its neighbour's solution (Newton, optimistix);
+  upright in 20 equal roll steps (<= 0.053 rad up to 60 deg), then the speeds are walked
+  downwards, each trim starting from its neighbour's solution (Newton, optimistix);
 - at each point ``jax.jacfwd`` of the vector field (A, B), ``jnp.linalg.eig`` of A and of
   the closed loop with K(s) (:func:`closed_loop_matrix`);
 - the roll angles (and parameter sets) are batched with ``lax.map(..., batch_size=16)``:
@@ -226,3 +226,18 @@ def root_loci(model, speeds_m_s, rolls_rad, da0_m=0.015, comp=None, progress=Fal
             "controlled": ctl,
             "converged": np.stack([np.asarray(x.converged[0]) for x in lines]),
             "theta_rad": np.stack([np.asarray(x["swingarm_angle"][0]) for x in lines])}
+
+
+def loci_data(loci):
+    """JSON-able dict of a :func:`root_loci` result."""
+    out = {"speeds_m_s": loci["speeds_m_s"].tolist(),
+           "rolls_deg": np.rad2deg(loci["rolls_rad"]).tolist(),
+           "converged": loci["converged"].tolist(), "theta_rad": loci["theta_rad"].tolist(),
+           "lines": []}
+    for r, tn, tc in zip(loci["rolls_rad"], loci["nominal"], loci["controlled"], strict=True):
+        out["lines"].append({
+            "roll_deg": float(np.rad2deg(r)),
+            "nominal": {k: {"re": v.real.tolist(), "im": v.imag.tolist()} for k, v in tn.items()},
+            "controlled": {k: {"re": v.real.tolist(), "im": v.imag.tolist()}
+                           for k, v in tc.items()}})
+    return out

@@ -1,9 +1,7 @@
 """Speed sweeps of trimmed, linearised models; the closed loop with the linear compensator
 K(s) (paper §IV-A); frequency response from the actuator to the yaw rate (Fig. 6).
 
-Groundwork for issue 4: the sweep is a Python loop with continuation along speed over
-jitted trim/linearise calls (not yet the single vmapped program issue 4 asks for), and
-modes are selected by frequency band and participation (not yet tracked by name).
+The speed x roll grid program is in ``_grid.py``; mode naming and tracking in ``_modes.py``.
 """
 
 import equinox as eqx
@@ -11,9 +9,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from ..control import CompensatorParams
-from ..models import Inputs
 from ._linearise import linearise
-from ._trim import _JIT_TRIM, trim_continuation
 
 _JIT_LIN = eqx.filter_jit(linearise)
 
@@ -51,75 +47,6 @@ def da_to_yaw_rate(lin, omega_rad_s):
                      for w in np.atleast_1d(omega_rad_s)])
 
 
-def select_mode(lin_or_A, state_names, band_rad_s, dominant):
-    """The eigenvalue (upper half plane) in a frequency band whose eigenvector has the
-    largest share of the ``dominant`` states (angles, normalised by the vector's position
-    part). Returns (eigenvalue, eigenvector)."""
-    A = np.asarray(lin_or_A.A if hasattr(lin_or_A, "A") else lin_or_A)
-    ev, vec = np.linalg.eig(A)
-    pos = [i for i, s in enumerate(state_names) if s in
-           ("roll", "pitch", "lean", "swingarm_angle", "twist", "steer", "fork", "z")]
-    dom = [state_names.index(s) for s in dominant]
-    best, score = None, -1.0
-    for k, lam in enumerate(ev):
-        if not (band_rad_s[0] <= lam.imag <= band_rad_s[1]):
-            continue
-        v = vec[: len(state_names), k]
-        share = np.sum(np.abs(v[dom]) ** 2) / (np.sum(np.abs(v[pos]) ** 2) + 1e-300)
-        if share > score:
-            best, score = k, share
-    if best is None:
-        return complex("nan"), None
-    return complex(ev[best]), vec[:, best]
-
-
-def speed_sweep(model, speeds_m_s, roll_rad, da0_m=0.015, comp=None, progress=False):
-    """Trim + linearise + eigenvalues along speed at a roll angle (continuation in speed).
-
-    Returns a dict: ``speeds``, ``eig_nominal`` (n_speeds, n) complex, ``eig_controlled``
-    (n_speeds, n + 2) if ``comp`` is given, ``theta`` (trim swing-arm angle), ``residual``,
-    a per-point ``converged`` status (a failed point has NaN eigenvalues and does not
-    poison its neighbours) and the linearisation per speed (``lins``).
-    """
-    from tqdm.auto import tqdm
-
-    from .._errors import set_traced_checks
-
-    inputs = Inputs(da_m=da0_m)
-    speeds = [float(v) for v in speeds_m_s]
-    order = np.argsort(speeds)[::-1]  # continuation from the highest speed downwards
-    res = {}
-    set_traced_checks("nan")  # a failed point gives NaN (reported), not an exception
-    try:
-        tr = trim_continuation(model, speeds[order[0]], roll_rad, inputs, check_result=False)
-        for i in tqdm(order, disable=not progress, desc=f"roll {np.rad2deg(roll_rad):.0f} deg"):
-            tr_i = _JIT_TRIM(model, jnp.array(speeds[i]), jnp.asarray(roll_rad), inputs, tr.y)
-            ok = bool(np.isfinite(float(tr_i.residual)) and float(tr_i.residual) < 1e-7)
-            if ok:
-                tr = tr_i
-            lin = _JIT_LIN(model, tr_i.y, tr_i.inputs)
-            res[i] = (tr_i, lin, ok)
-    finally:
-        set_traced_checks("raise")
-    out = {"speeds": np.array(speeds), "eig_nominal": [], "eig_controlled": [], "theta": [],
-           "residual": [], "converged": [], "lins": []}
-    for i in range(len(speeds)):
-        tr_i, lin, ok = res[i]
-        out["eig_nominal"].append(np.linalg.eigvals(np.asarray(lin.A)) if ok
-                                  else np.full(lin.A.shape[0], np.nan + 0j))
-        if comp is not None:
-            out["eig_controlled"].append(np.linalg.eigvals(closed_loop_matrix(lin, comp)) if ok
-                                         else np.full(lin.A.shape[0] + 2, np.nan + 0j))
-        out["theta"].append(float(tr_i["swingarm_angle"]))
-        out["residual"].append(float(tr_i.residual))
-        out["converged"].append(ok)
-        out["lins"].append(lin)
-    for k in ("eig_nominal", "theta", "residual", "converged"):
-        out[k] = np.array(out[k])
-    out["eig_controlled"] = np.array(out["eig_controlled"]) if comp is not None else None
-    return out
-
-
 def phase_needed_at_mode(lin, lam, vec_right, comp_output="yaw_rate"):
     """Phase (deg) a feedback gain da = g e^{j phi} yaw_rate must have at the mode's
     frequency to move the eigenvalue straight to the left (first-order eigenvalue
@@ -133,3 +60,38 @@ def phase_needed_at_mode(lin, lam, vec_right, comp_output="yaw_rate"):
     r = lin.state_names.index(comp_output)
     residue = (w @ b) * vec_right[r] / (w @ vec_right)
     return float(np.mod(np.rad2deg(np.pi - np.angle(residue)), 360.0))
+
+
+def nyquist_data(res, params, i_roll, i_speed, comp=None, omega_rad_s=None):
+    """Fig. 6 data at one point of a :class:`GridResult` (``res``, modes named by tracking
+    along its speed line): G(jw) da -> yaw rate (da_dot = jw da), the paper's K(jw), the
+    loop K G, the weave eigenvalue, G at the weave frequency, the phase the compensator
+    must add there (:func:`phase_needed_at_mode`) and the phase K actually has.
+    """
+    from ..control import compensator_frequency_response
+    from ._linearise import Linearisation
+    from ._modes import track_modes
+
+    comp = CompensatorParams() if comp is None else comp
+    w = np.logspace(0, np.log10(200.0), 600) if omega_rad_s is None else np.asarray(omega_rad_s)
+    en, vn = np.asarray(res.eig_nominal[i_roll]), np.asarray(res.vec_nominal[i_roll])
+    _, names = track_modes(en, vn, res.lin_state_names, params)
+    ev = en[i_speed]
+    ks = [k for k, n in enumerate(names[i_speed]) if n == "weave" and ev[k].imag > 0]
+    if not ks:
+        raise ValueError("no oscillatory weave mode at this condition")
+    weave = complex(ev[ks[0]])
+    n = res.A.shape[-1]
+    lin = Linearisation(A=res.A[i_roll, i_speed], B=res.B[i_roll, i_speed],
+                        C=np.zeros((0, n)), D=np.zeros((0, res.B.shape[-1])),
+                        state_names=res.lin_state_names, input_names=res.input_names)
+    g = da_to_yaw_rate(lin, w)
+    k = np.asarray(compensator_frequency_response(comp, w))
+    gw = complex(da_to_yaw_rate(lin, [abs(weave.imag)])[0])
+    kw = complex(compensator_frequency_response(comp, abs(weave.imag)))
+    return {"omega_rad_s": w, "G": g, "K": k, "KG": k * g, "weave": weave,
+            "weave_real_1_s": weave.real, "weave_imag_rad_s": weave.imag,
+            "G_at_weave": gw, "G_at_weave_re": gw.real, "G_at_weave_im": gw.imag,
+            "G_at_weave_phase_deg": float(np.rad2deg(np.angle(gw))),
+            "phase_needed_deg": phase_needed_at_mode(lin, weave, vn[i_speed][:, ks[0]]),
+            "K_phase_at_weave_deg": float(np.mod(np.rad2deg(np.angle(kw)), 360.0))}

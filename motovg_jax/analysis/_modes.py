@@ -2,14 +2,19 @@
 
 Identification (at one reference point per roll line, the top speed by default): every
 eigenvector is expressed at *position level* over the physical coordinates (a rate state
-r is turned into a displacement r / lambda; the yaw angle, lateral and longitudinal
-displacement and the wheel spin angles come from their rates), translations in metres
-(1 m weighs as 1 rad), wheel spin angles as rim travel relative to rolling R phi - x, and the tyre lag states as
-Fy / Fz0 and Mz / (Fz0 x 0.1 m) with Fz0 the static wheel load. Its normalised squared
+r is turned into a displacement r / lambda, with |lambda| floored at 1 1/s so that slow
+modes are not swamped by their rate states; the yaw angle, lateral and longitudinal
+displacement come from their rates), translations in metres (1 m weighs as 1 rad), wheel
+spin as rim travel relative to rolling (R phi - x), and the tyre lag states as equivalent
+slip angles Fy / (15 Fz0) and Mz / (15 Fz0 x 0.03 m) (Fz0 the static wheel load, 15 /rad a
+typical cornering coefficient, 0.03 m a typical pneumatic trail). The normalised squared
 magnitudes are the *participation* of each coordinate. The named modes of
 :data:`TEMPLATES` are assigned to eigenvalues by a linear assignment (scipy's Hungarian
 algorithm) that maximises the total template score, each template admitting only
-oscillatory or only real eigenvalues and a frequency band.
+oscillatory or only real eigenvalues and a frequency band; mechanical templates score on
+the mechanical coordinates only (renormalised), times one minus the tyre-state fraction.
+Names of the fast real modes (tyre lags, spins, wheel hops beyond ~100 1/s) are the least
+reliable: they lie close together and exchange shapes along speed.
 
 Tracking: from the reference point outwards, the eigenvalues at each neighbouring speed
 are matched one-to-one to the previous point's by a linear assignment on the cost

@@ -1,6 +1,7 @@
 """Steady-running equilibria (trim) of the SEL model by Newton's method (optimistix)."""
 
 import equinox as eqx
+import jax
 import jax.numpy as jnp
 import optimistix as optx
 
@@ -88,6 +89,19 @@ def _seat_on_tyres(model, y, roll):
     return y.at[iz].set(zp[0]).at[ip].set(zp[1])
 
 
+def _scaled_residual(model, y, f_rows, rows):
+    """max |f| with the tyre-lag rows divided by their relaxation rate: every row is then
+    an acceleration (m/s^2, rad/s^2), a rate (rad/s, m/s) or a force/moment mismatch
+    steady - lag (N, N m), not a N/s figure inflated by rates of several hundred 1/s."""
+    if not model.has_tyres:
+        return jnp.max(jnp.abs(f_rows))
+    names = [n for n in model.state_names if n not in EXCLUDED]  # the order of `rows`
+    lag_rows = jnp.array([names.index(n) for n in ("rear_Fy", "rear_Mz", "front_Fy",
+                                                    "front_Mz")])
+    scale = jnp.ones(f_rows.shape[0]).at[lag_rows].set(model.lag_rates(y))
+    return jax.lax.stop_gradient(jnp.max(jnp.abs(f_rows / scale)))  # a diagnostic
+
+
 def trim(model, speed, roll=0.0, inputs=None, y_guess=None, rtol=1e-10, atol=1e-9,
          max_steps=60, check_result=True):
     """Steady running at forward speed ``speed`` (m/s) and roll angle ``roll`` (rad).
@@ -99,6 +113,9 @@ def trim(model, speed, roll=0.0, inputs=None, y_guess=None, rtol=1e-10, atol=1e-
     below ``atol`` (f in state-derivative units: rad/s^2, m/s^2, N/s). The default
     ``atol = 1e-9`` sits just above the round-off floor of f (1e-11 to 3e-9 over the
     Figs 9-11 grid); a smaller one cannot be met and makes Newton run to ``max_steps``.
+
+    ``residual`` (returned): max |f| with the tyre-lag rows divided by their relaxation rate
+    (so in m/s^2, rad/s^2, N, N m; see ``_scaled_residual``).
 
     With ``check_result=False`` no error is raised (the caller inspects ``residual``); the
     compiled program then stays cacheable by JAX's persistent compilation cache.
@@ -139,7 +156,7 @@ def trim(model, speed, roll=0.0, inputs=None, y_guess=None, rtol=1e-10, atol=1e-
     sol = optx.root_find(residual, optx.Newton(rtol=rtol, atol=atol), x0,
                          max_steps=max_steps, throw=False)
     y, inp = unpack(sol.value)
-    res = jnp.max(jnp.abs(residual(sol.value, None)))
+    res = _scaled_residual(model, y, residual(sol.value, None), rows)
     if not check_result:
         return Trim(y=y, inputs=inp, residual=res, state_names=model.state_names)
     y = check(

@@ -13,8 +13,10 @@ docs/model.md.
 
 Kinks of the printed formulas (sgn, |.|) are replaced by smooth forms so that gradients
 exist everywhere: sgn(x) ~ x / sqrt(x^2 + eps^2), |x| ~ sqrt(x^2 + eps^2); the combined
-equivalent slips alpha_t = sgn(alpha) sqrt(alpha^2 + k^2) are written as
-alpha sqrt(1 + k^2 / (alpha^2 + eps^2)), which is exactly alpha when k = 0.
+equivalent slips alpha_t = sgn(alpha) sqrt(alpha^2 + k^2) enter the aligning moment only
+through even functions, so their magnitudes sqrt(alpha^2 + k^2 + eps^2) are used (equal to
+the printed values; a smooth sgn there put a derivative spike of height ~k/eps at alpha = 0,
+which showed as a one-point glitch of the wobble eigenvalue at 37 m/s, 15 deg).
 """
 
 import jax.numpy as jnp
@@ -42,10 +44,6 @@ def normal_force(tyre, penetration_m, penetration_rate_m_s, width_N=5.0):
         penetration_rate_m_s
     )
     return softplus(f, width_N)
-
-
-def _equiv_slip(a, k):
-    return a * jnp.sqrt(1.0 + k * k / (a * a + EPS_SLIP**2))
 
 
 def mf_mc(tyre, fz, kappa, alpha, gamma):
@@ -105,8 +103,12 @@ def mf_mc(tyre, fz, kappa, alpha, gamma):
     dr = fz * r0 * ((c["qDz8"] + c["qDz9"] * dfz) * gamma
                     + (c["qDz10"] + c["qDz11"] * dfz) * gamma * ag) / sq
     kk = kxk * kappa / kya0
-    at = _equiv_slip(alpha, kk)
-    ar = _equiv_slip(alpha + shr, kk)
+    # The printed equivalent slips carry sgn(alpha), but both enter only through even
+    # functions (cos of an odd argument), so only |alpha_t|, |alpha_r| matter: using the
+    # magnitudes gives the printed values exactly and no derivative spike at alpha = 0
+    # (a smooth sgn of width 1e-6 rad made d Mz / d alpha ~ kappa / 1e-6 there).
+    at = jnp.sqrt(alpha * alpha + kk * kk + EPS_SLIP**2)
+    ar = jnp.sqrt((alpha + shr) ** 2 + kk * kk + EPS_SLIP**2)
     btat = bt * at
     trail = dt * jnp.cos(ct * jnp.arctan(btat - et * (btat - jnp.arctan(btat)))) / sq
     mz = -trail * fy00w + dr * jnp.cos(jnp.arctan(br * ar))

@@ -378,6 +378,18 @@ class SELModel(eqx.Module):
         return mb.generalised_forces(self.kinematics, self.qdot, q, nu, pf, bm, Qc)
 
     # ------------------------------------------------------------ vector field
+    def lag_rates(self, y, road_args=None):
+        """Relaxation rates V/sigma (1/s) of the four tyre-lag states (rear Fy, rear Mz,
+        front Fy, front Mz) at state ``y``: d(lag)/dt = (steady - lag) x rate."""
+        q, nu = self.full_coordinates(y), self.full_speeds(y)
+        n0, nf = len(self.position_states), len(self.free_speeds)
+        lag = y[n0 + nf:n0 + nf + 4]
+        dist = y[n0 + nf + 4:n0 + nf + 6]
+        h, dh = jax.jvp(lambda s: self.road(s, road_args), (dist,), (jnp.ones_like(dist),))
+        t = self.tyre_forces(q, nu, lag, h, dh)
+        rr, rf = (t[w]["vref"] / t[w]["sigma"] for w in ("rear", "front"))
+        return jnp.stack([rr, rr, rf, rf])
+
     def vector_field(self, t, y, inputs=Inputs(), road_args=None):
         """d/dt of the reduced state ``y`` (layout :attr:`state_names`)."""
         y = jnp.asarray(y)

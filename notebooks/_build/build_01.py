@@ -1,9 +1,10 @@
-import nbformat as nbf
-from nbclient import NotebookClient
+import sys
+from pathlib import Path
 
-nb = nbf.v4.new_notebook()
-md, code = nbf.v4.new_markdown_cell, nbf.v4.new_code_cell
-nb.cells = [
+sys.path.insert(0, str(Path(__file__).parent))
+from _nb import code, md, write_executed  # noqa: E402
+
+cells = [
     md("# 01 — Variable-geometry rear suspension and the displacement compensator\n\n"
        "A walk-through of the two self-contained parts of Evangelou (IEEE CCA 2010): the rear "
        "monoshock linkage with the variable-geometry actuator (§II-B, eqs 1–7) and the yaw-rate "
@@ -70,6 +71,4 @@ nb.cells = [
          "plt.legend()\nplt.xlabel('t (s)')\n"
          "print('max da', float(out.da_m.max()), 'max |va|', float(jnp.abs(out.va_m_s).max()))"),
 ]
-nb.metadata["kernelspec"] = {"name": "python3", "display_name": "Python 3", "language": "python"}
-NotebookClient(nb, timeout=600, kernel_name="python3").execute()
-nbf.write(nb, "notebooks/01_suspension_and_compensator.ipynb")
+write_executed(cells, "notebooks/01_suspension_and_compensator.ipynb")

@@ -1,0 +1,81 @@
+"""Build (and execute) notebooks/02_modes_and_root_loci.ipynb. Run from the repo root."""
+
+import sys
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).parent))
+from _nb import code, md, write_executed  # noqa: E402
+
+cells = [
+    md("# 02 — Trim, modes, root loci and the Nyquist diagram\n\n"
+       "Paper §IV-A (Figs 6, 9–11) with the SEL-type GSX-R1000 model. float64 throughout "
+       "(importing `motovg_jax` enables `jax_enable_x64`). The persistent compilation cache "
+       "is switched on, so a second run of this notebook does not compile again."),
+    code("import time\n\nimport jax\nimport jax.numpy as jnp\nimport numpy as np\n\n"
+         "import motovg_jax as mv\nfrom motovg_jax import analysis as an\n"
+         "from motovg_jax import plots\nfrom motovg_jax.models import Inputs, SELModel\n\n"
+         "mv.enable_compilation_cache()"),
+    md("## The model and the calibrated rear free length\nThe only fitted value "
+       "(`gsxr1000_calibrated.toml`, written by `studies/calibrate_free_length.py`): the rear "
+       "unit's free length, so that the full trim at 75 m/s, 15°, da = 15 mm has θ = 0.0794 rad."),
+    code("for k, e in mv.params.read_calibration().items():\n"
+         "    print(k, e['value'], e['unit'], '|', e['fitted_to'])\n"
+         "model = SELModel(mv.calibrated_parameters())"),
+    md("## Trim at 75 m/s, 15° roll\nNewton (optimistix) from a physically informed guess, "
+       "continuation in roll. The residual is max |f| with the tyre-lag rows in N."),
+    code("t0 = time.time()\n"
+         "tr = an.trim_continuation(model, 75.0, np.deg2rad(15.0), Inputs(da_m=0.015))\n"
+         "print(f'{time.time() - t0:.1f} s (first call compiles)')\n"
+         "print('residual', float(tr.residual))\n"
+         "for n in ('swingarm_angle', 'steer', 'yaw_rate', 'lean', 'rear_Fy', 'front_Fy'):\n"
+         "    print(f'{n:15s} {float(tr[n]):+.6f}')\n"
+         "print('steer torque', float(tr.inputs.steer_torque_Nm), 'N m; drive torque',\n"
+         "      float(tr.inputs.drive_torque_Nm), 'N m')"),
+    md("## The speed line: one compiled program\n`sweep_grid` trims, linearises (jacfwd) and "
+       "eigen-analyses all 69 speeds, nominal and with the linear compensator K(s); "
+       "`grid_modes` names the modes from eigenvector participation at 75 m/s and tracks them "
+       "down in speed."),
+    code("speeds = np.linspace(7.0, 75.0, 69)\n"
+         "t0 = time.time()\n"
+         "res = an.sweep_grid(model, speeds, [np.deg2rad(15.0)])\n"
+         "jax.block_until_ready(res.A)\n"
+         "print(f'{time.time() - t0:.1f} s, converged {int(res.converged.sum())} of 69')\n"
+         "modes = an.grid_modes(res, model.params)\n"
+         "nom, ctl = modes['nominal'][0], modes['controlled'][0]\n"
+         "print(f\"{'mode':20s} {'Re (1/s)':>9s} {'Im (rad/s)':>10s} {'zeta':>7s}\")\n"
+         "for name, lam in nom.items():\n"
+         "    s = an.mode_summary(lam[-1])\n"
+         "    print(f\"{name:20s} {s['real_1_s']:+9.3f} {s['imag_rad_s']:10.3f} "
+         "{s['damping_ratio']:7.3f}\")"),
+    md("## Root locus (Fig. 9): nominal × and with K(s) ○"),
+    code("loci = {'speeds_m_s': speeds, 'rolls_rad': np.deg2rad([15.0]), 'nominal': [nom],\n"
+         "        'controlled': [ctl]}\n"
+         "fig = plots.plot_root_loci(loci)\n"
+         "zn = -nom['weave'].real / abs(nom['weave'])\nzc = -ctl['weave'].real / abs(ctl['weave'])\n"
+         "print('speeds where K(s) improves the weave damping ratio:', int((zc > zn).sum()), 'of 69')"),
+    md("## Nyquist diagram (Fig. 6) and the phase the compensator must add"),
+    code("ny = an.nyquist_data(res, model.params, 0, 68)\n"
+         "fig = plots.plot_nyquist(ny, 'da -> yaw rate, 75 m/s, 15 deg')\n"
+         "print(f\"weave {ny['weave']:.3f}; phase needed {ny['phase_needed_deg']:.1f} deg \"\n"
+         "      f\"(paper ~130); K(s) gives {ny['K_phase_at_weave_deg']:.1f} deg\")"),
+    md("## Gradients of the weave damping ratio\nWith the trim held (the compensator does not "
+       "move it), the closed-loop weave damping ratio is a smooth function of kc, ζ, ω: "
+       "`jax.grad` through `closed_loop_matrix` and `eigvals`. Gradients that move the trim "
+       "(da0, geometry) go through `an.mode_eigenvalue` (forward mode, implicit function "
+       "theorem; tested against finite differences in `tests/test_analysis.py`)."),
+    code("lin = an.Linearisation(A=res.A[0, -1], B=res.B[0, -1], C=jnp.zeros((0, 25)),\n"
+         "                        D=jnp.zeros((0, 8)), state_names=res.lin_state_names,\n"
+         "                        input_names=res.input_names)\n"
+         "lam_ref = ctl['weave'][-1]\n\n"
+         "def zeta(kc, z, w):\n"
+         "    c = mv.CompensatorParams(kc=kc, zeta=z, omega_rad_s=w)\n"
+         "    ev = jnp.linalg.eigvals(an.closed_loop_matrix(lin, c))\n"
+         "    return an.damping_ratio(ev[jnp.argmin(jnp.abs(ev - lam_ref))])\n\n"
+         "g = jax.grad(zeta, argnums=(0, 1, 2))(-5.0, 0.5, 10.0)\n"
+         "print('zeta_weave =', float(zeta(-5.0, 0.5, 10.0)))\n"
+         "print('d zeta / d (kc, zeta, omega) =', [float(x) for x in g])\n"
+         "h = 1e-5\n"
+         "fd = (zeta(-5.0 + h, 0.5, 10.0) - zeta(-5.0 - h, 0.5, 10.0)) / (2 * h)\n"
+         "print('central difference in kc    =', float(fd))"),
+]
+write_executed(cells, "notebooks/02_modes_and_root_loci.ipynb")

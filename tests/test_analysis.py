@@ -1,0 +1,276 @@
+"""Trim, linearisation, mode tracking, grids, gradients and the analysis CLI (issue 4).
+
+Compiled programs are shared: every 69-speed single-roll sweep (the tests, `motovg sweep`,
+`motovg modes`, `motovg nyquist`) is the same compiled program.
+"""
+
+import json
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import motovg_jax as mv
+from motovg_jax.analysis import (
+    closed_loop_matrix,
+    damping_ratio,
+    grid_modes,
+    linearise,
+    mode_eigenvalue,
+    stack_models,
+    sweep_grid,
+    sweep_parameter_sets,
+    track_modes,
+    trim_continuation,
+)
+from motovg_jax.analysis._trim_sim import compare_trims, trim_by_simulation
+from motovg_jax.cli import main
+from motovg_jax.models import Inputs, SELModel
+
+SPEEDS = np.linspace(7.0, 75.0, 69)
+ROLL15 = np.deg2rad(15.0)
+
+
+@pytest.fixture(scope="session")
+def model():
+    return SELModel(mv.calibrated_parameters())
+
+
+@pytest.fixture(scope="session")
+def line15(model):
+    return sweep_grid(model, SPEEDS, [ROLL15])
+
+
+@pytest.fixture(scope="session")
+def modes15(model, line15):
+    return grid_modes(line15, model.params)
+
+
+@pytest.fixture(scope="session")
+def jlin():
+    return eqx.filter_jit(linearise)
+
+
+@pytest.mark.parametrize("speed,roll_deg", [(75.0, 15.0), (30.0, 15.0), (50.0, 45.0)])
+def test_trim_residual_and_calibrated_theta(model, speed, roll_deg):
+    tr = trim_continuation(model, speed, np.deg2rad(roll_deg), Inputs(da_m=0.015))
+    assert float(tr.residual) < 1e-9
+    assert float(tr["u"]) == speed and abs(float(tr["roll"]) - np.deg2rad(roll_deg)) < 1e-15
+    if (speed, roll_deg) == (75.0, 15.0):  # the calibration target of the shipped file
+        assert abs(float(tr["swingarm_angle"]) - 0.0794) < 1e-9
+
+
+@pytest.mark.timeout(900)
+@pytest.mark.parametrize("speed,roll_deg", [(30.0, 15.0), (30.0, 30.0), (30.0, 45.0)])
+def test_trim_agrees_with_simulation_with_trim_loops(model, speed, roll_deg):
+    """The paper's method: run the PI/PID trim loops from a neighbouring trim (3 deg less
+    roll, 1 m/s slower, the loops' feed-forward torques not the trim's) for 30 s; the
+    settled state equals the Newton trim to 1e-6 in every state (|dy| / (1 + |y|)).
+    Conditions where every mode is stable (wobble is unstable above ~41 m/s with this
+    parameter set, so 75 m/s cannot settle: docs/analysis.md)."""
+    roll = np.deg2rad(roll_deg)
+    tr = trim_continuation(model, speed, roll, Inputs(da_m=0.015))
+    start = trim_continuation(model, speed, roll - np.deg2rad(3.0), Inputs(da_m=0.015))
+    y0 = start.y.at[model.index("u")].set(speed - 1.0)
+    sim = trim_by_simulation(model, speed, roll, y0, Inputs(da_m=0.015), t1_s=30.0)
+    d = compare_trims(model, tr, sim)
+    assert d["max_scaled_diff"] < 1e-6, d
+    assert d["steer_torque_diff_Nm"] < 1e-6 and d["drive_torque_diff_Nm"] < 1e-4, d
+    # and it did move: the start was far from the trim
+    assert float(jnp.max(jnp.abs(y0 - tr.y))) > 1e-2
+
+
+def test_grid_equals_point_by_point(model, line15, jlin):
+    assert bool(np.all(np.asarray(line15.converged)))
+    assert float(np.max(np.asarray(line15.residual))) < 1e-8
+    comp = mv.CompensatorParams()
+    for k in (0, 40, 68):
+        tr = trim_continuation(model, SPEEDS[k], ROLL15, Inputs(da_m=0.015))
+        assert np.allclose(np.asarray(tr.y), np.asarray(line15.y[0, k]), rtol=1e-7, atol=1e-8)
+        lin = jlin(model, tr.y, tr.inputs)
+        for ev_grid, A in ((line15.eig_nominal[0, k], lin.A),
+                           (line15.eig_controlled[0, k], closed_loop_matrix(lin, comp))):
+            ev = np.linalg.eigvals(np.asarray(A))
+            eg = np.asarray(ev_grid)
+            d = max(np.min(np.abs(eg - x)) / max(1.0, abs(x)) for x in ev)
+            assert d < 1e-6, (k, d)
+
+
+def test_mode_names_stable_along_69_speeds(model, line15, modes15):
+    nom, ctl = modes15["nominal"][0], modes15["controlled"][0]
+    for name in ("weave", "wobble", "capsize", "rider lean", "frame twist"):
+        assert name in nom, name
+        assert np.all(np.isfinite(nom[name])), name
+    # every point names exactly one eigenvalue pair weave and one wobble
+    for names in modes15["names_nominal"][0]:
+        assert names.count("weave") == 2 and names.count("wobble") == 2
+    # continuity along 1 m/s steps: steps below 2.5 rad/s (the wobble moves ~1.8 rad/s per
+    # m/s at 7-12 m/s) and no isolated jump (second differences below 0.5; a one-point
+    # glitch of size d gives ~2d)
+    for name in ("weave", "wobble"):
+        for tab in (nom, ctl):
+            assert np.max(np.abs(np.diff(tab[name]))) < 2.5, name
+            assert np.max(np.abs(np.diff(tab[name], 2))) < 0.5, name
+    # the weave frequency rises with speed (paper: 9 -> 27.5 rad/s over 7 -> 75 m/s)
+    w = np.abs(nom["weave"].imag)
+    assert w[0] < 12 and w[-1] > 20
+    # naming does not depend on the reference point of the tracking
+    en, vn = np.asarray(line15.eig_nominal[0]), np.asarray(line15.vec_nominal[0])
+    t2, _ = track_modes(en, vn, line15.lin_state_names, model.params, ref_index=40)
+    for name in ("weave", "wobble"):
+        assert np.allclose(t2[name], nom[name]), name
+    # the controlled loop keeps the plant modes and adds the compensator's pair
+    assert "compensator" in ctl
+    assert np.max(np.abs(ctl["wobble"] - nom["wobble"]) / np.abs(nom["wobble"])) < 0.1
+
+
+def test_weave_and_wobble_at_75_15_reported(modes15):
+    """Not a paper-agreement test (see the reproduce summary): the named modes at the
+    design point are where the bands say they are."""
+    weave, wobble = modes15["nominal"][0]["weave"][-1], modes15["nominal"][0]["wobble"][-1]
+    assert 15 < weave.imag < 35 and 35 < wobble.imag < 70
+
+
+def test_failed_points_are_flagged_not_raised(model):
+    """59.9 deg is beyond what the tyres can hold (at least at most speeds): those points report
+    converged=False and NaN eigenvalues, without an exception (same compiled program)."""
+    bad = sweep_grid(model, SPEEDS, [np.deg2rad(59.9)])
+    conv = np.asarray(bad.converged[0])
+    assert not conv.all()
+    assert np.all(np.isnan(np.asarray(bad.eig_nominal[0])[~conv]))
+    assert np.all(np.isfinite(np.asarray(bad.eig_nominal[0])[conv]))
+
+
+def test_parameter_set_sweep_equals_single_sweeps(model, line15):
+    soft = eqx.tree_at(lambda m: m.params.twist.stiffness_Nm_per_rad, model,
+                       0.5 * model.params.twist.stiffness_Nm_per_rad)
+    both = sweep_parameter_sets(stack_models([model, soft]), SPEEDS, [ROLL15])
+    single_soft = sweep_grid(soft, SPEEDS, [ROLL15])
+    for i, ref in ((0, line15), (1, single_soft)):
+        assert np.allclose(np.asarray(both.y[i]), np.asarray(ref.y), rtol=1e-9, atol=1e-10)
+        assert np.allclose(np.sort_complex(np.asarray(both.eig_nominal[i]).ravel()),
+                           np.sort_complex(np.asarray(ref.eig_nominal).ravel()), rtol=1e-7,
+                           atol=1e-7)
+    # the two parameter sets do differ
+    assert not np.allclose(np.asarray(both.eig_nominal[0]), np.asarray(both.eig_nominal[1]))
+
+
+def test_grid_input_errors(model):
+    with pytest.raises(ValueError, match="speeds_m_s"):
+        sweep_grid(model, [20.0, 10.0], [ROLL15])
+    with pytest.raises(ValueError, match="rolls_rad"):
+        sweep_grid(model, SPEEDS, [np.deg2rad(70.0)])
+    with pytest.raises(ValueError, match="no converged point"):
+        track_modes(np.full((3, 2), np.nan + 0j), np.zeros((3, 2, 2)), ("a", "b"),
+                    model.params)
+
+
+@pytest.mark.timeout(900)
+def test_weave_damping_gradients_match_central_differences(model, line15, modes15):
+    """d zeta_weave (controlled, 75 m/s, 15 deg) / d (kc, zeta, omega, da0, x of p13)
+    by forward mode through trim (implicit function) + jacfwd + eigvals, vs central
+    differences: relative error below 1e-5."""
+    comp = mv.CompensatorParams()
+    lam_ref = modes15["controlled"][0]["weave"][-1]
+    y_guess = line15.y[0, -1]
+    p13 = model.params.points.p13
+
+    def zeta(x):
+        c = eqx.tree_at(lambda c: (c.kc, c.zeta, c.omega_rad_s), comp, (x[0], x[1], x[2]))
+        mm = eqx.tree_at(lambda q: q.params.points.p13, model, p13.at[0].set(x[4]))
+        return damping_ratio(mode_eigenvalue(mm, c, x[3], 75.0, ROLL15, y_guess, lam_ref))
+
+    x0 = jnp.array([comp.kc, comp.zeta, comp.omega_rad_s, 0.015, p13[0]])
+    f = eqx.filter_jit(zeta)
+    g = np.asarray(eqx.filter_jit(jax.jacfwd(zeta))(x0))
+    assert abs(float(f(x0)) - float(damping_ratio(lam_ref))) < 1e-9
+    steps = [1e-4, 1e-5, 1e-3, 1e-6, 1e-5]  # ~1e-5 of each variable's scale
+    for i, h in enumerate(steps):
+        e = jnp.zeros(5).at[i].set(h)
+        fd = (float(f(x0 + e)) - float(f(x0 - e))) / (2 * h)
+        assert abs(fd - g[i]) < 1e-5 * abs(g[i]), (i, g[i], fd)
+    assert np.all(np.abs(g) > 1e-4)  # every variable moves the weave damping
+
+
+def _run(capsys, *argv):
+    rc = main(list(argv))
+    cap = capsys.readouterr()
+    return rc, cap.out, cap.err
+
+
+def test_cli_trim_json(capsys):
+    rc, out, _ = _run(capsys, "trim", "--speed", "75", "--roll", "15", "--json")
+    assert rc == 0
+    d = json.loads(out)
+    assert d["residual"] < 1e-9
+    assert abs(d["state"]["swingarm_angle"] - 0.0794) < 1e-9
+    assert d["drive_torque_Nm"] > 0
+
+
+def test_cli_trim_error_names_condition(capsys):
+    rc, _, err = _run(capsys, "trim", "--speed", "30", "--roll", "59.9")
+    assert rc == 2 and "30.0 m/s" in err and "59.9 deg" in err and "residual" in err
+    rc, _, err = _run(capsys, "trim", "--speed", "300", "--roll", "15")
+    assert rc == 2 and "--speed" in err
+
+
+def test_cli_modes_sweep_nyquist(capsys, tmp_path, modes15):
+    rc, out, _ = _run(capsys, "modes", "--speed", "75", "--roll", "15", "--json")
+    assert rc == 0
+    d = json.loads(out)
+    names = {m["name"]: m for m in d["modes"]}
+    w = modes15["nominal"][0]["weave"][-1]
+    assert abs(names["weave"]["imag_rad_s"] - w.imag) < 1e-6
+    assert abs(names["weave"]["frequency_hz"] - w.imag / (2 * np.pi)) < 1e-6
+    assert "wobble" in names and "damping_ratio" in names["wobble"]
+    rc, out, _ = _run(capsys, "modes", "--speed", "75", "--roll", "15", "--controlled",
+                      "--json")
+    assert rc == 0 and "compensator" in {m["name"] for m in json.loads(out)["modes"]}
+    rc, out, _ = _run(capsys, "sweep", "--roll", "15", "--n", "69", "--out",
+                      str(tmp_path / "sw"), "--json")
+    assert rc == 0
+    s = json.loads(out)
+    assert s["converged"] == 69
+    for f in ("sweep.json", "sweep.npz", "root_loci.png"):
+        assert (tmp_path / "sw" / f).stat().st_size > 0
+    data = json.loads((tmp_path / "sw" / "sweep.json").read_text())
+    assert np.allclose(data["lines"][0]["nominal"]["weave"]["im"],
+                       modes15["nominal"][0]["weave"].imag)
+    rc, out, _ = _run(capsys, "nyquist", "--speed", "75", "--roll", "15", "--out",
+                      str(tmp_path / "ny" / "fig6.png"), "--json")
+    assert rc == 0
+    n = json.loads(out)
+    assert (tmp_path / "ny" / "fig6.png").stat().st_size > 0
+    csv = np.loadtxt(tmp_path / "ny" / "fig6.csv", delimiter=",", skiprows=1)
+    assert csv.shape[1] == 5 and np.all(np.isfinite(csv))
+    assert 0 <= n["phase_needed_deg"] < 360
+    assert abs(n["weave_imag_rad_s"] - w.imag) < 1e-6
+
+
+def _const_road(s, h):
+    return jnp.zeros_like(s) + (0.0 if h is None else h)
+
+
+def test_linearisation_road_inputs_and_outputs(model, line15):
+    """The road columns of B against a central difference of the vector field under a road
+    raised under both wheels; C selects the named outputs."""
+    import dataclasses
+
+    m = dataclasses.replace(model, road=_const_road)
+    y, k = line15.y[0, -1], -1
+    inp = Inputs(steer_torque_Nm=line15.steer_torque_Nm[0, k],
+                 drive_torque_Nm=line15.drive_torque_Nm[0, k], da_m=0.015)
+    lin = eqx.filter_jit(linearise)(m, y, inp, ("yaw_rate", "roll"), 0.0)
+    keep = [m.index(n) for n in lin.state_names]
+    f = jax.jit(lambda h: m.vector_field(0.0, y, inp, h)[jnp.array(keep)])
+    h = 1e-6
+    fd = (np.asarray(f(h)) - np.asarray(f(-h))) / (2 * h)
+    both = np.asarray(lin.B[:, lin.input("rear_road_m")] + lin.B[:, lin.input("front_road_m")])
+    assert np.max(np.abs(fd - both)) < 1e-5 * np.max(np.abs(both))
+    assert np.max(np.abs(both)) > 1.0  # the road does push the machine
+    assert lin.C.shape == (2, len(lin.state_names)) and lin.D.shape == (2, 8)
+    assert float(lin.C[lin.output("roll"), lin.state("roll")]) == 1.0
+    with pytest.raises(ValueError, match="outputs"):
+        linearise(m, y, inp, ("no_such_state",))
