@@ -42,8 +42,13 @@ def baseline_line(model, speeds_desc, roll, y_start, comp):
     names = _unknown_names(model)
     idx = np.array([model.index(n) for n in names])
     rows = np.array([i for i, n in enumerate(model.state_names) if n not in EXCLUDED])
-    f = jax.jit(lambda y, ts, td: model.vector_field(
-        0.0, y, Inputs(steer_torque_Nm=ts, drive_torque_Nm=td, da_m=0.015)))
+    # one jitted field for everything (built once: a fresh jit per point would recompile)
+    g = jax.jit(lambda y, ts, td, da, dd: model.vector_field(
+        0.0, y, Inputs(steer_torque_Nm=ts, drive_torque_Nm=td, da_m=da, da_dot_m_s=dd)))
+
+    def f(y, ts, td):
+        return g(y, ts, td, 0.015, 0.0)
+
     y = np.asarray(y_start, dtype=float)
     td = float(feedforward_drive_torque(model, speeds_desc[0]))
     ts = 0.0
@@ -75,11 +80,9 @@ def baseline_line(model, speeds_desc, roll, y_start, comp):
             yp = y.copy()
             yp[k] += h
             A[:, j] = (np.asarray(f(yp, ts, td))[keep] - f0) / h
-        g = jax.jit(lambda y, da, dd: model.vector_field(
-            0.0, y, Inputs(steer_torque_Nm=ts, drive_torque_Nm=td, da_m=da, da_dot_m_s=dd)))
         B = np.zeros((len(keep), 8))
-        B[:, 2] = (np.asarray(g(y, 0.015 + 1e-7, 0.0))[keep] - f0) / 1e-7
-        B[:, 3] = (np.asarray(g(y, 0.015, 1e-7))[keep] - f0) / 1e-7
+        B[:, 2] = (np.asarray(g(y, ts, td, 0.015 + 1e-7, 0.0))[keep] - f0) / 1e-7
+        B[:, 3] = (np.asarray(g(y, ts, td, 0.015, 1e-7))[keep] - f0) / 1e-7
 
         class L:
             pass

@@ -62,18 +62,21 @@ class Linearisation(eqx.Module):
         return self.state_names.index(name)
 
 
-def linearise(model, y, inputs, outputs=DEFAULT_OUTPUTS, road_args=None):
+def linearise(model, y, inputs, outputs=None, road_args=None):
     """jacfwd of ``model.vector_field`` at ``(y, inputs)`` (a trim).
 
     Args:
         model: an ``SELModel``.
         y: the reduced state (model layout, distances included; they are held).
         inputs: the trim's ``Inputs``.
-        outputs: state names measured by ``C`` (``D`` is zero: no feed-through).
+        outputs: state names measured by ``C`` (``D`` is zero: no feed-through); default
+            those of :data:`DEFAULT_OUTPUTS` that the model has.
         road_args: the model road's own arguments.
 
     Returns a :class:`Linearisation` (A, B, C, D) over the states without the distances.
     """
+    if outputs is None:
+        outputs = tuple(o for o in DEFAULT_OUTPUTS if o in model.state_names)
     bad = [o for o in outputs if o not in model.state_names or o in EXCLUDED]
     if bad:
         raise ValueError(f"`outputs`: unknown {bad}; choose from the model's states "
