@@ -209,3 +209,18 @@ def test_parameter_errors(kwargs, msg):
 def test_state_shape_error(comp):
     with pytest.raises(ValueError, match="trailing shape"):
         mv.compensator_vector_field(comp, jnp.zeros(3), 0.0)
+
+
+def test_compensator_params_can_be_built_inside_jit():
+    """Constructing the parameters from constants inside a traced function must not trip
+    the eager validation (jnp ops under a trace return tracers)."""
+
+    @jax.jit
+    def f(kc):
+        c = mv.CompensatorParams(kc=kc)
+        d = mv.CompensatorParams()
+        return c.kc + d.zeta
+
+    assert float(f(-5.0)) == -4.5
+    with pytest.raises(ValueError, match="zeta"):
+        mv.CompensatorParams(zeta=-1.0)

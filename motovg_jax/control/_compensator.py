@@ -21,6 +21,7 @@ With both saturations replaced by the identity this is exactly
 import equinox as eqx
 import jax
 import jax.numpy as jnp
+import numpy as np
 import optimistix as optx
 
 from .._errors import check, is_concrete
@@ -107,25 +108,27 @@ class CompensatorParams(eqx.Module):
         for k, v in vals.items():
             setattr(self, k, _f64(v))
         if is_concrete(*vals.values()):
+            # numpy, not jnp: jnp ops inside a jit trace return tracers even on constants
+            vals = {k: np.asarray(v, dtype=np.float64) for k, v in vals.items()}
             for k in ("zeta", "omega_rad_s", "sc_d_per_m", "sc_v_s_per_m"):
-                if not jnp.all(vals[k] > 0):
+                if not np.all(vals[k] > 0):
                     raise ValueError(
                         f"`CompensatorParams({k}=...)` must be positive, got {vals[k]}"
                     )
             for k in ("kd_per_s", "kv_per_s"):
-                if not jnp.all(_f64(vals[k]) >= 0):
+                if not np.all(vals[k] >= 0):
                     raise ValueError(
                         f"`CompensatorParams({k}=...)` must be non-negative, got {vals[k]}"
                     )
             for k, v in vals.items():
-                if not jnp.all(jnp.isfinite(_f64(v))):
+                if not np.all(np.isfinite(v)):
                     raise ValueError(f"`CompensatorParams({k}=...)` must be finite, got {v}")
-            if not jnp.all((_f64(da_min_m) < _f64(da0_m)) & (_f64(da0_m) < _f64(da_max_m))):
+            if not np.all((vals["da_min_m"] < vals["da0_m"]) & (vals["da0_m"] < vals["da_max_m"])):
                 raise ValueError(
                     "`CompensatorParams(da0_m=...)` must lie strictly inside "
                     f"(da_min_m, da_max_m) = ({da_min_m}, {da_max_m}), got {da0_m}"
                 )
-            if not jnp.all(_f64(va_min_m_s) < _f64(va_max_m_s)):
+            if not np.all(vals["va_min_m_s"] < vals["va_max_m_s"]):
                 raise ValueError(
                     "`CompensatorParams(va_min_m_s=..., va_max_m_s=...)` need va_min < va_max,"
                     f" got {va_min_m_s}, {va_max_m_s}"
