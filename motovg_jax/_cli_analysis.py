@@ -174,6 +174,38 @@ def cmd_nyquist(args):
     _emit(args, summary, "\n".join(f"{k:24s} {v}" for k, v in summary.items()))
 
 
+def cmd_force(args):
+    from .control import CompensatorParams
+    from .plots import plot_forced
+    from .reproduce import forced_pair
+
+    _check_speed_roll(args.speed, args.roll)
+    if not 0 < args.amplitude <= 0.05 or not 0 < args.freq <= 200 or not 0 < args.duration <= 30:
+        raise ValueError("need 0 < `--amplitude` <= 0.05 m, 0 < `--freq` <= 200 rad/s and "
+                         f"0 < `--duration` <= 30 s, got {args.amplitude}, {args.freq}, "
+                         f"{args.duration}")
+    model, src = model_from_args(args)
+    res, unc, ctl = forced_pair(model, args.speed, args.roll, args.amplitude, args.freq,
+                                args.duration, CompensatorParams(da0_m=args.da0))
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    runs = {"uncontrolled": unc} if args.uncontrolled else {"uncontrolled": unc,
+                                                             "controlled": ctl}
+    for tag, r in runs.items():
+        np.savez(out / f"{tag}.npz", **{k: np.asarray(v) for k, v in r.items()})
+    f12, f13 = plot_forced(unc, ctl, res["t_force_end_s"])
+    f12.savefig(out / "fig12_forced_response.png", dpi=110)
+    f13.savefig(out / "fig13_actuator.png", dpi=110)
+    summary = {"out_dir": str(out), "parameters": src, "speed_m_s": args.speed,
+               "roll_deg": args.roll, "amplitude_m": args.amplitude, "freq_rad_s": args.freq,
+               **{k: v for k, v in res.items() if k != "actuator"},
+               **{f"actuator_{k}": v for k, v in res["actuator"].items()}}
+    if args.uncontrolled:
+        summary = {k: v for k, v in summary.items()
+                   if not (k.startswith("ctl_") or k.startswith("actuator_"))}
+    _emit(args, summary, "\n".join(f"{k:30s} {v}" for k, v in summary.items()))
+
+
 def add_parsers(sub):
     def common(p, speed=True):
         if speed:
@@ -200,6 +232,14 @@ def add_parsers(sub):
     p.add_argument("--n", type=int, default=69, help="number of speeds")
     p.add_argument("--out", type=Path, required=True, help="output directory")
     p.set_defaults(fn=cmd_sweep)
+    p = sub.add_parser("force", help="road-forced run, controlled vs uncontrolled (Figs 12-13)")
+    common(p)
+    p.add_argument("--amplitude", type=float, default=0.005, help="road amplitude, m")
+    p.add_argument("--freq", type=float, default=27.7, help="excited frequency, rad/s")
+    p.add_argument("--duration", type=float, default=5.0, help="s")
+    p.add_argument("--uncontrolled", action="store_true", help="report the uncontrolled run only")
+    p.add_argument("--out", type=Path, required=True, help="output directory")
+    p.set_defaults(fn=cmd_force)
     p = sub.add_parser("nyquist", help="da -> yaw-rate Nyquist diagram (Fig. 6)")
     common(p)
     p.add_argument("--out", type=Path, required=True, help="output file (.png; .csv beside)")

@@ -241,8 +241,65 @@ def run_root_loci(out_dir, params=None, n_speeds=69):
     return res
 
 
+def forced_pair(model, speed_m_s=75.0, roll_deg=15.0, amplitude_m=0.005, freq_rad_s=27.7,
+                t1_s=5.0, comp=None, max_steps=400_000):
+    """The §IV-B experiment: uncontrolled and controlled road-forced runs from the trim and
+    their metrics (decay times of the yaw rate after the forcing, actuator demands)."""
+    import equinox as eqx
+
+    from .analysis import actuator_metrics, decay_time, forced_simulation, trim_continuation
+    from .models import Inputs
+
+    comp = CompensatorParams() if comp is None else comp
+    tr = trim_continuation(model, speed_m_s, np.deg2rad(roll_deg), Inputs(da_m=comp.da0_m))
+    run = eqx.filter_jit(lambda tr, c: forced_simulation(
+        model, tr, c, amplitude_m, freq_rad_s, t1_s, throw=False, max_steps=max_steps))
+    unc, ctl = run(tr, None), run(tr, comp)
+    t_end = 2.75 * 2 * np.pi / freq_rad_s
+    res = {"t_force_end_s": t_end, "trim_yaw_rate": float(tr["yaw_rate"])}
+    for tag, r in (("unc", unc), ("ctl", ctl)):
+        yr = np.asarray(r["yaw_rate"])
+        res[f"{tag}_finite"] = bool(np.all(np.isfinite(yr)))
+        res[f"{tag}_steps"] = int(r["num_steps"])
+        res[f"{tag}_max_steps_reached"] = int(r["num_steps"]) >= max_steps
+        res[f"{tag}_steer_peak_deg"] = float(np.nanmax(np.abs(np.rad2deg(
+            np.asarray(r["steer"]) - float(tr["steer"])))))
+        try:
+            d = decay_time(r["t_s"], yr, t_end, x_ref=float(tr["yaw_rate"]))
+            res[f"{tag}_half_time_s"] = d["half_time_s"]
+            res[f"{tag}_sigma_1_s"] = d["sigma_1_s"]
+        except ValueError as e:
+            res[f"{tag}_half_time_s"] = float("nan")
+            res[f"{tag}_decay_error"] = str(e)
+    res["actuator"] = actuator_metrics(ctl, comp)
+    return res, unc, ctl
+
+
+def run_forced(out_dir, params=None):
+    """Figs 12, 13 (§IV-B): 5 mm road forcing at 27.7 rad/s for 2.75 cycles at 75 m/s,
+    15 deg, torques held at trim; uncontrolled (da = da0) vs the Fig. 8 compensator."""
+    from .models import SELModel
+    from .params import calibrated_parameters
+    from .plots import plot_forced
+
+    params = calibrated_parameters() if params is None else params
+    res, unc, ctl = forced_pair(SELModel(params))
+    f12, f13 = plot_forced(unc, ctl, res["t_force_end_s"])
+    out = Path(out_dir)
+    keys = ("t_s", "roll", "steer", "yaw_rate", "da_m", "va_m_s", "actuator_force_N",
+            "actuator_power_W", "road_front_m", "road_rear_m")
+    cols = {f"{k}_unc": np.asarray(unc[k]) for k in keys}
+    cols.update({f"{k}_ctl": np.asarray(ctl[k]) for k in keys})
+    _write(out, "fig12_forced_response", {"metrics": res}, cols, f12)
+    _write(out, "fig13_actuator", {"metrics": res["actuator"]},
+           {"t_s": np.asarray(ctl["t_s"]), "da_m": np.asarray(ctl["da_m"]),
+            "va_m_s": np.asarray(ctl["va_m_s"])}, f13)
+    return {"forced": res}
+
+
 STUDIES = {"fig3": run_fig3, "fig4": run_fig4, "fig5": run_fig5, "fig7": run_fig7,
-           "benchmark_bicycle": run_benchmark_bicycle, "root_loci": run_root_loci}
+           "benchmark_bicycle": run_benchmark_bicycle, "root_loci": run_root_loci,
+           "forced": run_forced}
 
 
 def _row(name, ours, paper_key, unit, tol_rel=None, note=""):
@@ -287,6 +344,8 @@ def summary_rows(res: dict, params=None) -> list[dict]:
                      "note": "benchmark_bicycle.md"})
     if "weave_75" in res:
         rows += _loci_rows(res)
+    if "forced" in res:
+        rows += _forced_rows(res["forced"])
     rows.append({"quantity": "nominal swing-arm angle (p11->p7 below x)", "ours": th0,
                  "paper": None, "unit": "rad", "diff": None, "rel_diff_pct": None,
                  "verdict": "", "paper_source": "reference sheet: 0.1158", "note": ""})
@@ -341,6 +400,35 @@ def _loci_rows(res):
         rows.append(_claim(f"wobble essentially unchanged by control, {r} deg",
                            f"max |d lambda|/|lambda| {100 * ch:.1f} %", "unchanged", ch < 0.05,
                            f"§IV-A, Fig. {fig}", "tolerance 5 %"))
+    return rows
+
+
+def _forced_rows(f):
+    """Rows for §IV-B (Figs 12, 13)."""
+    src = "§IV-B, Figs 12-13"
+    note = ("75 m/s, 15 deg, 5 mm at 27.7 rad/s for 2.75 cycles; our wobble is unstable at "
+            "this condition (+4.6 1/s), which dominates both runs" if not (
+                f["unc_finite"] and f["ctl_finite"]) or f["unc_sigma_1_s"] <= 0 else
+            "75 m/s, 15 deg, 5 mm at 27.7 rad/s for 2.75 cycles")
+    tu, tc = f.get("unc_half_time_s", float("nan")), f.get("ctl_half_time_s", float("nan"))
+    red = 100 * (1 - tc / tu) if np.isfinite(tu) and np.isfinite(tc) and tu > 0 else None
+    a = f["actuator"]
+    rows = [
+        _claim("weave half-amplitude decay time, uncontrolled (s)", f"{tu:.3g}", "0.74",
+               np.isfinite(tu) and abs(tu - 0.74) <= 0.074, src, note),
+        _claim("weave half-amplitude decay time, controlled (s)", f"{tc:.3g}", "0.47",
+               np.isfinite(tc) and abs(tc - 0.47) <= 0.047, src, note),
+        _claim("decay-time reduction by control (%)", "-" if red is None else f"{red:.0f}",
+               "36", red is not None and abs(red - 36) <= 5, src, note),
+        _claim("actuator displacement within +-25 mm", f"peak {1e3 * a['da_peak_m']:.2f} mm",
+               "clipped at 25 mm", a["da_peak_m"] <= 0.025 + 1e-9, src),
+        _claim("actuator velocity within +-1.15 m/s", f"peak {a['va_peak_m_s']:.3f} m/s",
+               "within 1.15", a["va_peak_m_s"] <= 1.15 + 1e-9, src),
+        _claim("actuator at full capacity until about 2 s",
+               f"last at the da limit {a['last_time_at_da_limit_s']:.2f} s", "~2 s",
+               abs(a["last_time_at_da_limit_s"] - 2.0) <= 0.5, src,
+               f"{a['time_at_da_limit_s']:.2f} s at the da limit in all"),
+    ]
     return rows
 
 

@@ -226,24 +226,48 @@ def test_gradients_of_simulated_roll(calibrated, jtrim):
         assert abs(float(J[i]) - fd) < 1e-4 * abs(fd), (i, float(J[i]), fd)
 
 
-@pytest.mark.timeout(900)
-def test_free_length_calibration_against_full_trim(sel):
-    """The full-trim calibration puts theta at 0.0794 rad at 75 m/s, 15 deg, da = 15 mm,
-    and its implicit-function derivative d theta / d free length matches central
-    differences of two independent trims."""
-    from motovg_jax.analysis import calibrate_free_length_trim, trim_continuation
+_CALIBRATION_SCRIPT = """
+import json, sys
+import equinox as eqx, numpy as np
+import motovg_jax as mv
+from motovg_jax.analysis import calibrate_free_length_trim, trim_continuation
+from motovg_jax.models import Inputs, SELModel
+sel = SELModel(mv.calibrate_rear_free_length(mv.default_parameters())[0])
+cal, info = calibrate_free_length_trim(sel)
+roll, h = np.deg2rad(15.0), 1e-5
+th = []
+for dl in (h, -h):
+    mm = eqx.tree_at(lambda q: q.params.rear_unit.free_length_m, cal,
+                     cal.params.rear_unit.free_length_m + dl)
+    th.append(float(trim_continuation(mm, 75.0, roll, Inputs(da_m=0.015))["swingarm_angle"]))
+info["fd"] = (th[0] - th[1]) / (2 * h)
+print(json.dumps({k: v for k, v in info.items() if k != "newton_history"}))
+"""
 
-    cal, info = calibrate_free_length_trim(sel)
+
+@pytest.mark.timeout(900)
+def test_free_length_calibration_against_full_trim():
+    """The full-trim calibration puts theta at 0.0794 rad at 75 m/s, 15 deg, da = 15 mm,
+    its implicit-function derivative d theta / d free length matches central differences of
+    two independent trims, and it reproduces the shipped calibration file.
+
+    Runs in a fresh interpreter: compiling the value_and_grad-of-trim program late in the
+    long test process aborted inside jaxlib 0.10.2's CPU compiler (Fatal Python error:
+    Aborted, no message; the same program compiles fine in a fresh process; docs/roadmap.md).
+    """
+    import json
+    import subprocess
+    import sys
+
+    out = subprocess.run([sys.executable, "-c", _CALIBRATION_SCRIPT], capture_output=True,
+                         text=True, timeout=850)
+    assert out.returncode == 0, out.stderr[-2000:]
+    info = json.loads(out.stdout.strip().splitlines()[-1])
     assert abs(info["theta_rad"] - 0.0794) < 1e-9
     assert 0.32 < info["free_length_m"] < 0.36
-    roll, h = np.deg2rad(15.0), 1e-5
-    th = []
-    for dl in (h, -h):
-        mm = eqx.tree_at(lambda q: q.params.rear_unit.free_length_m, cal,
-                         cal.params.rear_unit.free_length_m + dl)
-        th.append(float(trim_continuation(mm, 75.0, roll, Inputs(da_m=0.015))["swingarm_angle"]))
-    fd = (th[0] - th[1]) / (2 * h)
-    assert abs(fd - info["dtheta_dfree_length_rad_per_m"]) < 1e-5 * abs(fd)
+    assert abs(info["fd"] - info["dtheta_dfree_length_rad_per_m"]) < 1e-5 * abs(info["fd"])
+    shipped = mv.params.read_calibration()["rear_unit.free_length"]["value"]
+    assert abs(info["free_length_m"] - shipped) < 1e-9
 
 
 def test_generalised_forces_two_paths_agree(sel):

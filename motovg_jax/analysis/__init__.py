@@ -2,6 +2,10 @@
 full model come with the multibody model)."""
 
 from ._compensator_sim import simulate_compensator as simulate_compensator
+from ._forced import actuator_metrics as actuator_metrics
+from ._forced import decay_time as decay_time
+from ._forced import forced_simulation as forced_simulation
+from ._forced import sine_road as sine_road
 from ._freq import frequency_response as frequency_response
 from ._freq import magnitude_db as magnitude_db
 from ._freq import phase_deg_0_360 as phase_deg_0_360
@@ -35,6 +39,7 @@ from ._trim import Trim as Trim
 from ._trim import calibrate_free_length_trim as calibrate_free_length_trim
 from ._trim import trim as trim
 from ._trim import trim_continuation as trim_continuation
+from ._trim_sim import trim_by_simulation as trim_by_simulation
 from ._validation import benchmark_bicycle_errors as benchmark_bicycle_errors
 from ._validation import benchmark_table as benchmark_table
 from ._weave import damping_ratio as damping_ratio

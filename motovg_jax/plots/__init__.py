@@ -5,5 +5,6 @@ from ._figures import plot_actuator_force as plot_actuator_force
 from ._figures import plot_bode as plot_bode
 from ._figures import plot_spring_vs_da as plot_spring_vs_da
 from ._figures import plot_spring_vs_theta as plot_spring_vs_theta
+from ._loci import plot_forced as plot_forced
 from ._loci import plot_nyquist as plot_nyquist
 from ._loci import plot_root_loci as plot_root_loci

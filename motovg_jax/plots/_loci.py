@@ -64,3 +64,36 @@ def plot_nyquist(ny, title=""):
         ax.legend(fontsize=8)
     fig.tight_layout()
     return fig
+
+
+def plot_forced(unc, ctl, t_force_end_s=None):
+    """Figs 12 and 13: roll, steer, yaw rate (dashed uncontrolled, solid controlled), and
+    da with va x 40 (controlled). ``unc``/``ctl``: :func:`analysis.forced_simulation` runs."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    d = 180.0 / np.pi
+    fig12, axs = plt.subplots(3, 1, figsize=(7, 7), sharex=True)
+    for ax, (k, lab) in zip(axs, (("roll", "roll (deg)"), ("steer", "steer (deg)"),
+                                  ("yaw_rate", "yaw rate (deg/s)")), strict=True):
+        ax.plot(unc["t_s"], np.asarray(unc[k]) * d, "--", label="uncontrolled")
+        ax.plot(ctl["t_s"], np.asarray(ctl[k]) * d, "-", label="controlled")
+        ax.set_ylabel(lab)
+        ax.grid(alpha=0.3)
+        if t_force_end_s is not None:
+            ax.axvline(t_force_end_s, color="k", lw=0.5)
+    axs[0].legend(fontsize=8)
+    axs[-1].set_xlabel("t (s)")
+    fig12.suptitle("Fig. 12 (motovg_jax): road-forced response")
+    fig12.tight_layout()
+    fig13, ax = plt.subplots(figsize=(7, 3.5))
+    ax.plot(ctl["t_s"], np.asarray(ctl["da_m"]), label="da (m)")
+    ax.plot(ctl["t_s"], np.asarray(ctl["va_m_s"]) / 40.0, label="va / 40 (m/s)")
+    ax.set_xlabel("t (s)")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    ax.set_title("Fig. 13 (motovg_jax): actuator displacement and velocity")
+    fig13.tight_layout()
+    return fig12, fig13

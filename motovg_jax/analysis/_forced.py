@@ -1,0 +1,170 @@
+"""Road-forced nonlinear simulation, controlled vs uncontrolled (paper §IV-B, Figs 12, 13).
+
+How the forcing enters (docs/forced.md): a sinusoidal road height under each wheel as a
+function of *that wheel's* travelled distance s (the model's distance states),
+
+    h(s) = 0                                   s < 0
+    h(s) = A sin(2 pi s / lambda)              0 <= s <= n lambda
+    h(s) = A sin(2 pi n)                       s > n lambda   (held: continuous profile)
+
+with wavelength lambda = 2 pi V / omega so that at the forward speed V it excites omega
+(rad/s), n = 2.75 cycles (the paper: 0 to 0.623 s at 27.7 rad/s). The front wheel starts at
+s = 0 and the rear wheel at s = -wheelbase (the ground distance between the contacts), so
+the rear wheel meets the profile a wheelbase later. After 2.75 cycles the road stays at
+A sin(5.5 pi) = -A: a constant height offset, which changes nothing in the dynamics (a
+step back to zero would be a 5 mm kerb).
+
+Start: the trim (steady cornering) with the steering and drive torques held at their trim
+values and no other controller. Uncontrolled: da held at da0. Controlled: the anti-windup
+compensator of Fig. 8 (``control.compensator_*``) in the loop, fed by the simulated yaw
+rate, starting from its equilibrium at the trim yaw rate.
+"""
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from ..control import compensator_equilibrium, compensator_outputs, compensator_vector_field
+from ..forces import rear_suspension
+from ._simulate import simulate
+
+N_CYCLES = 2.75
+
+
+def sine_road(distance_m, args):
+    """The forcing profile above; ``args = (amplitude_m, wavelength_m, n_cycles)``."""
+    amp, lam, n = args
+    s = distance_m
+    inside = amp * jnp.sin(2 * jnp.pi * s / lam)
+    after = amp * jnp.sin(2 * jnp.pi * n) * jnp.ones_like(s)
+    return jnp.where(s < 0, 0.0, jnp.where(s <= n * lam, inside, after))
+
+
+class _CompensatorLoop(eqx.Module):
+    comp: object
+    i_r: int = eqx.field(static=True)
+
+    def __call__(self, t, y, c, inputs):
+        r = y[self.i_r]
+        out = compensator_outputs(self.comp, c, r)
+        inp = eqx.tree_at(lambda i: (i.da_m, i.da_dot_m_s), inputs,
+                          (out.da_m * jnp.ones_like(inputs.da_m),
+                           out.va_m_s * jnp.ones_like(inputs.da_dot_m_s)))
+        return inp, compensator_vector_field(self.comp, c, r)
+
+
+def wheelbase_on_ground(model, y):
+    """Ground distance (m) between the rear and front contact points at state ``y``."""
+    g = model.wheel_geometry(model.full_coordinates(y))
+    d = g["front"]["point"][:2] - g["rear"]["point"][:2]
+    return jnp.sqrt(jnp.sum(d * d))
+
+
+def forced_simulation(model, trim, comp=None, amplitude_m=0.005, freq_rad_s=27.7,
+                      t1_s=5.0, n_save=2001, n_cycles=N_CYCLES, rtol=1e-7, atol=1e-9,
+                      max_steps=400_000, throw=True, adjoint=None):
+    """Road-forced run from a trim (module docstring). ``comp=None``: uncontrolled.
+
+    ``model`` is used with its road replaced by :func:`sine_road`. Differentiable with
+    respect to ``comp`` (kc, zeta, omega, da0, ...), the amplitude and the model parameters
+    (pass ``adjoint=diffrax.ForwardMode()`` for forward mode).
+
+    Returns a dict of (n_save,) arrays: ``t_s``, every model state by name, and ``da_m``,
+    ``va_m_s`` (the actuator displacement and velocity: da0 and 0 when uncontrolled),
+    ``actuator_force_N`` (eq 5 with the dynamic spring/damper force), ``actuator_power_W``
+    (Fa x da_dot), ``road_front_m``, ``road_rear_m``; and ``num_steps``.
+    """
+    import dataclasses
+
+    forced = dataclasses.replace(model, road=sine_road)
+    speed = trim["u"]
+    lam = 2 * jnp.pi * speed / freq_rad_s
+    road_args = (jnp.asarray(amplitude_m, dtype=jnp.float64), lam,
+                 jnp.asarray(n_cycles, dtype=jnp.float64))
+    y0 = trim.y.at[model.index("rear_distance")].set(-wheelbase_on_ground(model, trim.y))
+    y0 = y0.at[model.index("front_distance")].set(0.0)
+    ts = jnp.linspace(0.0, t1_s, n_save)
+    i_r = model.index("yaw_rate")
+    if comp is None:
+        ctl, c0 = None, None
+    else:
+        ctl = _CompensatorLoop(comp=comp, i_r=i_r)
+        c0 = compensator_equilibrium(comp, trim["yaw_rate"])
+        trim_inputs = eqx.tree_at(lambda i: i.da_m, trim.inputs, comp.da0_m)
+    inputs = trim.inputs if comp is None else trim_inputs
+    sim = simulate(forced, y0, t1_s, ts, inputs=inputs, controller=ctl, controller_state0=c0,
+                   road_args=road_args, rtol=rtol, atol=atol, max_steps=max_steps,
+                   throw=throw, adjoint=adjoint)
+    n = len(model.state_names)
+    out = {"t_s": sim.ts}
+    for k, name in enumerate(model.state_names):
+        out[name] = sim.ys[:, k]
+    if comp is None:
+        da = jnp.full_like(sim.ts, trim.inputs.da_m)
+        va = jnp.zeros_like(sim.ts)
+    else:
+        co = jax.vmap(lambda y: compensator_outputs(comp, y[n:], y[i_r]))(sim.ys)
+        da, va = co.da_m, co.va_m_s
+    st = rear_suspension(model.params, out["swingarm_angle"], da, out["swingarm_rate"], va)
+    out.update(da_m=da, va_m_s=va, actuator_force_N=st.actuator_force_N,
+               actuator_power_W=st.actuator_force_N * va,
+               road_front_m=sine_road(out["front_distance"], road_args),
+               road_rear_m=sine_road(out["rear_distance"], road_args),
+               num_steps=sim.num_steps)
+    return out
+
+
+def decay_time(t_s, x, t_start_s, x_ref=None, floor_rel=1e-3):
+    """Half-amplitude decay time (s) of an oscillation after ``t_start_s``: a log-linear
+    least-squares fit to the magnitudes of its successive extrema (each refined by a
+    parabola through the three samples around it), ``x_ref`` (default the last sample)
+    removed. Extrema below ``floor_rel`` x the largest are ignored.
+
+    Returns dict(half_time_s, sigma_1_s (decay rate; < 0 means growth), n_peaks, peak_t_s,
+    peak_abs). ``half_time_s`` is ln 2 / sigma (inf if not decaying).
+    """
+    t = np.asarray(t_s, dtype=float)
+    e = np.asarray(x, dtype=float)
+    e = e - (e[-1] if x_ref is None else x_ref)
+    k = np.flatnonzero((t[1:-1] >= t_start_s) & (np.abs(e[1:-1]) >= np.abs(e[:-2]))
+                       & (np.abs(e[1:-1]) > np.abs(e[2:]))) + 1
+    pt, pa = [], []
+    for i in k:
+        y0, y1, y2 = np.abs(e[i - 1]), np.abs(e[i]), np.abs(e[i + 1])
+        den = y0 - 2 * y1 + y2
+        d = 0.5 * (y0 - y2) / den if den != 0 else 0.0
+        pt.append(t[i] + d * (t[i + 1] - t[i]))
+        pa.append(y1 - 0.25 * (y0 - y2) * d)
+    pt, pa = np.array(pt), np.array(pa)
+    if pa.size:
+        keep = pa >= floor_rel * pa.max()
+        pt, pa = pt[keep], pa[keep]
+    if pa.size < 3:
+        raise ValueError(f"decay_time: only {pa.size} extrema after t = {t_start_s} s above "
+                         "the floor; need >= 3 (a longer run or a smaller `floor_rel`)")
+    slope, _ = np.polyfit(pt, np.log(pa), 1)
+    sigma = -slope
+    half = np.log(2.0) / sigma if sigma > 0 else np.inf
+    return {"half_time_s": float(half), "sigma_1_s": float(sigma), "n_peaks": int(pa.size),
+            "peak_t_s": pt, "peak_abs": pa}
+
+
+def actuator_metrics(run, comp):
+    """Peaks of the actuator displacement (about 0), velocity, force and power, and the time
+    (s) spent within 1 % of the displacement and velocity limits."""
+    t = np.asarray(run["t_s"])
+    dt = np.gradient(t)
+    da, va = np.asarray(run["da_m"]), np.asarray(run["va_m_s"])
+    dlim = max(abs(float(comp.da_min_m)), abs(float(comp.da_max_m)))
+    vlim = max(abs(float(comp.va_min_m_s)), abs(float(comp.va_max_m_s)))
+    at_d = np.abs(da) >= 0.99 * dlim
+    at_v = np.abs(va) >= 0.99 * vlim
+    last_d = float(t[at_d][-1]) if at_d.any() else 0.0
+    return {"da_peak_m": float(np.max(np.abs(da))), "va_peak_m_s": float(np.max(np.abs(va))),
+            "force_peak_N": float(np.max(np.abs(np.asarray(run["actuator_force_N"])))),
+            "power_peak_W": float(np.max(np.abs(np.asarray(run["actuator_power_W"])))),
+            "time_at_da_limit_s": float(np.sum(dt[at_d])),
+            "time_at_va_limit_s": float(np.sum(dt[at_v])),
+            "last_time_at_da_limit_s": last_d,
+            "da_limit_m": dlim, "va_limit_m_s": vlim}

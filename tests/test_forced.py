@@ -1,0 +1,97 @@
+"""Road-forced simulation, decay-time estimator, actuator metrics, gradients (issue 5)."""
+
+import diffrax
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import motovg_jax as mv
+from motovg_jax.analysis import trim, trim_continuation
+from motovg_jax.analysis._forced import (
+    actuator_metrics,
+    decay_time,
+    forced_simulation,
+    sine_road,
+)
+from motovg_jax.models import Inputs, SELModel
+
+T_SHORT = 1.0  # s: the forcing (0.623 s) and a little decay; the studies run 5 s
+
+
+@pytest.fixture(scope="module")
+def setup():
+    model = SELModel(mv.calibrated_parameters())
+    tr = trim_continuation(model, 75.0, np.deg2rad(15.0), Inputs(da_m=0.015))
+    run = eqx.filter_jit(lambda tr, c: forced_simulation(model, tr, c, t1_s=T_SHORT,
+                                                         n_save=501))
+    return model, tr, run
+
+
+@pytest.mark.parametrize("sigma", [0.9, 1.5, 3.0])
+def test_decay_time_recovers_synthetic_damped_sinusoid(sigma):
+    t = np.arange(0.0, 5.0, 1e-3)
+    x = 0.3 + 0.02 * np.exp(-sigma * t) * np.sin(27.7 * t + 0.4)
+    d = decay_time(t, x, 0.623, x_ref=0.3)
+    assert abs(d["half_time_s"] - np.log(2) / sigma) < 0.01 * np.log(2) / sigma
+    assert d["n_peaks"] > 10
+    with pytest.raises(ValueError, match="extrema"):
+        decay_time(t[:100], x[:100], 0.623)
+
+
+def test_sine_road_profile():
+    args = (0.005, 17.0, 2.75)
+    s = jnp.array([-1.0, 0.0, 17.0 / 4, 2.75 * 17.0, 60.0])
+    h = np.asarray(sine_road(s, args))
+    assert np.allclose(h, [0.0, 0.0, 0.005, -0.005, -0.005], atol=1e-15)
+
+
+def test_forced_runs_deterministic_and_within_limits(setup):
+    model, tr, run = setup
+    comp = mv.CompensatorParams()
+    a = run(tr, comp)
+    b = run(tr, comp)
+    assert np.array_equal(np.asarray(a["yaw_rate"]), np.asarray(b["yaw_rate"]))
+    m = actuator_metrics(a, comp)
+    # the smooth saturation keeps da inside +-25 mm; the velocity command inside 1.15 m/s
+    assert m["da_peak_m"] <= 0.025 + 1e-12 and m["va_peak_m_s"] <= 1.15 + 1e-12
+    assert m["va_peak_m_s"] > 0.1  # the loop did act
+    u = run(tr, None)
+    assert np.all(np.asarray(u["da_m"]) == 0.015)
+    # the road did excite the yaw rate, and the rear wheel met the profile later
+    r = np.asarray(u["yaw_rate"]) - float(tr["yaw_rate"])
+    assert np.max(np.abs(r)) > 1e-3
+    rr, rf = np.asarray(u["road_rear_m"]), np.asarray(u["road_front_m"])
+    t = np.asarray(u["t_s"])
+    first = lambda h: t[np.flatnonzero(np.abs(h) > 1e-6)[0]]  # noqa: E731
+    assert 0.015 < first(rr) - first(rf) < 0.025  # ~1.4 m / 75 m/s
+
+
+@pytest.mark.timeout(900)
+def test_gradient_of_forced_objective_matches_central_differences(setup):
+    """J = integral of the squared yaw-rate deviation over the last 0.3 s of a 0.9 s
+    forced, controlled run started from the trim at da0 (re-solved for each da0);
+    d J / d (kc, zeta, omega, da0) by forward mode through diffrax and the trim vs central
+    differences (relative error below 1e-5)."""
+    model, tr, _ = setup
+    r0 = float(tr["yaw_rate"])
+    base = mv.CompensatorParams()
+
+    def J(x):
+        c = eqx.tree_at(lambda c: (c.kc, c.zeta, c.omega_rad_s, c.da0_m), base,
+                        (x[0], x[1], x[2], x[3]))
+        tr_c = trim(model, 75.0, np.deg2rad(15.0), Inputs(da_m=x[3]), y_guess=tr.y,
+                    check_result=False)  # the start moves with da0 (implicit derivative)
+        out = forced_simulation(model, tr_c, c, t1_s=0.9, n_save=181, rtol=1e-10,
+                                atol=1e-12, adjoint=diffrax.ForwardMode())
+        e = (out["yaw_rate"] - r0)[120:]
+        return jnp.sum(0.5 * (e[1:] ** 2 + e[:-1] ** 2)) * (out["t_s"][1] - out["t_s"][0])
+
+    x0 = jnp.array([base.kc, base.zeta, base.omega_rad_s, base.da0_m])
+    f = eqx.filter_jit(J)
+    g = np.asarray(eqx.filter_jit(jax.jacfwd(J))(x0))
+    for i, h in enumerate([1e-4, 1e-5, 1e-4, 1e-6]):
+        e = jnp.zeros(4).at[i].set(h)
+        fd = (float(f(x0 + e)) - float(f(x0 - e))) / (2 * h)
+        assert abs(fd - g[i]) < 1e-5 * abs(g[i]), (i, g[i], fd)
