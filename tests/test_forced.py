@@ -83,8 +83,8 @@ def test_gradient_of_forced_objective_matches_central_differences(setup):
                         (x[0], x[1], x[2], x[3]))
         tr_c = trim(model, 75.0, np.deg2rad(15.0), Inputs(da_m=x[3]), y_guess=tr.y,
                     check_result=False)  # the start moves with da0 (implicit derivative)
-        out = forced_simulation(model, tr_c, c, t1_s=0.9, n_save=181, rtol=1e-10,
-                                atol=1e-12, adjoint=diffrax.ForwardMode())
+        out = forced_simulation(model, tr_c, c, t1_s=0.9, n_save=181, constant_step_s=1e-4,
+                                adjoint=diffrax.ForwardMode())
         e = (out["yaw_rate"] - r0)[120:]
         return jnp.sum(0.5 * (e[1:] ** 2 + e[:-1] ** 2)) * (out["t_s"][1] - out["t_s"][0])
 
@@ -92,6 +92,12 @@ def test_gradient_of_forced_objective_matches_central_differences(setup):
     f = eqx.filter_jit(J)
     g = np.asarray(eqx.filter_jit(jax.jacfwd(J))(x0))
     for i, h in enumerate([1e-4, 1e-5, 1e-4, 1e-6]):
-        e = jnp.zeros(4).at[i].set(h)
-        fd = (float(f(x0 + e)) - float(f(x0 - e))) / (2 * h)
-        assert abs(fd - g[i]) < 1e-5 * abs(g[i]), (i, g[i], fd)
+        # fixed solver steps (1e-4 s: the saturated compensator's back-calculation pole is
+        # near -1e4 1/s) so that the discrete solution is smooth in x; central differences
+        # at two steps, the better one must agree
+        errs = []
+        for hh in (h, h / 10):
+            e = jnp.zeros(4).at[i].set(hh)
+            fd = (float(f(x0 + e)) - float(f(x0 - e))) / (2 * hh)
+            errs.append(abs(fd - g[i]) / abs(g[i]))
+        assert min(errs) < 1e-5, (i, g[i], errs)

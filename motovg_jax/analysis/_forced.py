@@ -63,12 +63,13 @@ def wheelbase_on_ground(model, y):
 
 def forced_simulation(model, trim, comp=None, amplitude_m=0.005, freq_rad_s=27.7,
                       t1_s=5.0, n_save=2001, n_cycles=N_CYCLES, rtol=1e-7, atol=1e-9,
-                      max_steps=400_000, throw=True, adjoint=None):
+                      max_steps=400_000, throw=True, adjoint=None, constant_step_s=None):
     """Road-forced run from a trim (module docstring). ``comp=None``: uncontrolled.
 
     ``model`` is used with its road replaced by :func:`sine_road`. Differentiable with
     respect to ``comp`` (kc, zeta, omega, da0, ...), the amplitude and the model parameters
-    (pass ``adjoint=diffrax.ForwardMode()`` for forward mode).
+    (pass ``adjoint=diffrax.ForwardMode()`` for forward mode; ``constant_step_s`` for fixed
+    steps, e.g. for finite-difference checks).
 
     Returns a dict of (n_save,) arrays: ``t_s``, every model state by name, and ``da_m``,
     ``va_m_s`` (the actuator displacement and velocity: da0 and 0 when uncontrolled),
@@ -95,7 +96,7 @@ def forced_simulation(model, trim, comp=None, amplitude_m=0.005, freq_rad_s=27.7
     inputs = trim.inputs if comp is None else trim_inputs
     sim = simulate(forced, y0, t1_s, ts, inputs=inputs, controller=ctl, controller_state0=c0,
                    road_args=road_args, rtol=rtol, atol=atol, max_steps=max_steps,
-                   throw=throw, adjoint=adjoint)
+                   throw=throw, adjoint=adjoint, constant_step_s=constant_step_s)
     n = len(model.state_names)
     out = {"t_s": sim.ts}
     for k, name in enumerate(model.state_names):

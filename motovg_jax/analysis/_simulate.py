@@ -48,6 +48,7 @@ def simulate(
     dt0=1e-3,
     throw=True,
     adjoint=None,
+    constant_step_s=None,
 ):
     """Integrate a model from ``y0`` at t = 0 to ``t1`` (s).
 
@@ -71,6 +72,9 @@ def simulate(
         adjoint: a diffrax adjoint; default ``RecursiveCheckpointAdjoint`` (reverse mode,
             ``jax.grad``); pass ``diffrax.ForwardMode()`` for ``jax.jvp``/``jax.jacfwd``,
             the cheaper choice with a handful of parameters.
+        constant_step_s: if given, fixed steps of this size (s) instead of the PID
+            controller: the discrete solution is then a smooth function of the parameters
+            (adaptive step sequences make central differences noisy at the 1e-8 level).
         throw: raise when the solver fails ("The maximum number of solver steps was
             reached. Try increasing `max_steps`."); with False, check ``num_steps``.
 
@@ -93,12 +97,13 @@ def simulate(
         diffrax.Tsit5(),
         t0=0.0,
         t1=t1,
-        dt0=dt0,
+        dt0=dt0 if constant_step_s is None else constant_step_s,
         y0=y0,
         args=(model, inputs, controller, road_args),
         saveat=diffrax.SaveAt(ts=ts),
         stepsize_controller=diffrax.PIDController(rtol=rtol, atol=atol, pcoeff=0.3,
-                                                  icoeff=0.4),
+                                                  icoeff=0.4) if constant_step_s is None
+        else diffrax.ConstantStepSize(),
         max_steps=max_steps,
         throw=throw,
         adjoint=diffrax.RecursiveCheckpointAdjoint() if adjoint is None else adjoint,
