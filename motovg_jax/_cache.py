@@ -9,9 +9,13 @@ def enable_compilation_cache(path=None):
 
     Directory: ``path``, else ``$MOTOVG_CACHE_DIR``, else ``~/.cache/motovg_jax/xla``.
     Programs with host callbacks (``throw=True`` solvers, ``eqx.error_if`` under jit) are
-    not stored by JAX; the analysis programs avoid them. Returns the directory used.
+    not stored by JAX; the analysis programs avoid them. Returns the directory used, or
+    None when ``$MOTOVG_NO_CACHE`` is set (the test suite sets it).
     """
     import jax
+
+    if os.environ.get("MOTOVG_NO_CACHE"):
+        return None
 
     cache = path or os.environ.get("MOTOVG_CACHE_DIR") or str(
         Path.home() / ".cache" / "motovg_jax" / "xla")

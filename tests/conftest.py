@@ -11,14 +11,11 @@ import pytest  # noqa: E402
 
 import motovg_jax as mv  # noqa: E402
 
-# One persistent compilation cache for the test process, the in-process CLI calls and the
-# notebook kernels (which inherit the environment), so a program compiled by one of them
-# (e.g. the 69-speed sweep line) is loaded, not recompiled, by the others.
-if "MOTOVG_CACHE_DIR" not in os.environ:
-    import tempfile
-
-    os.environ["MOTOVG_CACHE_DIR"] = os.path.join(tempfile.gettempdir(), "motovg_test_xla")
-mv.enable_compilation_cache()
+# No persistent compilation cache in the tests (also not for the in-process CLI calls and
+# the notebook kernels, which inherit the environment): two full runs crashed inside
+# jaxlib 0.10.2's CPU compiler (abort / segfault in backend_compile_and_load, via
+# _compile_and_write_cache) late in the process with the cache on; docs/roadmap.md.
+os.environ["MOTOVG_NO_CACHE"] = "1"
 
 
 @pytest.fixture(scope="session")
