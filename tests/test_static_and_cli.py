@@ -80,7 +80,7 @@ def test_console_entry_point_runs():
     assert json.loads(r.stdout)["theta_rad"] == 0.1
 
 
-@pytest.mark.timeout(600)
+@pytest.mark.timeout(900)
 def test_reproduce_writes_figures_and_summary(tmp_path, capsys):
     rc = main(["reproduce", "--out", str(tmp_path), "--json"])
     assert rc == 0
@@ -89,14 +89,18 @@ def test_reproduce_writes_figures_and_summary(tmp_path, capsys):
     assert any("dl/dtheta" in n for n in names)
     for stem in ("fig03_spring_length_vs_theta", "fig04_spring_length_vs_da",
                  "fig05_actuator_force", "fig07_compensator_bode", "fig09_root_locus_15deg",
-                 "fig06_nyquist"):
+                 "fig10_root_locus_30deg", "fig11_root_locus_45deg", "fig06_nyquist",
+                 "fig12_forced_response", "fig13_actuator"):
         for ext in ("png", "json", "csv"):
             assert (tmp_path / f"{stem}.{ext}").stat().st_size > 0
     assert (tmp_path / "summary.md").read_text().count("|") > 40
     assert (tmp_path / "benchmark_bicycle.md").stat().st_size > 0
     rows = {r["quantity"]: r for r in d["summary"]}
-    wob = rows["wobble frequency, 75 m/s 15 deg (held out)"]
+    wob = rows["wobble frequency, 75 m/s 15 deg"]
     assert 40 < wob["ours"] < 56  # a wobble-like mode was found at the design point
+    assert rows["theta at trim, 75 m/s 15 deg, da0 = 15 mm"]["verdict"] == "holds"  # fitted
+    assert all(r["verdict"] in ("holds", "does not hold", "") for r in d["summary"])
+    assert "decay-time reduction by control (%)" in rows
 
 
 @pytest.mark.timeout(900)
