@@ -167,8 +167,6 @@ def cmd_nyquist(args):
     summary = {"png": str(out.with_suffix(".png")), "csv": str(out.with_suffix(".csv")),
                "speed_m_s": args.speed, "roll_deg": args.roll, "parameters": src,
                **{k: v for k, v in ny.items() if np.ndim(v) == 0}}
-    summary = {k: (v.real if isinstance(v, complex) and k.endswith("_re") else v)
-               for k, v in summary.items()}
     for k in ("weave", "G_at_weave"):
         summary.pop(k, None)
     _emit(args, summary, "\n".join(f"{k:24s} {v}" for k, v in summary.items()))

@@ -114,9 +114,20 @@ def _grid_core(model, speeds, rolls, inputs, comp, n_roll_steps):
 _grid_program = eqx.filter_jit(_grid_core)
 
 
-def _n_roll_steps(rolls):
-    # fixed (not data-dependent) so that every roll line compiles to the same program
-    return N_ROLL_STEPS
+def _run(program, model, speeds_m_s, rolls_rad, da0_m, comp):
+    """Validate the grid, run a compiled grid program without host callbacks (failed points
+    become NaN, not exceptions; N_ROLL_STEPS is fixed so every roll line shares one
+    program) and wrap the result."""
+    speeds, rolls = _check_grid(speeds_m_s, rolls_rad)
+    comp = CompensatorParams() if comp is None else comp
+    inputs = Inputs(da_m=jnp.asarray(da0_m, dtype=jnp.float64))
+    set_traced_checks("nan")
+    try:
+        out = program(model, jnp.asarray(speeds), jnp.asarray(rolls), inputs, comp,
+                      N_ROLL_STEPS)
+    finally:
+        set_traced_checks("raise")
+    return _result(model, speeds, rolls, out)
 
 
 def _result(model, speeds, rolls, out):
@@ -147,16 +158,7 @@ def sweep_grid(model, speeds_m_s, rolls_rad, da0_m=0.015, comp=None):
         :class:`GridResult`; ``converged`` flags each point, failed points carry NaN
         eigenvalues. Name the modes with :func:`motovg_jax.analysis.track_modes`.
     """
-    speeds, rolls = _check_grid(speeds_m_s, rolls_rad)
-    comp = CompensatorParams() if comp is None else comp
-    inputs = Inputs(da_m=jnp.asarray(da0_m, dtype=jnp.float64))
-    set_traced_checks("nan")
-    try:
-        out = _grid_program(model, jnp.asarray(speeds), jnp.asarray(rolls), inputs, comp,
-                            _n_roll_steps(rolls))
-    finally:
-        set_traced_checks("raise")
-    return _result(model, speeds, rolls, out)
+    return _run(_grid_program, model, speeds_m_s, rolls_rad, da0_m, comp)
 
 
 def stack_models(models):
@@ -175,8 +177,7 @@ def _param_program(models, speeds, rolls, inputs, comp, n_roll_steps):
     arrays, static = eqx.partition(models, eqx.is_array)
 
     def one(a):
-        return _grid_core(eqx.combine(a, static), speeds, rolls, inputs, comp,
-                                         n_roll_steps)
+        return _grid_core(eqx.combine(a, static), speeds, rolls, inputs, comp, n_roll_steps)
 
     n = jax.tree.leaves(arrays)[0].shape[0]
     return jax.lax.map(one, arrays, batch_size=min(BATCH, n))
@@ -188,16 +189,7 @@ def sweep_parameter_sets(models, speeds_m_s, rolls_rad, da0_m=0.015, comp=None):
     ``models``: a stacked model (:func:`stack_models`), every array leaf with a leading
     batch axis. Result arrays are indexed ``[set, roll, speed]``.
     """
-    speeds, rolls = _check_grid(speeds_m_s, rolls_rad)
-    comp = CompensatorParams() if comp is None else comp
-    inputs = Inputs(da_m=jnp.asarray(da0_m, dtype=jnp.float64))
-    set_traced_checks("nan")
-    try:
-        out = _param_program(models, jnp.asarray(speeds), jnp.asarray(rolls), inputs, comp,
-                             _n_roll_steps(rolls))
-    finally:
-        set_traced_checks("raise")
-    return _result(models, speeds, rolls, out)
+    return _run(_param_program, models, speeds_m_s, rolls_rad, da0_m, comp)
 
 
 def root_loci(model, speeds_m_s, rolls_rad, da0_m=0.015, comp=None, progress=False):
