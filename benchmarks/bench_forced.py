@@ -7,8 +7,6 @@ Usage: python benchmarks/bench_forced.py [--t1 2.0] [--json out.json]
 """
 
 import argparse
-import json
-import time
 
 import diffrax
 import equinox as eqx
@@ -18,21 +16,11 @@ import numpy as np
 
 jax.config.update("jax_enable_x64", True)
 
+from _common import report, timed  # noqa: E402
+
 import motovg_jax as mv  # noqa: E402
 from motovg_jax.analysis import forced_simulation, trim, trim_continuation  # noqa: E402
 from motovg_jax.models import Inputs, SELModel  # noqa: E402
-
-
-def timed(f, *a, n=3):
-    t0 = time.perf_counter()
-    jax.block_until_ready(f(*a))
-    first = time.perf_counter() - t0
-    ts = []
-    for _ in range(n):
-        t0 = time.perf_counter()
-        jax.block_until_ready(f(*a))
-        ts.append(time.perf_counter() - t0)
-    return first, float(np.median(ts))
 
 
 def main():
@@ -65,10 +53,7 @@ def main():
            "objective_warm_s": f_warm, "gradient_first_call_s": g_first,
            "gradient_warm_s": g_warm, "gradient_over_objective": g_warm / f_warm,
            "n_parameters": 4, "gradient": np.asarray(g(x0)).tolist()}
-    print(json.dumps(res, indent=1))
-    if a.json:
-        with open(a.json, "w") as fh:
-            json.dump(res, fh, indent=1)
+    report(res, a.json)
 
 
 if __name__ == "__main__":

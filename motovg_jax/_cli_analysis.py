@@ -204,6 +204,51 @@ def cmd_force(args):
     _emit(args, summary, "\n".join(f"{k:30s} {v}" for k, v in summary.items()))
 
 
+def cmd_optimise(args):
+    from .design import run_landscape, run_study
+
+    if not 1 <= args.steps <= 10_000:
+        raise ValueError(f"`--steps` must lie in [1, 10000], got {args.steps}")
+    if not 0 < args.lr <= 0.5:
+        raise ValueError(f"`--lr` must lie in (0, 0.5] (fraction of each bound range per "
+                         f"step), got {args.lr}")
+    model, src = model_from_args(args)
+    x0 = None
+    if args.start is not None:
+        from .design import DESIGN_VARS, check_design
+
+        try:
+            xs = json.loads(Path(args.start).read_text())["optimised"]["x"]
+            x0 = check_design([xs[k] for k in DESIGN_VARS])
+        except (OSError, KeyError, json.JSONDecodeError) as e:
+            raise ValueError(f"`--start` must be a *_summary.json written by `motovg "
+                             f"optimise` (with optimised.x), got {args.start}: {e}") from e
+    s = run_study(args.study, args.out, steps=args.steps, params=model.params,
+                  learning_rate=args.lr, forced=not args.no_forced, progress=not args.json,
+                  x0=x0)
+    lp = s.pop("_loci_paper")
+    s.pop("_forced_paper")
+    if args.landscape:
+        s["landscape"] = run_landscape(args.out, params=model.params, loci_paper=lp,
+                                       progress=not args.json)
+    rows = []
+    for tag in ("paper", "optimised"):
+        v = s[tag]
+        ver = v["verification"]
+        rows.append(f"{tag:10s} worst weave zeta {ver['worst_weave_zeta']:.4f} "
+                    f"(opt grid {v['opt_grid_worst_weave_zeta']:.4f}), wobble margin "
+                    f"{ver['wobble_margin_min']:+.4f}, max violation "
+                    f"{v['opt_grid_max_violation']:+.2f}; "
+                    + ", ".join(f"{k}={x:.4g}" for k, x in v["x"].items()))
+    text = (f"study {args.study} ({src}), {args.steps} steps, optimise "
+            f"{s['optimise_s']:.1f} s, setup {s['setup_s']:.1f} s\n" + "\n".join(rows)
+            + f"\nwritten to {args.out}")
+    for tag in ("paper", "optimised"):
+        s[tag]["verification"].pop("zeta_weave", None)
+        s[tag]["verification"].pop("zeta_wobble", None)
+    _emit(args, s, text)
+
+
 def add_parsers(sub):
     def common(p, speed=True):
         if speed:
@@ -238,6 +283,21 @@ def add_parsers(sub):
     p.add_argument("--uncontrolled", action="store_true", help="report the uncontrolled run only")
     p.add_argument("--out", type=Path, required=True, help="output directory")
     p.set_defaults(fn=cmd_force)
+    p = sub.add_parser("optimise", help="gradient-based design optimisation (optax)")
+    common(p, speed=False)
+    p.add_argument("--study", choices=("compensator", "geometry"), required=True,
+                   help="compensator: kc, zeta, omega, da0; geometry: those + p13, p21")
+    p.add_argument("--out", type=Path, required=True, help="output directory")
+    p.add_argument("--steps", type=int, default=60, help="Adam iterations")
+    p.add_argument("--start", type=Path, default=None,
+                   help="start from the optimum in this *_summary.json (default: paper)")
+    p.add_argument("--lr", type=float, default=0.03,
+                   help="Adam step, fraction of each variable's bound range")
+    p.add_argument("--no-forced", action="store_true",
+                   help="skip the nonlinear forced runs of both designs")
+    p.add_argument("--landscape", action="store_true",
+                   help="also the kc x omega heat map and the da0 line")
+    p.set_defaults(fn=cmd_optimise)
     p = sub.add_parser("nyquist", help="da -> yaw-rate Nyquist diagram (Fig. 6)")
     common(p)
     p.add_argument("--out", type=Path, required=True, help="output file (.png; .csv beside)")

@@ -241,6 +241,9 @@ def run_root_loci(out_dir, params=None, n_speeds=69):
     return res
 
 
+_FORCED_RUN = None
+
+
 def forced_pair(model, speed_m_s=75.0, roll_deg=15.0, amplitude_m=0.005, freq_rad_s=27.7,
                 t1_s=5.0, comp=None, max_steps=400_000):
     """The §IV-B experiment: uncontrolled and controlled road-forced runs from the trim and
@@ -252,9 +255,12 @@ def forced_pair(model, speed_m_s=75.0, roll_deg=15.0, amplitude_m=0.005, freq_ra
 
     comp = CompensatorParams() if comp is None else comp
     tr = trim_continuation(model, speed_m_s, np.deg2rad(roll_deg), Inputs(da_m=comp.da0_m))
-    run = eqx.filter_jit(lambda tr, c: forced_simulation(
-        model, tr, c, amplitude_m, freq_rad_s, t1_s, throw=False, max_steps=max_steps))
-    unc, ctl = run(tr, None), run(tr, comp)
+    global _FORCED_RUN
+    if _FORCED_RUN is None:  # model traced: one compiled program for any design
+        _FORCED_RUN = eqx.filter_jit(forced_simulation)
+    run = _FORCED_RUN
+    unc, ctl = (run(model, tr, c, amplitude_m, freq_rad_s, t1_s, throw=False,
+                    max_steps=max_steps) for c in (None, comp))
     t_end = 2.75 * 2 * np.pi / freq_rad_s
     res = {"t_force_end_s": t_end, "trim_yaw_rate": float(tr["yaw_rate"])}
     for tag, r in (("unc", unc), ("ctl", ctl)):
@@ -297,9 +303,33 @@ def run_forced(out_dir, params=None):
     return {"forced": res}
 
 
+def run_design(out_dir, params=None, steps_compensator=60, steps_geometry=40):
+    """Issue 6: optimise the compensator (from the paper's design), then compensator +
+    geometry (from the compensator optimum); verify both on the 207-point grid and in the
+    forced simulation; the kc x omega landscape (docs/design.md)."""
+    from .design import run_landscape, run_study
+
+    out = Path(out_dir)
+    sc = run_study("compensator", out, steps=steps_compensator, params=params)
+    lp, fp = sc.pop("_loci_paper"), sc.pop("_forced_paper")
+    from .design import DESIGN_VARS
+
+    x_c = [sc["optimised"]["x"][k] for k in DESIGN_VARS]
+    sg = run_study("geometry", out, steps=steps_geometry, params=params, loci_paper=lp,
+                   forced_paper=fp, x0=x_c)
+    sg.pop("_loci_paper"), sg.pop("_forced_paper")
+    land = run_landscape(out, params=params, loci_paper=lp)
+    for s_ in (sc, sg):
+        for tag in ("paper", "optimised"):
+            s_[tag]["verification"].pop("zeta_weave", None)
+            s_[tag]["verification"].pop("zeta_wobble", None)
+    return {"design": {"compensator": sc, "geometry": sg,
+                       "landscape_best_cell": float(np.max(land["kc_omega"]["worst"]))}}
+
+
 STUDIES = {"fig3": run_fig3, "fig4": run_fig4, "fig5": run_fig5, "fig7": run_fig7,
            "benchmark_bicycle": run_benchmark_bicycle, "root_loci": run_root_loci,
-           "forced": run_forced}
+           "forced": run_forced, "design": run_design}
 
 
 def _row(name, ours, paper_key, unit, tol_rel=None, note=""):
@@ -346,6 +376,8 @@ def summary_rows(res: dict, params=None) -> list[dict]:
         rows += _loci_rows(res)
     if "forced" in res:
         rows += _forced_rows(res["forced"])
+    if "design" in res:
+        rows += _design_rows(res["design"])
     rows.append({"quantity": "nominal swing-arm angle (p11->p7 below x)", "ours": th0,
                  "paper": None, "unit": "rad", "diff": None, "rel_diff_pct": None,
                  "verdict": "", "paper_source": "reference sheet: 0.1158", "note": ""})
@@ -429,6 +461,72 @@ def _forced_rows(f):
                abs(a["last_time_at_da_limit_s"] - 2.0) <= 0.5, src,
                f"{a['time_at_da_limit_s']:.2f} s at the da limit in all"),
     ]
+    return rows
+
+
+def _design_rows(d):
+    """Issue 6 rows: the paper's design vs the optimised designs, all in our model."""
+    sc, sg = d["compensator"], d["geometry"]
+    p = sc["paper"]
+    src = "issue 6 (beyond the paper; our model for both designs)"
+    rows = []
+    wp = p["verification"]["worst_weave_zeta"]
+    wc = sc["optimised"]["verification"]["worst_weave_zeta"]
+    wg = sg["optimised"]["verification"]["worst_weave_zeta"]
+    n = p["verification"]["of"]
+    rows.append(_claim(f"worst-case weave damping ratio, 15-45 deg x 20-75 m/s ({n} points)",
+                       f"compensator-opt {wc:.4f}, +geometry {wg:.4f}",
+                       f"paper design {wp:.4f}", min(wc, wg) > wp, src,
+                       "optimised on 21 of the points, verified on all with fresh trims"))
+    m = sc["config"]["wobble_margin"]
+    mp = p["verification"]["wobble_margin_min"]
+    mc = sc["optimised"]["verification"]["wobble_margin_min"]
+    mg = sg["optimised"]["verification"]["wobble_margin_min"]
+    rows.append(_claim(f"wobble damping not below the uncontrolled machine's by more than "
+                       f"{m:g} (min margin over the grid)",
+                       f"compensator-opt {mc:+.4f}, +geometry {mg:+.4f}",
+                       f"paper design {mp:+.4f}", min(mc, mg) >= -m - 1e-9, src))
+    for key, lab, sc_ in (("da_amp_m", "da amplitude (mm)", 1e3),
+                          ("va_amp_m_s", "da_dot amplitude (m/s)", 1.0),
+                          ("force_peak_N", "actuator force peak (N)", 1.0),
+                          ("power_peak_W", "actuator power bound (W)", 1.0)):
+        vp = p["proxies_75_15"][key] * sc_
+        vc = sc["optimised"]["proxies_75_15"][key] * sc_
+        vg = sg["optimised"]["proxies_75_15"][key] * sc_
+        rows.append(_claim(f"linear actuator proxy at 75 m/s 15 deg: {lab}, <= paper design",
+                           f"compensator-opt {vc:.3g}, +geometry {vg:.3g}",
+                           f"paper design {vp:.3g}", max(vc, vg) <= vp * (1 + 1e-6), src,
+                           "steady state of the 5 mm / 27.7 rad/s road, linear loop"))
+    if "forced" in sc["optimised"]:
+        fa = [s_["optimised"]["forced"]["actuator"] for s_ in (sc, sg)]
+        fpa = p["forced"]["actuator"]
+        ok = all(a["da_peak_m"] <= 0.025 + 1e-9 and a["va_peak_m_s"] <= 1.15 + 1e-9
+                 for a in fa)
+        rows.append(_claim("nonlinear forced run 75 m/s 15 deg: actuator within +-25 mm and "
+                           "+-1.15 m/s",
+                           "; ".join(f"{t} {1e3 * a['da_peak_m']:.2f} mm, "
+                                     f"{a['va_peak_m_s']:.3f} m/s, "
+                                     f"{a['time_at_da_limit_s']:.2f} s at the da limit"
+                                     for t, a in zip(("compensator-opt", "+geometry"), fa,
+                                                     strict=True)),
+                           f"paper design {1e3 * fpa['da_peak_m']:.2f} mm, "
+                           f"{fpa['va_peak_m_s']:.3f} m/s, "
+                           f"{fpa['time_at_da_limit_s']:.2f} s at the da limit", ok, src,
+                           "saturating Fig. 8 compensator; both end in our unstable-wobble "
+                           "limit cycle"))
+        sig = [s_["optimised"]["forced"]["ctl_sigma_1_s"] for s_ in (sc, sg)]
+        rows.append(_claim("nonlinear forced run: yaw-rate envelope decay rate after the "
+                           "forcing (1/s, > 0 decays)",
+                           f"compensator-opt {sig[0]:+.3f}, +geometry {sig[1]:+.3f}",
+                           f"paper design {p['forced']['ctl_sigma_1_s']:+.3f}",
+                           min(sig) > p["forced"]["ctl_sigma_1_s"], src,
+                           "dominated by the unstable wobble of our model (+4.6 1/s)"))
+    xs = lambda x: ", ".join(f"{k}={v:.4g}" for k, v in x.items())  # noqa: E731
+    rows.append({"quantity": "optimised designs", "ours": f"compensator-opt: "
+                 f"{xs(sc['optimised']['x'])}; +geometry: {xs(sg['optimised']['x'])}",
+                 "paper": xs(p["x"]), "unit": "-", "diff": None, "rel_diff_pct": None,
+                 "tolerance_pct": None, "verdict": "", "paper_source": src,
+                 "note": "docs/design.md"})
     return rows
 
 

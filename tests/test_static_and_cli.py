@@ -80,7 +80,7 @@ def test_console_entry_point_runs():
     assert json.loads(r.stdout)["theta_rad"] == 0.1
 
 
-@pytest.mark.timeout(900)
+@pytest.mark.timeout(2400)
 def test_reproduce_writes_figures_and_summary(tmp_path, capsys):
     rc = main(["reproduce", "--out", str(tmp_path), "--json"])
     assert rc == 0
@@ -101,6 +101,33 @@ def test_reproduce_writes_figures_and_summary(tmp_path, capsys):
     assert rows["theta at trim, 75 m/s 15 deg, da0 = 15 mm"]["verdict"] == "holds"  # fitted
     assert all(r["verdict"] in ("holds", "does not hold", "") for r in d["summary"])
     assert "decay-time reduction by control (%)" in rows
+    # issue 6: the design rows and files
+    des = [r for r in d["summary"] if r["paper_source"].startswith("issue 6")]
+    assert len(des) >= 8
+    for stem in ("compensator_convergence", "compensator_root_loci", "compensator_forced",
+                 "geometry_convergence", "geometry_root_loci", "geometry_forced",
+                 "landscape"):
+        assert (tmp_path / f"{stem}.png").stat().st_size > 0
+    for stem in ("compensator_history", "compensator_summary", "geometry_history",
+                 "geometry_summary", "landscape"):
+        assert json.loads((tmp_path / f"{stem}.json").read_text())
+
+
+@pytest.mark.timeout(900)
+def test_cli_optimise(tmp_path, capsys):
+    """`motovg optimise` (after the reproduce test in the same process, the design program
+    is already compiled)."""
+    rc = main(["optimise", "--study", "compensator", "--out", str(tmp_path), "--steps", "2",
+               "--no-forced", "--json"])
+    assert rc == 0
+    d = json.loads(capsys.readouterr().out)
+    assert d["study"] == "compensator" and d["steps"] == 2
+    h = json.loads((tmp_path / "compensator_history.json").read_text())["history"]
+    assert len(h) == 3 and all("violations" in r for r in h)
+    assert d["optimised"]["x"]["p13_dx_m"] == 0.0
+    assert (tmp_path / "compensator_convergence.png").stat().st_size > 0
+    assert main(["optimise", "--study", "compensator", "--out", str(tmp_path), "--steps",
+                 "0"]) == 2
 
 
 @pytest.mark.timeout(900)

@@ -66,6 +66,25 @@ def plot_nyquist(ny, title=""):
     return fig
 
 
+FORCED_ROWS = (("roll", "roll (deg)", 180.0 / np.pi), ("steer", "steer (deg)", 180.0 / np.pi),
+               ("yaw_rate", "yaw rate (deg/s)", 180.0 / np.pi), ("da_m", "da (mm)", 1e3))
+
+
+def time_panels(axs, rows, runs, t_force_end_s=None):
+    """One time-history panel per ``(key, label, scale)`` row; ``runs``: (run dict, line
+    style, label, plot kwargs); a run without the key is skipped in that panel."""
+    for ax, (k, lab, sc) in zip(axs, rows, strict=True):
+        for run, style, name, kw in runs:
+            if run is not None and k in run:
+                ax.plot(run["t_s"], np.asarray(run[k]) * sc, style, label=name, **kw)
+        ax.set_ylabel(lab)
+        ax.grid(alpha=0.3)
+        if t_force_end_s is not None:
+            ax.axvline(t_force_end_s, color="k", lw=0.5)
+    axs[0].legend(fontsize=8)
+    axs[-1].set_xlabel("t (s)")
+
+
 def plot_forced(unc, ctl, t_force_end_s=None):
     """Figs 12 and 13: roll, steer, yaw rate (dashed uncontrolled, solid controlled), and
     da with va x 40 (controlled). ``unc``/``ctl``: :func:`analysis.forced_simulation` runs."""
@@ -74,18 +93,9 @@ def plot_forced(unc, ctl, t_force_end_s=None):
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    d = 180.0 / np.pi
     fig12, axs = plt.subplots(3, 1, figsize=(7, 7), sharex=True)
-    for ax, (k, lab) in zip(axs, (("roll", "roll (deg)"), ("steer", "steer (deg)"),
-                                  ("yaw_rate", "yaw rate (deg/s)")), strict=True):
-        ax.plot(unc["t_s"], np.asarray(unc[k]) * d, "--", label="uncontrolled")
-        ax.plot(ctl["t_s"], np.asarray(ctl[k]) * d, "-", label="controlled")
-        ax.set_ylabel(lab)
-        ax.grid(alpha=0.3)
-        if t_force_end_s is not None:
-            ax.axvline(t_force_end_s, color="k", lw=0.5)
-    axs[0].legend(fontsize=8)
-    axs[-1].set_xlabel("t (s)")
+    time_panels(axs, FORCED_ROWS[:3], [(unc, "--", "uncontrolled", {}),
+                                       (ctl, "-", "controlled", {})], t_force_end_s)
     fig12.suptitle("Fig. 12 (motovg_jax): road-forced response")
     fig12.tight_layout()
     fig13, ax = plt.subplots(figsize=(7, 3.5))

@@ -1,0 +1,68 @@
+"""Benchmark of the design objective (issue 6): cost of one gradient of the grid objective
+(per-point outputs + forward-mode Jacobian w.r.t. all 8 design variables, chain rule
+through the penalised loss) as a multiple of one objective evaluation (the value-only
+program), on the 21-point optimisation grid of the studies, measured in the same process;
+and the wall time of the compensator optimisation.
+
+Usage: python benchmarks/bench_design.py [--steps 40] [--json out.json]
+"""
+
+import argparse
+import time
+
+import equinox as eqx
+import jax
+
+jax.config.update("jax_enable_x64", True)
+
+from _common import report, timed  # noqa: E402
+
+import motovg_jax as mv  # noqa: E402
+from motovg_jax import design as D  # noqa: E402
+from motovg_jax.control import CompensatorParams  # noqa: E402
+from motovg_jax.models import SELModel  # noqa: E402
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--steps", type=int, default=40)
+    ap.add_argument("--json", default=None)
+    a = ap.parse_args()
+    model = SELModel(mv.calibrated_parameters())
+    t0 = time.perf_counter()
+    loci = D.design_loci(model, D.design_vector())
+    spec, cfg, sref = D.setup_problem(model, loci)
+    t_setup = time.perf_counter() - t0
+    x = D.design_vector()
+    comp = CompensatorParams()
+
+    loss = eqx.filter_jit(D.design_loss)
+
+    def value():
+        out, _ = D.grid_outputs(x, model, comp, spec)
+        return loss(out, x, spec, cfg, sref)
+
+    def gradient():
+        ev = D.evaluate_design(x, model, spec, cfg, sref)
+        return ev.grad
+
+    v_first, v_warm = timed(value, n=5)
+    g_first, g_warm = timed(gradient, n=5)
+    t0 = time.perf_counter()
+    best, hist = D.optimise(model, spec, cfg, sref, free=D.COMPENSATOR_VARS, steps=a.steps,
+                            progress=False)
+    t_opt = time.perf_counter() - t0
+    res = {"machine": "2-core CPU", "n_points": spec.n_points,
+           "n_design_vars": len(D.DESIGN_VARS), "setup_s (root loci + problem)": t_setup,
+           "objective_first_call_s": v_first, "objective_warm_s": v_warm,
+           "gradient_first_call_s": g_first, "gradient_warm_s": g_warm,
+           "gradient_over_objective": g_warm / v_warm,
+           "compensator_optimisation_steps": a.steps,
+           "compensator_optimisation_s": t_opt,
+           "worst_weave_zeta_start_end": [hist[0]["worst_weave_zeta"],
+                                          best.worst_weave_zeta]}
+    report(res, a.json)
+
+
+if __name__ == "__main__":
+    main()

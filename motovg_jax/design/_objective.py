@@ -1,0 +1,428 @@
+"""Design variables, per-point mode damping and actuator proxies, and the grid objective
+(issue 6). Conventions and the protocol: docs/design.md.
+
+The pipeline for one design ``x`` (a flat float64 vector, :data:`DESIGN_VARS`) at one
+operating point (speed, roll):
+
+    params(x) -> trim (Newton, implicit derivatives) -> jacfwd linearisation (A, B)
+      -> closed loop with K(s) (kc, zeta, omega) -> eigvals -> the weave, wobble and
+         compensator eigenvalues (nearest to references, selection not differentiated)
+      -> damping ratios; the linear actuator proxies for the road forcing.
+
+:func:`point_outputs` returns the vector :data:`OUTPUT_NAMES` at one point;
+:func:`grid_outputs_and_jacobian` maps it over a grid (``lax.map``, not ``vmap``: the
+trim's root-find under vmap deadlocks jaxlib 0.10.2's CPU LAPACK, jax_numerics.md) with
+its forward-mode Jacobian w.r.t. ``x`` in the same pass. The objective and constraints are
+cheap jnp functions of those outputs (:func:`design_loss`), so their gradient is the chain
+rule through the per-point Jacobian: one compiled program serves every objective.
+"""
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from ..analysis._forced import wheelbase_on_ground
+from ..analysis._linearise import linearise
+from ..analysis._loci import closed_loop_matrix
+from ..analysis._trim import trim
+from ..control import CompensatorParams
+from ..forces import rear_suspension
+from ..models import Inputs
+
+#: Design variables, units, physical bounds (lo, hi) and the paper's design.
+#: p13 is the spring/actuator top mount on the main frame (the actuator of eq (2) acts
+#: there); p21 is the spring's lower attachment on the rocker. Neither enters the four-bar
+#: closure (p11-p22-p20-p19), so moving them cannot break the linkage's assembly; they
+#: change l0(theta), dl/dtheta and dl/dda, i.e. the spring's installation ratio and the
+#: actuator's leverage. Offsets (m) from the shipped points, in the main-frame x-z plane.
+DESIGN_VARS = ("kc_m_rad", "zeta", "omega_rad_s", "da0_m",
+               "p13_dx_m", "p13_dz_m", "p21_dx_m", "p21_dz_m")
+BOUNDS = {
+    "kc_m_rad": (-12.0, -0.5),
+    "zeta": (0.1, 1.5),
+    "omega_rad_s": (2.0, 40.0),
+    "da0_m": (-0.015, 0.015),  # leaves >= 10 mm of the +-25 mm travel for control
+    "p13_dx_m": (-0.02, 0.02),
+    "p13_dz_m": (-0.02, 0.02),
+    "p21_dx_m": (-0.015, 0.015),
+    "p21_dz_m": (-0.015, 0.015),
+}
+PAPER_DESIGN = {"kc_m_rad": -5.0, "zeta": 0.5, "omega_rad_s": 10.0, "da0_m": 0.015,
+                "p13_dx_m": 0.0, "p13_dz_m": 0.0, "p21_dx_m": 0.0, "p21_dz_m": 0.0}
+COMPENSATOR_VARS = DESIGN_VARS[:4]
+GEOMETRY_VARS = DESIGN_VARS[4:]
+
+#: Outputs of :func:`point_outputs` (all real): damping ratios of the closed-loop weave,
+#: wobble and compensator modes; the trimmed swing-arm angle (rad); and the linear
+#: actuator proxies for the road forcing (steady-state amplitudes of da - da0 (m) and
+#: da_dot (m/s), peak actuator force |F0| + |F1| (N) and the power bound
+#: (|F0| + |F1|) |va| (W)).
+OUTPUT_NAMES = ("zeta_weave", "zeta_wobble", "zeta_compensator", "swingarm_angle_rad",
+                "da_amp_m", "va_amp_m_s", "force_peak_N", "power_peak_W")
+REF_NAMES = ("weave", "wobble", "compensator")
+
+
+def design_vector(values=None, **kw):
+    """Flat design vector (float64, order :data:`DESIGN_VARS`) from the paper's design
+    updated with ``values`` / keyword arguments; unknown names raise ``ValueError``."""
+    d = dict(PAPER_DESIGN)
+    upd = dict(values or {}, **kw)
+    bad = [k for k in upd if k not in DESIGN_VARS]
+    if bad:
+        raise ValueError(f"unknown design variable(s) {bad}; choose from {DESIGN_VARS}")
+    d.update({k: float(v) for k, v in upd.items()})
+    return np.array([d[k] for k in DESIGN_VARS], dtype=float)
+
+
+def design_dict(x):
+    """``{name: float}`` of a design vector."""
+    x = np.asarray(x, dtype=float)
+    return {k: float(v) for k, v in zip(DESIGN_VARS, x, strict=True)}
+
+
+def bounds_arrays():
+    lo = np.array([BOUNDS[k][0] for k in DESIGN_VARS])
+    hi = np.array([BOUNDS[k][1] for k in DESIGN_VARS])
+    return lo, hi
+
+
+def check_design(x):
+    """Raise ``ValueError`` naming each variable outside :data:`BOUNDS` (concrete ``x``)."""
+    x = np.asarray(x, dtype=float)
+    if x.shape != (len(DESIGN_VARS),):
+        raise ValueError(f"`x` must have shape ({len(DESIGN_VARS)},) in the order "
+                         f"{DESIGN_VARS}, got {x.shape}")
+    lo, hi = bounds_arrays()
+    bad = [f"{k}={v:g} not in [{a:g}, {b:g}]" for k, v, a, b in zip(DESIGN_VARS, x, lo, hi,
+                                                                     strict=True)
+           if not (a - 1e-12 <= v <= b + 1e-12)]
+    if bad:
+        raise ValueError("design outside its bounds: " + "; ".join(bad))
+    return x
+
+
+def apply_design(model, comp, x):
+    """(model, comp) with the design ``x`` applied: kc, zeta, omega, da0 into ``comp``;
+    the p13 and p21 offsets added to the model's linkage points. Traceable in ``x``."""
+    x = jnp.asarray(x, dtype=jnp.float64)
+    comp = eqx.tree_at(lambda c: (c.kc, c.zeta, c.omega_rad_s, c.da0_m), comp,
+                       (x[0], x[1], x[2], x[3]))
+    pts = model.params.points
+    params = eqx.tree_at(lambda p: (p.points.p13, p.points.p21), model.params,
+                         (pts.p13 + x[4:6], pts.p21 + x[6:8]))
+    return eqx.tree_at(lambda m: m.params, model, params), comp
+
+
+class ForcingSpec(eqx.Module):
+    """The road forcing of the actuator proxies (paper §IV-B): amplitude (m) and frequency
+    (rad/s) of the sinusoidal road seen by both wheels, the rear a wheelbase later."""
+
+    amplitude_m: float = 0.005
+    freq_rad_s: float = 27.7
+
+
+def _select(ev, ref):
+    k = jnp.argmin(jnp.abs(ev - jax.lax.stop_gradient(ref)))
+    return ev[k]
+
+
+def _damping(lam):
+    return -jnp.real(lam) / jnp.abs(lam)
+
+
+def actuator_proxies(model, comp, lin, y, A_cl, forcing=ForcingSpec()):
+    """Linear actuator demands at the trim ``y`` under the sinusoidal road: steady-state
+    phasors of the closed loop ``A_cl`` (states plant..., w, x = da - da0).
+
+    Road phasors: front height a, front slope j w a / V (the slope input times the travelled
+    speed is the height rate), rear the same delayed by the ground wheelbase / V. Returns
+    (da amplitude m, da_dot amplitude m/s, force peak N, power bound W)."""
+    n = lin.A.shape[0]
+    V = y[model.index("u")]
+    w = forcing.freq_rad_s
+    a = forcing.amplitude_m
+    delay = jnp.exp(-1j * w * wheelbase_on_ground(model, y) / V)
+    names = lin.input_names
+    B = jnp.asarray(lin.B)
+    u = (B[:, names.index("front_road_m")] * a
+         + B[:, names.index("front_road_slope")] * (1j * w * a / V)
+         + (B[:, names.index("rear_road_m")] * a
+            + B[:, names.index("rear_road_slope")] * (1j * w * a / V)) * delay)
+    b = jnp.concatenate([u, jnp.zeros(2, dtype=u.dtype)])
+    X = jnp.linalg.solve(1j * w * jnp.eye(n + 2) - A_cl, b)
+    r = lin.state_names.index("yaw_rate")
+    da = X[-1]
+    va = X[-2] + comp.kc * X[r]
+    th = X[lin.state_names.index("swingarm_angle")]
+    thd = X[lin.state_names.index("swingarm_rate")]
+    th0 = y[model.index("swingarm_angle")]
+
+    def force(t, td, d, dd):
+        return rear_suspension(model.params, t, d, td, dd).actuator_force_N
+
+    f0 = force(th0, 0.0, comp.da0_m, 0.0)
+    g = jax.grad(force, argnums=(0, 1, 2, 3))(th0, 0.0, comp.da0_m, 0.0)
+    f1 = g[0] * th + g[1] * thd + g[2] * da + g[3] * va
+    smooth_abs = lambda z: jnp.sqrt(jnp.real(z * jnp.conj(z)) + 1e-30)  # noqa: E731
+    fpk = smooth_abs(f0) + smooth_abs(f1)
+    return smooth_abs(da), smooth_abs(va), fpk, fpk * smooth_abs(va)
+
+
+def point_outputs(x, model, comp, speed_m_s, roll_rad, y_guess, refs, forcing=ForcingSpec()):
+    """:data:`OUTPUT_NAMES` at one operating point for design ``x``, and an aux tuple
+    (selected eigenvalues (3,) complex, trim state, trim residual).
+
+    ``refs``: reference eigenvalues (weave, wobble, compensator) of the closed loop at this
+    point (from the previous design, or named by :func:`motovg_jax.analysis.grid_modes`);
+    the nearest eigenvalue is taken, the choice held fixed under differentiation.
+    Failed trims (residual > 1e-7) give NaN outputs.
+    """
+    m, c = apply_design(model, comp, x)
+    tr = trim(m, speed_m_s, roll_rad, Inputs(da_m=c.da0_m),
+              y_guess=jax.lax.stop_gradient(y_guess), check_result=False)
+    lin = linearise(m, tr.y, tr.inputs)
+    A_cl = closed_loop_matrix(lin, c)
+    ev = jnp.linalg.eigvals(A_cl)
+    lams = jnp.stack([_select(ev, refs[i]) for i in range(3)])
+    prox = actuator_proxies(m, c, lin, tr.y, A_cl, forcing)
+    out = jnp.stack([_damping(lams[0]), _damping(lams[1]), _damping(lams[2]),
+                     tr.y[m.index("swingarm_angle")], *prox])
+    ok = tr.residual < 1e-7
+    out = jnp.where(ok, out, jnp.nan)
+    return out, (lams, tr.y, tr.residual)
+
+
+class GridSpec(eqx.Module):
+    """Operating points of a design objective: flat arrays of speeds (m/s) and rolls (rad),
+    trim guesses ``y`` (n_points, n_states) and reference eigenvalues ``refs``
+    (n_points, 3) complex (weave, wobble, compensator), plus the uncontrolled machine's
+    wobble damping ``zeta_wobble_nominal`` (n_points,) for the wobble constraint."""
+
+    speeds_m_s: jnp.ndarray
+    rolls_rad: jnp.ndarray
+    y: jnp.ndarray
+    refs: jnp.ndarray
+    zeta_wobble_nominal: jnp.ndarray
+
+    @property
+    def n_points(self):
+        return int(self.speeds_m_s.shape[0])
+
+
+def _grid_jac(x, model, comp, spec, forcing):
+    def one(args):
+        v, r, yg, rf = args
+        f = lambda xx: point_outputs(xx, model, comp, v, r, yg, rf, forcing)  # noqa: E731
+        jac, (out, aux) = jax.jacfwd(lambda xx: (lambda o: (o[0], o))(f(xx)),
+                                     has_aux=True)(x)
+        return out, jac, aux
+
+    return jax.lax.map(one, (spec.speeds_m_s, spec.rolls_rad, spec.y, spec.refs),
+                       batch_size=8)
+
+
+_JIT_GRID_JAC = eqx.filter_jit(_grid_jac)
+
+
+def _grid_val(x, model, comp, spec, forcing):
+    def one(args):
+        v, r, yg, rf = args
+        return point_outputs(x, model, comp, v, r, yg, rf, forcing)
+
+    return jax.lax.map(one, (spec.speeds_m_s, spec.rolls_rad, spec.y, spec.refs),
+                       batch_size=8)
+
+
+_JIT_GRID_VAL = eqx.filter_jit(_grid_val)
+
+
+def grid_outputs(x, model, comp, spec, forcing=ForcingSpec()):
+    """Outputs (n_points, 8) and aux without derivatives (a separate compiled program: use
+    it for evaluations only, e.g. as the baseline of the gradient-cost benchmark)."""
+    return _JIT_GRID_VAL(jnp.asarray(x, dtype=jnp.float64), model, comp, spec, forcing)
+
+
+def grid_outputs_and_jacobian(x, model, comp, spec, forcing=ForcingSpec()):
+    """Outputs (n_points, 8), their Jacobian (n_points, 8, n_vars) w.r.t. ``x`` and the aux
+    (selected eigenvalues (n_points, 3), trim states, residuals), in one compiled pass."""
+    return _JIT_GRID_JAC(jnp.asarray(x, dtype=jnp.float64), model, comp, spec, forcing)
+
+
+def spec_from_grid(res, params, speed_index=None):
+    """A :class:`GridSpec` from :class:`~motovg_jax.analysis.GridResult` (or a list of
+    them, e.g. the ``lines`` of :func:`~motovg_jax.analysis.root_loci`) computed with the
+    controlled eigenvalues of the starting design: references named by
+    :func:`~motovg_jax.analysis.grid_modes` (tracked along each full speed line, then the
+    speeds ``speed_index`` kept; upper half-plane members), the nominal wobble damping from
+    the uncontrolled eigenvalues of the same grid. Points are ordered roll-major. A point
+    where a mode is not named raises ``ValueError``."""
+    from ..analysis import grid_modes
+
+    lines = res if isinstance(res, (list, tuple)) else [res]
+    sp, ro, ys, refs, zwn = [], [], [], [], []
+    for line in lines:
+        gm = grid_modes(line, params)
+        ec = np.asarray(line.eig_controlled)
+        en = np.asarray(line.eig_nominal)
+        js = range(ec.shape[1]) if speed_index is None else speed_index
+        for i in range(ec.shape[0]):
+            for j in js:
+                where = (f"speed {float(line.speeds_m_s[j]):g} m/s, roll "
+                         f"{np.rad2deg(float(line.rolls_rad[i])):g} deg")
+                row = []
+                for name in REF_NAMES:
+                    ks = [k for k, nm in enumerate(gm["names_controlled"][i][j])
+                          if nm == name and ec[i, j, k].imag > 0]
+                    if not ks:
+                        raise ValueError(f"mode {name!r} not found at {where}")
+                    row.append(ec[i, j, ks[0]])
+                kn = [k for k, nm in enumerate(gm["names_nominal"][i][j])
+                      if nm == "wobble" and en[i, j, k].imag > 0]
+                if not kn:
+                    raise ValueError(f"uncontrolled wobble not found at {where}")
+                lw = en[i, j, kn[0]]
+                sp.append(float(line.speeds_m_s[j]))
+                ro.append(float(line.rolls_rad[i]))
+                ys.append(np.asarray(line.y[i, j]))
+                refs.append(row)
+                zwn.append(-lw.real / abs(lw))
+    return GridSpec(speeds_m_s=jnp.asarray(sp), rolls_rad=jnp.asarray(ro),
+                    y=jnp.asarray(np.stack(ys)), refs=jnp.asarray(np.array(refs)),
+                    zeta_wobble_nominal=jnp.asarray(zwn))
+
+
+def initial_spec(model, speeds_m_s, rolls_rad, x0=None):
+    """Sweep the grid at design ``x0`` (paper design if None) and name its modes: the
+    starting :class:`GridSpec`. The nominal wobble is the uncontrolled machine at
+    da0 = 15 mm with the shipped geometry (the paper's machine), whatever ``x0`` is."""
+    from ..analysis import sweep_grid
+
+    x0 = design_vector() if x0 is None else check_design(x0)
+    m0, c0 = apply_design(model, CompensatorParams(), x0)
+    res = sweep_grid(m0, speeds_m_s, rolls_rad, float(x0[3]), c0)
+    if not bool(np.all(np.asarray(res.converged))):
+        raise ValueError("trim did not converge at every grid point of the starting design; "
+                         "narrow the grid (speeds >= 20 m/s, |roll| <= 45 deg)")
+    spec = spec_from_grid(res, model.params)
+    if np.any(x0 != design_vector()):
+        mp, cp = apply_design(model, CompensatorParams(), design_vector())
+        nom = spec_from_grid(sweep_grid(mp, speeds_m_s, rolls_rad, 0.015, cp), model.params)
+        spec = eqx.tree_at(lambda s: s.zeta_wobble_nominal, spec, nom.zeta_wobble_nominal)
+    return spec
+
+
+def spec_at_points(model, points, x0=None):
+    """A :class:`GridSpec` for a few operating points ``[(speed m/s, roll rad), ...]``
+    without a grid sweep (notebooks, tests): trim by continuation, name the uncontrolled
+    modes by templates (:func:`~motovg_jax.analysis.identify_modes`), then take as
+    references the closed-loop eigenvalues nearest the uncontrolled weave and wobble and
+    nearest the compensator's own pole -zeta omega + j omega sqrt(1 - zeta^2). Prefer
+    :func:`spec_from_grid` on grids (modes tracked along speed)."""
+    from ..analysis import identify_modes
+    from ..analysis._loci import _JIT_LIN
+    from ..analysis._trim import trim_continuation
+
+    x0 = design_vector() if x0 is None else check_design(x0)
+    m, c = apply_design(model, CompensatorParams(), x0)
+    sp, ro, ys, refs, zwn = [], [], [], [], []
+    for v, r in points:
+        tr = trim_continuation(m, float(v), float(r), Inputs(da_m=float(x0[3])))
+        lin = _JIT_LIN(m, tr.y, tr.inputs)
+        en, vn = np.linalg.eig(np.asarray(lin.A))
+        names = identify_modes(en, vn, lin.state_names, m.params)
+        ec = np.linalg.eigvals(np.asarray(closed_loop_matrix(lin, c)))
+        row = []
+        for name in ("weave", "wobble"):
+            ks = [k for k, n in enumerate(names) if n == name and en[k].imag > 0]
+            if not ks:
+                raise ValueError(f"mode {name!r} not named at {v:g} m/s, "
+                                 f"{np.rad2deg(r):g} deg")
+            row.append(ec[np.argmin(np.abs(ec - en[ks[0]]))])
+            if name == "wobble":
+                zwn.append(-en[ks[0]].real / abs(en[ks[0]]))
+        z, w = float(c.zeta), float(c.omega_rad_s)
+        pole = -z * w + 1j * w * np.sqrt(max(1.0 - z * z, 1e-6))
+        row.append(ec[np.argmin(np.abs(ec - pole))])
+        sp.append(float(v))
+        ro.append(float(r))
+        ys.append(np.asarray(tr.y))
+        refs.append(row)
+    return GridSpec(speeds_m_s=jnp.asarray(sp), rolls_rad=jnp.asarray(ro),
+                    y=jnp.asarray(np.stack(ys)), refs=jnp.asarray(np.array(refs)),
+                    zeta_wobble_nominal=jnp.asarray(zwn))
+
+
+# ---------------------------------------------------------------- objective, constraints
+
+
+class LossConfig(eqx.Module):
+    """Weights and limits of :func:`design_loss` (docs/design.md).
+
+    tau: soft-min temperature (damping ratio units): the smooth worst case is within
+    tau ln(N) below the true minimum. wobble_margin: allowed drop of the wobble damping
+    ratio below the uncontrolled machine's, at every point. zeta_comp_min: least damping of
+    the compensator's own closed-loop mode. ride_tol_rad: allowed change of the trimmed
+    swing-arm angle from the starting design's. Actuator demands at the forced condition
+    (grid point ``forcing_index``, 75 m/s and 15 deg in the studies) are limited relative
+    to the paper design's linear proxies (``*_ref``, set by :func:`make_config`):
+    da_ratio, va_ratio, force_ratio, power_ratio (1.0: ask no more of the actuator than the
+    paper's design does). penalty: weight of the squared, softplus-smoothed normalised
+    violations.
+    """
+
+    tau: float = 0.003
+    wobble_margin: float = 0.03
+    zeta_comp_min: float = 0.2
+    ride_tol_rad: float = 0.01
+    da_ratio: float = 1.0
+    va_ratio: float = 1.0
+    force_ratio: float = 1.0
+    power_ratio: float = 1.0
+    da_ref_m: float = 1.0
+    va_ref_m_s: float = 1.0
+    force_ref_N: float = 1.0
+    power_ref_W: float = 1.0
+    forcing_index: int = eqx.field(static=True, default=-1)
+    penalty: float = 0.1
+
+
+def soft_min(z, tau):
+    """Smooth worst case -tau log(mean exp(-z / tau)) (between min z and min z + tau ln N)."""
+    z = jnp.asarray(z)
+    return -tau * (jax.nn.logsumexp(-z / tau) - jnp.log(z.size))
+
+
+def weighted_mean(z, weights=None):
+    z = jnp.asarray(z)
+    w = jnp.ones_like(z) if weights is None else jnp.asarray(weights)
+    return jnp.sum(w * z) / jnp.sum(w)
+
+
+def constraint_values(outputs, x, spec, cfg, swingarm_ref):
+    """Normalised constraints g <= 0, as a dict of arrays (see :class:`LossConfig`)."""
+    o = outputs
+    k = cfg.forcing_index
+
+    def rel(j, ratio, ref):
+        return jnp.atleast_1d(o[k, j] / (ratio * ref) - 1.0) / 0.05
+
+    return {
+        "wobble": (spec.zeta_wobble_nominal - cfg.wobble_margin - o[:, 1]) / 0.01,
+        "compensator_mode": (cfg.zeta_comp_min - o[:, 2]) / 0.05,
+        "ride_height": ((o[:, 3] - swingarm_ref) ** 2 - cfg.ride_tol_rad**2)
+        / cfg.ride_tol_rad**2,
+        "actuator_travel": rel(4, cfg.da_ratio, cfg.da_ref_m),
+        "actuator_speed": rel(5, cfg.va_ratio, cfg.va_ref_m_s),
+        "actuator_force": rel(6, cfg.force_ratio, cfg.force_ref_N),
+        "actuator_power": rel(7, cfg.power_ratio, cfg.power_ref_W),
+    }
+
+
+def design_loss(outputs, x, spec, cfg, swingarm_ref):
+    """Penalised objective to minimise: -softmin(weave damping) + penalty * sum of
+    (softplus-smoothed violations)^2. Pure jnp in ``outputs`` and ``x``."""
+    g = constraint_values(outputs, x, spec, cfg, swingarm_ref)
+    s = 0.1
+    pen = sum(jnp.sum((s * jax.nn.softplus(v / s)) ** 2) for v in g.values())
+    return -soft_min(outputs[:, 0], cfg.tau) + cfg.penalty * pen

@@ -1,0 +1,192 @@
+"""Projected Adam (optax) on the penalised grid objective; history, evaluation of designs.
+
+Each iteration: one compiled pass gives the per-point outputs and their forward-mode
+Jacobian (:func:`grid_outputs_and_jacobian`); the loss and its gradient follow by the chain
+rule; Adam steps in normalised variables u = (x - lo) / (hi - lo), which are clipped to
+[0, 1] (projection onto the bounds); the mode references and trim guesses are then moved to
+the new design's eigenvalues and trims (continuation in design space, so a mode is followed
+rather than re-found). Deterministic for a given start; ``seed`` draws a random start.
+"""
+
+import dataclasses
+import time
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from ..control import CompensatorParams
+from ._objective import (
+    DESIGN_VARS,
+    OUTPUT_NAMES,
+    ForcingSpec,
+    LossConfig,
+    bounds_arrays,
+    check_design,
+    constraint_values,
+    design_loss,
+    design_vector,
+    grid_outputs_and_jacobian,
+    soft_min,
+)
+
+
+@eqx.filter_jit
+def _loss_and_grads(outputs, x, spec, cfg, swingarm_ref):
+    loss, (g_out, g_x) = jax.value_and_grad(design_loss, argnums=(0, 1))(
+        outputs, x, spec, cfg, swingarm_ref)
+    return loss, g_out, g_x
+
+
+def _loss_value_and_grad(outputs, jac, x, spec, cfg, swingarm_ref):
+    loss, g_out, g_x = _loss_and_grads(outputs, x, spec, cfg, swingarm_ref)
+    grad = jnp.einsum("po,pov->v", g_out, jac) + g_x
+    return loss, grad
+
+
+@dataclasses.dataclass
+class DesignEvaluation:
+    """Outputs of one design on a grid: ``outputs`` (n_points, 8) named by
+    :data:`OUTPUT_NAMES`, ``jacobian`` (n_points, 8, n_vars), selected eigenvalues
+    ``eigenvalues`` (n_points, 3: weave, wobble, compensator), ``loss``, ``grad`` (d loss /
+    dx), ``constraints`` (dict of arrays, g <= 0 feasible), ``worst_weave_zeta`` (true
+    minimum), ``soft_worst_weave_zeta``."""
+
+    x: np.ndarray
+    outputs: np.ndarray
+    jacobian: np.ndarray
+    eigenvalues: np.ndarray
+    trim_y: np.ndarray
+    loss: float
+    grad: np.ndarray
+    constraints: dict
+    worst_weave_zeta: float
+    soft_worst_weave_zeta: float
+
+    @property
+    def max_violation(self):
+        return float(max(np.max(v) for v in self.constraints.values()))
+
+    @property
+    def feasible(self):
+        return self.max_violation <= 0.0
+
+    def output(self, name):
+        return self.outputs[:, OUTPUT_NAMES.index(name)]
+
+
+def evaluate_design(x, model, spec, cfg, swingarm_ref, forcing=ForcingSpec(), comp=None):
+    """Evaluate a design on ``spec`` (one compiled pass, value + Jacobian)."""
+    comp = CompensatorParams() if comp is None else comp
+    x = jnp.asarray(check_design(x))
+    out, jac, (lams, ys, resid) = grid_outputs_and_jacobian(x, model, comp, spec, forcing)
+    if not bool(jnp.all(jnp.isfinite(out))):
+        bad = np.flatnonzero(~np.all(np.isfinite(np.asarray(out)), axis=1))
+        raise ValueError(f"trim failed (residual > 1e-7) at grid point(s) {bad.tolist()} for "
+                         f"design {np.asarray(x).tolist()}; shrink the step or the bounds")
+    loss, grad = _loss_value_and_grad(out, jac, x, spec, cfg, swingarm_ref)
+    g = constraint_values(out, x, spec, cfg, swingarm_ref)
+    return DesignEvaluation(
+        x=np.asarray(x), outputs=np.asarray(out), jacobian=np.asarray(jac),
+        eigenvalues=np.asarray(lams), trim_y=np.asarray(ys), loss=float(loss),
+        grad=np.asarray(grad), constraints={k: np.asarray(v) for k, v in g.items()},
+        worst_weave_zeta=float(np.min(np.asarray(out)[:, 0])),
+        soft_worst_weave_zeta=float(soft_min(out[:, 0], cfg.tau)))
+
+
+def make_config(model, spec, forcing_index, x_paper=None, forcing=ForcingSpec(), **kw):
+    """A :class:`LossConfig` whose actuator references are the paper design's linear proxies
+    at the forced condition, and the paper design's trimmed swing-arm angles (the
+    ride-height reference)."""
+    cfg0 = LossConfig(forcing_index=forcing_index, **kw)
+    xp = design_vector() if x_paper is None else x_paper
+    ev = evaluate_design(xp, model, spec, cfg0, jnp.zeros(spec.n_points), forcing)
+    o = ev.outputs[forcing_index]
+    cfg = dataclasses.replace(cfg0, da_ref_m=float(o[4]), va_ref_m_s=float(o[5]),
+                              force_ref_N=float(o[6]), power_ref_W=float(o[7]))
+    return cfg, jnp.asarray(ev.outputs[:, 3])
+
+
+def random_feasible_designs(n, seed=0, free=DESIGN_VARS, spread=0.25):
+    """``n`` designs drawn uniformly in a box of relative half-width ``spread`` (of each
+    bound range) around the paper design, clipped to the bounds, reproducible from ``seed``;
+    variables not in ``free`` stay at the paper's values."""
+    rng = np.random.default_rng(seed)
+    lo, hi = bounds_arrays()
+    x0 = design_vector()
+    mask = np.array([v in free for v in DESIGN_VARS])
+    out = []
+    for _ in range(n):
+        x = x0 + mask * rng.uniform(-spread, spread, x0.size) * (hi - lo)
+        out.append(np.clip(x, lo, hi))
+    return out
+
+
+def optimise(model, spec, cfg, swingarm_ref, x0=None, free=DESIGN_VARS, steps=40,
+             learning_rate=0.03, forcing=ForcingSpec(), progress=True, callback=None):
+    """Projected Adam on :func:`design_loss` over the design variables in ``free`` (the
+    others stay at ``x0``). Returns ``(best, history)``: the best *feasible* iterate by worst
+    weave damping (the starting design if none was feasible) as a :class:`DesignEvaluation`,
+    and a list of per-iteration dicts (loss, worst and soft-worst weave damping, max
+    violation per constraint group, design variables, wall time).
+
+    ``learning_rate`` is in normalised units (fraction of each bound range per step); a
+    step that makes a trim fail is undone and the rate halved.
+    """
+    import optax
+    from tqdm.auto import tqdm
+
+    bad = [v for v in free if v not in DESIGN_VARS]
+    if bad or not free:
+        raise ValueError(f"`free` must be a non-empty subset of {DESIGN_VARS}, got {free}")
+    if steps < 1:
+        raise ValueError(f"`steps` must be >= 1, got {steps}")
+    lo, hi = bounds_arrays()
+    scale = hi - lo
+    mask = np.array([v in free for v in DESIGN_VARS], dtype=float)
+    x = check_design(design_vector() if x0 is None else x0)
+    u = (x - lo) / scale
+    opt = optax.inject_hyperparams(optax.adam)(learning_rate=learning_rate)
+    state = opt.init(jnp.asarray(u))
+    hist, best = [], None
+    t0 = time.perf_counter()
+    ev = ev0 = evaluate_design(x, model, spec, cfg, swingarm_ref, forcing)
+    it = tqdm(range(steps + 1), desc="optimise", disable=not progress)
+    for k in it:
+        row = {"iteration": k, "loss": ev.loss, "worst_weave_zeta": ev.worst_weave_zeta,
+               "soft_worst_weave_zeta": ev.soft_worst_weave_zeta,
+               "max_violation": ev.max_violation,
+               "violations": {g: float(np.max(v)) for g, v in ev.constraints.items()},
+               "x": {n: float(v) for n, v in zip(DESIGN_VARS, ev.x, strict=True)},
+               "learning_rate": float(state.hyperparams["learning_rate"]),
+               "wall_s": time.perf_counter() - t0}
+        hist.append(row)
+        if callback is not None:
+            callback(row)
+        if ev.feasible and (best is None or ev.worst_weave_zeta > best.worst_weave_zeta):
+            best = ev
+        it.set_postfix(zeta=f"{ev.worst_weave_zeta:.4f}", viol=f"{ev.max_violation:.2f}")
+        if k == steps:
+            break
+        g_u = jnp.asarray(ev.grad * scale * mask)
+        upd, new_state = opt.update(g_u, state)
+        u_new = np.clip(u + np.asarray(upd), 0.0, 1.0)
+        x_new = lo + u_new * scale
+        # continuation: follow the modes and trims of the current design
+        spec_new = eqx.tree_at(lambda s: (s.refs, s.y), spec,
+                               (jnp.asarray(ev.eigenvalues), jnp.asarray(ev.trim_y)))
+        try:
+            ev_new = evaluate_design(x_new, model, spec_new, cfg, swingarm_ref, forcing)
+        except ValueError:
+            state.hyperparams["learning_rate"] = state.hyperparams["learning_rate"] * 0.5
+            continue
+        u, state, spec, ev = u_new, new_state, spec_new, ev_new
+    return (ev0 if best is None else best), hist
+
+
+def history_to_json(hist, path, extra=None):
+    import json
+
+    with open(path, "w") as fh:
+        json.dump({"history": hist, **(extra or {})}, fh, indent=1)

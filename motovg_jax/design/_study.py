@@ -1,0 +1,212 @@
+"""The design studies behind ``studies/optimise_*.py``, ``motovg optimise`` and the
+``design`` rows of ``motovg reproduce`` (issue 6; protocol in docs/design.md).
+
+Protocol: the paper's machine (calibrated parameter set) and design (kc = -5 m/rad,
+zeta = 0.5, omega = 10 rad/s, da0 = 15 mm, shipped linkage) are swept on the verification
+grid (15, 30, 45 deg x 69 speeds 20-75 m/s; modes named and tracked). The optimisation grid
+is 7 of those speeds per roll line (21 points); the forced condition (75 m/s, 15 deg) is one
+of them. After the optimisation, both designs are re-evaluated from scratch on the full
+verification grid (held-out speeds; fresh trims, mode naming by templates) and in the
+nonlinear road-forced simulation at 75 m/s, 15 deg with the saturating Fig. 8 compensator.
+"""
+
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+
+from ..control import CompensatorParams
+from ._objective import (
+    COMPENSATOR_VARS,
+    DESIGN_VARS,
+    OUTPUT_NAMES,
+    apply_design,
+    design_dict,
+    design_vector,
+    spec_from_grid,
+)
+from ._optimise import evaluate_design, make_config, optimise
+
+VERIFY_SPEEDS_M_S = np.linspace(20.0, 75.0, 69)
+ROLLS_DEG = (15.0, 30.0, 45.0)
+OPT_SPEED_INDEX = (0, 12, 24, 36, 48, 56, 68)
+STUDIES = {"compensator": COMPENSATOR_VARS, "geometry": DESIGN_VARS}
+
+
+def design_loci(model, x, progress=False):
+    """Root loci of design ``x`` on the verification grid (:func:`root_loci`)."""
+    from ..analysis import root_loci
+
+    m, c = apply_design(model, CompensatorParams(), x)
+    return root_loci(m, VERIFY_SPEEDS_M_S, np.deg2rad(ROLLS_DEG), float(x[3]), c,
+                     progress=progress)
+
+
+def _zeta(lam):
+    return -lam.real / np.abs(lam)
+
+
+def loci_metrics(loci, loci_nominal):
+    """Worst controlled weave damping over the grid, and the least wobble damping margin
+    (controlled minus the paper machine's uncontrolled) — both over converged points."""
+    zw = np.stack([_zeta(t["weave"]) for t in loci["controlled"]])
+    zwob = np.stack([_zeta(t["wobble"]) for t in loci["controlled"]])
+    zwob_n = np.stack([_zeta(t["wobble"]) for t in loci_nominal["nominal"]])
+    zw_n = np.stack([_zeta(t["weave"]) for t in loci_nominal["nominal"]])
+    ok = np.isfinite(zw) & np.isfinite(zwob) & np.isfinite(zwob_n)
+    k = np.unravel_index(np.argmin(np.where(ok, zw, np.inf)), zw.shape)
+    return {"worst_weave_zeta": float(np.min(zw[ok])),
+            "worst_weave_at": {"roll_deg": ROLLS_DEG[k[0]],
+                               "speed_m_s": float(VERIFY_SPEEDS_M_S[k[1]])},
+            "mean_weave_zeta": float(np.mean(zw[ok])),
+            "worst_weave_zeta_uncontrolled": float(np.nanmin(zw_n)),
+            "wobble_margin_min": float(np.min((zwob - zwob_n)[ok])),
+            "points": int(ok.sum()), "of": int(ok.size),
+            "zeta_weave": zw.tolist(), "zeta_wobble": zwob.tolist()}
+
+
+def forced_metrics(model, x):
+    """The §IV-B forced pair (reproduce.forced_pair) for design ``x``; returns (metrics,
+    uncontrolled run, controlled run)."""
+    from ..reproduce import forced_pair
+
+    m, c = apply_design(model, CompensatorParams(), x)
+    return forced_pair(m, comp=c)
+
+
+def setup_problem(model, loci_paper, **cfg_kw):
+    """(spec, cfg, swingarm_ref) for the studies from the paper design's root loci."""
+    spec = spec_from_grid(loci_paper["lines"], model.params, OPT_SPEED_INDEX)
+    forcing_index = ROLLS_DEG.index(15.0) * len(OPT_SPEED_INDEX) + OPT_SPEED_INDEX.index(68)
+    cfg, sref = make_config(model, spec, forcing_index, **cfg_kw)
+    return spec, cfg, sref
+
+
+def run_study(study, out_dir, steps=60, params=None, learning_rate=0.03, forced=True,
+              progress=True, loci_paper=None, forced_paper=None, x0=None):
+    """Optimise ``study`` ("compensator": kc, zeta, omega, da0; "geometry": those and the
+    p13, p21 offsets) from ``x0`` (the paper's design if None; the geometry study in
+    ``motovg reproduce`` starts from the compensator study's optimum); write
+    ``<study>_history.json``, ``<study>_summary.json`` and the figures into ``out_dir``;
+    return the summary dict. The comparison is always against the paper's design.
+
+    ``loci_paper`` / ``forced_paper`` may be passed to reuse the paper design's
+    verification loci and forced pair between studies."""
+    from ..models import SELModel
+    from ..params import calibrated_parameters
+    from ..plots import plot_design_convergence, plot_design_forced, plot_design_loci
+
+    if study not in STUDIES:
+        raise ValueError(f"`study` must be one of {sorted(STUDIES)}, got {study!r}")
+    if steps < 1:
+        raise ValueError(f"`steps` must be >= 1, got {steps}")
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    model = SELModel(calibrated_parameters() if params is None else params)
+    t0 = time.perf_counter()
+    xp = design_vector()
+    if loci_paper is None:
+        loci_paper = design_loci(model, xp, progress)
+    spec, cfg, sref = setup_problem(model, loci_paper)
+    t_setup = time.perf_counter() - t0
+    t1 = time.perf_counter()
+    x_start = xp if x0 is None else np.asarray(x0, dtype=float)
+    if x0 is not None:  # references and trims continued from the paper's onto x0
+        from ._landscape import continue_spec
+
+        spec = continue_spec(model, spec, cfg, sref, xp, x_start)
+    best, hist = optimise(model, spec, cfg, sref, x0=x_start, free=STUDIES[study],
+                          steps=steps, learning_rate=learning_rate, progress=progress)
+    t_opt = time.perf_counter() - t1
+    ev_p = evaluate_design(xp, model, spec, cfg, sref)
+    x_opt = best.x
+    loci_opt = design_loci(model, x_opt, progress)
+    summ = {"study": study, "free": list(STUDIES[study]), "steps": steps,
+            "learning_rate": learning_rate, "setup_s": t_setup, "optimise_s": t_opt,
+            "optimisation_grid": {"rolls_deg": list(ROLLS_DEG),
+                                  "speeds_m_s": VERIFY_SPEEDS_M_S[list(OPT_SPEED_INDEX)]
+                                  .tolist()},
+            "config": {k: getattr(cfg, k) for k in (
+                "tau", "wobble_margin", "zeta_comp_min", "ride_tol_rad", "da_ratio",
+                "va_ratio", "force_ratio", "power_ratio", "da_ref_m", "va_ref_m_s",
+                "force_ref_N", "power_ref_W", "penalty")},
+            "start": design_dict(x_start),
+            "paper": {"x": design_dict(xp)}, "optimised": {"x": design_dict(x_opt)}}
+    for tag, ev, lo in (("paper", ev_p, loci_paper), ("optimised", best, loci_opt)):
+        k = cfg.forcing_index
+        summ[tag].update(
+            opt_grid_worst_weave_zeta=ev.worst_weave_zeta,
+            opt_grid_max_violation=ev.max_violation,
+            opt_grid_violations={g: float(np.max(v)) for g, v in ev.constraints.items()},
+            proxies_75_15={n: float(ev.outputs[k, j]) for j, n in enumerate(OUTPUT_NAMES)},
+            verification=loci_metrics(lo, loci_paper))
+    if forced:
+        if forced_paper is None:
+            forced_paper = forced_metrics(model, xp)
+        fo = forced_metrics(model, x_opt)
+        for tag, f in (("paper", forced_paper), ("optimised", fo)):
+            summ[tag]["forced"] = {k: v for k, v in f[0].items() if k != "decay_error"}
+        fig = plot_design_forced(forced_paper[2], fo[2], forced_paper[1],
+                                 forced_paper[0]["t_force_end_s"])
+        fig.savefig(out / f"{study}_forced.png", dpi=120)
+    plot_design_convergence(hist, title=f"{study} study").savefig(
+        out / f"{study}_convergence.png", dpi=120)
+    plot_design_loci(loci_paper, loci_opt).savefig(out / f"{study}_root_loci.png", dpi=120)
+    with open(out / f"{study}_history.json", "w") as fh:
+        json.dump({"study": study, "design_vars": list(DESIGN_VARS), "history": hist}, fh,
+                  indent=1)
+    with open(out / f"{study}_summary.json", "w") as fh:
+        json.dump(summ, fh, indent=1, default=_jsonable)
+    import matplotlib.pyplot as plt
+
+    plt.close("all")
+    summ["_loci_paper"], summ["_forced_paper"] = loci_paper, forced_paper
+    return summ
+
+
+def _jsonable(o):
+    if isinstance(o, complex):
+        return {"re": o.real, "im": o.imag}
+    if isinstance(o, (np.generic, np.ndarray)):
+        return o.tolist()
+    return str(o)
+
+
+def run_landscape(out_dir, params=None, loci_paper=None, n_kc=15, n_omega=15,
+                  da0_values_m=None, progress=True):
+    """Worst-case weave damping over a kc x omega grid (zeta = 0.5, da0 = 15 mm, shipped
+    geometry) on the optimisation grid's points, in one vmapped call; and along da0
+    (continuation). Writes ``landscape.json`` and ``landscape.png``."""
+    from ..models import SELModel
+    from ..params import calibrated_parameters
+    from ..plots import plot_landscape
+    from ._landscape import da0_line, kc_omega_landscape
+
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    model = SELModel(calibrated_parameters() if params is None else params)
+    xp = design_vector()
+    if loci_paper is None:
+        loci_paper = design_loci(model, xp, progress)
+    spec, cfg, sref = setup_problem(model, loci_paper)
+    lines = loci_paper["lines"]
+    A = np.concatenate([np.asarray(ln.A[0])[list(OPT_SPEED_INDEX)] for ln in lines])
+    B = np.concatenate([np.asarray(ln.B[0])[list(OPT_SPEED_INDEX)] for ln in lines])
+    t0 = time.perf_counter()
+    land = kc_omega_landscape(A, B, np.asarray(spec.refs)[:, 0], lines[0].lin_state_names,
+                              lines[0].input_names, np.linspace(-12.0, -0.5, n_kc),
+                              np.geomspace(2.0, 40.0, n_omega))
+    t_land = time.perf_counter() - t0
+    da0s = np.linspace(-0.015, 0.015, 7) if da0_values_m is None else da0_values_m
+    line = da0_line(model, spec, cfg, sref, xp, da0s)
+    res = {"kc_omega": {k: np.asarray(v).tolist() for k, v in land.items() if k != "zeta"},
+           "kc_omega_s": t_land, "n_points": int(A.shape[0]),
+           "da0": {"da0_m": line["da0_m"].tolist(), "worst": line["worst"].tolist()}}
+    with open(out / "landscape.json", "w") as fh:
+        json.dump(res, fh, indent=1)
+    plot_landscape(land, line).savefig(out / "landscape.png", dpi=120)
+    import matplotlib.pyplot as plt
+
+    plt.close("all")
+    return res

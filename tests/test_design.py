@@ -1,0 +1,153 @@
+"""Design optimisation (issue 6): gradients vs central differences at three random feasible
+designs for every design variable, the optimiser, the landscape cross-check, errors."""
+
+import json
+
+import numpy as np
+import pytest
+
+import motovg_jax as mv
+from motovg_jax import design as D
+from motovg_jax.analysis import linearise
+from motovg_jax.models import SELModel
+
+POINTS = [(75.0, np.deg2rad(15.0)), (65.0, np.deg2rad(30.0))]
+
+
+@pytest.fixture(scope="module")
+def problem():
+    model = SELModel(mv.calibrated_parameters())
+    spec = D.spec_at_points(model, POINTS)
+    cfg, sref = D.make_config(model, spec, forcing_index=0)
+    return model, spec, cfg, sref
+
+
+def _continued(model, spec, cfg, sref, x):
+    """Evaluate at x with the references moved onto x's own eigenvalues (two passes)."""
+    import equinox as eqx
+    import jax.numpy as jnp
+
+    ev = D.evaluate_design(x, model, spec, cfg, sref)
+    sp = eqx.tree_at(lambda s: (s.refs, s.y), spec,
+                     (jnp.asarray(ev.eigenvalues), jnp.asarray(ev.trim_y)))
+    return D.evaluate_design(x, model, sp, cfg, sref), sp
+
+
+@pytest.mark.timeout(900)
+def test_gradients_match_central_differences(problem):
+    model, spec, cfg, sref = problem
+    lo, hi = D.bounds_arrays()
+    designs = D.random_feasible_designs(3, seed=0)
+    assert not np.allclose(designs[0], designs[1])
+    worst = 0.0
+    for x in designs:
+        x = np.clip(x, lo + 2e-4 * (hi - lo), hi - 2e-4 * (hi - lo))  # room for the steps
+        ev, sp = _continued(model, spec, cfg, sref, x)
+        assert np.all(np.isfinite(ev.outputs))
+        for v in range(len(D.DESIGN_VARS)):
+            # central differences with one Richardson step (error O(h^4)): near a close
+            # pair of modes (the compensator pole meets the rider-lean mode at some random
+            # designs) plain O(h^2) differences were off by 5e-5 at h = 1e-4 of the range
+            def cd(h):
+                xp, xm = np.array(x), np.array(x)
+                xp[v] += h
+                xm[v] -= h
+                ep = D.evaluate_design(xp, model, sp, cfg, sref)
+                em = D.evaluate_design(xm, model, sp, cfg, sref)
+                # the same mode was followed on both sides
+                assert np.allclose(ep.eigenvalues, ev.eigenvalues, rtol=1e-2)
+                return (ep.loss - em.loss) / (2 * h), (ep.outputs - em.outputs) / (2 * h)
+
+            h = 1e-4 * (hi[v] - lo[v])
+            (l1, o1), (l2, o2) = cd(h), cd(h / 2)
+            fd_loss, fd_out = (4 * l2 - l1) / 3, (4 * o2 - o1) / 3
+            e_loss = abs(ev.grad[v] - fd_loss) / max(abs(fd_loss), 1e-6)
+            # damping ratios and actuator proxies; relative to each output's scale
+            for o in (0, 1, 2, 4, 5, 6, 7):
+                ref = np.max(np.abs(fd_out[:, o]))
+                if ref < 1e-8 * max(1.0, np.max(np.abs(ev.outputs[:, o]))):
+                    assert np.max(np.abs(ev.jacobian[:, o, v])) < 1e-6
+                    continue
+                e = np.max(np.abs(ev.jacobian[:, o, v] - fd_out[:, o])) / ref
+                worst = max(worst, e)
+                assert e < 1e-5, (D.DESIGN_VARS[v], D.OUTPUT_NAMES[o], e)
+            assert e_loss < 1e-5, (D.DESIGN_VARS[v], ev.grad[v], fd_loss)
+    print(f"worst relative error over 3 designs x 8 variables x 7 outputs: {worst:.2e}")
+
+
+def test_compensator_variables_do_not_move_the_trim(problem):
+    model, spec, cfg, sref = problem
+    ev = D.evaluate_design(D.design_vector(), model, spec, cfg, sref)
+    j = D.OUTPUT_NAMES.index("swingarm_angle_rad")
+    assert np.max(np.abs(ev.jacobian[:, j, :3])) < 1e-12  # kc, zeta, omega
+    assert np.min(np.abs(ev.jacobian[:, j, 3])) > 1e-3  # da0 moves it
+
+
+def test_landscape_agrees_with_the_design_program(problem):
+    model, spec, cfg, sref = problem
+    kcs, oms = np.array([-6.0, -4.0]), np.array([8.0, 12.0])
+    ev = D.evaluate_design(D.design_vector(), model, spec, cfg, sref)
+    from motovg_jax.analysis._trim import trim
+
+    As, Bs = [], []
+    for i, (v, r) in enumerate(POINTS):
+        tr = trim(model, v, r, mv.models.Inputs(da_m=0.015), y_guess=ev.trim_y[i])
+        lin = linearise(model, tr.y, tr.inputs)
+        names = (lin.state_names, lin.input_names)
+        As.append(np.asarray(lin.A))
+        Bs.append(np.asarray(lin.B))
+    land = D.kc_omega_landscape(np.stack(As), np.stack(Bs), ev.eigenvalues[:, 0],
+                                *names, kcs, oms)
+    for a, kc in enumerate(kcs):
+        for b, om in enumerate(oms):
+            x = D.design_vector(kc_m_rad=kc, omega_rad_s=om)
+            e = D.evaluate_design(x, model, spec, cfg, sref)
+            np.testing.assert_allclose(land["zeta"][a, b], e.outputs[:, 0], rtol=1e-8)
+            assert land["worst"][a, b] == pytest.approx(e.worst_weave_zeta, rel=1e-8)
+    assert np.all(land["ambiguity"] < 0.5)
+
+
+def test_optimise_improves_and_records_history(problem, tmp_path):
+    model, spec, cfg, sref = problem
+    best, hist = D.optimise(model, spec, cfg, sref, free=D.COMPENSATOR_VARS, steps=4,
+                            progress=False)
+    assert len(hist) == 5
+    assert [h["iteration"] for h in hist] == list(range(5))
+    assert hist[-1]["loss"] < hist[0]["loss"]
+    for h in hist:  # geometry held at the paper's values in the compensator study
+        assert h["x"]["p13_dx_m"] == 0.0 and h["x"]["p21_dz_m"] == 0.0
+    lo, hi = D.bounds_arrays()
+    assert np.all(best.x >= lo) and np.all(best.x <= hi)
+    D.history_to_json(hist, tmp_path / "h.json", {"seed": 0})
+    back = json.loads((tmp_path / "h.json").read_text())
+    assert back["history"][2]["x"]["kc_m_rad"] == pytest.approx(hist[2]["x"]["kc_m_rad"])
+    # deterministic: a second run gives the same iterates
+    _, hist2 = D.optimise(model, spec, cfg, sref, free=D.COMPENSATOR_VARS, steps=2,
+                          progress=False)
+    assert hist2[2]["x"] == hist[2]["x"]
+
+
+def test_soft_min_bounds():
+    z = np.array([0.05, 0.08, 0.2, 0.051])
+    s = float(D.soft_min(z, 0.003))
+    assert z.min() <= s <= z.min() + 0.003 * np.log(z.size)
+    assert float(D.weighted_mean(z)) == pytest.approx(z.mean())
+
+
+def test_structural_errors(problem):
+    model, spec, cfg, sref = problem
+    with pytest.raises(ValueError, match="kc_m_rad=1"):
+        D.check_design(D.design_vector(kc_m_rad=1.0))
+    with pytest.raises(ValueError, match="unknown design variable"):
+        D.design_vector(kc=1.0)
+    with pytest.raises(ValueError, match="shape"):
+        D.check_design(np.zeros(3))
+    with pytest.raises(ValueError, match="`free`"):
+        D.optimise(model, spec, cfg, sref, free=("mass",), steps=1, progress=False)
+    with pytest.raises(ValueError, match="`steps`"):
+        D.optimise(model, spec, cfg, sref, steps=0, progress=False)
+    with pytest.raises(ValueError, match="`study`"):
+        D.run_study("everything", "/tmp/unused")
+    with pytest.raises(ValueError, match="omega"):
+        D.kc_omega_landscape(np.zeros((1, 2, 2)), np.zeros((1, 2, 8)), np.zeros(1),
+                             ("a", "yaw_rate"), mv.analysis.INPUT_NAMES, [-5.0], [-1.0])
