@@ -213,21 +213,24 @@ def cmd_optimise(args):
         raise ValueError(f"`--lr` must lie in (0, 0.5] (fraction of each bound range per "
                          f"step), got {args.lr}")
     model, src = model_from_args(args)
-    x0 = None
+    x0 = cont = None
     if args.start is not None:
-        from .design import DESIGN_VARS, check_design
+        from .design import DESIGN_VARS, check_design, continuation_of
 
         try:
-            xs = json.loads(Path(args.start).read_text())["optimised"]["x"]
+            prev = json.loads(Path(args.start).read_text())
+            xs = prev["optimised"]["x"]
             x0 = check_design([xs[k] for k in DESIGN_VARS])
+            cont = continuation_of(prev) if "continuation" in prev else None
         except (OSError, KeyError, json.JSONDecodeError) as e:
             raise ValueError(f"`--start` must be a *_summary.json written by `motovg "
                              f"optimise` (with optimised.x), got {args.start}: {e}") from e
     s = run_study(args.study, args.out, steps=args.steps, params=model.params,
                   learning_rate=args.lr, forced=not args.no_forced, progress=not args.json,
-                  x0=x0)
+                  x0=x0, continuation=cont)
     lp = s.pop("_loci_paper")
     s.pop("_forced_paper")
+    s.pop("continuation", None)
     if args.landscape:
         s["landscape"] = run_landscape(args.out, params=model.params, loci_paper=lp,
                                        progress=not args.json)

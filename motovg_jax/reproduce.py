@@ -305,9 +305,11 @@ def run_forced(out_dir, params=None):
 
 def run_design(out_dir, params=None, steps_compensator=60, steps_geometry=40):
     """Issue 6: optimise the compensator (from the paper's design), then compensator +
-    geometry (from the compensator optimum); verify both on the 207-point grid and in the
-    forced simulation; the kc x omega landscape (docs/design.md)."""
-    from .design import run_landscape, run_study
+    geometry (from the compensator optimum and its mode references, with a smaller step,
+    0.01, so that Adam's first full-size steps do not throw the warm start away); verify
+    both on the 207-point grid and in the forced simulation; the kc x omega landscape
+    (docs/design.md)."""
+    from .design import continuation_of, run_landscape, run_study
 
     out = Path(out_dir)
     sc = run_study("compensator", out, steps=steps_compensator, params=params)
@@ -316,10 +318,12 @@ def run_design(out_dir, params=None, steps_compensator=60, steps_geometry=40):
 
     x_c = [sc["optimised"]["x"][k] for k in DESIGN_VARS]
     sg = run_study("geometry", out, steps=steps_geometry, params=params, loci_paper=lp,
-                   forced_paper=fp, x0=x_c)
+                   forced_paper=fp, x0=x_c, continuation=continuation_of(sc),
+                   learning_rate=0.01)
     sg.pop("_loci_paper"), sg.pop("_forced_paper")
     land = run_landscape(out, params=params, loci_paper=lp)
     for s_ in (sc, sg):
+        s_.pop("continuation", None)
         for tag in ("paper", "optimised"):
             s_[tag]["verification"].pop("zeta_weave", None)
             s_[tag]["verification"].pop("zeta_wobble", None)

@@ -15,12 +15,14 @@ if __name__ == "__main__":
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", default="results")
     ap.add_argument("--steps", type=int, default=40)
-    ap.add_argument("--lr", type=float, default=0.03)
+    ap.add_argument("--lr", type=float, default=None,
+                    help="default 0.01 from a --start optimum, 0.03 from the paper design")
     ap.add_argument("--start", default=None, help="a *_summary.json whose optimum starts us")
     a = ap.parse_args()
     start = a.start
     if start is None and (Path(a.out) / "compensator_summary.json").exists():
         start = str(Path(a.out) / "compensator_summary.json")
+    lr = a.lr if a.lr is not None else (0.01 if start else 0.03)
     argv = ["optimise", "--study", "geometry", "--out", a.out, "--steps", str(a.steps),
-            "--lr", str(a.lr)] + (["--start", start] if start else [])
+            "--lr", str(lr)] + (["--start", start] if start else [])
     raise SystemExit(main(argv))

@@ -37,12 +37,22 @@ def _continued(model, spec, cfg, sref, x):
 def test_gradients_match_central_differences(problem):
     model, spec, cfg, sref = problem
     lo, hi = D.bounds_arrays()
-    designs = D.random_feasible_designs(3, seed=0)
-    assert not np.allclose(designs[0], designs[1])
-    worst = 0.0
-    for x in designs:
+    # three random designs that satisfy every constraint (bounds and g <= 0)
+    designs = []
+    for x in D.random_designs(20, seed=0):
         x = np.clip(x, lo + 2e-4 * (hi - lo), hi - 2e-4 * (hi - lo))  # room for the steps
-        ev, sp = _continued(model, spec, cfg, sref, x)
+        try:
+            ev, sp = _continued(model, spec, cfg, sref, x)
+        except ValueError:  # a trim failed at this draw
+            continue
+        if ev.feasible:
+            designs.append((x, ev, sp))
+        if len(designs) == 3:
+            break
+    assert len(designs) == 3
+    assert not np.allclose(designs[0][0], designs[1][0])
+    worst = 0.0
+    for x, ev, sp in designs:
         assert np.all(np.isfinite(ev.outputs))
         for v in range(len(D.DESIGN_VARS)):
             # central differences with one Richardson step (error O(h^4)): near a close

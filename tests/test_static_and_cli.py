@@ -126,8 +126,18 @@ def test_cli_optimise(tmp_path, capsys):
     assert len(h) == 3 and all("violations" in r for r in h)
     assert d["optimised"]["x"]["p13_dx_m"] == 0.0
     assert (tmp_path / "compensator_convergence.png").stat().st_size > 0
+    # the geometry study warm-started from that optimum and its mode references
+    rc = main(["optimise", "--study", "geometry", "--out", str(tmp_path), "--steps", "1",
+               "--no-forced", "--lr", "0.01", "--json", "--start",
+               str(tmp_path / "compensator_summary.json")])
+    assert rc == 0
+    g = json.loads(capsys.readouterr().out)
+    assert g["start"] == d["optimised"]["x"]
+    assert g["free"][-1] == "p21_dz_m"
     assert main(["optimise", "--study", "compensator", "--out", str(tmp_path), "--steps",
                  "0"]) == 2
+    assert main(["optimise", "--study", "geometry", "--out", str(tmp_path), "--start",
+                 str(tmp_path / "missing.json")]) == 2
 
 
 @pytest.mark.timeout(900)

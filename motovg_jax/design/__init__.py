@@ -34,13 +34,14 @@ from ._optimise import (
                          history_to_json,
                          make_config,
                          optimise,
-                         random_feasible_designs,
+                         random_designs,
 )
 from ._study import (
                          OPT_SPEED_INDEX,
                          ROLLS_DEG,
                          STUDIES,
                          VERIFY_SPEEDS_M_S,
+                         continuation_of,
                          design_loci,
                          loci_metrics,
                          run_landscape,
@@ -49,14 +50,15 @@ from ._study import (
 )
 
 __all__ = [
-    "OPT_SPEED_INDEX", "ROLLS_DEG", "STUDIES", "VERIFY_SPEEDS_M_S", "da0_line", "design_loci",
+    "OPT_SPEED_INDEX", "ROLLS_DEG", "STUDIES", "VERIFY_SPEEDS_M_S", "continuation_of",
+    "da0_line", "design_loci",
     "kc_omega_landscape", "loci_metrics", "run_landscape", "run_study", "setup_problem",
     "BOUNDS", "COMPENSATOR_VARS", "DESIGN_VARS", "GEOMETRY_VARS", "OUTPUT_NAMES",
     "PAPER_DESIGN", "DesignEvaluation", "ForcingSpec", "GridSpec", "LossConfig",
     "actuator_proxies", "apply_design", "bounds_arrays", "check_design", "constraint_values",
     "design_dict", "design_loss", "design_vector", "evaluate_design",
     "grid_outputs", "grid_outputs_and_jacobian", "history_to_json", "initial_spec", "make_config",
-    "optimise", "point_outputs", "random_feasible_designs", "soft_min", "spec_at_points",
+    "optimise", "point_outputs", "random_designs", "soft_min", "spec_at_points",
     "spec_from_grid",
     "weighted_mean",
 ]

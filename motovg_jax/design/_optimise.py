@@ -108,10 +108,11 @@ def make_config(model, spec, forcing_index, x_paper=None, forcing=ForcingSpec(),
     return cfg, jnp.asarray(ev.outputs[:, 3])
 
 
-def random_feasible_designs(n, seed=0, free=DESIGN_VARS, spread=0.25):
+def random_designs(n, seed=0, free=DESIGN_VARS, spread=0.25):
     """``n`` designs drawn uniformly in a box of relative half-width ``spread`` (of each
     bound range) around the paper design, clipped to the bounds, reproducible from ``seed``;
-    variables not in ``free`` stay at the paper's values."""
+    variables not in ``free`` stay at the paper's values. Inside the bounds only: check the
+    constraints with :func:`evaluate_design` (``.feasible``)."""
     rng = np.random.default_rng(seed)
     lo, hi = bounds_arrays()
     x0 = design_vector()

@@ -14,6 +14,8 @@ import json
 import time
 from pathlib import Path
 
+import equinox as eqx
+import jax.numpy as jnp
 import numpy as np
 
 from ..control import CompensatorParams
@@ -75,6 +77,16 @@ def forced_metrics(model, x):
     return forced_pair(m, comp=c)
 
 
+def _window_peaks(f, x):
+    """Peaks of |da - da0| and |va| while the road forcing lasts (the linear proxies'
+    correspondence: docs/design.md)."""
+    res, _, ctl = f
+    t = np.asarray(ctl["t_s"])
+    w = t <= res["t_force_end_s"]
+    return {"da_dev_peak_m": float(np.max(np.abs(np.asarray(ctl["da_m"])[w] - x[3]))),
+            "va_peak_m_s": float(np.max(np.abs(np.asarray(ctl["va_m_s"])[w])))}
+
+
 def setup_problem(model, loci_paper, **cfg_kw):
     """(spec, cfg, swingarm_ref) for the studies from the paper design's root loci."""
     spec = spec_from_grid(loci_paper["lines"], model.params, OPT_SPEED_INDEX)
@@ -84,7 +96,7 @@ def setup_problem(model, loci_paper, **cfg_kw):
 
 
 def run_study(study, out_dir, steps=60, params=None, learning_rate=0.03, forced=True,
-              progress=True, loci_paper=None, forced_paper=None, x0=None):
+              progress=True, loci_paper=None, forced_paper=None, x0=None, continuation=None):
     """Optimise ``study`` ("compensator": kc, zeta, omega, da0; "geometry": those and the
     p13, p21 offsets) from ``x0`` (the paper's design if None; the geometry study in
     ``motovg reproduce`` starts from the compensator study's optimum); write
@@ -92,7 +104,11 @@ def run_study(study, out_dir, steps=60, params=None, learning_rate=0.03, forced=
     return the summary dict. The comparison is always against the paper's design.
 
     ``loci_paper`` / ``forced_paper`` may be passed to reuse the paper design's
-    verification loci and forced pair between studies."""
+    verification loci and forced pair between studies; ``continuation`` (``{"refs": (P, 3)
+    complex, "y": (P, n)}``, the ``continuation`` entry of a previous study's summary) gives
+    the mode references at ``x0`` as that study's optimisation path left them (without it
+    they are continued along the straight line from the paper's design, which can swap
+    the compensator mode with the rider-lean mode where the two are close)."""
     from ..models import SELModel
     from ..params import calibrated_parameters
     from ..plots import plot_design_convergence, plot_design_forced, plot_design_loci
@@ -112,7 +128,11 @@ def run_study(study, out_dir, steps=60, params=None, learning_rate=0.03, forced=
     t_setup = time.perf_counter() - t0
     t1 = time.perf_counter()
     x_start = xp if x0 is None else np.asarray(x0, dtype=float)
-    if x0 is not None:  # references and trims continued from the paper's onto x0
+    if x0 is not None and continuation is not None:
+        # the references and trims the previous study ended with at x0 (its own path)
+        spec = eqx.tree_at(lambda s: (s.refs, s.y), spec,
+                           (jnp.asarray(continuation["refs"]), jnp.asarray(continuation["y"])))
+    elif x0 is not None:  # references and trims continued from the paper's onto x0
         from ._landscape import continue_spec
 
         spec = continue_spec(model, spec, cfg, sref, xp, x_start)
@@ -145,8 +165,15 @@ def run_study(study, out_dir, steps=60, params=None, learning_rate=0.03, forced=
         if forced_paper is None:
             forced_paper = forced_metrics(model, xp)
         fo = forced_metrics(model, x_opt)
-        for tag, f in (("paper", forced_paper), ("optimised", fo)):
+        for tag, f, x in (("paper", forced_paper, xp), ("optimised", fo, x_opt)):
             summ[tag]["forced"] = {k: v for k, v in f[0].items() if k != "decay_error"}
+            summ[tag]["forced"]["forcing_window"] = _window_peaks(f, x)
+        np.savez(out / f"{study}_forced.npz",
+                 **{f"{tag}_{k}": np.asarray(f[2][k]) for tag, f in (("paper", forced_paper),
+                                                                   ("optimised", fo))
+                    for k in ("t_s", "roll", "steer", "yaw_rate", "da_m", "va_m_s",
+                              "actuator_force_N", "actuator_power_W")},
+                 uncontrolled_yaw_rate=np.asarray(forced_paper[1]["yaw_rate"]))
         fig = plot_design_forced(forced_paper[2], fo[2], forced_paper[1],
                                  forced_paper[0]["t_force_end_s"])
         fig.savefig(out / f"{study}_forced.png", dpi=120)
@@ -156,6 +183,9 @@ def run_study(study, out_dir, steps=60, params=None, learning_rate=0.03, forced=
     with open(out / f"{study}_history.json", "w") as fh:
         json.dump({"study": study, "design_vars": list(DESIGN_VARS), "history": hist}, fh,
                   indent=1)
+    summ["continuation"] = {"refs_re": best.eigenvalues.real.tolist(),
+                            "refs_im": best.eigenvalues.imag.tolist(),
+                            "y": best.trim_y.tolist()}
     with open(out / f"{study}_summary.json", "w") as fh:
         json.dump(summ, fh, indent=1, default=_jsonable)
     import matplotlib.pyplot as plt
@@ -163,6 +193,13 @@ def run_study(study, out_dir, steps=60, params=None, learning_rate=0.03, forced=
     plt.close("all")
     summ["_loci_paper"], summ["_forced_paper"] = loci_paper, forced_paper
     return summ
+
+
+def continuation_of(summary):
+    """``{"refs", "y"}`` for :func:`run_study` from a study summary (dict or JSON)."""
+    c = summary["continuation"]
+    return {"refs": np.asarray(c["refs_re"]) + 1j * np.asarray(c["refs_im"]),
+            "y": np.asarray(c["y"])}
 
 
 def _jsonable(o):

@@ -34,9 +34,10 @@ cells = [
     md("## One pass: outputs and their Jacobian\nThe per-point outputs and their forward-mode "
        "Jacobian w.r.t. all eight variables come from one compiled program; the loss "
        "gradient is the chain rule through it."),
-    code("t0 = time.time()\n"
+    code("ev = D.evaluate_design(D.design_vector(), model, spec, cfg, sref)  # compiles the loss\n"
+         "t0 = time.time()\n"
          "ev = D.evaluate_design(D.design_vector(), model, spec, cfg, sref)\n"
-         "print(f'{1e3 * (time.time() - t0):.0f} ms warm')\n"
+         "print(f'{1e3 * (time.time() - t0):.0f} ms warm (value + 8-direction Jacobian)')\n"
          "for j, n in enumerate(D.OUTPUT_NAMES):\n"
          "    print(f'{n:20s}', np.round(ev.outputs[:, j], 5))\n"
          "print()\nprint('d zeta_weave / d x at 75 m/s, 15 deg:')\n"
@@ -60,7 +61,7 @@ cells = [
        "trims and A, B are computed once and the closed loops of every (kc, ω) pair are "
        "batched."),
     code("from motovg_jax.analysis import linearise\nfrom motovg_jax.analysis._trim import trim\n"
-         "from motovg_jax.models import Inputs\nAs, Bs = [], []\n"
+         "from motovg_jax.models import Inputs\n\nAs, Bs = [], []\n"
          "for i, (v, r) in enumerate(points):\n"
          "    tr = trim(model, v, r, Inputs(da_m=0.015), y_guess=ev.trim_y[i])\n"
          "    lin = linearise(model, tr.y, tr.inputs)\n"
