@@ -161,3 +161,8 @@ def test_structural_errors(problem):
     with pytest.raises(ValueError, match="omega"):
         D.kc_omega_landscape(np.zeros((1, 2, 2)), np.zeros((1, 2, 8)), np.zeros(1),
                              ("a", "yaw_rate"), mv.analysis.INPUT_NAMES, [-5.0], [-1.0])
+
+
+def test_public_names_resolve():
+    assert all(hasattr(D, n) for n in D.__all__)
+    assert {"grid_outputs", "continuation_of", "run_study", "optimise"} <= set(D.__all__)

@@ -1,7 +1,7 @@
 """Differentiable design optimisation of the compensator and the variable-geometry
 mechanism (issue 6; docs/design.md)."""
 
-from ._landscape import da0_line, kc_omega_landscape
+from ._landscape import continue_spec, da0_line, kc_omega_landscape
 from ._objective import (
                          BOUNDS,
                          COMPENSATOR_VARS,
@@ -20,6 +20,7 @@ from ._objective import (
                          design_dict,
                          design_loss,
                          design_vector,
+                         grid_outputs,
                          grid_outputs_and_jacobian,
                          initial_spec,
                          point_outputs,
@@ -51,7 +52,7 @@ from ._study import (
 
 __all__ = [
     "OPT_SPEED_INDEX", "ROLLS_DEG", "STUDIES", "VERIFY_SPEEDS_M_S", "continuation_of",
-    "da0_line", "design_loci",
+    "continue_spec", "da0_line", "design_loci",
     "kc_omega_landscape", "loci_metrics", "run_landscape", "run_study", "setup_problem",
     "BOUNDS", "COMPENSATOR_VARS", "DESIGN_VARS", "GEOMETRY_VARS", "OUTPUT_NAMES",
     "PAPER_DESIGN", "DesignEvaluation", "ForcingSpec", "GridSpec", "LossConfig",
