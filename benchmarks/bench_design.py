@@ -1,8 +1,9 @@
 """Benchmark of the design objective (issue 6): cost of one gradient of the grid objective
-(per-point outputs + forward-mode Jacobian w.r.t. all 8 design variables, chain rule
-through the penalised loss) as a multiple of one objective evaluation (the value-only
-program), on the 21-point optimisation grid of the studies, measured in the same process;
-and the wall time of the compensator optimisation.
+(per-point outputs + forward-mode Jacobian, chain rule through the penalised loss) as a
+multiple of one objective evaluation (the value-only program), on the 21-point
+optimisation grid of the studies, measured in the same process — for the compensator
+study's 4 variables (kc, zeta, omega, da0) and for all 8 (+ p13, p21); and the wall time
+of the compensator optimisation.
 
 Usage: python benchmarks/bench_design.py [--steps 40] [--json out.json]
 """
@@ -42,12 +43,12 @@ def main():
         out, _ = D.grid_outputs(x, model, comp, spec)
         return loss(out, x, spec, cfg, sref)
 
-    def gradient():
-        ev = D.evaluate_design(x, model, spec, cfg, sref)
-        return ev.grad
+    def gradient(free):
+        return D.evaluate_design(x, model, spec, cfg, sref, free=free).grad
 
     v_first, v_warm = timed(value, n=5)
-    g_first, g_warm = timed(gradient, n=5)
+    g_first, g_warm = timed(gradient, D.COMPENSATOR_VARS, n=5)
+    a_first, a_warm = timed(gradient, D.DESIGN_VARS, n=5)
     t0 = time.perf_counter()
     best, hist = D.optimise(model, spec, cfg, sref, free=D.COMPENSATOR_VARS, steps=a.steps,
                             progress=False)
@@ -55,8 +56,10 @@ def main():
     res = {"machine": "2-core CPU", "n_points": spec.n_points,
            "n_design_vars": len(D.DESIGN_VARS), "setup_s (root loci + problem)": t_setup,
            "objective_first_call_s": v_first, "objective_warm_s": v_warm,
-           "gradient_first_call_s": g_first, "gradient_warm_s": g_warm,
-           "gradient_over_objective": g_warm / v_warm,
+           "gradient_4vars_first_call_s": g_first, "gradient_4vars_warm_s": g_warm,
+           "gradient_4vars_over_objective": g_warm / v_warm,
+           "gradient_8vars_first_call_s": a_first, "gradient_8vars_warm_s": a_warm,
+           "gradient_8vars_over_objective": a_warm / v_warm,
            "compensator_optimisation_steps": a.steps,
            "compensator_optimisation_s": t_opt,
            "worst_weave_zeta_start_end": [hist[0]["worst_weave_zeta"],

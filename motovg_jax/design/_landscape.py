@@ -64,7 +64,8 @@ def kc_omega_landscape(A, B, refs_weave, state_names, input_names, kc_values, om
             "ambiguity": np.asarray(amb).max(axis=-1)}
 
 
-def da0_line(model, spec, cfg, swingarm_ref, x_base, da0_values, forcing=None):
+def da0_line(model, spec, cfg, swingarm_ref, x_base, da0_values, forcing=None,
+             free=("kc_m_rad", "zeta", "omega_rad_s", "da0_m")):
     """Worst-case weave damping (and every output) along da0 with the other variables at
     ``x_base``: the compiled design program at each value, references and trims continued
     from the previous value (the values are visited from the one nearest ``x_base``'s
@@ -83,7 +84,7 @@ def da0_line(model, spec, cfg, swingarm_ref, x_base, da0_values, forcing=None):
         for i in order:
             x = np.array(x_base, dtype=float)
             x[3] = vals[i]
-            ev = evaluate_design(x, model, sp, cfg, swingarm_ref, forcing)
+            ev = evaluate_design(x, model, sp, cfg, swingarm_ref, forcing, free=free)
             outs[i] = ev.outputs
             sp = eqx.tree_at(lambda s: (s.refs, s.y), sp,
                              (jnp.asarray(ev.eigenvalues), jnp.asarray(ev.trim_y)))
@@ -91,7 +92,8 @@ def da0_line(model, spec, cfg, swingarm_ref, x_base, da0_values, forcing=None):
     return {"da0_m": vals, "worst": o[:, :, 0].min(axis=1), "outputs": o}
 
 
-def continue_spec(model, spec, cfg, swingarm_ref, x_from, x_to, n_steps=8, forcing=None):
+def continue_spec(model, spec, cfg, swingarm_ref, x_from, x_to, n_steps=8, forcing=None,
+                  free=("kc_m_rad", "zeta", "omega_rad_s", "da0_m")):
     """Move a spec's references and trim guesses from design ``x_from`` to ``x_to`` along
     the straight line in ``n_steps`` evaluations (mode following by continuation)."""
     import equinox as eqx
@@ -102,7 +104,8 @@ def continue_spec(model, spec, cfg, swingarm_ref, x_from, x_to, n_steps=8, forci
     forcing = ForcingSpec() if forcing is None else forcing
     a, b = np.asarray(x_from, dtype=float), np.asarray(x_to, dtype=float)
     for t in np.linspace(0.0, 1.0, n_steps + 1)[1:]:
-        ev = evaluate_design(a + t * (b - a), model, spec, cfg, swingarm_ref, forcing)
+        ev = evaluate_design(a + t * (b - a), model, spec, cfg, swingarm_ref, forcing,
+                             free=free)
         spec = eqx.tree_at(lambda s: (s.refs, s.y), spec,
                            (jnp.asarray(ev.eigenvalues), jnp.asarray(ev.trim_y)))
     return spec

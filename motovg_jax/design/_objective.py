@@ -131,18 +131,46 @@ def _damping(lam):
     return -jnp.real(lam) / jnp.abs(lam)
 
 
-def actuator_proxies(model, comp, lin, y, A_cl, forcing=ForcingSpec()):
-    """Linear actuator demands at the trim ``y`` under the sinusoidal road: steady-state
-    phasors of the closed loop ``A_cl`` (states plant..., w, x = da - da0).
+PLANT_INDEX = (3, 4, 5, 6, 7)  # da0 and the geometry: they move the trim and A, B
+
+
+def plant_stage(x, model, comp, speed_m_s, roll_rad, y_guess):
+    """Everything that depends on da0 and the geometry (not on kc, zeta, omega): the trim,
+    A, B, and the quantities the actuator proxies need. Returns a dict of arrays."""
+    m, c = apply_design(model, comp, x)
+    tr = trim(m, speed_m_s, roll_rad, Inputs(da_m=c.da0_m),
+              y_guess=jax.lax.stop_gradient(y_guess), check_result=False)
+    lin = linearise(m, tr.y, tr.inputs)
+    th0 = tr.y[m.index("swingarm_angle")]
+
+    def force(t, td, d, dd):
+        return rear_suspension(m.params, t, d, td, dd).actuator_force_N
+
+    f0 = force(th0, 0.0, c.da0_m, 0.0)
+    gf = jnp.stack(jax.grad(force, argnums=(0, 1, 2, 3))(th0, 0.0, c.da0_m, 0.0))
+    return {"A": lin.A, "B": lin.B, "y": tr.y, "residual": tr.residual, "theta0": th0,
+            "force0": f0, "force_grad": gf, "wheelbase": wheelbase_on_ground(m, tr.y),
+            "speed": tr.y[m.index("u")]}
+
+
+def _lin_names(model):
+    from ..analysis._linearise import EXCLUDED, INPUT_NAMES
+
+    return tuple(n for n in model.state_names if n not in EXCLUDED), INPUT_NAMES
+
+
+def actuator_proxies(p, lin, kc, A_cl, forcing=ForcingSpec()):
+    """Linear actuator demands under the sinusoidal road: steady-state phasors of the closed
+    loop ``A_cl`` (states plant..., w, x = da - da0); ``p`` from :func:`plant_stage`.
 
     Road phasors: front height a, front slope j w a / V (the slope input times the travelled
     speed is the height rate), rear the same delayed by the ground wheelbase / V. Returns
     (da amplitude m, da_dot amplitude m/s, force peak N, power bound W)."""
     n = lin.A.shape[0]
-    V = y[model.index("u")]
+    V = p["speed"]
     w = forcing.freq_rad_s
     a = forcing.amplitude_m
-    delay = jnp.exp(-1j * w * wheelbase_on_ground(model, y) / V)
+    delay = jnp.exp(-1j * w * p["wheelbase"] / V)
     names = lin.input_names
     B = jnp.asarray(lin.B)
     u = (B[:, names.index("front_road_m")] * a
@@ -153,20 +181,31 @@ def actuator_proxies(model, comp, lin, y, A_cl, forcing=ForcingSpec()):
     X = jnp.linalg.solve(1j * w * jnp.eye(n + 2) - A_cl, b)
     r = lin.state_names.index("yaw_rate")
     da = X[-1]
-    va = X[-2] + comp.kc * X[r]
+    va = X[-2] + kc * X[r]
     th = X[lin.state_names.index("swingarm_angle")]
     thd = X[lin.state_names.index("swingarm_rate")]
-    th0 = y[model.index("swingarm_angle")]
-
-    def force(t, td, d, dd):
-        return rear_suspension(model.params, t, d, td, dd).actuator_force_N
-
-    f0 = force(th0, 0.0, comp.da0_m, 0.0)
-    g = jax.grad(force, argnums=(0, 1, 2, 3))(th0, 0.0, comp.da0_m, 0.0)
+    g = p["force_grad"]
     f1 = g[0] * th + g[1] * thd + g[2] * da + g[3] * va
     smooth_abs = lambda z: jnp.sqrt(jnp.real(z * jnp.conj(z)) + 1e-30)  # noqa: E731
-    fpk = smooth_abs(f0) + smooth_abs(f1)
+    fpk = smooth_abs(p["force0"]) + smooth_abs(f1)
     return smooth_abs(da), smooth_abs(va), fpk, fpk * smooth_abs(va)
+
+
+def closed_stage(xc, p, refs, names, forcing=ForcingSpec()):
+    """The part that depends on kc, zeta, omega (``xc``) given the plant stage ``p``: closed
+    loop, eigenvalues nearest ``refs``, damping ratios, proxies. Returns (outputs, lams)."""
+    import types
+
+    lin = types.SimpleNamespace(A=p["A"], B=p["B"], state_names=names[0],
+                                input_names=names[1])
+    comp = types.SimpleNamespace(kc=xc[0], zeta=xc[1], omega_rad_s=xc[2])
+    A_cl = closed_loop_matrix(lin, comp)
+    ev = jnp.linalg.eigvals(A_cl)
+    lams = jnp.stack([_select(ev, refs[i]) for i in range(3)])
+    prox = actuator_proxies(p, lin, xc[0], A_cl, forcing)
+    out = jnp.stack([_damping(lams[0]), _damping(lams[1]), _damping(lams[2]), p["theta0"],
+                     *prox])
+    return jnp.where(p["residual"] < 1e-7, out, jnp.nan), lams
 
 
 def point_outputs(x, model, comp, speed_m_s, roll_rad, y_guess, refs, forcing=ForcingSpec()):
@@ -178,19 +217,10 @@ def point_outputs(x, model, comp, speed_m_s, roll_rad, y_guess, refs, forcing=Fo
     the nearest eigenvalue is taken, the choice held fixed under differentiation.
     Failed trims (residual > 1e-7) give NaN outputs.
     """
-    m, c = apply_design(model, comp, x)
-    tr = trim(m, speed_m_s, roll_rad, Inputs(da_m=c.da0_m),
-              y_guess=jax.lax.stop_gradient(y_guess), check_result=False)
-    lin = linearise(m, tr.y, tr.inputs)
-    A_cl = closed_loop_matrix(lin, c)
-    ev = jnp.linalg.eigvals(A_cl)
-    lams = jnp.stack([_select(ev, refs[i]) for i in range(3)])
-    prox = actuator_proxies(m, c, lin, tr.y, A_cl, forcing)
-    out = jnp.stack([_damping(lams[0]), _damping(lams[1]), _damping(lams[2]),
-                     tr.y[m.index("swingarm_angle")], *prox])
-    ok = tr.residual < 1e-7
-    out = jnp.where(ok, out, jnp.nan)
-    return out, (lams, tr.y, tr.residual)
+    x = jnp.asarray(x, dtype=jnp.float64)
+    p = plant_stage(x, model, comp, speed_m_s, roll_rad, y_guess)
+    out, lams = closed_stage(x[:3], p, refs, _lin_names(model), forcing)
+    return out, (lams, p["y"], p["residual"])
 
 
 class GridSpec(eqx.Module):
@@ -210,19 +240,55 @@ class GridSpec(eqx.Module):
         return int(self.speeds_m_s.shape[0])
 
 
-def _grid_jac(x, model, comp, spec, forcing):
+def plant_directions(free):
+    """The plant-stage variables (da0, geometry) among ``free``: the directions that need a
+    tangent through the trim and the linearisation (the expensive part)."""
+    bad = [v for v in free if v not in DESIGN_VARS]
+    if bad:
+        raise ValueError(f"`free` must name variables of {DESIGN_VARS}, got {bad}")
+    return tuple(i for i in PLANT_INDEX if DESIGN_VARS[i] in free)
+
+
+def _grid_jac(x, model, comp, spec, forcing, plant_idx):
+    names = _lin_names(model)
+    pidx = jnp.array(plant_idx, dtype=int)
+
     def one(args):
         v, r, yg, rf = args
-        f = lambda xx: point_outputs(xx, model, comp, v, r, yg, rf, forcing)  # noqa: E731
-        jac, (out, aux) = jax.jacfwd(lambda xx: (lambda o: (o[0], o))(f(xx)),
-                                     has_aux=True)(x)
-        return out, jac, aux
+
+        def through_plant(xp):
+            xx = x.at[pidx].set(xp) if plant_idx else x
+            p = plant_stage(xx, model, comp, v, r, yg)
+            out, lams = closed_stage(xx[:3], p, rf, names, forcing)
+            return out, (out, lams, p)
+
+        if plant_idx:
+            jac_p, (out, lams, p) = jax.jacfwd(through_plant, has_aux=True)(x[pidx])
+        else:
+            out, lams, p = through_plant(None)[1]
+        # kc, zeta, omega enter only the closed-loop stage: their tangents skip the trim
+        jac_c = jax.jacfwd(lambda xc: closed_stage(xc, p, rf, names, forcing)[0])(x[:3])
+        jac = jnp.zeros((out.shape[0], x.shape[0]), dtype=out.dtype).at[:, :3].set(jac_c)
+        if plant_idx:
+            jac = jac.at[:, pidx].set(jac_p)
+        return out, jac, (lams, p["y"], p["residual"])
 
     return jax.lax.map(one, (spec.speeds_m_s, spec.rolls_rad, spec.y, spec.refs),
                        batch_size=8)
 
 
 _JIT_GRID_JAC = eqx.filter_jit(_grid_jac)
+
+
+def grid_outputs_and_jacobian(x, model, comp, spec, forcing=ForcingSpec(), free=DESIGN_VARS):
+    """Outputs (n_points, 8), their Jacobian (n_points, 8, n_vars) w.r.t. ``x`` and the aux
+    (selected eigenvalues (n_points, 3), trim states, residuals), in one compiled pass.
+
+    Columns of da0 / geometry variables not in ``free`` are zero (not computed: each such
+    direction costs a tangent through the trim and the linearisation, ~1.2x one objective);
+    kc, zeta, omega are always computed (cheap). One program per ``free`` set."""
+    return _JIT_GRID_JAC(jnp.asarray(x, dtype=jnp.float64), model, comp, spec, forcing,
+                         plant_directions(free))
 
 
 def _grid_val(x, model, comp, spec, forcing):
@@ -241,12 +307,6 @@ def grid_outputs(x, model, comp, spec, forcing=ForcingSpec()):
     """Outputs (n_points, 8) and aux without derivatives (a separate compiled program: use
     it for evaluations only, e.g. as the baseline of the gradient-cost benchmark)."""
     return _JIT_GRID_VAL(jnp.asarray(x, dtype=jnp.float64), model, comp, spec, forcing)
-
-
-def grid_outputs_and_jacobian(x, model, comp, spec, forcing=ForcingSpec()):
-    """Outputs (n_points, 8), their Jacobian (n_points, 8, n_vars) w.r.t. ``x`` and the aux
-    (selected eigenvalues (n_points, 3), trim states, residuals), in one compiled pass."""
-    return _JIT_GRID_JAC(jnp.asarray(x, dtype=jnp.float64), model, comp, spec, forcing)
 
 
 def spec_from_grid(res, params, speed_index=None):

@@ -76,11 +76,14 @@ class DesignEvaluation:
         return self.outputs[:, OUTPUT_NAMES.index(name)]
 
 
-def evaluate_design(x, model, spec, cfg, swingarm_ref, forcing=ForcingSpec(), comp=None):
-    """Evaluate a design on ``spec`` (one compiled pass, value + Jacobian)."""
+def evaluate_design(x, model, spec, cfg, swingarm_ref, forcing=ForcingSpec(), comp=None,
+                    free=DESIGN_VARS):
+    """Evaluate a design on ``spec`` (one compiled pass, value + Jacobian; the Jacobian and
+    gradient columns of da0 / geometry variables not in ``free`` are zero)."""
     comp = CompensatorParams() if comp is None else comp
     x = jnp.asarray(check_design(x))
-    out, jac, (lams, ys, resid) = grid_outputs_and_jacobian(x, model, comp, spec, forcing)
+    out, jac, (lams, ys, resid) = grid_outputs_and_jacobian(x, model, comp, spec, forcing,
+                                                            free)
     if not bool(jnp.all(jnp.isfinite(out))):
         bad = np.flatnonzero(~np.all(np.isfinite(np.asarray(out)), axis=1))
         raise ValueError(f"trim failed (residual > 1e-7) at grid point(s) {bad.tolist()} for "
@@ -95,13 +98,15 @@ def evaluate_design(x, model, spec, cfg, swingarm_ref, forcing=ForcingSpec(), co
         soft_worst_weave_zeta=float(soft_min(out[:, 0], cfg.tau)))
 
 
-def make_config(model, spec, forcing_index, x_paper=None, forcing=ForcingSpec(), **kw):
+def make_config(model, spec, forcing_index, x_paper=None, forcing=ForcingSpec(),
+                free=DESIGN_VARS, **kw):
     """A :class:`LossConfig` whose actuator references are the paper design's linear proxies
     at the forced condition, and the paper design's trimmed swing-arm angles (the
     ride-height reference)."""
     cfg0 = LossConfig(forcing_index=forcing_index, **kw)
     xp = design_vector() if x_paper is None else x_paper
-    ev = evaluate_design(xp, model, spec, cfg0, jnp.zeros(spec.n_points), forcing)
+    ev = evaluate_design(xp, model, spec, cfg0, jnp.zeros(spec.n_points), forcing,
+                         free=free)
     o = ev.outputs[forcing_index]
     cfg = dataclasses.replace(cfg0, da_ref_m=float(o[4]), va_ref_m_s=float(o[5]),
                               force_ref_N=float(o[6]), power_ref_W=float(o[7]))
@@ -152,7 +157,7 @@ def optimise(model, spec, cfg, swingarm_ref, x0=None, free=DESIGN_VARS, steps=40
     state = opt.init(jnp.asarray(u))
     hist, best = [], None
     t0 = time.perf_counter()
-    ev = ev0 = evaluate_design(x, model, spec, cfg, swingarm_ref, forcing)
+    ev = ev0 = evaluate_design(x, model, spec, cfg, swingarm_ref, forcing, free=free)
     it = tqdm(range(steps + 1), desc="optimise", disable=not progress)
     for k in it:
         row = {"iteration": k, "loss": ev.loss, "worst_weave_zeta": ev.worst_weave_zeta,
@@ -178,7 +183,8 @@ def optimise(model, spec, cfg, swingarm_ref, x0=None, free=DESIGN_VARS, steps=40
         spec_new = eqx.tree_at(lambda s: (s.refs, s.y), spec,
                                (jnp.asarray(ev.eigenvalues), jnp.asarray(ev.trim_y)))
         try:
-            ev_new = evaluate_design(x_new, model, spec_new, cfg, swingarm_ref, forcing)
+            ev_new = evaluate_design(x_new, model, spec_new, cfg, swingarm_ref, forcing,
+                                     free=free)
         except ValueError:
             state.hyperparams["learning_rate"] = state.hyperparams["learning_rate"] * 0.5
             continue

@@ -87,11 +87,12 @@ def _window_peaks(f, x):
             "va_peak_m_s": float(np.max(np.abs(np.asarray(ctl["va_m_s"])[w])))}
 
 
-def setup_problem(model, loci_paper, **cfg_kw):
-    """(spec, cfg, swingarm_ref) for the studies from the paper design's root loci."""
+def setup_problem(model, loci_paper, free=COMPENSATOR_VARS, **cfg_kw):
+    """(spec, cfg, swingarm_ref) for the studies from the paper design's root loci (``free``
+    selects the compiled program the configuration is evaluated with)."""
     spec = spec_from_grid(loci_paper["lines"], model.params, OPT_SPEED_INDEX)
     forcing_index = ROLLS_DEG.index(15.0) * len(OPT_SPEED_INDEX) + OPT_SPEED_INDEX.index(68)
-    cfg, sref = make_config(model, spec, forcing_index, **cfg_kw)
+    cfg, sref = make_config(model, spec, forcing_index, free=free, **cfg_kw)
     return spec, cfg, sref
 
 
@@ -124,7 +125,8 @@ def run_study(study, out_dir, steps=60, params=None, learning_rate=0.03, forced=
     xp = design_vector()
     if loci_paper is None:
         loci_paper = design_loci(model, xp, progress)
-    spec, cfg, sref = setup_problem(model, loci_paper)
+    free = STUDIES[study]
+    spec, cfg, sref = setup_problem(model, loci_paper, free)
     t_setup = time.perf_counter() - t0
     t1 = time.perf_counter()
     x_start = xp if x0 is None else np.asarray(x0, dtype=float)
@@ -135,11 +137,11 @@ def run_study(study, out_dir, steps=60, params=None, learning_rate=0.03, forced=
     elif x0 is not None:  # references and trims continued from the paper's onto x0
         from ._landscape import continue_spec
 
-        spec = continue_spec(model, spec, cfg, sref, xp, x_start)
-    best, hist = optimise(model, spec, cfg, sref, x0=x_start, free=STUDIES[study],
+        spec = continue_spec(model, spec, cfg, sref, xp, x_start, free=free)
+    best, hist = optimise(model, spec, cfg, sref, x0=x_start, free=free,
                           steps=steps, learning_rate=learning_rate, progress=progress)
     t_opt = time.perf_counter() - t1
-    ev_p = evaluate_design(xp, model, spec, cfg, sref)
+    ev_p = evaluate_design(xp, model, spec, cfg, sref, free=free)
     x_opt = best.x
     loci_opt = design_loci(model, x_opt, progress)
     summ = {"study": study, "free": list(STUDIES[study]), "steps": steps,
