@@ -119,8 +119,9 @@ def test_landscape_agrees_with_the_design_program(problem):
 
 def test_optimise_improves_and_records_history(problem, tmp_path):
     model, spec, cfg, sref = problem
+    # jacobian_free: reuse the 8-direction program compiled by the gradient test
     best, hist = D.optimise(model, spec, cfg, sref, free=D.COMPENSATOR_VARS, steps=4,
-                            progress=False)
+                            progress=False, jacobian_free=D.DESIGN_VARS)
     assert len(hist) == 5
     assert [h["iteration"] for h in hist] == list(range(5))
     assert hist[-1]["loss"] < hist[0]["loss"]
@@ -133,7 +134,7 @@ def test_optimise_improves_and_records_history(problem, tmp_path):
     assert back["history"][2]["x"]["kc_m_rad"] == pytest.approx(hist[2]["x"]["kc_m_rad"])
     # deterministic: a second run gives the same iterates
     _, hist2 = D.optimise(model, spec, cfg, sref, free=D.COMPENSATOR_VARS, steps=2,
-                          progress=False)
+                          progress=False, jacobian_free=D.DESIGN_VARS)
     assert hist2[2]["x"] == hist[2]["x"]
 
 

@@ -130,7 +130,8 @@ def random_designs(n, seed=0, free=DESIGN_VARS, spread=0.25):
 
 
 def optimise(model, spec, cfg, swingarm_ref, x0=None, free=DESIGN_VARS, steps=40,
-             learning_rate=0.03, forcing=ForcingSpec(), progress=True, callback=None):
+             learning_rate=0.03, forcing=ForcingSpec(), progress=True, callback=None,
+             jacobian_free=None):
     """Projected Adam on :func:`design_loss` over the design variables in ``free`` (the
     others stay at ``x0``). Returns ``(best, history)``: the best *feasible* iterate by worst
     weave damping (the starting design if none was feasible) as a :class:`DesignEvaluation`,
@@ -138,7 +139,9 @@ def optimise(model, spec, cfg, swingarm_ref, x0=None, free=DESIGN_VARS, steps=40
     violation per constraint group, design variables, wall time).
 
     ``learning_rate`` is in normalised units (fraction of each bound range per step); a
-    step that makes a trim fail is undone and the rate halved.
+    step that makes a trim fail is undone and the rate halved. ``jacobian_free`` (default
+    ``free``): the variables whose Jacobian columns are computed — pass a superset to reuse
+    an already compiled program (each set is its own program, minutes to compile).
     """
     import optax
     from tqdm.auto import tqdm
@@ -148,6 +151,9 @@ def optimise(model, spec, cfg, swingarm_ref, x0=None, free=DESIGN_VARS, steps=40
         raise ValueError(f"`free` must be a non-empty subset of {DESIGN_VARS}, got {free}")
     if steps < 1:
         raise ValueError(f"`steps` must be >= 1, got {steps}")
+    jfree = free if jacobian_free is None else jacobian_free
+    if not set(free) <= set(jfree):
+        raise ValueError("`jacobian_free` must contain every variable of `free`")
     lo, hi = bounds_arrays()
     scale = hi - lo
     mask = np.array([v in free for v in DESIGN_VARS], dtype=float)
@@ -157,7 +163,7 @@ def optimise(model, spec, cfg, swingarm_ref, x0=None, free=DESIGN_VARS, steps=40
     state = opt.init(jnp.asarray(u))
     hist, best = [], None
     t0 = time.perf_counter()
-    ev = ev0 = evaluate_design(x, model, spec, cfg, swingarm_ref, forcing, free=free)
+    ev = ev0 = evaluate_design(x, model, spec, cfg, swingarm_ref, forcing, free=jfree)
     it = tqdm(range(steps + 1), desc="optimise", disable=not progress)
     for k in it:
         row = {"iteration": k, "loss": ev.loss, "worst_weave_zeta": ev.worst_weave_zeta,
@@ -184,7 +190,7 @@ def optimise(model, spec, cfg, swingarm_ref, x0=None, free=DESIGN_VARS, steps=40
                                (jnp.asarray(ev.eigenvalues), jnp.asarray(ev.trim_y)))
         try:
             ev_new = evaluate_design(x_new, model, spec_new, cfg, swingarm_ref, forcing,
-                                     free=free)
+                                     free=jfree)
         except ValueError:
             state.hyperparams["learning_rate"] = state.hyperparams["learning_rate"] * 0.5
             continue

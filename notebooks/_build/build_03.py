@@ -51,7 +51,8 @@ cells = [
          "      - D.evaluate_design(xm, model, spec, cfg, sref).outputs[:, 0]) / (2 * h)\n"
          "print('forward mode', ev.jacobian[:, 0, v])\nprint('central diff', fd)"),
     md("## A few projected-Adam steps (compensator variables)"),
-    code("best, hist = D.optimise(model, spec, cfg, sref, free=D.COMPENSATOR_VARS, steps=4)\n"
+    code("best, hist = D.optimise(model, spec, cfg, sref, free=D.COMPENSATOR_VARS, steps=4,\n"
+         "                        jacobian_free=D.DESIGN_VARS)  # reuse the compiled program\n"
          "for h in hist:\n"
          "    print(h['iteration'], round(h['loss'], 5), round(h['worst_weave_zeta'], 5),\n"
          "          {k: round(x, 4) for k, x in h['x'].items() if k in D.COMPENSATOR_VARS})\n"
