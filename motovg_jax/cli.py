@@ -206,7 +206,7 @@ def _simulate(args):
 def cmd_reproduce(args):
     from .reproduce import reproduce
 
-    text = reproduce(args.out, progress=not args.json)
+    text = reproduce(args.out, progress=not args.json, skip=tuple(args.skip))
     if args.json:
         rows = json.loads((Path(args.out) / "summary.json").read_text())
         print(json.dumps({"out_dir": str(args.out), "summary": rows}))
@@ -261,6 +261,8 @@ def build_parser():
     rp = sub.add_parser("reproduce", help="run every figure study and the summary table")
     rp.add_argument("--out", type=Path, default=Path("results"))
     rp.add_argument("--json", action="store_true")
+    rp.add_argument("--skip", nargs="*", default=[], metavar="STUDY",
+                    help="studies to leave out (e.g. design); the summary is still written")
     rp.set_defaults(fn=cmd_reproduce)
     return p
 

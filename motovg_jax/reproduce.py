@@ -563,14 +563,15 @@ def write_summary(out_dir, rows):
     return text
 
 
-def reproduce(out_dir, studies=None, progress=True):
-    """Run every available figure study into ``out_dir`` and write ``summary.md/json``."""
+def reproduce(out_dir, studies=None, progress=True, skip=()):
+    """Run every available figure study (less ``skip``) into ``out_dir`` and write
+    ``summary.md/json``; with ``studies`` given, run only those and return their results."""
     from tqdm.auto import tqdm
 
-    names = list(STUDIES) if studies is None else list(studies)
-    bad = sorted(set(names) - set(STUDIES))
+    names = [n for n in STUDIES if n not in skip] if studies is None else list(studies)
+    bad = sorted((set(names) | set(skip)) - set(STUDIES))
     if bad:
-        raise ValueError(f"`studies` must be a subset of {sorted(STUDIES)}, got {bad}")
+        raise ValueError(f"`studies` and `skip` must be subsets of {sorted(STUDIES)}, got {bad}")
     res = {}
     for n in tqdm(names, desc="motovg reproduce", disable=not progress):
         res.update(STUDIES[n](out_dir))

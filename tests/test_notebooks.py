@@ -28,8 +28,13 @@ def kernel_name(tmp_path_factory):
         os.environ["JUPYTER_PATH"] = old
 
 
-@pytest.mark.timeout(600)
-@pytest.mark.parametrize("path", NOTEBOOKS, ids=[p.name for p in NOTEBOOKS])
+# notebook 03 compiles the design program (2-4 min, ~9 GB): slow, see tests/test_design.py
+PARAMS = [pytest.param(p, marks=pytest.mark.slow) if p.name.startswith("03_") else p
+          for p in NOTEBOOKS]
+
+
+@pytest.mark.timeout(900)
+@pytest.mark.parametrize("path", PARAMS, ids=[p.name for p in NOTEBOOKS])
 def test_notebook_executes(path, kernel_name):
     nbformat = pytest.importorskip("nbformat")
     nbclient = pytest.importorskip("nbclient")

@@ -80,9 +80,12 @@ def test_console_entry_point_runs():
     assert json.loads(r.stdout)["theta_rad"] == 0.1
 
 
-@pytest.mark.timeout(2400)
+@pytest.mark.timeout(900)
 def test_reproduce_writes_figures_and_summary(tmp_path, capsys):
-    rc = main(["reproduce", "--out", str(tmp_path), "--json"])
+    """Every study except the design optimisation (its compile is minutes and, run beside
+    the other worker's compiles, crashed jaxlib's CPU compiler twice): see the slow test
+    below for the complete job."""
+    rc = main(["reproduce", "--out", str(tmp_path), "--json", "--skip", "design"])
     assert rc == 0
     d = json.loads(capsys.readouterr().out)
     names = [r["quantity"] for r in d["summary"]]
@@ -101,6 +104,16 @@ def test_reproduce_writes_figures_and_summary(tmp_path, capsys):
     assert rows["theta at trim, 75 m/s 15 deg, da0 = 15 mm"]["verdict"] == "holds"  # fitted
     assert all(r["verdict"] in ("holds", "does not hold", "") for r in d["summary"])
     assert "decay-time reduction by control (%)" in rows
+    assert main(["reproduce", "--out", str(tmp_path), "--skip", "everything"]) == 2
+
+
+@pytest.mark.slow
+@pytest.mark.timeout(2400)
+def test_reproduce_complete_with_design(tmp_path, capsys):
+    """The complete main job, design studies included (slow: ~12 min on 2 cores)."""
+    rc = main(["reproduce", "--out", str(tmp_path), "--json"])
+    assert rc == 0
+    d = json.loads(capsys.readouterr().out)
     # issue 6: the design rows and files
     des = [r for r in d["summary"] if r["paper_source"].startswith("issue 6")]
     assert len(des) >= 8
@@ -113,7 +126,8 @@ def test_reproduce_writes_figures_and_summary(tmp_path, capsys):
         assert json.loads((tmp_path / f"{stem}.json").read_text())
 
 
-@pytest.mark.timeout(900)
+@pytest.mark.slow
+@pytest.mark.timeout(1800)
 def test_cli_optimise(tmp_path, capsys):
     """`motovg optimise` (after the reproduce test in the same process, the design program
     is already compiled)."""

@@ -23,6 +23,7 @@ from ._objective import (
                          grid_outputs,
                          grid_outputs_and_jacobian,
                          initial_spec,
+                         plant_directions,
                          point_outputs,
                          soft_min,
                          spec_at_points,
@@ -59,7 +60,7 @@ __all__ = [
     "actuator_proxies", "apply_design", "bounds_arrays", "check_design", "constraint_values",
     "design_dict", "design_loss", "design_vector", "evaluate_design",
     "grid_outputs", "grid_outputs_and_jacobian", "history_to_json", "initial_spec", "make_config",
-    "optimise", "point_outputs", "random_designs", "soft_min", "spec_at_points",
+    "optimise", "plant_directions", "point_outputs", "random_designs", "soft_min", "spec_at_points",
     "spec_from_grid",
     "weighted_mean",
 ]
