@@ -352,26 +352,6 @@ def spec_from_grid(res, params, speed_index=None):
                     zeta_wobble_nominal=jnp.asarray(zwn))
 
 
-def initial_spec(model, speeds_m_s, rolls_rad, x0=None):
-    """Sweep the grid at design ``x0`` (paper design if None) and name its modes: the
-    starting :class:`GridSpec`. The nominal wobble is the uncontrolled machine at
-    da0 = 15 mm with the shipped geometry (the paper's machine), whatever ``x0`` is."""
-    from ..analysis import sweep_grid
-
-    x0 = design_vector() if x0 is None else check_design(x0)
-    m0, c0 = apply_design(model, CompensatorParams(), x0)
-    res = sweep_grid(m0, speeds_m_s, rolls_rad, float(x0[3]), c0)
-    if not bool(np.all(np.asarray(res.converged))):
-        raise ValueError("trim did not converge at every grid point of the starting design; "
-                         "narrow the grid (speeds >= 20 m/s, |roll| <= 45 deg)")
-    spec = spec_from_grid(res, model.params)
-    if np.any(x0 != design_vector()):
-        mp, cp = apply_design(model, CompensatorParams(), design_vector())
-        nom = spec_from_grid(sweep_grid(mp, speeds_m_s, rolls_rad, 0.015, cp), model.params)
-        spec = eqx.tree_at(lambda s: s.zeta_wobble_nominal, spec, nom.zeta_wobble_nominal)
-    return spec
-
-
 def spec_at_points(model, points, x0=None):
     """A :class:`GridSpec` for a few operating points ``[(speed m/s, roll rad), ...]``
     without a grid sweep (notebooks, tests): trim by continuation, name the uncontrolled
