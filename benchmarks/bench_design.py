@@ -1,11 +1,11 @@
 """Benchmark of the design objective (issue 6): cost of one gradient of the grid objective
-(per-point outputs + forward-mode Jacobian, chain rule through the penalised loss) as a
-multiple of one objective evaluation (the value-only program), on the 21-point
-optimisation grid of the studies, measured in the same process — for the compensator
-study's 4 variables (kc, zeta, omega, da0) and for all 8 (+ p13, p21); and the wall time
-of the compensator optimisation.
+as a multiple of one objective evaluation (the value-only program), on the 21-point
+optimisation grid of the studies, measured in the same process: forward mode (per-point
+outputs + their Jacobian, chain rule through the penalised loss) for the compensator
+study's 4 variables (kc, zeta, omega, da0) and for all 8 (+ p13, p21), and reverse mode
+(one backward pass, all 8); and the wall time of the compensator optimisation.
 
-Usage: python benchmarks/bench_design.py [--steps 40] [--json out.json]
+Usage: python benchmarks/bench_design.py [--steps 40] [--json out.json] [--reverse-only]
 """
 
 import argparse
@@ -28,11 +28,14 @@ def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--steps", type=int, default=40)
     ap.add_argument("--json", default=None)
+    ap.add_argument("--reverse-only", action="store_true",
+                    help="only the objective and the reverse-mode gradient (no optimisation)")
     a = ap.parse_args()
     model = SELModel(mv.calibrated_parameters())
     t0 = time.perf_counter()
     loci = D.design_loci(model, D.design_vector())
-    spec, cfg, sref = D.setup_problem(model, loci)
+    spec, cfg, sref = D.setup_problem(model, loci,
+                                      mode="reverse" if a.reverse_only else "forward")
     t_setup = time.perf_counter() - t0
     x = D.design_vector()
     comp = CompensatorParams()
@@ -46,13 +49,23 @@ def main():
     def gradient(free):
         return D.evaluate_design(x, model, spec, cfg, sref, free=free).grad
 
+    def reverse():
+        return D.grid_loss_and_gradient(x, model, comp, spec, cfg, sref)[1]
+
     v_first, v_warm = timed(value, n=5)
-    g_first, g_warm = timed(gradient, D.COMPENSATOR_VARS, n=5)
-    a_first, a_warm = timed(gradient, D.DESIGN_VARS, n=5)
-    t0 = time.perf_counter()
-    best, hist = D.optimise(model, spec, cfg, sref, free=D.COMPENSATOR_VARS, steps=a.steps,
-                            progress=False)
-    t_opt = time.perf_counter() - t0
+    r_first, r_warm = timed(reverse, n=5)
+    if a.reverse_only:
+        g_first = g_warm = a_first = a_warm = float("nan")
+    else:
+        g_first, g_warm = timed(gradient, D.COMPENSATOR_VARS, n=5)
+        a_first, a_warm = timed(gradient, D.DESIGN_VARS, n=5)
+    t_opt, zs = float("nan"), None
+    if not a.reverse_only:
+        t0 = time.perf_counter()
+        best, hist = D.optimise(model, spec, cfg, sref, free=D.COMPENSATOR_VARS,
+                                steps=a.steps, progress=False)
+        t_opt = time.perf_counter() - t0
+        zs = [hist[0]["worst_weave_zeta"], best.worst_weave_zeta]
     res = {"machine": "2-core CPU", "n_points": spec.n_points,
            "n_design_vars": len(D.DESIGN_VARS), "setup_s (root loci + problem)": t_setup,
            "objective_first_call_s": v_first, "objective_warm_s": v_warm,
@@ -60,10 +73,12 @@ def main():
            "gradient_4vars_over_objective": g_warm / v_warm,
            "gradient_8vars_first_call_s": a_first, "gradient_8vars_warm_s": a_warm,
            "gradient_8vars_over_objective": a_warm / v_warm,
+           "reverse_gradient_8vars_first_call_s": r_first,
+           "reverse_gradient_8vars_warm_s": r_warm,
+           "reverse_gradient_8vars_over_objective": r_warm / v_warm,
            "compensator_optimisation_steps": a.steps,
            "compensator_optimisation_s": t_opt,
-           "worst_weave_zeta_start_end": [hist[0]["worst_weave_zeta"],
-                                          best.worst_weave_zeta]}
+           "worst_weave_zeta_start_end": zs}
     report(res, a.json)
 
 

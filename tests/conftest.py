@@ -31,3 +31,13 @@ def lp(params):
 @pytest.fixture(scope="session")
 def comp():
     return mv.CompensatorParams()
+
+
+@pytest.fixture
+def slot():
+    """Run one test under the machine-wide compile lock (``helpers.heavy_compile_slot``):
+    for the tests that compile the largest programs. Yields the seconds waited."""
+    from helpers import heavy_compile_slot
+
+    with heavy_compile_slot() as waited:
+        yield waited

@@ -1,10 +1,11 @@
-"""Design optimisation (issue 6): gradients vs central differences at three random feasible
-designs for every design variable, the optimiser, the landscape cross-check, errors.
+"""Design optimisation (issue 6): gradients (forward-mode output Jacobian and reverse-mode
+loss gradient) vs central differences at three random feasible designs for every design
+variable, the optimiser, the landscape cross-check, errors.
 
-The tests that compile the design program (2-4 min, ~9 GB while compiling) are marked
-slow: beside the other xdist worker's compiles they crashed jaxlib 0.10.2's CPU compiler
-(segfault in backend_compile_and_load) in the default run. Run them with `pytest -m slow
-tests/test_design.py` (9 min, passed on this machine: FD worst relative error 2.6e-7)."""
+The tests that compile the design program (2.4 min and 7.4 GB peak while compiling) hold
+the machine-wide compile lock (the ``slot`` fixture, ``helpers.heavy_compile_slot``): two
+such compiles side by side in the two xdist workers crashed jaxlib 0.10.2's CPU compiler
+(segfault in backend_compile_and_load) before the lock existed."""
 
 import json
 
@@ -38,9 +39,8 @@ def _continued(model, spec, cfg, sref, x):
     return D.evaluate_design(x, model, sp, cfg, sref), sp
 
 
-@pytest.mark.slow
-@pytest.mark.timeout(900)
-def test_gradients_match_central_differences(problem):
+@pytest.mark.timeout(1800)  # may wait for the lock first
+def test_gradients_match_central_differences(slot, problem):
     model, spec, cfg, sref = problem
     lo, hi = D.bounds_arrays()
     # three random designs that satisfy every constraint (bounds and g <= 0)
@@ -57,9 +57,14 @@ def test_gradients_match_central_differences(problem):
             break
     assert len(designs) == 3
     assert not np.allclose(designs[0][0], designs[1][0])
-    worst = 0.0
+    worst = worst_rev = 0.0
     for x, ev, sp in designs:
         assert np.all(np.isfinite(ev.outputs))
+        # the reverse-mode gradient of the loss (one backward pass, all variables)
+        er = D.evaluate_design(x, model, sp, cfg, sref, mode="reverse")
+        assert er.jacobian is None
+        np.testing.assert_allclose(er.outputs, ev.outputs, rtol=1e-10, atol=1e-12)
+        assert er.loss == pytest.approx(ev.loss, rel=1e-10)
         for v in range(len(D.DESIGN_VARS)):
             # central differences with one Richardson step (error O(h^4)): near a close
             # pair of modes (the compensator pole meets the rider-lean mode at some random
@@ -88,11 +93,15 @@ def test_gradients_match_central_differences(problem):
                 worst = max(worst, e)
                 assert e < 1e-5, (D.DESIGN_VARS[v], D.OUTPUT_NAMES[o], e)
             assert e_loss < 1e-5, (D.DESIGN_VARS[v], ev.grad[v], fd_loss)
-    print(f"worst relative error over 3 designs x 8 variables x 7 outputs: {worst:.2e}")
+            e_rev = abs(er.grad[v] - fd_loss) / max(abs(fd_loss), 1e-6)
+            worst_rev = max(worst_rev, e_rev)
+            assert e_rev < 1e-5, (D.DESIGN_VARS[v], "reverse", er.grad[v], fd_loss)
+    print(f"worst relative error over 3 designs x 8 variables x 7 outputs: {worst:.2e}; "
+          f"reverse-mode loss gradient: {worst_rev:.2e}")
 
 
-@pytest.mark.slow
-def test_compensator_variables_do_not_move_the_trim(problem):
+@pytest.mark.timeout(1800)
+def test_compensator_variables_do_not_move_the_trim(slot, problem):
     model, spec, cfg, sref = problem
     ev = D.evaluate_design(D.design_vector(), model, spec, cfg, sref)
     j = D.OUTPUT_NAMES.index("swingarm_angle_rad")
@@ -100,8 +109,8 @@ def test_compensator_variables_do_not_move_the_trim(problem):
     assert np.min(np.abs(ev.jacobian[:, j, 3])) > 1e-3  # da0 moves it
 
 
-@pytest.mark.slow
-def test_landscape_agrees_with_the_design_program(problem):
+@pytest.mark.timeout(1800)
+def test_landscape_agrees_with_the_design_program(slot, problem):
     model, spec, cfg, sref = problem
     kcs, oms = np.array([-6.0, -4.0]), np.array([8.0, 12.0])
     ev = D.evaluate_design(D.design_vector(), model, spec, cfg, sref)
@@ -125,8 +134,8 @@ def test_landscape_agrees_with_the_design_program(problem):
     assert np.all(land["ambiguity"] < 0.5)
 
 
-@pytest.mark.slow
-def test_optimise_improves_and_records_history(problem, tmp_path):
+@pytest.mark.timeout(1800)
+def test_optimise_improves_and_records_history(slot, problem, tmp_path):
     model, spec, cfg, sref = problem
     # jacobian_free: reuse the 8-direction program compiled by the gradient test
     best, hist = D.optimise(model, spec, cfg, sref, free=D.COMPENSATOR_VARS, steps=4,
@@ -145,6 +154,13 @@ def test_optimise_improves_and_records_history(problem, tmp_path):
     _, hist2 = D.optimise(model, spec, cfg, sref, free=D.COMPENSATOR_VARS, steps=2,
                           progress=False, jacobian_free=D.DESIGN_VARS)
     assert hist2[2]["x"] == hist[2]["x"]
+    # reverse mode (the gradient-test's reverse program) walks the same path to round-off
+    _, hist3 = D.optimise(model, spec, cfg, sref, free=D.COMPENSATOR_VARS, steps=2,
+                          progress=False, mode="reverse")
+    for k in D.DESIGN_VARS:
+        assert hist3[2]["x"][k] == pytest.approx(hist[2]["x"][k], rel=1e-7, abs=1e-12)
+    with pytest.raises(ValueError, match="`mode`"):
+        D.optimise(model, spec, cfg, sref, steps=1, progress=False, mode="adjoint")
 
 
 def test_soft_min_bounds():
@@ -165,6 +181,8 @@ def test_structural_errors():
         D.optimise(None, None, None, None, free=("mass",), steps=1, progress=False)
     with pytest.raises(ValueError, match="`steps`"):
         D.optimise(None, None, None, None, steps=0, progress=False)
+    with pytest.raises(ValueError, match="`mode`"):
+        D.evaluate_design(D.design_vector(), None, None, None, None, mode="central")
     with pytest.raises(ValueError, match="`free`"):
         D.plant_directions(("mass",))
     assert D.plant_directions(D.COMPENSATOR_VARS) == (3,)

@@ -1,6 +1,7 @@
 from pathlib import Path
 
 import pytest
+from helpers import heavy_compile_slot
 
 NOTEBOOKS = sorted((Path(__file__).parent.parent / "notebooks").glob("*.ipynb"))
 
@@ -28,19 +29,24 @@ def kernel_name(tmp_path_factory):
         os.environ["JUPYTER_PATH"] = old
 
 
-# notebook 03 compiles the design program (2-4 min, ~9 GB): slow, see tests/test_design.py
-PARAMS = [pytest.param(p, marks=pytest.mark.slow) if p.name.startswith("03_") else p
-          for p in NOTEBOOKS]
+# notebook 03 compiles the design program (2.4 min, 7.4 GB): its kernel runs under the
+# machine-wide compile lock (see tests/test_design.py)
+HEAVY = ("03_",)
 
 
-@pytest.mark.timeout(900)
-@pytest.mark.parametrize("path", PARAMS, ids=[p.name for p in NOTEBOOKS])
+@pytest.mark.timeout(1800)
+@pytest.mark.parametrize("path", NOTEBOOKS, ids=[p.name for p in NOTEBOOKS])
 def test_notebook_executes(path, kernel_name):
     nbformat = pytest.importorskip("nbformat")
     nbclient = pytest.importorskip("nbclient")
     nb = nbformat.read(path, as_version=4)
-    nbclient.NotebookClient(nb, timeout=600, kernel_name=kernel_name,
-                            resources={"metadata": {"path": str(path.parent)}}).execute()
+    client = nbclient.NotebookClient(nb, timeout=600, kernel_name=kernel_name,
+                                     resources={"metadata": {"path": str(path.parent)}})
+    if path.name.startswith(HEAVY):
+        with heavy_compile_slot():
+            client.execute()
+    else:
+        client.execute()
     errors = [o for c in nb.cells if c.cell_type == "code" for o in c.get("outputs", [])
               if o.get("output_type") == "error"]
     assert not errors

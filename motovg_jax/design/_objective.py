@@ -240,6 +240,10 @@ class GridSpec(eqx.Module):
         return int(self.speeds_m_s.shape[0])
 
 
+#: Points per vmapped batch in the Jacobian program (see ``_grid_jac``).
+JAC_BATCH = 1
+
+
 def plant_directions(free):
     """The plant-stage variables (da0, geometry) among ``free``: the directions that need a
     tangent through the trim and the linearisation (the expensive part)."""
@@ -273,8 +277,11 @@ def _grid_jac(x, model, comp, spec, forcing, plant_idx):
             jac = jac.at[:, pidx].set(jac_p)
         return out, jac, (lams, p["y"], p["residual"])
 
+    # one point at a time: with batch_size=8 (vmap over 8 points of the trim's LU solves
+    # inside jacfwd) the first execution hung at 0 % CPU on the 21-point grid, the jaxlib
+    # 0.10.2 CPU LAPACK deadlock of shared/reference/jax_numerics.md
     return jax.lax.map(one, (spec.speeds_m_s, spec.rolls_rad, spec.y, spec.refs),
-                       batch_size=8)
+                       batch_size=JAC_BATCH)
 
 
 _JIT_GRID_JAC = eqx.filter_jit(_grid_jac)
@@ -291,13 +298,13 @@ def grid_outputs_and_jacobian(x, model, comp, spec, forcing=ForcingSpec(), free=
                          plant_directions(free))
 
 
-def _grid_val(x, model, comp, spec, forcing):
+def _grid_val(x, model, comp, spec, forcing, batch_size=8):
     def one(args):
         v, r, yg, rf = args
         return point_outputs(x, model, comp, v, r, yg, rf, forcing)
 
     return jax.lax.map(one, (spec.speeds_m_s, spec.rolls_rad, spec.y, spec.refs),
-                       batch_size=8)
+                       batch_size=batch_size)
 
 
 _JIT_GRID_VAL = eqx.filter_jit(_grid_val)
@@ -307,6 +314,32 @@ def grid_outputs(x, model, comp, spec, forcing=ForcingSpec()):
     """Outputs (n_points, 8) and aux without derivatives (a separate compiled program: use
     it for evaluations only, e.g. as the baseline of the gradient-cost benchmark)."""
     return _JIT_GRID_VAL(jnp.asarray(x, dtype=jnp.float64), model, comp, spec, forcing)
+
+
+def _grid_loss_grad(x, model, comp, spec, cfg, swingarm_ref, forcing):
+    def f(xx):
+        out, aux = _grid_val(xx, model, comp, spec, forcing, batch_size=JAC_BATCH)
+        return design_loss(out, xx, spec, cfg, swingarm_ref), (out, aux)
+
+    (loss, (out, aux)), g = jax.value_and_grad(f, has_aux=True)(x)
+    return loss, g, out, aux
+
+
+_JIT_GRID_LOSS_GRAD = eqx.filter_jit(_grid_loss_grad)
+
+
+def grid_loss_and_gradient(x, model, comp, spec, cfg, swingarm_ref, forcing=ForcingSpec()):
+    """Loss :func:`design_loss` and its gradient w.r.t. all of ``x`` by **reverse mode**
+    (one backward pass through the eigenvalues, the linearisation and the trim's implicit
+    function, whatever the number of variables), with the outputs and aux of
+    :func:`grid_outputs`. No per-output Jacobian: use :func:`grid_outputs_and_jacobian`
+    for that. Returns ``(loss, grad (n_vars,), outputs, aux)``."""
+    # the configuration's floats as traced arrays: a new cfg (make_config sets the actuator
+    # references) must not recompile the program (forcing_index stays a static int)
+    cfg_t = jax.tree_util.tree_map(
+        lambda v: jnp.asarray(v, dtype=jnp.float64) if isinstance(v, float) else v, cfg)
+    return _JIT_GRID_LOSS_GRAD(jnp.asarray(x, dtype=jnp.float64), model, comp, spec, cfg_t,
+                               jnp.asarray(swingarm_ref, dtype=jnp.float64), forcing)
 
 
 def spec_from_grid(res, params, speed_index=None):

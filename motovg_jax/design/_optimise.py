@@ -27,6 +27,7 @@ from ._objective import (
     constraint_values,
     design_loss,
     design_vector,
+    grid_loss_and_gradient,
     grid_outputs_and_jacobian,
     soft_min,
 )
@@ -48,7 +49,8 @@ def _loss_value_and_grad(outputs, jac, x, spec, cfg, swingarm_ref):
 @dataclasses.dataclass
 class DesignEvaluation:
     """Outputs of one design on a grid: ``outputs`` (n_points, 8) named by
-    :data:`OUTPUT_NAMES`, ``jacobian`` (n_points, 8, n_vars), selected eigenvalues
+    :data:`OUTPUT_NAMES`, ``jacobian`` (n_points, 8, n_vars; None from a reverse-mode
+    evaluation), selected eigenvalues
     ``eigenvalues`` (n_points, 3: weave, wobble, compensator), ``loss``, ``grad`` (d loss /
     dx), ``constraints`` (dict of arrays, g <= 0 feasible), ``worst_weave_zeta`` (true
     minimum), ``soft_worst_weave_zeta``."""
@@ -76,22 +78,39 @@ class DesignEvaluation:
         return self.outputs[:, OUTPUT_NAMES.index(name)]
 
 
+GRADIENT_MODES = ("forward", "reverse")
+
+
 def evaluate_design(x, model, spec, cfg, swingarm_ref, forcing=ForcingSpec(), comp=None,
-                    free=DESIGN_VARS):
-    """Evaluate a design on ``spec`` (one compiled pass, value + Jacobian; the Jacobian and
-    gradient columns of da0 / geometry variables not in ``free`` are zero)."""
+                    free=DESIGN_VARS, mode="forward"):
+    """Evaluate a design on ``spec`` in one compiled pass.
+
+    ``mode="forward"``: values + the per-output Jacobian (``jacobian``), whose columns (and
+    gradient entries) of da0 / geometry variables not in ``free`` are zero.
+    ``mode="reverse"``: values + the loss gradient w.r.t. all variables by one backward
+    pass (:func:`grid_loss_and_gradient`; ``free`` is ignored, ``jacobian`` is None).
+    """
+    if mode not in GRADIENT_MODES:
+        raise ValueError(f"`mode` must be one of {GRADIENT_MODES}, got {mode!r}")
     comp = CompensatorParams() if comp is None else comp
     x = jnp.asarray(check_design(x))
-    out, jac, (lams, ys, resid) = grid_outputs_and_jacobian(x, model, comp, spec, forcing,
-                                                            free)
+    if mode == "forward":
+        out, jac, (lams, ys, resid) = grid_outputs_and_jacobian(x, model, comp, spec,
+                                                                forcing, free)
+    else:
+        loss, grad, out, (lams, ys, resid) = grid_loss_and_gradient(
+            x, model, comp, spec, cfg, swingarm_ref, forcing)
+        jac = None
     if not bool(jnp.all(jnp.isfinite(out))):
         bad = np.flatnonzero(~np.all(np.isfinite(np.asarray(out)), axis=1))
         raise ValueError(f"trim failed (residual > 1e-7) at grid point(s) {bad.tolist()} for "
                          f"design {np.asarray(x).tolist()}; shrink the step or the bounds")
-    loss, grad = _loss_value_and_grad(out, jac, x, spec, cfg, swingarm_ref)
+    if mode == "forward":
+        loss, grad = _loss_value_and_grad(out, jac, x, spec, cfg, swingarm_ref)
     g = constraint_values(out, x, spec, cfg, swingarm_ref)
     return DesignEvaluation(
-        x=np.asarray(x), outputs=np.asarray(out), jacobian=np.asarray(jac),
+        x=np.asarray(x), outputs=np.asarray(out),
+        jacobian=None if jac is None else np.asarray(jac),
         eigenvalues=np.asarray(lams), trim_y=np.asarray(ys), loss=float(loss),
         grad=np.asarray(grad), constraints={k: np.asarray(v) for k, v in g.items()},
         worst_weave_zeta=float(np.min(np.asarray(out)[:, 0])),
@@ -99,14 +118,14 @@ def evaluate_design(x, model, spec, cfg, swingarm_ref, forcing=ForcingSpec(), co
 
 
 def make_config(model, spec, forcing_index, x_paper=None, forcing=ForcingSpec(),
-                free=DESIGN_VARS, **kw):
+                free=DESIGN_VARS, mode="forward", **kw):
     """A :class:`LossConfig` whose actuator references are the paper design's linear proxies
     at the forced condition, and the paper design's trimmed swing-arm angles (the
     ride-height reference)."""
     cfg0 = LossConfig(forcing_index=forcing_index, **kw)
     xp = design_vector() if x_paper is None else x_paper
     ev = evaluate_design(xp, model, spec, cfg0, jnp.zeros(spec.n_points), forcing,
-                         free=free)
+                         free=free, mode=mode)
     o = ev.outputs[forcing_index]
     cfg = dataclasses.replace(cfg0, da_ref_m=float(o[4]), va_ref_m_s=float(o[5]),
                               force_ref_N=float(o[6]), power_ref_W=float(o[7]))
@@ -131,7 +150,7 @@ def random_designs(n, seed=0, free=DESIGN_VARS, spread=0.25):
 
 def optimise(model, spec, cfg, swingarm_ref, x0=None, free=DESIGN_VARS, steps=40,
              learning_rate=0.03, forcing=ForcingSpec(), progress=True, callback=None,
-             jacobian_free=None):
+             jacobian_free=None, mode="forward"):
     """Projected Adam on :func:`design_loss` over the design variables in ``free`` (the
     others stay at ``x0``). Returns ``(best, history)``: the best *feasible* iterate by worst
     weave damping (the starting design if none was feasible) as a :class:`DesignEvaluation`,
@@ -142,6 +161,9 @@ def optimise(model, spec, cfg, swingarm_ref, x0=None, free=DESIGN_VARS, steps=40
     step that makes a trim fail is undone and the rate halved. ``jacobian_free`` (default
     ``free``): the variables whose Jacobian columns are computed — pass a superset to reuse
     an already compiled program (each set is its own program, minutes to compile).
+    ``mode``: ``"forward"`` (per-output Jacobian in the ``jacobian_free`` directions) or
+    ``"reverse"`` (one backward pass for the loss gradient, all variables; the cheaper one
+    when several da0 / geometry variables are free, docs/design.md "Cost").
     """
     import optax
     from tqdm.auto import tqdm
@@ -163,7 +185,10 @@ def optimise(model, spec, cfg, swingarm_ref, x0=None, free=DESIGN_VARS, steps=40
     state = opt.init(jnp.asarray(u))
     hist, best = [], None
     t0 = time.perf_counter()
-    ev = ev0 = evaluate_design(x, model, spec, cfg, swingarm_ref, forcing, free=jfree)
+    if mode not in GRADIENT_MODES:
+        raise ValueError(f"`mode` must be one of {GRADIENT_MODES}, got {mode!r}")
+    ev = ev0 = evaluate_design(x, model, spec, cfg, swingarm_ref, forcing, free=jfree,
+                               mode=mode)
     it = tqdm(range(steps + 1), desc="optimise", disable=not progress)
     for k in it:
         row = {"iteration": k, "loss": ev.loss, "worst_weave_zeta": ev.worst_weave_zeta,
@@ -190,7 +215,7 @@ def optimise(model, spec, cfg, swingarm_ref, x0=None, free=DESIGN_VARS, steps=40
                                (jnp.asarray(ev.eigenvalues), jnp.asarray(ev.trim_y)))
         try:
             ev_new = evaluate_design(x_new, model, spec_new, cfg, swingarm_ref, forcing,
-                                     free=jfree)
+                                     free=jfree, mode=mode)
         except ValueError:
             state.hyperparams["learning_rate"] = state.hyperparams["learning_rate"] * 0.5
             continue

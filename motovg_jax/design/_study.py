@@ -87,12 +87,12 @@ def _window_peaks(f, x):
             "va_peak_m_s": float(np.max(np.abs(np.asarray(ctl["va_m_s"])[w])))}
 
 
-def setup_problem(model, loci_paper, free=COMPENSATOR_VARS, **cfg_kw):
+def setup_problem(model, loci_paper, free=COMPENSATOR_VARS, mode="forward", **cfg_kw):
     """(spec, cfg, swingarm_ref) for the studies from the paper design's root loci (``free``
-    selects the compiled program the configuration is evaluated with)."""
+    and ``mode`` select the compiled program the configuration is evaluated with)."""
     spec = spec_from_grid(loci_paper["lines"], model.params, OPT_SPEED_INDEX)
     forcing_index = ROLLS_DEG.index(15.0) * len(OPT_SPEED_INDEX) + OPT_SPEED_INDEX.index(68)
-    cfg, sref = make_config(model, spec, forcing_index, free=free, **cfg_kw)
+    cfg, sref = make_config(model, spec, forcing_index, free=free, mode=mode, **cfg_kw)
     return spec, cfg, sref
 
 
