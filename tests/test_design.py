@@ -2,10 +2,14 @@
 loss gradient) vs central differences at three random feasible designs for every design
 variable, the optimiser, the landscape cross-check, errors.
 
-The tests that compile the design program (2.4 min and 7.4 GB peak while compiling) hold
-the machine-wide compile lock (the ``slot`` fixture, ``helpers.heavy_compile_slot``): two
-such compiles side by side in the two xdist workers crashed jaxlib 0.10.2's CPU compiler
-(segfault in backend_compile_and_load) before the lock existed."""
+The tests that compile the design programs (2-3 min and 7-8 GB each while compiling) are
+marked ``heavy``: the default run executes them in one fresh interpreter
+(:func:`test_heavy_design_tests_in_a_fresh_process`) under the machine-wide compile lock.
+In a long-lived xdist worker, compiling the reverse-mode program (value_and_grad through
+the trim) segfaulted jaxlib 0.10.2's CPU compiler (backend_compile_and_load), as the
+calibration test's value_and_grad-of-trim program had aborted before (tests/test_model.py);
+in a fresh process both compile. Run them directly with ``pytest -m heavy -n0
+tests/test_design.py`` (about 12 min)."""
 
 import json
 
@@ -39,8 +43,9 @@ def _continued(model, spec, cfg, sref, x):
     return D.evaluate_design(x, model, sp, cfg, sref), sp
 
 
-@pytest.mark.timeout(1800)  # may wait for the lock first
-def test_gradients_match_central_differences(slot, problem):
+@pytest.mark.timeout(1800)
+@pytest.mark.heavy
+def test_gradients_match_central_differences(problem):
     model, spec, cfg, sref = problem
     lo, hi = D.bounds_arrays()
     # three random designs that satisfy every constraint (bounds and g <= 0)
@@ -101,7 +106,8 @@ def test_gradients_match_central_differences(slot, problem):
 
 
 @pytest.mark.timeout(1800)
-def test_compensator_variables_do_not_move_the_trim(slot, problem):
+@pytest.mark.heavy
+def test_compensator_variables_do_not_move_the_trim(problem):
     model, spec, cfg, sref = problem
     ev = D.evaluate_design(D.design_vector(), model, spec, cfg, sref)
     j = D.OUTPUT_NAMES.index("swingarm_angle_rad")
@@ -110,7 +116,8 @@ def test_compensator_variables_do_not_move_the_trim(slot, problem):
 
 
 @pytest.mark.timeout(1800)
-def test_landscape_agrees_with_the_design_program(slot, problem):
+@pytest.mark.heavy
+def test_landscape_agrees_with_the_design_program(problem):
     model, spec, cfg, sref = problem
     kcs, oms = np.array([-6.0, -4.0]), np.array([8.0, 12.0])
     ev = D.evaluate_design(D.design_vector(), model, spec, cfg, sref)
@@ -135,7 +142,8 @@ def test_landscape_agrees_with_the_design_program(slot, problem):
 
 
 @pytest.mark.timeout(1800)
-def test_optimise_improves_and_records_history(slot, problem, tmp_path):
+@pytest.mark.heavy
+def test_optimise_improves_and_records_history(problem, tmp_path):
     model, spec, cfg, sref = problem
     # jacobian_free: reuse the 8-direction program compiled by the gradient test
     best, hist = D.optimise(model, spec, cfg, sref, free=D.COMPENSATOR_VARS, steps=4,
@@ -196,3 +204,22 @@ def test_structural_errors():
 def test_public_names_resolve():
     assert all(hasattr(D, n) for n in D.__all__)
     assert {"grid_outputs", "continuation_of", "run_study", "optimise"} <= set(D.__all__)
+
+
+@pytest.mark.timeout(2700)  # may wait for the compile lock first
+def test_heavy_design_tests_in_a_fresh_process(slot):
+    """The ``heavy`` tests of this file, in a fresh interpreter (see the module docstring),
+    while this worker holds the compile lock."""
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parent.parent
+    r = subprocess.run([sys.executable, "-m", "pytest", "-o", "addopts=", "-q", "-s", "-m",
+                        "heavy", "-p", "no:cacheprovider", str(Path(__file__).resolve())],
+                       capture_output=True, text=True, timeout=2600, cwd=root)
+    tail = r.stdout[-6000:] + r.stderr[-3000:]
+    print(tail)
+    assert r.returncode == 0, tail
+    assert "4 passed" in r.stdout, tail
+    assert "worst relative error" in r.stdout, tail
