@@ -54,13 +54,11 @@ def main():
 
     v_first, v_warm = timed(value, n=5)
     r_first, r_warm = timed(reverse, n=5)
-    if a.reverse_only:
-        g_first = g_warm = a_first = a_warm = float("nan")
-    else:
+    g_first = g_warm = a_first = a_warm = t_opt = float("nan")
+    zs = None
+    if not a.reverse_only:
         g_first, g_warm = timed(gradient, D.COMPENSATOR_VARS, n=5)
         a_first, a_warm = timed(gradient, D.DESIGN_VARS, n=5)
-    t_opt, zs = float("nan"), None
-    if not a.reverse_only:
         t0 = time.perf_counter()
         best, hist = D.optimise(model, spec, cfg, sref, free=D.COMPENSATOR_VARS,
                                 steps=a.steps, progress=False)

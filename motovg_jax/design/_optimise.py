@@ -185,8 +185,6 @@ def optimise(model, spec, cfg, swingarm_ref, x0=None, free=DESIGN_VARS, steps=40
     state = opt.init(jnp.asarray(u))
     hist, best = [], None
     t0 = time.perf_counter()
-    if mode not in GRADIENT_MODES:
-        raise ValueError(f"`mode` must be one of {GRADIENT_MODES}, got {mode!r}")
     ev = ev0 = evaluate_design(x, model, spec, cfg, swingarm_ref, forcing, free=jfree,
                                mode=mode)
     it = tqdm(range(steps + 1), desc="optimise", disable=not progress)
