@@ -9,7 +9,7 @@ In a long-lived xdist worker, compiling the reverse-mode program (value_and_grad
 the trim) segfaulted jaxlib 0.10.2's CPU compiler (backend_compile_and_load), as the
 calibration test's value_and_grad-of-trim program had aborted before (tests/test_model.py);
 in a fresh process both compile. Run them directly with ``pytest -m heavy -n0
-tests/test_design.py`` (about 12 min)."""
+tests/test_design.py`` (about 20 min)."""
 
 import json
 
@@ -103,6 +103,73 @@ def test_gradients_match_central_differences(problem):
             assert e_rev < 1e-5, (D.DESIGN_VARS[v], "reverse", er.grad[v], fd_loss)
     print(f"worst relative error over 3 designs x 8 variables x 7 outputs: {worst:.2e}; "
           f"reverse-mode loss gradient: {worst_rev:.2e}")
+    # the optimiser in reverse mode walks the forward-mode path to round-off (one step from
+    # the last design, on the programs compiled above: a further reverse-mode compile in
+    # this process ran out of mapped memory in jaxlib's CPU compiler)
+    _, hf = D.optimise(model, sp, cfg, sref, x0=x, free=D.COMPENSATOR_VARS, steps=1,
+                       progress=False, jacobian_free=D.DESIGN_VARS)
+    _, hr = D.optimise(model, sp, cfg, sref, x0=x, free=D.COMPENSATOR_VARS, steps=1,
+                       progress=False, mode="reverse")
+    assert hr[1]["x"] != hr[0]["x"]
+    for k in D.DESIGN_VARS:
+        assert hr[1]["x"][k] == pytest.approx(hf[1]["x"][k], rel=1e-7, abs=1e-12)
+
+
+@pytest.mark.timeout(1800)
+@pytest.mark.heavy
+def test_point_jvp_in_model_parameters(problem):
+    """The hand-written JVP of point_outputs (implicit trim tangent, eigenvalue
+    perturbation, second-order directional derivatives; docs/design.md "Tangents") also
+    holds for model parameters that are not design variables: one direction moving the
+    steering damper, the front frame's mass, the front tyre's cornering coefficient pKy1 and
+    the steering-head point p2 together, against Richardson central differences."""
+    import equinox as eqx
+    import jax
+    import jax.numpy as jnp
+
+    from motovg_jax.control import CompensatorParams
+
+    model, spec, cfg, sref = problem
+    comp = CompensatorParams()
+    x = D.design_vector(kc_m_rad=-6.0, da0_m=0.01, p13_dz_m=0.005)
+
+    def leaves(m):
+        q = m.params
+        return (q.steering_damper.damping_Nms_per_rad, q.bodies.front_frame.mass_kg,
+                q.front_tyre.mf["pKy1"], q.points.p2)
+
+    base = leaves(model)
+    direction = (base[0] * 0.2, base[1] * 0.1, base[2] * 0.05, np.array([0.01, -0.02]))
+
+    def at(e, i):
+        m = eqx.tree_at(leaves, model, tuple(b + e * d for b, d in
+                                             zip(base, direction, strict=True)))
+        return D.point_outputs(x, m, comp, spec.speeds_m_s[i], spec.rolls_rad[i], spec.y[i],
+                               spec.refs[i])[0]
+
+    # arrays, not Python scalars, so that each program compiles once (floats are static)
+    f0 = eqx.filter_jit(at)
+    jvp0 = eqx.filter_jit(lambda e, i: jax.jvp(lambda ee: at(ee, i), (e,),
+                                               (jnp.ones_like(e),))[1])
+
+    def f(e, i):
+        return f0(jnp.asarray(e, dtype=jnp.float64), i)
+
+    def jvp(e, i):
+        return jvp0(jnp.asarray(e, dtype=jnp.float64), i)
+
+    for i in map(np.int32, range(spec.n_points)):  # an array index: one program
+        t = np.asarray(jvp(0.0, i))
+
+        def cd(h, i=i):
+            return (np.asarray(f(h, i)) - np.asarray(f(-h, i))) / (2 * h)
+
+        h = 1e-3
+        fd = (4 * cd(h / 2) - cd(h)) / 3
+        assert np.all(np.isfinite(t))
+        for o in (0, 1, 2, 3, 4, 5, 6, 7):
+            e = abs(t[o] - fd[o]) / max(abs(fd[o]), 1e-6 * max(1.0, abs(float(f(0.0, i)[o]))))
+            assert e < 1e-5, (i, D.OUTPUT_NAMES[o], t[o], fd[o])
 
 
 @pytest.mark.timeout(1800)
@@ -162,11 +229,7 @@ def test_optimise_improves_and_records_history(problem, tmp_path):
     _, hist2 = D.optimise(model, spec, cfg, sref, free=D.COMPENSATOR_VARS, steps=2,
                           progress=False, jacobian_free=D.DESIGN_VARS)
     assert hist2[2]["x"] == hist[2]["x"]
-    # reverse mode (the gradient-test's reverse program) walks the same path to round-off
-    _, hist3 = D.optimise(model, spec, cfg, sref, free=D.COMPENSATOR_VARS, steps=2,
-                          progress=False, mode="reverse")
-    for k in D.DESIGN_VARS:
-        assert hist3[2]["x"][k] == pytest.approx(hist[2]["x"][k], rel=1e-7, abs=1e-12)
+    # optimise(mode="reverse") is checked in the gradient test, on its compiled program
     with pytest.raises(ValueError, match="`mode`"):
         D.optimise(model, spec, cfg, sref, steps=1, progress=False, mode="adjoint")
 

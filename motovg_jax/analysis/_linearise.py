@@ -62,6 +62,33 @@ class Linearisation(eqx.Module):
         return self.state_names.index(name)
 
 
+def kept_indices(model):
+    """Indices (model layout) of the linearised states: all but :data:`EXCLUDED`."""
+    return [i for i, n in enumerate(model.state_names) if n not in EXCLUDED]
+
+
+def input_vector(inputs):
+    """The trim's inputs as the (8,) vector of :data:`INPUT_NAMES` (road terms zero)."""
+    return jnp.concatenate([jnp.stack([inputs.steer_torque_Nm, inputs.drive_torque_Nm,
+                                       inputs.da_m, inputs.da_dot_m_s]) * 1.0, jnp.zeros(4)])
+
+
+def state_input_field(model, y, inputs, x, u, road_args=None):
+    """The vector field as a function of the linearised state ``x`` (states of
+    :func:`kept_indices`; the distances held at ``y``'s) and the input vector ``u``
+    (:data:`INPUT_NAMES`, the road terms perturbing the model's road), rows of ``x``:
+    ``A = d/dx``, ``B = d/du`` at ``(y[kept], input_vector(inputs))``. The model is an
+    argument so that derivatives w.r.t. its parameters compose (design tangents)."""
+    keep_a = jnp.array(kept_indices(model))
+    inp = eqx.tree_at(lambda i: (i.steer_torque_Nm, i.drive_torque_Nm, i.da_m,
+                                 i.da_dot_m_s), inputs, tuple(u[:4]))
+    if not model.has_tyres:
+        return model.vector_field(0.0, y.at[keep_a].set(x), inp)[keep_a]
+    pmodel = dataclasses.replace(model, road=_PerturbedRoad(model.road))
+    return pmodel.vector_field(0.0, y.at[keep_a].set(x), inp,
+                               (road_args, u[4:6], u[6:8]))[keep_a]
+
+
 def linearise(model, y, inputs, outputs=None, road_args=None):
     """jacfwd of ``model.vector_field`` at ``(y, inputs)`` (a trim).
 
@@ -81,24 +108,12 @@ def linearise(model, y, inputs, outputs=None, road_args=None):
     if bad:
         raise ValueError(f"`outputs`: unknown {bad}; choose from the model's states "
                          f"{tuple(s for s in model.state_names if s not in EXCLUDED)}")
-    keep = [i for i, n in enumerate(model.state_names) if n not in EXCLUDED]
-    keep_a = jnp.array(keep)
+    keep = kept_indices(model)
     names = tuple(model.state_names[i] for i in keep)
     y = jnp.asarray(y)
-    pmodel = dataclasses.replace(model, road=_PerturbedRoad(model.road)) \
-        if model.has_tyres else model
-
-    def f(x, u):
-        inp = eqx.tree_at(lambda i: (i.steer_torque_Nm, i.drive_torque_Nm, i.da_m,
-                                     i.da_dot_m_s), inputs, tuple(u[:4]))
-        if not model.has_tyres:
-            return model.vector_field(0.0, y.at[keep_a].set(x), inp)[keep_a]
-        return pmodel.vector_field(0.0, y.at[keep_a].set(x), inp,
-                                   (road_args, u[4:6], u[6:8]))[keep_a]
-
-    u0 = jnp.concatenate([jnp.stack([inputs.steer_torque_Nm, inputs.drive_torque_Nm,
-                                     inputs.da_m, inputs.da_dot_m_s]) * 1.0, jnp.zeros(4)])
-    A, B = jax.jacfwd(f, argnums=(0, 1))(y[keep_a], u0)
+    u0 = input_vector(inputs)
+    A, B = jax.jacfwd(lambda x, u: state_input_field(model, y, inputs, x, u, road_args),
+                      argnums=(0, 1))(y[jnp.array(keep)], u0)
     C = jnp.eye(len(names))[jnp.array([names.index(o) for o in outputs])]
     D = jnp.zeros((len(outputs), len(INPUT_NAMES)))
     return Linearisation(A=A, B=B, C=C, D=D, state_names=names, input_names=INPUT_NAMES,

@@ -4,10 +4,14 @@
 The pipeline for one design ``x`` (a flat float64 vector, :data:`DESIGN_VARS`) at one
 operating point (speed, roll):
 
-    params(x) -> trim (Newton, implicit derivatives) -> jacfwd linearisation (A, B)
+    params(x) -> trim (Newton) -> jacfwd linearisation (A, B)
       -> closed loop with K(s) (kc, zeta, omega) -> eigvals -> the weave, wobble and
          compensator eigenvalues (nearest to references, selection not differentiated)
       -> damping ratios; the linear actuator proxies for the road forcing.
+
+Its derivative is a hand-written JVP (:func:`_point_jvp`: implicit trim tangent from
+(A, B), eigenvalue perturbation with left/right eigenvectors, second-order directional
+derivatives of the vector field instead of the JVP of the whole Jacobian).
 
 :func:`point_outputs` returns the vector :data:`OUTPUT_NAMES` at one point;
 :func:`grid_outputs_and_jacobian` maps it over a grid (``lax.map``, not ``vmap``: the
@@ -134,29 +138,65 @@ def _damping(lam):
 PLANT_INDEX = (3, 4, 5, 6, 7)  # da0 and the geometry: they move the trim and A, B
 
 
-def plant_stage(x, model, comp, speed_m_s, roll_rad, y_guess):
-    """Everything that depends on da0 and the geometry (not on kc, zeta, omega): the trim,
-    A, B, and the quantities the actuator proxies need. Returns a dict of arrays."""
-    m, c = apply_design(model, comp, x)
+def _force_terms(model, theta0, da0):
+    """Actuator force (N) at the trim and its gradient w.r.t. (theta, theta_dot, da,
+    da_dot): the linear force proxy's coefficients."""
+
+    def force(t, td, d, dd):
+        return rear_suspension(model.params, t, d, td, dd).actuator_force_N
+
+    f0 = force(theta0, 0.0, da0, 0.0)
+    gf = jnp.stack(jax.grad(force, argnums=(0, 1, 2, 3))(theta0, 0.0, da0, 0.0))
+    return f0, gf
+
+
+def _plant(m, c, speed_m_s, roll_rad, y_guess):
     tr = trim(m, speed_m_s, roll_rad, Inputs(da_m=c.da0_m),
               y_guess=jax.lax.stop_gradient(y_guess), check_result=False)
     lin = linearise(m, tr.y, tr.inputs)
     th0 = tr.y[m.index("swingarm_angle")]
+    f0, gf = _force_terms(m, th0, c.da0_m)
+    return {"A": lin.A, "B": lin.B, "y": tr.y, "inputs": tr.inputs,
+            "residual": tr.residual, "theta0": th0, "force0": f0, "force_grad": gf,
+            "wheelbase": wheelbase_on_ground(m, tr.y), "speed": tr.y[m.index("u")]}
 
-    def force(t, td, d, dd):
-        return rear_suspension(m.params, t, d, td, dd).actuator_force_N
 
-    f0 = force(th0, 0.0, c.da0_m, 0.0)
-    gf = jnp.stack(jax.grad(force, argnums=(0, 1, 2, 3))(th0, 0.0, c.da0_m, 0.0))
-    return {"A": lin.A, "B": lin.B, "y": tr.y, "residual": tr.residual, "theta0": th0,
-            "force0": f0, "force_grad": gf, "wheelbase": wheelbase_on_ground(m, tr.y),
-            "speed": tr.y[m.index("u")]}
+def plant_stage(x, model, comp, speed_m_s, roll_rad, y_guess):
+    """Everything that depends on da0 and the geometry (not on kc, zeta, omega): the trim,
+    A, B, and the quantities the actuator proxies need. Returns a dict of arrays."""
+    m, c = apply_design(model, comp, x)
+    return _plant(m, c, speed_m_s, roll_rad, y_guess)
 
 
 def _lin_names(model):
     from ..analysis._linearise import EXCLUDED, INPUT_NAMES
 
     return tuple(n for n in model.state_names if n not in EXCLUDED), INPUT_NAMES
+
+
+def _road_input(p, forcing):
+    """Complex input phasor (8,) of the sinusoidal road (order INPUT_NAMES): front height
+    a, front slope j w a / V (the slope times the travelled speed is the height rate), the
+    rear the same delayed by the ground wheelbase / V."""
+    V, w, a = p["speed"], forcing.freq_rad_s, forcing.amplitude_m
+    delay = jnp.exp(-1j * w * p["wheelbase"] / V)
+    slope = 1j * w * a / V
+    return jnp.stack([0j, 0j, 0j, 0j, a * delay, a + 0j, slope * delay, slope + 0j])
+
+
+def _proxies(X, kc, force0, force_grad, state_names):
+    """(da amplitude m, da_dot amplitude m/s, force peak N, power bound W) from the
+    closed-loop phasor ``X`` (states plant..., w, x = da - da0)."""
+    r = state_names.index("yaw_rate")
+    da = X[-1]
+    va = X[-2] + kc * X[r]
+    th = X[state_names.index("swingarm_angle")]
+    thd = X[state_names.index("swingarm_rate")]
+    g = force_grad
+    f1 = g[0] * th + g[1] * thd + g[2] * da + g[3] * va
+    smooth_abs = lambda z: jnp.sqrt(jnp.real(z * jnp.conj(z)) + 1e-30)  # noqa: E731
+    fpk = smooth_abs(force0) + smooth_abs(f1)
+    return smooth_abs(da), smooth_abs(va), fpk, fpk * smooth_abs(va)
 
 
 def actuator_proxies(p, lin, kc, A_cl, forcing=ForcingSpec()):
@@ -167,28 +207,15 @@ def actuator_proxies(p, lin, kc, A_cl, forcing=ForcingSpec()):
     speed is the height rate), rear the same delayed by the ground wheelbase / V. Returns
     (da amplitude m, da_dot amplitude m/s, force peak N, power bound W)."""
     n = lin.A.shape[0]
-    V = p["speed"]
-    w = forcing.freq_rad_s
-    a = forcing.amplitude_m
-    delay = jnp.exp(-1j * w * p["wheelbase"] / V)
-    names = lin.input_names
-    B = jnp.asarray(lin.B)
-    u = (B[:, names.index("front_road_m")] * a
-         + B[:, names.index("front_road_slope")] * (1j * w * a / V)
-         + (B[:, names.index("rear_road_m")] * a
-            + B[:, names.index("rear_road_slope")] * (1j * w * a / V)) * delay)
-    b = jnp.concatenate([u, jnp.zeros(2, dtype=u.dtype)])
-    X = jnp.linalg.solve(1j * w * jnp.eye(n + 2) - A_cl, b)
-    r = lin.state_names.index("yaw_rate")
-    da = X[-1]
-    va = X[-2] + kc * X[r]
-    th = X[lin.state_names.index("swingarm_angle")]
-    thd = X[lin.state_names.index("swingarm_rate")]
-    g = p["force_grad"]
-    f1 = g[0] * th + g[1] * thd + g[2] * da + g[3] * va
-    smooth_abs = lambda z: jnp.sqrt(jnp.real(z * jnp.conj(z)) + 1e-30)  # noqa: E731
-    fpk = smooth_abs(p["force0"]) + smooth_abs(f1)
-    return smooth_abs(da), smooth_abs(va), fpk, fpk * smooth_abs(va)
+    b = jnp.concatenate([jnp.asarray(lin.B) @ _road_input(p, forcing),
+                         jnp.zeros(2, dtype=complex)])
+    X = jnp.linalg.solve(1j * forcing.freq_rad_s * jnp.eye(n + 2) - A_cl, b)
+    return _proxies(X, kc, p["force0"], p["force_grad"], lin.state_names)
+
+
+def _outputs(lams, X, kc, theta0, force0, force_grad, state_names):
+    return jnp.stack([_damping(lams[0]), _damping(lams[1]), _damping(lams[2]), theta0,
+                      *_proxies(X, kc, force0, force_grad, state_names)])
 
 
 def closed_stage(xc, p, refs, names, forcing=ForcingSpec()):
@@ -208,6 +235,148 @@ def closed_stage(xc, p, refs, names, forcing=ForcingSpec()):
     return jnp.where(p["residual"] < 1e-7, out, jnp.nan), lams
 
 
+@eqx.filter_custom_jvp
+def _point(m, c, speed_m_s, roll_rad, y_guess, refs, forcing):
+    """(outputs, selected eigenvalues, trim state, trim residual) of the designed model
+    ``m`` and compensator ``c`` at one point. Its JVP (below) is hand-written."""
+    p = _plant(m, c, speed_m_s, roll_rad, y_guess)
+    out, lams = closed_stage(jnp.stack([c.kc, c.zeta, c.omega_rad_s]), p, refs,
+                             _lin_names(m), forcing)
+    return out, lams, p["y"], p["residual"]
+
+
+def _differentiated(tree, tangent):
+    """Leaves of ``tree`` whose tangent is not a symbolic zero: (their values, their
+    tangents, a function rebuilding ``tree`` from new values of those leaves)."""
+    leaves, tdef = jax.tree_util.tree_flatten(tree)
+    tl = [None] * len(leaves) if tangent is None else tdef.flatten_up_to(tangent)
+    idx = [i for i, t in enumerate(tl) if t is not None]
+
+    def rebuild(vals):
+        ls = list(leaves)
+        for i, v in zip(idx, vals, strict=True):
+            ls[i] = v
+        return tdef.unflatten(ls)
+
+    return [leaves[i] for i in idx], [tl[i] for i in idx], rebuild
+
+
+@_point.def_jvp
+def _point_jvp(primals, tangents):
+    """Forward-mode derivative of :func:`_point` without differentiating through the
+    Newton iterations or the linearisation's Jacobian (docs/design.md "Tangents"):
+
+    - trim (implicit function theorem): J dz = -(df/dtheta) dtheta, J = [A[:, unknowns],
+      B[:, steer, drive]] is the trim's Jacobian, already in (A, B);
+    - eigenvalues: d lambda_k = l_k^T dA_cl v_k (right/left eigenvectors, l_k^T v_k = 1);
+    - road phasor: dX = (j w I - A_cl)^-1 (dA_cl X + db);
+    where dA_cl z (and dB u) is one second-order directional derivative of the vector field
+    (a JVP over parameters and the trim state of the JVP along z): 8 real ones per
+    direction (3 eigenvectors and X, real and imaginary parts) instead of the JVP of the
+    full (n x n + m) Jacobian. Differentiable in the model's and the compensator's
+    parameters; the operating point and the forcing are not differentiated."""
+    import types
+
+    from ..analysis._linearise import input_vector, kept_indices, state_input_field
+    from ..analysis._trim import _unknown_names
+
+    m, c, v, r, yg, rf, forcing = primals
+    tm, tc, tv, tr_, _, _, tf = tangents
+    if tv is not None or tr_ is not None or jax.tree_util.tree_leaves(tf):
+        raise NotImplementedError("point outputs are differentiable in the model and the "
+                                  "compensator, not in the speed, roll or forcing")
+    p = _plant(m, c, v, r, yg)
+    A, B, y, inp = p["A"], p["B"], p["y"], p["inputs"]
+    snames, inames = _lin_names(m)
+    n = A.shape[0]
+    keep = jnp.array(kept_indices(m))
+    xs0, u0 = y[keep], input_vector(inp)
+
+    def tget(name):
+        t = None if tc is None else getattr(tc, name, None)
+        return jnp.zeros_like(getattr(c, name)) if t is None else t
+
+    kc, ze, om = c.kc, c.zeta, c.omega_rad_s
+    dkc, dze, dom, dda0 = tget("kc"), tget("zeta"), tget("omega_rad_s"), tget("da0_m")
+    mvals, mtans, mbuild = _differentiated(m, tm)
+
+    # trim tangent: J dz = -(df/dmodel dm + B[:, da] dda0)
+    f_m = jax.jvp(lambda vals: state_input_field(mbuild(vals), y, inp, xs0, u0),
+                  (mvals,), (mtans,))[1] if mvals else jnp.zeros(n)
+    rhs = f_m + B[:, inames.index("da_m")] * dda0
+    unk = jnp.array([snames.index(s) for s in _unknown_names(m)])
+    J = jnp.concatenate([A[:, unk], B[:, :2]], axis=1)
+    dz = -jnp.linalg.solve(J, rhs)
+    dxs = jnp.zeros(n).at[unk].set(dz[:-2], unique_indices=True)
+    du = jnp.stack([dz[-2], dz[-1], dda0 * jnp.ones_like(dz[-1]), *([jnp.zeros_like(dz[-1])] * 5)])
+    dy = jnp.zeros_like(y).at[keep].set(dxs, unique_indices=True)
+
+    def d_field(zx, zu):
+        """d/d(design) of [A zx + B zu] (real zx (n,), zu (8,))."""
+        def inner(vals, xs, u):
+            mm = mbuild(vals)
+            return jax.jvp(lambda a, b: state_input_field(mm, y, inp, a, b), (xs, u),
+                           (zx, zu))[1]
+
+        return jax.jvp(inner, (mvals, xs0, u0), (mtans, dxs, du))[1]
+
+    # closed loop, eigen-decomposition, road phasor
+    lin = types.SimpleNamespace(A=A, B=B, state_names=snames, input_names=inames)
+    ns = types.SimpleNamespace
+    A_cl = closed_loop_matrix(lin, ns(kc=kc, zeta=ze, omega_rad_s=om))
+    dAc_comp = jax.jvp(lambda a, b, d: closed_loop_matrix(lin, ns(kc=a, zeta=b,
+                                                                  omega_rad_s=d)),
+                       (kc, ze, om), (dkc, dze, dom))[1]
+    ev, V = jnp.linalg.eig(A_cl)
+    ks = jnp.stack([jnp.argmin(jnp.abs(ev - jax.lax.stop_gradient(rf[i])))
+                    for i in range(3)])
+    lams, Vk = ev[ks], V[:, ks]
+    L = jnp.linalg.solve(V.T, jnp.eye(n + 2, dtype=V.dtype)[:, ks])  # l_k^T v_k = 1
+    ur = _road_input(p, forcing)
+    w = forcing.freq_rad_s
+    M = 1j * w * jnp.eye(n + 2) - A_cl
+    lu = jax.scipy.linalg.lu_factor(M)
+    X = jax.scipy.linalg.lu_solve(lu, jnp.concatenate([B @ ur, jnp.zeros(2, complex)]))
+
+    ir = snames.index("yaw_rate")
+
+    def u_of(z):  # the plant inputs a closed-loop vector z drives: da = x, da_dot = w + kc r
+        return jnp.zeros(8, z.dtype).at[2].set(z[-1]).at[3].set(z[-2] + kc * z[ir])
+
+    Z = jnp.concatenate([Vk.T, X[None]], axis=0)  # (4, n + 2) complex
+    U = jnp.stack([u_of(Z[0]), u_of(Z[1]), u_of(Z[2]), u_of(Z[3]) + ur])
+    zx = jnp.concatenate([Z[:, :n].real, Z[:, :n].imag])
+    zu = jnp.concatenate([U.real, U.imag])
+    Dr = jax.vmap(d_field)(zx, zu)
+    Dz = Dr[:4] + 1j * Dr[4:]
+    dAZ = jnp.concatenate([Dz, jnp.zeros((4, 2), Dz.dtype)], axis=1) + Z @ dAc_comp.T
+    dlams = jnp.einsum("ik,ki->k", L, dAZ[:3])
+
+    # road-phasor tangent: the delay moves with the wheelbase
+    if mvals:
+        dwb = jax.jvp(lambda vals, yy: wheelbase_on_ground(mbuild(vals), yy), (mvals, y),
+                      (mtans, dy))[1]
+    else:
+        dwb = jax.jvp(lambda yy: wheelbase_on_ground(m, yy), (y,), (dy,))[1]
+    ddelay_over_delay = -1j * w * dwb / p["speed"]
+    zero = jnp.zeros_like(ddelay_over_delay)
+    dur = jnp.stack([zero, zero, zero, zero, ur[4] * ddelay_over_delay, zero,
+                     ur[6] * ddelay_over_delay, zero])
+    dX = jax.scipy.linalg.lu_solve(lu, dAZ[3] + jnp.concatenate([B @ dur,
+                                                                 jnp.zeros(2, complex)]))
+
+    ism = m.index("swingarm_angle")
+    th0, dth0 = y[ism], dy[ism]
+    (f0, gf), (df0, dgf) = jax.jvp(
+        lambda vals, t, d: _force_terms(mbuild(vals), t, d), (mvals, th0, c.da0_m),
+        (mtans, dth0, dda0))
+    out, dout = jax.jvp(lambda a, b, k, t, f, g: _outputs(a, b, k, t, f, g, snames),
+                        (lams, X, kc, th0, f0, gf), (dlams, dX, dkc, dth0, df0, dgf))
+    ok = p["residual"] < 1e-7
+    return ((jnp.where(ok, out, jnp.nan), lams, y, p["residual"]),
+            (jnp.where(ok, dout, 0.0), dlams, dy, None))
+
+
 def point_outputs(x, model, comp, speed_m_s, roll_rad, y_guess, refs, forcing=ForcingSpec()):
     """:data:`OUTPUT_NAMES` at one operating point for design ``x``, and an aux tuple
     (selected eigenvalues (3,) complex, trim state, trim residual).
@@ -215,12 +384,14 @@ def point_outputs(x, model, comp, speed_m_s, roll_rad, y_guess, refs, forcing=Fo
     ``refs``: reference eigenvalues (weave, wobble, compensator) of the closed loop at this
     point (from the previous design, or named by :func:`motovg_jax.analysis.grid_modes`);
     the nearest eigenvalue is taken, the choice held fixed under differentiation.
-    Failed trims (residual > 1e-7) give NaN outputs.
+    Failed trims (residual > 1e-7) give NaN outputs. Differentiable (forward and reverse)
+    in ``x`` and in the model's and compensator's float parameters, by a hand-written JVP
+    (implicit trim tangent, eigenvalue perturbation; docs/design.md "Tangents").
     """
     x = jnp.asarray(x, dtype=jnp.float64)
-    p = plant_stage(x, model, comp, speed_m_s, roll_rad, y_guess)
-    out, lams = closed_stage(x[:3], p, refs, _lin_names(model), forcing)
-    return out, (lams, p["y"], p["residual"])
+    m, c = apply_design(model, comp, x)
+    out, lams, y, res = _point(m, c, speed_m_s, roll_rad, y_guess, refs, forcing)
+    return out, (lams, y, res)
 
 
 class GridSpec(eqx.Module):
@@ -254,28 +425,18 @@ def plant_directions(free):
 
 
 def _grid_jac(x, model, comp, spec, forcing, plant_idx):
-    names = _lin_names(model)
-    pidx = jnp.array(plant_idx, dtype=int)
+    cols = jnp.array((0, 1, 2) + tuple(plant_idx), dtype=int)
 
     def one(args):
         v, r, yg, rf = args
 
-        def through_plant(xp):
-            xx = x.at[pidx].set(xp) if plant_idx else x
-            p = plant_stage(xx, model, comp, v, r, yg)
-            out, lams = closed_stage(xx[:3], p, rf, names, forcing)
-            return out, (out, lams, p)
+        def f(xf):
+            out, aux = point_outputs(x.at[cols].set(xf), model, comp, v, r, yg, rf, forcing)
+            return out, (out, aux)
 
-        if plant_idx:
-            jac_p, (out, lams, p) = jax.jacfwd(through_plant, has_aux=True)(x[pidx])
-        else:
-            out, lams, p = through_plant(None)[1]
-        # kc, zeta, omega enter only the closed-loop stage: their tangents skip the trim
-        jac_c = jax.jacfwd(lambda xc: closed_stage(xc, p, rf, names, forcing)[0])(x[:3])
-        jac = jnp.zeros((out.shape[0], x.shape[0]), dtype=out.dtype).at[:, :3].set(jac_c)
-        if plant_idx:
-            jac = jac.at[:, pidx].set(jac_p)
-        return out, jac, (lams, p["y"], p["residual"])
+        jac_f, (out, aux) = jax.jacfwd(f, has_aux=True)(x[cols])
+        jac = jnp.zeros((out.shape[0], x.shape[0]), dtype=out.dtype).at[:, cols].set(jac_f)
+        return out, jac, aux
 
     # one point at a time: with batch_size=8 (vmap over 8 points of the trim's LU solves
     # inside jacfwd) the first execution hung at 0 % CPU on the 21-point grid, the jaxlib
@@ -291,9 +452,9 @@ def grid_outputs_and_jacobian(x, model, comp, spec, forcing=ForcingSpec(), free=
     """Outputs (n_points, 8), their Jacobian (n_points, 8, n_vars) w.r.t. ``x`` and the aux
     (selected eigenvalues (n_points, 3), trim states, residuals), in one compiled pass.
 
-    Columns of da0 / geometry variables not in ``free`` are zero (not computed: each such
-    direction costs a tangent through the trim and the linearisation, ~1.2x one objective);
-    kc, zeta, omega are always computed (cheap). One program per ``free`` set."""
+    Columns of da0 / geometry variables not in ``free`` are zero (not computed); kc, zeta,
+    omega are always computed. One program per ``free`` set. The tangents are the
+    hand-written JVP of :func:`point_outputs` (docs/design.md "Tangents", "Cost")."""
     return _JIT_GRID_JAC(jnp.asarray(x, dtype=jnp.float64), model, comp, spec, forcing,
                          plant_directions(free))
 
@@ -330,8 +491,8 @@ _JIT_GRID_LOSS_GRAD = eqx.filter_jit(_grid_loss_grad)
 
 def grid_loss_and_gradient(x, model, comp, spec, cfg, swingarm_ref, forcing=ForcingSpec()):
     """Loss :func:`design_loss` and its gradient w.r.t. all of ``x`` by **reverse mode**
-    (one backward pass through the eigenvalues, the linearisation and the trim's implicit
-    function, whatever the number of variables), with the outputs and aux of
+    (one backward pass: the transpose of :func:`point_outputs`' hand-written JVP, whatever
+    the number of variables), with the outputs and aux of
     :func:`grid_outputs`. No per-output Jacobian: use :func:`grid_outputs_and_jacobian`
     for that. Returns ``(loss, grad (n_vars,), outputs, aux)``."""
     # the configuration's floats as traced arrays: a new cfg (make_config sets the actuator
