@@ -9,7 +9,7 @@ In a long-lived xdist worker, compiling the reverse-mode program (value_and_grad
 the trim) segfaulted jaxlib 0.10.2's CPU compiler (backend_compile_and_load), as the
 calibration test's value_and_grad-of-trim program had aborted before (tests/test_model.py);
 in a fresh process both compile. Run them directly with ``pytest -m heavy -n0
-tests/test_design.py`` (about 20 min)."""
+tests/test_design.py`` (about 25 min; in two processes, see the runner test)."""
 
 import json
 
@@ -269,20 +269,28 @@ def test_public_names_resolve():
     assert {"grid_outputs", "continuation_of", "run_study", "optimise"} <= set(D.__all__)
 
 
-@pytest.mark.timeout(2700)  # may wait for the compile lock first
+@pytest.mark.timeout(3600)  # may wait for the compile lock first
 def test_heavy_design_tests_in_a_fresh_process(slot):
-    """The ``heavy`` tests of this file, in a fresh interpreter (see the module docstring),
-    while this worker holds the compile lock."""
+    """The ``heavy`` tests of this file in two fresh interpreters (see the module
+    docstring), one after the other, while this worker holds the compile lock: the gradient
+    test alone (forward and reverse programs), then the rest. All five in one interpreter
+    ran out of jaxlib's CPU code memory ("LLVM compilation error: Cannot allocate memory",
+    then a segfault) compiling the fourth large program, at 11 GB RSS of 24 GB."""
     import subprocess
     import sys
     from pathlib import Path
 
     root = Path(__file__).resolve().parent.parent
-    r = subprocess.run([sys.executable, "-m", "pytest", "-o", "addopts=", "-q", "-s", "-m",
-                        "heavy", "-p", "no:cacheprovider", str(Path(__file__).resolve())],
-                       capture_output=True, text=True, timeout=2600, cwd=root)
-    tail = r.stdout[-6000:] + r.stderr[-3000:]
-    print(tail)
-    assert r.returncode == 0, tail
-    assert "4 passed" in r.stdout, tail
-    assert "worst relative error" in r.stdout, tail
+    here = str(Path(__file__).resolve())
+    base = [sys.executable, "-m", "pytest", "-o", "addopts=", "-q", "-s", "-m", "heavy", "-p",
+            "no:cacheprovider", here, "-k"]
+    grad = "test_gradients_match_central_differences"
+    for sel, n, timeout in ((grad, 1, 1700), (f"not {grad}", 4, 1500)):
+        r = subprocess.run(base + [sel], capture_output=True, text=True, timeout=timeout,
+                           cwd=root)
+        tail = r.stdout[-6000:] + r.stderr[-3000:]
+        print(tail)
+        assert r.returncode == 0, tail
+        assert f"{n} passed" in r.stdout, tail
+        if sel == grad:
+            assert "worst relative error" in r.stdout, tail
