@@ -34,7 +34,7 @@ def kernel_name(tmp_path_factory):
 HEAVY = ("03_",)
 
 
-@pytest.mark.timeout(1800)
+@pytest.mark.timeout(4200)  # notebook 03 may wait ~30 min for the compile lock
 @pytest.mark.parametrize("path", NOTEBOOKS, ids=[p.name for p in NOTEBOOKS])
 def test_notebook_executes(path, kernel_name):
     nbformat = pytest.importorskip("nbformat")
