@@ -151,6 +151,8 @@ def _force_terms(model, theta0, da0):
 
 
 def _plant(m, c, speed_m_s, roll_rad, y_guess):
+    """Everything that depends on da0 and the geometry (not on kc, zeta, omega) of the
+    designed model ``m``: the trim, A, B, and the quantities the actuator proxies need."""
     tr = trim(m, speed_m_s, roll_rad, Inputs(da_m=c.da0_m),
               y_guess=jax.lax.stop_gradient(y_guess), check_result=False)
     lin = linearise(m, tr.y, tr.inputs)
@@ -159,13 +161,6 @@ def _plant(m, c, speed_m_s, roll_rad, y_guess):
     return {"A": lin.A, "B": lin.B, "y": tr.y, "inputs": tr.inputs,
             "residual": tr.residual, "theta0": th0, "force0": f0, "force_grad": gf,
             "wheelbase": wheelbase_on_ground(m, tr.y), "speed": tr.y[m.index("u")]}
-
-
-def plant_stage(x, model, comp, speed_m_s, roll_rad, y_guess):
-    """Everything that depends on da0 and the geometry (not on kc, zeta, omega): the trim,
-    A, B, and the quantities the actuator proxies need. Returns a dict of arrays."""
-    m, c = apply_design(model, comp, x)
-    return _plant(m, c, speed_m_s, roll_rad, y_guess)
 
 
 def _lin_names(model):
@@ -201,7 +196,7 @@ def _proxies(X, kc, force0, force_grad, state_names):
 
 def actuator_proxies(p, lin, kc, A_cl, forcing=ForcingSpec()):
     """Linear actuator demands under the sinusoidal road: steady-state phasors of the closed
-    loop ``A_cl`` (states plant..., w, x = da - da0); ``p`` from :func:`plant_stage`.
+    loop ``A_cl`` (states plant..., w, x = da - da0); ``p`` from :func:`_plant`.
 
     Road phasors: front height a, front slope j w a / V (the slope input times the travelled
     speed is the height rate), rear the same delayed by the ground wheelbase / V. Returns
@@ -302,7 +297,7 @@ def _point_jvp(primals, tangents):
 
     # trim tangent: J dz = -(df/dmodel dm + B[:, da] dda0)
     f_m = jax.jvp(lambda vals: state_input_field(mbuild(vals), y, inp, xs0, u0),
-                  (mvals,), (mtans,))[1] if mvals else jnp.zeros(n)
+                  (mvals,), (mtans,))[1]
     rhs = f_m + B[:, inames.index("da_m")] * dda0
     unk = jnp.array([snames.index(s) for s in _unknown_names(m)])
     J = jnp.concatenate([A[:, unk], B[:, :2]], axis=1)
@@ -353,11 +348,8 @@ def _point_jvp(primals, tangents):
     dlams = jnp.einsum("ik,ki->k", L, dAZ[:3])
 
     # road-phasor tangent: the delay moves with the wheelbase
-    if mvals:
-        dwb = jax.jvp(lambda vals, yy: wheelbase_on_ground(mbuild(vals), yy), (mvals, y),
-                      (mtans, dy))[1]
-    else:
-        dwb = jax.jvp(lambda yy: wheelbase_on_ground(m, yy), (y,), (dy,))[1]
+    dwb = jax.jvp(lambda vals, yy: wheelbase_on_ground(mbuild(vals), yy), (mvals, y),
+                  (mtans, dy))[1]
     ddelay_over_delay = -1j * w * dwb / p["speed"]
     zero = jnp.zeros_like(ddelay_over_delay)
     dur = jnp.stack([zero, zero, zero, zero, ur[4] * ddelay_over_delay, zero,
