@@ -1,21 +1,25 @@
 """Benchmark of the SEL model (issue 3): vector-field evaluation, compile times, a 5 s
-simulation at 75 m/s with diffrax, and the same simulation with scipy.integrate.solve_ivp
-(LSODA and Radau) calling the same jitted vector field, measured in the same process.
+simulation with diffrax (Tsit5 and the Rosenbrock-W ROS34PW2), and the same simulation with
+scipy.integrate.solve_ivp (LSODA and Radau) calling the same jitted vector field, measured
+in the same process; every solver's error against a tight Tsit5 reference (rtol 1e-11).
 
-Usage: python benchmarks/bench_model.py [--json out.json]
-Workload: straight running at 75 m/s from the exact trim with a 5 mm upward offset of the
-main frame (in-plane transient: bounce, pitch, wheel hop; the lateral states stay at zero
-by symmetry). Tolerances rtol 1e-6, atol 1e-8 for every solver.
+Usage: python benchmarks/bench_model.py [--speeds 75 5] [--json out.json]
+Workload at each speed: straight running from the exact trim with a 5 mm upward offset of
+the main frame (in-plane transient: bounce, pitch, wheel hop; the lateral states stay at
+zero by symmetry). Tolerances rtol 1e-6, atol 1e-8 for every solver. Times: medians of
+warm runs (10 for diffrax, 5 for scipy after one untimed run that compiles the field for
+the argument types scipy passes). The error is the
+largest over states of max_t |y - y_ref| / (max_t |y_ref| + 1e-6) at the 501 save times.
 """
 
 import argparse
-import json
 import time
 
 import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
+from _common import report
 from scipy.integrate import solve_ivp
 
 import motovg_jax as mv
@@ -36,49 +40,73 @@ def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--json", default=None)
     ap.add_argument("--duration", type=float, default=5.0)
+    ap.add_argument("--speeds", type=float, nargs="+", default=[75.0, 5.0])
     args = ap.parse_args()
     res = {"machine": "2-core CPU (this project's dev/CI machine class)", "float": "float64"}
     params, _ = mv.calibrate_rear_free_length(mv.default_parameters())
     model = SELModel(params)
-    tr = eqx.filter_jit(trim)(model, jnp.array(75.0), jnp.array(0.0), Inputs(da_m=0.015))
-    y0 = tr.y.at[model.index("z")].add(0.005)
-    inputs = tr.inputs
+    jtrim = eqx.filter_jit(trim)
+    T = args.duration
+    ts = jnp.linspace(0.0, T, 501)
+    sims = {
+        name: eqx.filter_jit(lambda y, inp, s=solver, r=rtol: simulate(
+            model, y, T, ts, inputs=inp, solver=s, rtol=r, atol=r * 1e-2 if r < 1e-6 else 1e-8,
+            max_steps=400_000))
+        for name, solver, rtol in (("tsit5", "tsit5", 1e-6), ("ros34pw2", "ros34pw2", 1e-6),
+                                   ("reference", "tsit5", 1e-11))}
+    vf = jax.jit(lambda t, y, inp: model.vector_field(t, y, inp))
+    for speed in args.speeds:
+        key = f"{speed:g}_m_s"
+        r = res[key] = {}
+        tr = jtrim(model, jnp.array(speed), jnp.array(0.0), Inputs(da_m=0.015))
+        y0 = tr.y.at[model.index("z")].add(0.005)
+        inputs = tr.inputs
+        if "vector_field_compile_s" not in res:
+            t0 = time.perf_counter()
+            vf.lower(0.0, y0, inputs).compile()
+            res["vector_field_compile_s"] = time.perf_counter() - t0
+            vf(0.0, y0, inputs).block_until_ready()
+            res["vector_field_eval_ms"] = 1e3 * median_time(lambda: vf(0.0, y0, inputs), 200)
+        ref = np.asarray(sims["reference"](y0, inputs).ys)
+        scale = np.abs(ref).max(axis=0) + 1e-6
 
-    vf = jax.jit(lambda t, y: model.vector_field(t, y, inputs))
-    t0 = time.perf_counter()
-    vf.lower(0.0, y0).compile()
-    res["vector_field_compile_s"] = time.perf_counter() - t0
-    vf(0.0, y0).block_until_ready()
-    res["vector_field_eval_ms"] = 1e3 * median_time(lambda: vf(0.0, y0), 200)
+        def error(ys):
+            return float((np.abs(np.asarray(ys) - ref) / scale).max())
 
-    ts = jnp.linspace(0.0, args.duration, 501)
-    run = eqx.filter_jit(lambda y: simulate(model, y, args.duration, ts, inputs=inputs))
-    t0 = time.perf_counter()
-    sim = run(y0)
-    jax.block_until_ready(sim.ys)
-    res["simulate_compile_plus_first_run_s"] = time.perf_counter() - t0
-    res["diffrax_tsit5_s"] = median_time(lambda: run(y0).ys, 5)
-    res["diffrax_steps"] = int(sim.num_steps)
+        for name in ("tsit5", "ros34pw2"):
+            t0 = time.perf_counter()
+            sim = sims[name](y0, inputs)
+            jax.block_until_ready(sim.ys)
+            r[f"{name}_compile_plus_first_run_s"] = time.perf_counter() - t0
+            r[f"{name}_s"] = median_time(lambda f=sims[name]: f(y0, inputs).ys, 10)
+            r[f"{name}_steps"] = int(sim.num_steps)
+            r[f"{name}_error"] = error(sim.ys)
+        fastest = min(r["tsit5_s"], r["ros34pw2_s"])
 
-    def f_np(t, y):
-        return np.asarray(vf(t, jnp.asarray(y)))
+        def f_np(t, y):
+            return np.asarray(vf(t, jnp.asarray(y), inputs))
 
-    for method in ("LSODA", "Radau"):
-        t0 = time.perf_counter()
-        out = solve_ivp(f_np, (0.0, args.duration), np.asarray(y0), method=method, rtol=1e-6,
-                        atol=1e-8, t_eval=np.asarray(ts))
-        dt = time.perf_counter() - t0
-        res[f"scipy_{method}_s"] = dt
-        res[f"scipy_{method}_nfev"] = int(out.nfev)
-        res[f"scipy_{method}_success"] = bool(out.success)
-        err = np.abs(out.y.T - np.asarray(sim.ys)).max(axis=0) / (
-            np.abs(np.asarray(sim.ys)).max(axis=0) + 1e-6)
-        res[f"scipy_{method}_max_rel_diff_vs_diffrax"] = float(err.max())
-        res[f"ratio_scipy_{method}_over_diffrax"] = dt / res["diffrax_tsit5_s"]
-    print(json.dumps(res, indent=1))
-    if args.json:
-        with open(args.json, "w") as fh:
-            json.dump(res, fh, indent=1)
+        for method in ("LSODA", "Radau"):
+            # One untimed run first: it compiles the jitted field for the argument types this
+            # method passes (a first Radau run took 5.5 s instead of 0.8 s from retracing).
+            solve_ivp(f_np, (0.0, T), np.asarray(y0), method=method, rtol=1e-6, atol=1e-8,
+                      t_eval=np.asarray(ts))
+            runs = []
+            for _ in range(5):
+                t0 = time.perf_counter()
+                out = solve_ivp(f_np, (0.0, T), np.asarray(y0), method=method, rtol=1e-6,
+                                atol=1e-8, t_eval=np.asarray(ts))
+                runs.append(time.perf_counter() - t0)
+            dt = float(np.median(runs))
+            r[f"scipy_{method}_runs_s"] = runs
+            r[f"scipy_{method}_s"] = dt
+            r[f"scipy_{method}_nfev"] = int(out.nfev)
+            r[f"scipy_{method}_success"] = bool(out.success)
+            r[f"scipy_{method}_error"] = error(out.y.T)
+            r[f"ratio_scipy_{method}_over_tsit5"] = dt / r["tsit5_s"]
+            r[f"ratio_scipy_{method}_over_fastest_diffrax"] = dt / fastest
+        print(key, r, flush=True)
+    report(res, args.json)
 
 
 if __name__ == "__main__":

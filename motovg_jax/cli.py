@@ -145,7 +145,8 @@ def _simulate(args):
                               steer_torque0_Nm=tr.inputs.steer_torque_Nm)
     ts = jnp.linspace(0.0, args.duration, int(args.duration * args.rate) + 1)
     sim = simulate(model, tr.y, args.duration, ts, inputs=tr.inputs, controller=ctl,
-                   controller_state0=jnp.zeros(2), throw=False, max_steps=args.max_steps)
+                   controller_state0=jnp.zeros(2), throw=False, max_steps=args.max_steps,
+                   solver=args.solver)
     steps = int(sim.num_steps)
     wall = time.time() - t0
     if steps >= args.max_steps or not np.all(np.isfinite(np.asarray(sim.ys))):
@@ -164,7 +165,7 @@ def _simulate(args):
     summary = {
         "file": str(out), "speed_m_s": args.speed, "roll_deg": args.roll,
         "duration_s": args.duration, "trim_residual": res, "trimmed": trimmed,
-        "solver_steps": steps, "wall_s": wall, "trim_wall_s": t_trim,
+        "solver": args.solver, "solver_steps": steps, "wall_s": wall, "trim_wall_s": t_trim,
         "speed_final_m_s": float(u[-1]),
         "speed_max_rel_dev": float(np.abs(u / args.speed - 1).max()),
         "roll_final_deg": float(r[-1]),
@@ -247,6 +248,9 @@ def build_parser():
     sm.add_argument("--da0", type=float, default=0.015, help="actuator offset, m")
     sm.add_argument("--rate", type=float, default=200.0, help="samples per second")
     sm.add_argument("--max-steps", type=int, default=200_000)
+    sm.add_argument("--solver", choices=("tsit5", "ros34pw2"), default="tsit5",
+                    help="tsit5 (explicit, default) or ros34pw2 (Rosenbrock-W, faster at "
+                         "low speed, ~60 s compile)")
     sm.add_argument("--params", type=Path, default=None, help="parameter TOML file")
     sm.add_argument("--no-calibration", action="store_true",
                     help="shipped set without the calibrated free length")

@@ -198,6 +198,27 @@ def test_batched_simulation_under_vmap(sel, jtrim):
     assert float(roll[0]) * float(roll[1]) < 0  # opposite torques, opposite roll
 
 
+def test_rosenbrock_solver_matches_tsit5_at_low_speed(sel, jtrim):
+    """At 5 m/s (wheel-spin/slip poles stiffen as 1/V) the Rosenbrock-W path agrees with
+    Tsit5 and needs fewer steps (3 s from the trim with a 5 mm bounce offset). Its steps
+    are accuracy-limited in the first second's transient (436 vs Tsit5's 349 there) and
+    grow once it has decayed, while Tsit5 stays stability-limited (5 s: 453 vs 1711 steps,
+    benchmarks/bench_model.py)."""
+    tr = jtrim(sel, jnp.array(5.0), jnp.array(0.0), Inputs(da_m=0.015))
+    y0 = tr.y.at[sel.index("z")].add(0.005)
+    ts = jnp.linspace(0.0, 3.0, 61)
+    a = simulate(sel, y0, 3.0, ts, inputs=tr.inputs)
+    b = simulate(sel, y0, 3.0, ts, inputs=tr.inputs, solver="ros34pw2")
+    scale = np.abs(np.asarray(a.ys)).max(axis=0) + 1e-6
+    rel = (np.abs(np.asarray(b.ys) - np.asarray(a.ys)) / scale).max()
+    assert rel < 1e-4, rel
+    assert int(b.num_steps) < 0.6 * int(a.num_steps), (int(b.num_steps), int(a.num_steps))
+    with pytest.raises(ValueError, match="solver"):
+        simulate(sel, y0, 1.0, ts, solver="rk45")
+    with pytest.raises(ValueError, match="jacobian_every"):
+        simulate(sel, y0, 1.0, ts, solver="ros34pw2", jacobian_every=0)
+
+
 def test_gradients_of_simulated_roll(calibrated, jtrim):
     """d roll(0.5 s)/d{x of p21, front pKy1, main-frame mass} after a 3 N m steer-torque
     step at 20 m/s, by forward-mode autodiff through diffrax, against central differences."""

@@ -167,3 +167,13 @@ def test_cli_simulate(tmp_path, capsys):
     assert {"t_s", "roll", "steer", "yaw_rate", "swingarm_angle"} <= set(data.files)
     assert (tmp_path / "sim.png").stat().st_size > 0
     assert main(["simulate", "--speed", "2", "--out", str(out)]) == 2
+    # the Rosenbrock-W solver gives the same end state (CSV output this time)
+    csv = tmp_path / "sim.csv"
+    rc = main(["simulate", "--speed", "20", "--roll", "5", "--duration", "0.5", "--out",
+               str(csv), "--json", "--solver", "ros34pw2"])
+    assert rc == 0
+    d2 = json.loads(capsys.readouterr().out)
+    assert d2["solver"] == "ros34pw2" and d["solver"] == "tsit5"
+    assert abs(d2["roll_final_deg"] - d["roll_final_deg"]) < 1e-4
+    with pytest.raises(SystemExit):
+        main(["simulate", "--speed", "20", "--out", str(out), "--solver", "rk45"])

@@ -28,6 +28,7 @@ from ._modes import identify_modes as identify_modes
 from ._modes import mode_summary as mode_summary
 from ._modes import participation_vectors as participation_vectors
 from ._modes import track_modes as track_modes
+from ._rosenbrock import ROS34PW2 as ROS34PW2
 from ._simulate import Simulation as Simulation
 from ._simulate import simulate as simulate
 from ._static import calibrate_rear_free_length as calibrate_rear_free_length

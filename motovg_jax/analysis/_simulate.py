@@ -5,6 +5,9 @@ import equinox as eqx
 import jax.numpy as jnp
 
 from ..models import Inputs
+from ._rosenbrock import ROS34PW2
+
+SOLVERS = ("tsit5", "ros34pw2")
 
 
 class Simulation(eqx.Module):
@@ -49,16 +52,28 @@ def simulate(
     throw=True,
     adjoint=None,
     constant_step_s=None,
+    solver="tsit5",
+    jacobian_every=10,
 ):
     """Integrate a model from ``y0`` at t = 0 to ``t1`` (s).
 
-    Solver: Tsit5 (explicit 5th-order Runge-Kutta) with a PID step-size controller
-    (rtol 1e-6, atol 1e-8 by default). The fastest poles of the SEL model at 20-75 m/s are
-    the tyre relaxation lags (V/sigma ~ 100-250 1/s), the frame twist (~330 rad/s) and the
-    longitudinal slip/wheel-spin coupling (~R^2 K_x / (V I), a few hundred 1/s above
-    20 m/s); an explicit solver resolves them with steps of ~5 ms, cheaper than an implicit
-    one at these tolerances (shared/reference/jax_numerics.md). Below ~5 m/s the slip
-    coupling stiffens as 1/V: raise ``max_steps``.
+    Solver (``solver``): ``"tsit5"`` (default), explicit 5th-order Runge-Kutta, or
+    ``"ros34pw2"``, a linearly implicit 3rd-order Rosenbrock-W method with a Jacobian
+    (``jax.jacfwd`` of the field) reused over ``jacobian_every`` accepted steps
+    (:class:`~motovg_jax.analysis.ROS34PW2`); both with a PID step-size controller (rtol
+    1e-6, atol 1e-8 by default).
+
+    Which to use (benchmarks/bench_model.py, 5 s from the trim with a 5 mm bounce offset;
+    docs/model.md, Performance): at 75 m/s Tsit5 (0.28 s, 450 steps) beats ROS34PW2 (0.44 s,
+    527 steps: accuracy-limited by its 3rd order); at 5 m/s ROS34PW2 (0.39 s, 453 steps)
+    beats Tsit5 (1.12 s, 1711 steps). ROS34PW2 compiles in ~60 s instead of ~8 s. The
+    fastest poles of the SEL model at 20-75 m/s are the tyre relaxation lags (V/sigma
+    ~ 100-250 1/s), the frame twist (~330 rad/s) and the longitudinal slip/wheel-spin
+    coupling (~R^2 K_x / (V I), a few hundred 1/s above 20 m/s): Tsit5 resolves them with
+    steps of ~10 ms at 75 m/s. Below ~5 m/s the slip coupling stiffens as 1/V: use
+    ``"ros34pw2"`` or raise ``max_steps``. Gradients through both solvers are tested
+    against central differences (Tsit5 on the SEL model, tests/test_model.py; ROS34PW2 in
+    forward and reverse mode on a small stiff ODE, tests/test_rosenbrock.py).
 
     Args:
         model: e.g. :class:`~motovg_jax.models.SELModel`.
@@ -72,6 +87,8 @@ def simulate(
         adjoint: a diffrax adjoint; default ``RecursiveCheckpointAdjoint`` (reverse mode,
             ``jax.grad``); pass ``diffrax.ForwardMode()`` for ``jax.jvp``/``jax.jacfwd``,
             the cheaper choice with a handful of parameters.
+        solver: ``"tsit5"`` or ``"ros34pw2"`` (see above).
+        jacobian_every: ROS34PW2 only: accepted steps between Jacobian refreshes (>= 1).
         constant_step_s: if given, fixed steps of this size (s) instead of the PID
             controller: the discrete solution is then a smooth function of the parameters
             (adaptive step sequences make central differences noisy at the 1e-8 level).
@@ -81,6 +98,10 @@ def simulate(
     Returns:
         :class:`Simulation` (controller states are appended after the model states).
     """
+    if solver not in SOLVERS:
+        raise ValueError(f"`solver` must be one of {SOLVERS}, got {solver!r}")
+    if int(jacobian_every) < 1:
+        raise ValueError(f"`jacobian_every` must be an integer >= 1, got {jacobian_every!r}")
     inputs = Inputs() if inputs is None else inputs
     y0 = jnp.asarray(y0, dtype=jnp.float64)
     n = len(model.state_names)
@@ -94,7 +115,7 @@ def simulate(
     ts = jnp.linspace(0.0, t1, 501) if saveat is None else jnp.asarray(saveat)
     sol = diffrax.diffeqsolve(
         diffrax.ODETerm(_rhs),
-        diffrax.Tsit5(),
+        diffrax.Tsit5() if solver == "tsit5" else ROS34PW2(jacobian_every=int(jacobian_every)),
         t0=0.0,
         t1=t1,
         dt0=dt0 if constant_step_s is None else constant_step_s,
