@@ -49,11 +49,11 @@ def main():
     T = args.duration
     ts = jnp.linspace(0.0, T, 501)
     sims = {
-        name: eqx.filter_jit(lambda y, inp, s=solver, r=rtol: simulate(
-            model, y, T, ts, inputs=inp, solver=s, rtol=r, atol=r * 1e-2 if r < 1e-6 else 1e-8,
-            max_steps=400_000))
-        for name, solver, rtol in (("tsit5", "tsit5", 1e-6), ("ros34pw2", "ros34pw2", 1e-6),
-                                   ("reference", "tsit5", 1e-11))}
+        name: eqx.filter_jit(lambda y, inp, s=solver, r=rtol, a=atol: simulate(
+            model, y, T, ts, inputs=inp, solver=s, rtol=r, atol=a, max_steps=400_000))
+        for name, solver, rtol, atol in (("tsit5", "tsit5", 1e-6, 1e-8),
+                                         ("ros34pw2", "ros34pw2", 1e-6, 1e-8),
+                                         ("reference", "tsit5", 1e-11, 1e-13))}
     vf = jax.jit(lambda t, y, inp: model.vector_field(t, y, inp))
     for speed in args.speeds:
         key = f"{speed:g}_m_s"

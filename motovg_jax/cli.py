@@ -217,6 +217,8 @@ def cmd_reproduce(args):
 
 
 def build_parser():
+    from .analysis._simulate import SOLVERS
+
     p = argparse.ArgumentParser(prog="motovg", description=__doc__.split("\n")[0])
     sub = p.add_subparsers(dest="command", required=True)
 
@@ -248,7 +250,7 @@ def build_parser():
     sm.add_argument("--da0", type=float, default=0.015, help="actuator offset, m")
     sm.add_argument("--rate", type=float, default=200.0, help="samples per second")
     sm.add_argument("--max-steps", type=int, default=200_000)
-    sm.add_argument("--solver", choices=("tsit5", "ros34pw2"), default="tsit5",
+    sm.add_argument("--solver", choices=SOLVERS, default="tsit5",
                     help="tsit5 (explicit, default) or ros34pw2 (Rosenbrock-W, faster at "
                          "low speed, ~60 s compile)")
     sm.add_argument("--params", type=Path, default=None, help="parameter TOML file")

@@ -88,7 +88,7 @@ class ROS34PW2(diffrax.AbstractAdaptiveSolver):
         age = jnp.where(refresh, 0, age)
         h = t1 - t0
         n = y0.shape[0]
-        # One dense inverse per step (36 x 36 for the SEL model), applied to the 4 stages.
+        # One dense inverse per step (27 x 27 for the SEL model), applied to the 4 stages.
         # jnp.linalg.solve rather than lu_factor/lu_solve: the batched LAPACK triangular
         # solve behind lu_solve/cho_solve is the kernel that deadlocked under vmap on this
         # jaxlib (shared/reference/jax_numerics.md).
