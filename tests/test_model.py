@@ -309,3 +309,43 @@ def test_generalised_forces_two_paths_agree(sel):
     q1 = m.generalised_forces(q, nu, inp, ty)
     q2 = m.generalised_forces(q, nu, inp, ty, part)
     assert float(jnp.max(jnp.abs(q1 - q2))) < 1e-10 * float(jnp.max(jnp.abs(q1)))
+
+
+def test_small_products_and_factored_kinematics(sel):
+    """The broadcast small products equal ``@``; the closed-form Rz Rx Ry equals the
+    product of the three rotations; the factored kinematics (R_main, R_rel) gives the same
+    rotations, velocities and mass matrix as the plain (R, P) form."""
+    from motovg_jax import multibody as mb
+    from motovg_jax.analysis._trim import initial_guess
+
+    rng = np.random.default_rng(3)
+    a, b, x = (jnp.asarray(rng.normal(size=s)) for s in ((4, 3, 5), (4, 5, 2), (4, 5)))
+    np.testing.assert_allclose(mb.mm(a, b), a @ b, rtol=1e-14, atol=1e-14)
+    np.testing.assert_allclose(mb.mv(a, x), jnp.einsum("bij,bj->bi", a, x), rtol=1e-14,
+                               atol=1e-14)
+    ang = jnp.asarray(rng.normal(size=3))
+    np.testing.assert_allclose(mb.rot_zxy(*ang),
+                               mb.rot_z(ang[0]) @ mb.rot_x(ang[1]) @ mb.rot_y(ang[2]),
+                               atol=1e-15)
+    m = sel
+    y = (initial_guess(m, 30.0, 0.3).at[m.index("steer_rate")].set(0.3)
+         .at[m.index("twist")].set(0.01).at[m.index("pitch_rate")].set(0.2)
+         .at[m.index("v")].set(0.5))
+    q, nu = m.full_coordinates(y), m.full_speeds(y)
+    R0, rel, P = m.kinematics_factored(q)
+    R, P2 = m.kinematics(q)
+    np.testing.assert_allclose(R, jnp.einsum("ij,bjk->bik", R0, rel), atol=1e-15)
+    np.testing.assert_allclose(P, P2, atol=1e-15)
+    v1, w1 = mb.body_velocities(m.kinematics, m.qdot, q, nu)
+    v2, w2 = mb.body_velocities(m.kinematics_factored, m.qdot, q, nu)
+    np.testing.assert_allclose(v1, v2, rtol=1e-13, atol=1e-13)
+    np.testing.assert_allclose(w1, w2, rtol=1e-13, atol=1e-13)
+    # against vee(R_dot R^T) with the full product, the textbook definition
+    Rd = jax.jvp(lambda qq: m.kinematics(qq)[0], (q,), (m.qdot(q, nu),))[1]
+    np.testing.assert_allclose(w1, mb.vee(Rd @ jnp.swapaxes(R, -1, -2)), atol=1e-13)
+    mass, inertia = m.masses_inertias()
+    M1, h1 = mb.mass_matrix_and_bias(m.kinematics, m.qdot, mass, inertia, q, nu)
+    M2, h2 = mb.mass_matrix_and_bias(m.kinematics_factored, m.qdot, mass, inertia, q, nu)
+    np.testing.assert_allclose(M1, M2, rtol=1e-13, atol=1e-12)
+    np.testing.assert_allclose(h1, h2, rtol=1e-12, atol=1e-11)
+    np.testing.assert_allclose(M1, M1.T, atol=1e-12)

@@ -22,6 +22,7 @@ to the left. The swing-arm coordinate is the paper's absolute swing-arm angle th
 import equinox as eqx
 import jax
 import jax.numpy as jnp
+import numpy as np
 
 from .. import multibody as mb
 from ..forces import rear_suspension
@@ -149,10 +150,6 @@ class SELModel(eqx.Module):
             raise ValueError(f"unknown state {name!r}; this model's states are {names}")
         return names.index(name)
 
-    def _selection(self):
-        free = [SPEEDS.index(s) for s in self.free_speeds]
-        return jnp.eye(len(SPEEDS))[:, free]  # (13, nf): nu = S nu_free
-
     # ------------------------------------------------------------ kinematics
     def nominal_coordinates(self):
         """Coordinates of the nominal geometry (all zero except the swing-arm angle)."""
@@ -160,64 +157,80 @@ class SELModel(eqx.Module):
         return q.at[COORDS.index("swingarm_angle")].set(swingarm_angle_nominal(self.params))
 
     def full_coordinates(self, y):
-        q = self.nominal_coordinates()
-        for i, name in enumerate(self.position_states):
-            q = q.at[COORDS.index(name)].set(y[i])
-        return q
+        q0 = self.nominal_coordinates()
+        pos = {name: i for i, name in enumerate(self.position_states)}
+        return jnp.stack([y[pos[c]] if c in pos else q0[j] for j, c in enumerate(COORDS)])
 
     def full_speeds(self, y):
         n0 = len(self.position_states)
-        nf = len(self.free_speeds)
-        return self._selection() @ y[n0:n0 + nf]
+        free = {name: n0 + i for i, name in enumerate(self.free_speeds)}
+        zero = jnp.zeros_like(y[0])
+        return jnp.stack([y[free[s]] if s in free else zero for s in SPEEDS])
 
     def _frames(self, q):
-        """Rotation and origin of each body frame + the points needed for forces."""
+        """Rotation and origin of each body frame + the points needed for forces.
+
+        The products are batched (one broadcast product per level of the body tree): XLA on
+        the CPU runs each product as a kernel of its own, and the vector field's cost is
+        mostly kernel launches (docs/model.md, Performance).
+        """
         p = self.params
         pts = p.points
         o = q[0:3]
-        R0 = mb.rot_z(q[3]) @ mb.rot_x(q[4]) @ mb.rot_y(q[5])
+        R0 = mb.rot_zxy(q[3], q[4], q[5])
         th0 = swingarm_angle_nominal(p)
         eps = p.geometry.caster_rad
         d = jnp.stack([-jnp.sin(eps), 0.0 * eps, jnp.cos(eps)])  # steering axis (up)
         t = jnp.stack([jnp.cos(eps), 0.0 * eps, jnp.sin(eps)])  # twist axis
         Rlean = mb.rot_x(q[6])
         Rsa = mb.rot_y(-(q[7] - th0))  # +theta rotates x towards z about p11
-        Rtw = mb.rot_axis(t, q[9])
-        Rst = mb.rot_axis(d, q[10])
-        # positions in the main-frame coordinates
-        def main(pt):
-            return o + R0 @ pt
-
+        front = mb.mm(mb.rot_axis(t, q[9]), mb.rot_axis(d, q[10]))  # twist then steer
+        spin = mb.mm(jnp.stack([Rsa, front]), mb.rot_y(jnp.stack([q[8], q[12]])))
+        # rotations relative to the main frame, in BODIES order, and of the parent frames
+        # whose pivots carry each body's points
+        eye = jnp.eye(3) + 0.0 * R0
+        rel = jnp.stack([eye, Rlean, Rsa, spin[0], front, front, spin[1]])
+        R_wheels = mb.mm(R0, spin)
         p2, p9, p11 = _p3(pts.p2), _p3(pts.p9), _p3(pts.p11)
-        front = Rtw @ Rst  # front frame relative to the main frame
         fork = q[11] * d  # slider displacement (front-frame coordinates)
-        frames = {
-            "R_main": R0,
-            "R_rider": R0 @ Rlean,
-            "R_swing": R0 @ Rsa,
-            "R_rear_wheel": R0 @ Rsa @ mb.rot_y(q[8]),
-            "R_front": R0 @ front,
-            "R_front_wheel": R0 @ front @ mb.rot_y(q[12]),
+
+        def main(pt):
+            return o + mb.mv(R0, pt)
+
+        def carried(Rp, pivot, offset=0.0):
+            return lambda pt: main(pivot + mb.mv(Rp, pt + offset - pivot))
+
+        return {
+            "R_main": R0, "R0": R0, "o": o, "rel": rel,
+            "pivots": (jnp.zeros(3) + 0.0 * o, p9, p11, p11, p2, p2, p2),
+            "offsets": (0.0, 0.0, 0.0, 0.0, 0.0, fork, fork),
+            "R_rear_wheel": R_wheels[0], "R_front_wheel": R_wheels[1],
             "main": main,
-            "swing": lambda pt: main(p11 + Rsa @ (pt - p11)),
-            "rider": lambda pt: main(p9 + Rlean @ (pt - p9)),
-            "front": lambda pt: main(p2 + front @ (pt - p2)),
-            "unsprung": lambda pt: main(p2 + front @ (pt + fork - p2)),
-        }
-        return frames
+            "swing": carried(Rsa, p11),
+            "rider": carried(Rlean, p9),
+            "front": carried(front, p2),
+            "unsprung": carried(front, p2, fork),
+        }  # fmt: skip
 
     def kinematics(self, q):
         """Body rotations (7, 3, 3) and centre-of-mass positions (7, 3), inertial frame."""
+        R0, rel, P = self.kinematics_factored(q)
+        return mb.mm(R0, rel), P
+
+    def kinematics_factored(self, q):
+        """``(R_main (3, 3), R_rel (7, 3, 3), P (7, 3))``: the body rotations as the main
+        frame's times each body's relative to it (the engine's cheaper form, see
+        :mod:`motovg_jax.multibody`), and the centre-of-mass positions."""
         f = self._frames(q)
         pts = self.params.points
-        com = {b: _p3(getattr(pts, BODY_COM_POINT[b])) for b in BODIES}
-        R = jnp.stack([f["R_main"], f["R_rider"], f["R_swing"], f["R_rear_wheel"],
-                       f["R_front"], f["R_front"], f["R_front_wheel"]])
-        P = jnp.stack([f["main"](com["main_frame"]), f["rider"](com["rider_upper"]),
-                       f["swing"](com["swing_arm"]), f["swing"](com["rear_wheel"]),
-                       f["front"](com["front_frame"]), f["unsprung"](com["front_unsprung"]),
-                       f["unsprung"](com["front_wheel"])])  # fmt: skip
-        return R, P
+        com = jnp.stack([_p3(getattr(pts, BODY_COM_POINT[b])) for b in BODIES])
+        pivot = jnp.stack(f["pivots"])
+        off = jnp.stack([o + jnp.zeros(3) for o in f["offsets"]])
+        # parent-frame rotation carrying each body's centre of mass (the wheels' centres
+        # are their spin axes' points, unaffected by spin)
+        Rp = f["rel"][jnp.array([0, 1, 2, 2, 4, 4, 4])]
+        local = pivot + mb.mv(Rp, com + off - pivot)
+        return f["R0"], f["rel"], f["o"][None, :] + mb.mv(f["R0"], local)
 
     def qdot(self, q, nu):
         """Coordinate rates from speeds (yaw-frame velocities u, v -> x_dot, y_dot)."""
@@ -279,7 +292,7 @@ class SELModel(eqx.Module):
         p = self.params
         qd = self.qdot(q, nu)
         geo, dgeo = jax.jvp(lambda qq: self.wheel_geometry(qq, road_h), (q,), (qd,))
-        _, w_all = mb.body_velocities(self.kinematics, self.qdot, q, nu)
+        _, w_all = mb.body_velocities(self.kinematics_factored, self.qdot, q, nu)
         out = {}
         for k, (which, tyre, b) in enumerate((("rear", p.rear_tyre, 3),
                                               ("front", p.front_tyre, 6))):
@@ -353,7 +366,7 @@ class SELModel(eqx.Module):
         they are assembled from the partial velocities; without, by virtual power."""
         p = self.params
         m, _ = self.masses_inertias()
-        R, P = self.kinematics(q)
+        R0, _, P = self.kinematics_factored(q)
         g = jnp.array([0.0, 0.0, -1.0]) * p.gravity_m_s2
         pf = [(i, P[i], m[i] * g) for i in range(len(BODIES))]
         bm = []
@@ -365,7 +378,7 @@ class SELModel(eqx.Module):
             fa = -qdyn * a.drag_area_m2 * fwd + qdyn * a.lift_area_m2 * jnp.array([0.0, 0, 1])
             pf.append((0, p1, fa))
             # pitching moment, nose-up positive: about -y of the main frame
-            bm.append((0, -qdyn * a.pitch_area_m3 * R[0][:, 1]))
+            bm.append((0, -qdyn * a.pitch_area_m3 * R0[:, 1]))
         if tyres is not None:
             for w in ("rear", "front"):
                 t = tyres[w]
@@ -395,10 +408,9 @@ class SELModel(eqx.Module):
         y = jnp.asarray(y)
         q = self.full_coordinates(y)
         nu = self.full_speeds(y)
-        S = self._selection()
         m, inertia = self.masses_inertias()
-        M, h, partials = mb.mass_matrix_and_bias(self.kinematics, self.qdot, m, inertia, q, nu,
-                                                 return_partials=True)
+        M, h, partials = mb.mass_matrix_and_bias(self.kinematics_factored, self.qdot, m, inertia,
+                                                 q, nu, return_partials=True)
         n0, nf = len(self.position_states), len(self.free_speeds)
         tyres = None
         extra = []
@@ -416,7 +428,8 @@ class SELModel(eqx.Module):
                 dlag += [(tw["Fy_ss"] - tw["Fy"]) * rate, (tw["Mz_ss"] - tw["Mz"]) * rate]
             extra = [jnp.stack(dlag), speeds]
         Q = self.generalised_forces(q, nu, inputs, tyres, partials)
-        nud = jnp.linalg.solve(S.T @ M @ S, S.T @ (Q - h))
+        free = np.array([SPEEDS.index(s) for s in self.free_speeds])
+        nud = jnp.linalg.solve(M[free[:, None], free[None, :]], (Q - h)[free])
         qd = self.qdot(q, nu)
         pos_d = jnp.stack([qd[COORDS.index(c)] for c in self.position_states])
         return jnp.concatenate([pos_d, nud] + extra)

@@ -5,6 +5,11 @@ A model supplies
 - ``kinematics(q) -> (R, p)``: the rotation matrices ``R`` (nb, 3, 3) and centre-of-mass
   positions ``p`` (nb, 3) of its ``nb`` bodies in the inertial frame, as a pure function of
   the generalised coordinates ``q`` (n,);
+  A model may instead return ``(R_base, R_rel, p)``: a rotation (3, 3) common to all
+  bodies (the main frame's) and each body's rotation relative to it (nb, 3, 3), with
+  ``R = R_base @ R_rel``. The result is the same; the angular velocities are then formed
+  as ``w_base + R_base vee(R_rel_dot R_rel^T)``, which under ``jacfwd`` costs about a
+  third less than differentiating the products ``R_base @ R_rel``;
 - ``qdot(q, nu) -> q_dot``: the map from generalised speeds ``nu`` (n,) to coordinate rates
   (linear in ``nu``; it lets a model use yaw-frame velocities as speeds);
 - masses (nb,) and body-frame inertia tensors (nb, 3, 3) about the centres of mass.
@@ -24,29 +29,68 @@ import jax
 import jax.numpy as jnp
 
 
+def mm(a, b):
+    """Product of small matrices, batched over leading axes: ``a @ b`` written as a
+    broadcast multiply and a sum. XLA on the CPU runs every ``dot`` as a kernel of its own
+    (about 0.1-0.2 us of launch overhead each, more than the arithmetic of a 3 x 3
+    product), while a multiply and sum fuses with its neighbours; the vector field spends
+    most of its time in such launches (docs/model.md, Performance)."""
+    lead = jnp.broadcast_shapes(a.shape[:-2], b.shape[:-2])
+    a = jnp.broadcast_to(a, lead + a.shape[-2:])
+    b = jnp.broadcast_to(b, lead + b.shape[-2:])
+    return jnp.sum(a[..., :, :, None] * b[..., None, :, :], axis=-2)
+
+
+def mv(a, x):
+    """Small matrix times vector, batched over leading axes (see :func:`mm`)."""
+    lead = jnp.broadcast_shapes(a.shape[:-2], x.shape[:-1])
+    a = jnp.broadcast_to(a, lead + a.shape[-2:])
+    x = jnp.broadcast_to(x, lead + x.shape[-1:])
+    return jnp.sum(a * x[..., None, :], axis=-1)
+
+
+def _mat3(rows):
+    """3 x 3 matrix from nested lists of equal-shape arrays, batched over their shape."""
+    return jnp.stack([jnp.stack(r, axis=-1) for r in rows], axis=-2)
+
+
 def rot_x(a):
+    """Rotation by ``a`` about x; ``a`` of any shape gives (..., 3, 3)."""
     c, s = jnp.cos(a), jnp.sin(a)
     o, z = jnp.ones_like(a), jnp.zeros_like(a)
-    return jnp.stack([jnp.stack([o, z, z]), jnp.stack([z, c, -s]), jnp.stack([z, s, c])])
+    return _mat3([[o, z, z], [z, c, -s], [z, s, c]])
 
 
 def rot_y(a):
+    """Rotation by ``a`` about y; ``a`` of any shape gives (..., 3, 3)."""
     c, s = jnp.cos(a), jnp.sin(a)
     o, z = jnp.ones_like(a), jnp.zeros_like(a)
-    return jnp.stack([jnp.stack([c, z, s]), jnp.stack([z, o, z]), jnp.stack([-s, z, c])])
+    return _mat3([[c, z, s], [z, o, z], [-s, z, c]])
 
 
 def rot_z(a):
+    """Rotation by ``a`` about z; ``a`` of any shape gives (..., 3, 3)."""
     c, s = jnp.cos(a), jnp.sin(a)
     o, z = jnp.ones_like(a), jnp.zeros_like(a)
-    return jnp.stack([jnp.stack([c, -s, z]), jnp.stack([s, c, z]), jnp.stack([z, z, o])])
+    return _mat3([[c, -s, z], [s, c, z], [z, z, o]])
+
+
+def rot_zxy(yaw, roll, pitch):
+    """``rot_z(yaw) @ rot_x(roll) @ rot_y(pitch)`` multiplied out (one elementwise kernel
+    instead of two products; equality tested)."""
+    cz, sz = jnp.cos(yaw), jnp.sin(yaw)
+    cx, sx = jnp.cos(roll), jnp.sin(roll)
+    cy, sy = jnp.cos(pitch), jnp.sin(pitch)
+    return _mat3([[cz * cy - sz * sx * sy, -sz * cx, cz * sy + sz * sx * cy],
+                  [sz * cy + cz * sx * sy, cz * cx, sz * sy - cz * sx * cy],
+                  [-cx * sy, sx, cx * cy]])
 
 
 def rot_axis(axis, a):
     """Rotation by angle ``a`` about the unit vector ``axis`` (Rodrigues)."""
     kx, ky, kz = axis[0], axis[1], axis[2]
     K = jnp.array([[0.0, -kz, ky], [kz, 0.0, -kx], [-ky, kx, 0.0]]) * jnp.ones_like(a)
-    return jnp.eye(3) + jnp.sin(a) * K + (1.0 - jnp.cos(a)) * (K @ K)
+    return jnp.eye(3) + jnp.sin(a) * K + (1.0 - jnp.cos(a)) * mm(K, K)
 
 
 def vee(S):
@@ -57,12 +101,29 @@ def vee(S):
     )
 
 
+def rotations_positions(kin):
+    """``(R, p)`` from a kinematics result, ``(R, p)`` or ``(R_base, R_rel, p)``."""
+    if len(kin) == 3:
+        return mm(kin[0], kin[1]), kin[2]
+    return kin
+
+
+def _angular_velocity(R, Rd):
+    """vee(Rd R^T), batched. Rd R^T is skew-symmetric for a rotation R, so only its
+    entries (2, 1), (0, 2), (1, 0) are formed (a third of the full product)."""
+    return jnp.sum(Rd[..., (2, 0, 1), :] * R[..., (1, 2, 0), :], axis=-1)
+
+
 def body_velocities(kinematics, qdot, q, nu):
     """Centre-of-mass velocities (nb, 3) and angular velocities (nb, 3), inertial frame."""
     qd = qdot(q, nu)
-    (R, _), (Rd, pd) = jax.jvp(kinematics, (q,), (qd,))
-    omega = vee(Rd @ jnp.swapaxes(R, -1, -2))
-    return pd, omega
+    kin, dkin = jax.jvp(kinematics, (q,), (qd,))
+    if len(kin) == 3:  # R = R_base R_rel: w = w_base + R_base vee(R_rel_dot R_rel^T)
+        w_rel = mv(kin[0], _angular_velocity(kin[1], dkin[1]))
+        omega = _angular_velocity(kin[0], dkin[0])[None, :] + w_rel
+    else:
+        omega = _angular_velocity(kin[0], dkin[0])
+    return dkin[-1], omega
 
 
 def mass_matrix_and_bias(kinematics, qdot, masses, inertias, q, nu, return_partials=False):
@@ -78,12 +139,15 @@ def mass_matrix_and_bias(kinematics, qdot, masses, inertias, q, nu, return_parti
     Jv, Jw = jax.jacfwd(vel, argnums=1)(q, nu)  # (nb, 3, n): partial velocities
     qd = qdot(q, nu)
     _, (av, aw) = jax.jvp(lambda q_: vel(q_, nu), (q,), (qd,))  # accelerations at nu_dot = 0
-    R, _ = kinematics(q)
-    Iw = R @ inertias @ jnp.swapaxes(R, -1, -2)  # world-frame inertia tensors
-    M = jnp.einsum("bin,b,bim->nm", Jv, masses, Jv) + jnp.einsum("bin,bij,bjm->nm", Jw, Iw, Jw)
-    Iww = jnp.einsum("bij,bj->bi", Iw, w)
-    gyro = jnp.einsum("bij,bj->bi", Iw, aw) + jnp.cross(w, Iww)
-    h = jnp.einsum("bin,b,bi->n", Jv, masses, av) + jnp.einsum("bin,bi->n", Jw, gyro)
+    R, _ = rotations_positions(kinematics(q))
+    Iw = mm(mm(R, inertias), jnp.swapaxes(R, -1, -2))  # world-frame inertia tensors
+    # M = sum_b Jv_b^T m_b Jv_b + Jw_b^T I_b Jw_b as one (n, 6 nb) x (6 nb, n) product
+    nb, n = Jv.shape[0], Jv.shape[-1]
+    J = jnp.concatenate([Jv, Jw], axis=1).reshape(6 * nb, n)
+    MJ = jnp.concatenate([masses[:, None, None] * Jv, mm(Iw, Jw)], axis=1).reshape(6 * nb, n)
+    M = J.T @ MJ
+    gyro = mv(Iw, aw) + jnp.cross(w, mv(Iw, w))
+    h = jnp.concatenate([masses[:, None] * av, gyro], axis=1).reshape(6 * nb) @ J
     if return_partials:
         return M, h, (Jv, Jw)
     return M, h
@@ -99,22 +163,25 @@ def generalised_forces_from_partials(partials, com, point_forces, body_moments, 
     ``qdot_map``: the (n_q, n) matrix W of q_dot = W nu.
     """
     Jv, Jw = partials
-    nb = Jv.shape[0]
-    F = jnp.zeros((nb, 3))
-    Mo = jnp.zeros((nb, 3))
+    nb, n = Jv.shape[0], Jv.shape[-1]
+    F = [[] for _ in range(nb)]
+    Mo = [[] for _ in range(nb)]
     for b, x, f in point_forces:
-        F = F.at[b].add(f)
-        Mo = Mo.at[b].add(jnp.cross(x - com[b], f))
+        F[b].append(f)
+        Mo[b].append(jnp.cross(x - com[b], f))
     for b, m in body_moments:
-        Mo = Mo.at[b].add(m)
-    return (jnp.einsum("bin,bi->n", Jv, F) + jnp.einsum("bin,bi->n", Jw, Mo)
-            + qdot_map.T @ coord_forces)
+        Mo[b].append(m)
+    zero = jnp.zeros(3)
+    F = jnp.stack([sum(fs[1:], fs[0]) if fs else zero for fs in F])
+    Mo = jnp.stack([sum(ms[1:], ms[0]) if ms else zero for ms in Mo])
+    J = jnp.concatenate([Jv, Jw], axis=1).reshape(6 * nb, n)
+    return jnp.concatenate([F, Mo], axis=1).reshape(6 * nb) @ J + coord_forces @ qdot_map
 
 
 def kinetic_energy(kinematics, qdot, masses, inertias, q, nu):
     v, w = body_velocities(kinematics, qdot, q, nu)
-    R, _ = kinematics(q)
-    Iw = R @ inertias @ jnp.swapaxes(R, -1, -2)
+    R, _ = rotations_positions(kinematics(q))
+    Iw = mm(mm(R, inertias), jnp.swapaxes(R, -1, -2))
     return 0.5 * jnp.sum(masses * jnp.sum(v * v, -1)) + 0.5 * jnp.sum(
         jnp.einsum("bi,bij,bj->b", w, Iw, w)
     )
@@ -123,8 +190,8 @@ def kinetic_energy(kinematics, qdot, masses, inertias, q, nu):
 def momenta(kinematics, qdot, masses, inertias, q, nu):
     """Total linear momentum and angular momentum about the inertial origin."""
     v, w = body_velocities(kinematics, qdot, q, nu)
-    R, p = kinematics(q)
-    Iw = R @ inertias @ jnp.swapaxes(R, -1, -2)
+    R, p = rotations_positions(kinematics(q))
+    Iw = mm(mm(R, inertias), jnp.swapaxes(R, -1, -2))
     lin = jnp.sum(masses[:, None] * v, 0)
     ang = jnp.sum(jnp.cross(p, masses[:, None] * v) + jnp.einsum("bij,bj->bi", Iw, w), 0)
     return lin, ang
@@ -139,7 +206,7 @@ def generalised_forces(kinematics, qdot, q, nu, point_forces, body_moments, coor
         coord_forces: (n_q,) generalised forces acting directly on the coordinate rates
             (joint springs/dampers/torques), power ``coord_forces . q_dot``.
     """
-    _, p = kinematics(q)
+    _, p = rotations_positions(kinematics(q))
 
     def power(nu_):
         v, w = body_velocities(kinematics, qdot, q, nu_)
