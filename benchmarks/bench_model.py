@@ -1,13 +1,14 @@
-"""Benchmark of the SEL model (issue 3): vector-field evaluation, compile times, a 5 s
-simulation with diffrax (Tsit5 and the Rosenbrock-W ROS34PW2), and the same simulation with
-scipy.integrate.solve_ivp (LSODA and Radau) calling the same jitted vector field, measured
-in the same process; every solver's error against a tight Tsit5 reference (rtol 1e-11).
+"""Benchmark of the SEL model (issue 3): vector-field evaluation (one jitted call from
+Python; inside a compiled 1000-evaluation loop, alone and per state of a vmapped batch of
+16), compile times, a 5 s simulation with diffrax (Tsit5 and the Rosenbrock-W ROS34PW2),
+and the same simulation with scipy.integrate.solve_ivp (LSODA and Radau) calling the same
+jitted vector field, measured in the same process; every solver's error against a tight Tsit5 reference (rtol 1e-11).
 
 Usage: python benchmarks/bench_model.py [--speeds 75 5] [--json out.json]
 Workload at each speed: straight running from the exact trim with a 5 mm upward offset of
 the main frame (in-plane transient: bounce, pitch, wheel hop; the lateral states stay at
 zero by symmetry). Tolerances rtol 1e-6, atol 1e-8 for every solver. Times: medians of
-warm runs (10 for diffrax, 5 for scipy after one untimed run that compiles the field for
+warm runs (10 for diffrax, 9 for scipy after one untimed run that compiles the field for
 the argument types scipy passes). The error is the
 largest over states of max_t |y - y_ref| / (max_t |y_ref| + 1e-6) at the 501 save times.
 """
@@ -67,6 +68,15 @@ def main():
             res["vector_field_compile_s"] = time.perf_counter() - t0
             vf(0.0, y0, inputs).block_until_ready()
             res["vector_field_eval_ms"] = 1e3 * median_time(lambda: vf(0.0, y0, inputs), 200)
+            # the cost inside a compiled loop (what a diffrax solver pays per evaluation),
+            # alone and per state of a vmapped batch of 16
+            for batch in (1, 16):
+                loop = jax.jit(lambda y: jax.lax.fori_loop(0, 1000, lambda i, y: y + 1e-9 * (
+                    jax.vmap(lambda yy: model.vector_field(0.0, yy, inputs))(y)), y))
+                yb = jnp.tile(y0, (batch, 1))
+                loop(yb).block_until_ready()
+                res[f"vector_field_in_loop_us_per_state_batch{batch}"] = 1e3 * median_time(
+                    lambda yb=yb, loop=loop: loop(yb), 5) / batch
         ref = np.asarray(sims["reference"](y0, inputs).ys)
         scale = np.abs(ref).max(axis=0) + 1e-6
 
@@ -92,7 +102,7 @@ def main():
             solve_ivp(f_np, (0.0, T), np.asarray(y0), method=method, rtol=1e-6, atol=1e-8,
                       t_eval=np.asarray(ts))
             runs = []
-            for _ in range(5):
+            for _ in range(9):
                 t0 = time.perf_counter()
                 out = solve_ivp(f_np, (0.0, T), np.asarray(y0), method=method, rtol=1e-6,
                                 atol=1e-8, t_eval=np.asarray(ts))

@@ -274,37 +274,39 @@ class SELModel(eqx.Module):
         f = self._frames(q)
         pts = self.params.points
         p = self.params
-        out = {}
-        for k, (which, tyre, centre, R) in enumerate((
-            ("rear", p.rear_tyre, f["swing"](_p3(pts.p7)), f["R_rear_wheel"]),
-            ("front", p.front_tyre, f["unsprung"](_p3(pts.p6)), f["R_front_wheel"]),
-        )):
-            axle = R[:, 1]
-            geo = torus_contact(centre, axle, tyre.rim_radius_m, tyre.crown_radius_m, road_h[k])
-            out[which] = {"centre": centre, "axle": axle, **geo}
-        return out
+        centre = jnp.stack([f["swing"](_p3(pts.p7)), f["unsprung"](_p3(pts.p6))])
+        axle = jnp.stack([f["R_rear_wheel"][:, 1], f["R_front_wheel"][:, 1]])
+        radii = jnp.stack([jnp.stack([t.rim_radius_m, t.crown_radius_m])
+                           for t in (p.rear_tyre, p.front_tyre)])
+        geo = jax.vmap(torus_contact)(centre, axle, radii[:, 0], radii[:, 1],
+                                      jnp.asarray(road_h) + jnp.zeros(2))
+        return {which: {"centre": centre[k], "axle": axle[k],
+                        **jax.tree.map(lambda x, k=k: x[k], geo)}
+                for k, which in enumerate(("rear", "front"))}
 
     def tyre_forces(self, q, nu, lag, road_h, road_slope):
         """Per-wheel contact quantities and the forces applied at the contact points.
 
         ``road_h``: road height under each wheel (2,), m; ``road_slope``: dh/ds (2,).
+        Both wheels go through one vmapped evaluation (stacked tyre parameters): half the
+        XLA kernels of two separate ones.
         """
         p = self.params
         qd = self.qdot(q, nu)
         geo, dgeo = jax.jvp(lambda qq: self.wheel_geometry(qq, road_h), (q,), (qd,))
         _, w_all = mb.body_velocities(self.kinematics_factored, self.qdot, q, nu)
-        out = {}
-        for k, (which, tyre, b) in enumerate((("rear", p.rear_tyre, 3),
-                                              ("front", p.front_tyre, 6))):
-            g, dg = geo[which], dgeo[which]
+
+        def stack(a, b):
+            return jax.tree.map(lambda x, y: jnp.stack([x, y]), a, b)
+
+        def wheel(tyre, g, dg, w, lag2, slope):
             vc = dg["centre"]
             speed = jnp.dot(vc, g["e_long"])
             vref = jnp.sqrt(speed * speed + 1e-4)  # smooth |V|, 0.01 m/s floor
-            pen_rate = dg["penetration"] + road_slope[k] * speed
+            pen_rate = dg["penetration"] + slope * speed
             damp = tyre.radial_damping_Ns_per_m * (1.0 if self.dissipation else 0.0)
             fz = normal_force(eqx.tree_at(lambda t: t.radial_damping_Ns_per_m, tyre, damp),
                               g["penetration"], pen_rate)
-            w = w_all[b]
             vp = vc + jnp.cross(w, g["arm"])  # wheel material point at the contact
             kappa = -jnp.dot(vp, g["e_long"]) / vref
             alpha = -jnp.arctan(jnp.dot(vp, g["e_lat"]) / vref)
@@ -317,8 +319,8 @@ class SELModel(eqx.Module):
                 fx = lt.c_kappa * fz * kappa
                 fy_ss = lt.c_alpha_per_rad * fz * alpha
                 mz_ss = 0.0 * fz
-                sigma = lt.sigma_m
-            fy, mz = lag[2 * k], lag[2 * k + 1]
+                sigma = lt.sigma_m + 0.0 * fz
+            fy, mz = lag2[0], lag2[1]
             force = fx * g["e_long"] + fy * g["e_lat"] + fz * g["normal"]
             moment = mz * g["normal"]
             if self.rolling_resistance:
@@ -326,13 +328,20 @@ class SELModel(eqx.Module):
                 rr = rolling_resistance_coefficient(tyre, speed) * fz * jnp.sqrt(
                     jnp.sum(g["arm"] ** 2)) * speed / vref
                 moment = moment - rr * g["axle"]
-            out[which] = {
-                "body": b, "point": g["point"], "force": force, "moment": moment,
+            return {
+                "point": g["point"], "force": force, "moment": moment,
                 "Fz": fz, "Fx": fx, "Fy": fy, "Mz": mz, "Fy_ss": fy_ss, "Mz_ss": mz_ss,
                 "kappa": kappa, "alpha": alpha, "camber": gamma, "sigma": sigma,
                 "speed": speed, "vref": vref, "penetration": g["penetration"],
             }  # fmt: skip
-        return out
+
+        both = jax.vmap(wheel)(stack(p.rear_tyre, p.front_tyre),
+                               stack(geo["rear"], geo["front"]),
+                               stack(dgeo["rear"], dgeo["front"]),
+                               jnp.stack([w_all[3], w_all[6]]), jnp.reshape(lag, (2, 2)),
+                               jnp.asarray(road_slope) + jnp.zeros(2))
+        return {which: {"body": b, **jax.tree.map(lambda x, k=k: x[k], both)}
+                for k, (which, b) in enumerate((("rear", 3), ("front", 6)))}
 
     def coordinate_forces(self, q, nu, inputs):
         """Joint springs, dampers, suspension moment (eq 7) and input torques, per coord."""
@@ -368,8 +377,7 @@ class SELModel(eqx.Module):
         m, _ = self.masses_inertias()
         R0, _, P = self.kinematics_factored(q)
         g = jnp.array([0.0, 0.0, -1.0]) * p.gravity_m_s2
-        pf = [(i, P[i], m[i] * g) for i in range(len(BODIES))]
-        bm = []
+        pf, bm = [], []
         if self.aero:
             a = p.aero
             qdyn = 0.5 * a.air_density_kg_m3 * nu[0] ** 2
@@ -387,7 +395,9 @@ class SELModel(eqx.Module):
         Qc = self.coordinate_forces(q, nu, inputs)
         if partials is not None:
             W = jax.jacfwd(self.qdot, argnums=1)(q, nu)
-            return mb.generalised_forces_from_partials(partials, P, pf, bm, Qc, W)
+            return mb.generalised_forces_from_partials(partials, P, pf, bm, Qc, W,
+                                                       com_forces=m[:, None] * g[None, :])
+        pf = [(i, P[i], m[i] * g) for i in range(len(BODIES))] + pf
         return mb.generalised_forces(self.kinematics, self.qdot, q, nu, pf, bm, Qc)
 
     # ------------------------------------------------------------ vector field

@@ -30,15 +30,17 @@ import jax.numpy as jnp
 
 
 def mm(a, b):
-    """Product of small matrices, batched over leading axes: ``a @ b`` written as a
-    broadcast multiply and a sum. XLA on the CPU runs every ``dot`` as a kernel of its own
-    (about 0.1-0.2 us of launch overhead each, more than the arithmetic of a 3 x 3
-    product), while a multiply and sum fuses with its neighbours; the vector field spends
-    most of its time in such launches (docs/model.md, Performance)."""
+    """Product of small matrices, batched over leading axes (broadcast explicitly, as the
+    tests run with ``jax_numpy_rank_promotion='raise'``).
+
+    Measured alternative (docs/model.md, Performance): a broadcast multiply and sum instead
+    of XLA ``dot`` kernels made one vector-field evaluation 1.5x faster (28 vs 43 us in a
+    compiled loop) but its Jacobian 1.8x slower (1.5 vs 0.83 ms) and vmapped batches 1.6x
+    slower per state, so ``dot`` is kept."""
     lead = jnp.broadcast_shapes(a.shape[:-2], b.shape[:-2])
     a = jnp.broadcast_to(a, lead + a.shape[-2:])
     b = jnp.broadcast_to(b, lead + b.shape[-2:])
-    return jnp.sum(a[..., :, :, None] * b[..., None, :, :], axis=-2)
+    return jnp.matmul(a, b)
 
 
 def mv(a, x):
@@ -46,7 +48,7 @@ def mv(a, x):
     lead = jnp.broadcast_shapes(a.shape[:-2], x.shape[:-1])
     a = jnp.broadcast_to(a, lead + a.shape[-2:])
     x = jnp.broadcast_to(x, lead + x.shape[-1:])
-    return jnp.sum(a * x[..., None, :], axis=-1)
+    return jnp.matmul(a, x[..., None])[..., 0]
 
 
 def _mat3(rows):
@@ -154,13 +156,14 @@ def mass_matrix_and_bias(kinematics, qdot, masses, inertias, q, nu, return_parti
 
 
 def generalised_forces_from_partials(partials, com, point_forces, body_moments, coord_forces,
-                                     qdot_map):
+                                     qdot_map, com_forces=None):
     """Generalised active forces ``Q = sum_b Jv_b^T F_b + Jw_b^T M_b + W^T Q_c`` from the
     partial velocities, with each body's applied forces reduced to a resultant at its
     centre of mass (``F_b``) and a moment about it (``M_b``). Same result as
     :func:`generalised_forces` (tested), without a reverse-mode pass.
 
-    ``qdot_map``: the (n_q, n) matrix W of q_dot = W nu.
+    ``qdot_map``: the (n_q, n) matrix W of q_dot = W nu. ``com_forces``: optional (nb, 3)
+    forces acting at the centres of mass (gravity), which need no moment arm.
     """
     Jv, Jw = partials
     nb, n = Jv.shape[0], Jv.shape[-1]
@@ -173,6 +176,8 @@ def generalised_forces_from_partials(partials, com, point_forces, body_moments, 
         Mo[b].append(m)
     zero = jnp.zeros(3)
     F = jnp.stack([sum(fs[1:], fs[0]) if fs else zero for fs in F])
+    if com_forces is not None:
+        F = F + com_forces
     Mo = jnp.stack([sum(ms[1:], ms[0]) if ms else zero for ms in Mo])
     J = jnp.concatenate([Jv, Jw], axis=1).reshape(6 * nb, n)
     return jnp.concatenate([F, Mo], axis=1).reshape(6 * nb) @ J + coord_forces @ qdot_map
