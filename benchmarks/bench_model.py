@@ -2,7 +2,8 @@
 Python; inside a compiled 1000-evaluation loop, alone and per state of a vmapped batch of
 16), compile times, a 5 s simulation with diffrax (Tsit5 and the Rosenbrock-W ROS34PW2),
 and the same simulation with scipy.integrate.solve_ivp (LSODA and Radau) calling the same
-jitted vector field, measured in the same process; every solver's error against a tight Tsit5 reference (rtol 1e-11).
+jitted vector field, measured in the same process; every solver's error against a tight
+Tsit5 reference (rtol 1e-11).
 
 Usage: python benchmarks/bench_model.py [--speeds 75 5] [--json out.json]
 Workload at each speed: straight running from the exact trim with a 5 mm upward offset of
