@@ -170,9 +170,8 @@ class SELModel(eqx.Module):
     def _frames(self, q):
         """Rotation and origin of each body frame + the points needed for forces.
 
-        The products are batched (one broadcast product per level of the body tree): XLA on
-        the CPU runs each product as a kernel of its own, and the vector field's cost is
-        mostly kernel launches (docs/model.md, Performance).
+        The products are batched, one per level of the body tree: XLA on the CPU runs each
+        product as a kernel of its own (docs/model.md, "A cheaper vector field").
         """
         p = self.params
         pts = p.points
@@ -201,7 +200,7 @@ class SELModel(eqx.Module):
             return lambda pt: main(pivot + mb.mv(Rp, pt + offset - pivot))
 
         return {
-            "R_main": R0, "R0": R0, "o": o, "rel": rel,
+            "R0": R0, "o": o, "rel": rel,
             "pivots": (jnp.zeros(3) + 0.0 * o, p9, p11, p11, p2, p2, p2),
             "offsets": (0.0, 0.0, 0.0, 0.0, 0.0, fork, fork),
             "R_rear_wheel": R_wheels[0], "R_front_wheel": R_wheels[1],
@@ -225,7 +224,7 @@ class SELModel(eqx.Module):
         pts = self.params.points
         com = jnp.stack([_p3(getattr(pts, BODY_COM_POINT[b])) for b in BODIES])
         pivot = jnp.stack(f["pivots"])
-        off = jnp.stack([o + jnp.zeros(3) for o in f["offsets"]])
+        off = jnp.stack([x + jnp.zeros(3) for x in f["offsets"]])
         # parent-frame rotation carrying each body's centre of mass (the wheels' centres
         # are their spin axes' points, unaffected by spin)
         Rp = f["rel"][jnp.array([0, 1, 2, 2, 4, 4, 4])]
@@ -288,8 +287,8 @@ class SELModel(eqx.Module):
         """Per-wheel contact quantities and the forces applied at the contact points.
 
         ``road_h``: road height under each wheel (2,), m; ``road_slope``: dh/ds (2,).
-        Both wheels go through one vmapped evaluation (stacked tyre parameters): half the
-        XLA kernels of two separate ones.
+        Both wheels go through one vmapped evaluation (stacked tyre parameters) instead of
+        two.
         """
         p = self.params
         qd = self.qdot(q, nu)

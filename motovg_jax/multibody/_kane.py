@@ -7,9 +7,9 @@ A model supplies
   the generalised coordinates ``q`` (n,);
   A model may instead return ``(R_base, R_rel, p)``: a rotation (3, 3) common to all
   bodies (the main frame's) and each body's rotation relative to it (nb, 3, 3), with
-  ``R = R_base @ R_rel``. The result is the same; the angular velocities are then formed
-  as ``w_base + R_base vee(R_rel_dot R_rel^T)``, which under ``jacfwd`` costs about a
-  third less than differentiating the products ``R_base @ R_rel``;
+  ``R = R_base @ R_rel``. The result is the same (tested); the angular velocities are then
+  formed as ``w_base + R_base vee(R_rel_dot R_rel^T)`` without differentiating the products
+  ``R_base @ R_rel`` (in session 7 the time difference was within the measurement noise);
 - ``qdot(q, nu) -> q_dot``: the map from generalised speeds ``nu`` (n,) to coordinate rates
   (linear in ``nu``; it lets a model use yaw-frame velocities as speeds);
 - masses (nb,) and body-frame inertia tensors (nb, 3, 3) about the centres of mass.
@@ -35,7 +35,7 @@ def mm(a, b):
 
     Measured alternative (docs/model.md, Performance): a broadcast multiply and sum instead
     of XLA ``dot`` kernels made one vector-field evaluation 1.5x faster (28 vs 43 us in a
-    compiled loop) but its Jacobian 1.8x slower (1.5 vs 0.83 ms) and vmapped batches 1.6x
+    compiled loop) but its Jacobian 1.7x slower (1.5 vs 0.89 ms) and vmapped batches 1.6x
     slower per state, so ``dot`` is kept."""
     lead = jnp.broadcast_shapes(a.shape[:-2], b.shape[:-2])
     a = jnp.broadcast_to(a, lead + a.shape[-2:])
@@ -116,6 +116,11 @@ def _angular_velocity(R, Rd):
     return jnp.sum(Rd[..., (2, 0, 1), :] * R[..., (1, 2, 0), :], axis=-1)
 
 
+def world_inertias(R, inertias):
+    """Inertia tensors in the inertial frame, ``R I R^T`` (nb, 3, 3)."""
+    return mm(mm(R, inertias), jnp.swapaxes(R, -1, -2))
+
+
 def body_velocities(kinematics, qdot, q, nu):
     """Centre-of-mass velocities (nb, 3) and angular velocities (nb, 3), inertial frame."""
     qd = qdot(q, nu)
@@ -142,7 +147,7 @@ def mass_matrix_and_bias(kinematics, qdot, masses, inertias, q, nu, return_parti
     qd = qdot(q, nu)
     _, (av, aw) = jax.jvp(lambda q_: vel(q_, nu), (q,), (qd,))  # accelerations at nu_dot = 0
     R, _ = rotations_positions(kinematics(q))
-    Iw = mm(mm(R, inertias), jnp.swapaxes(R, -1, -2))  # world-frame inertia tensors
+    Iw = world_inertias(R, inertias)
     # M = sum_b Jv_b^T m_b Jv_b + Jw_b^T I_b Jw_b as one (n, 6 nb) x (6 nb, n) product
     nb, n = Jv.shape[0], Jv.shape[-1]
     J = jnp.concatenate([Jv, Jw], axis=1).reshape(6 * nb, n)
@@ -186,7 +191,7 @@ def generalised_forces_from_partials(partials, com, point_forces, body_moments, 
 def kinetic_energy(kinematics, qdot, masses, inertias, q, nu):
     v, w = body_velocities(kinematics, qdot, q, nu)
     R, _ = rotations_positions(kinematics(q))
-    Iw = mm(mm(R, inertias), jnp.swapaxes(R, -1, -2))
+    Iw = world_inertias(R, inertias)
     return 0.5 * jnp.sum(masses * jnp.sum(v * v, -1)) + 0.5 * jnp.sum(
         jnp.einsum("bi,bij,bj->b", w, Iw, w)
     )
@@ -196,7 +201,7 @@ def momenta(kinematics, qdot, masses, inertias, q, nu):
     """Total linear momentum and angular momentum about the inertial origin."""
     v, w = body_velocities(kinematics, qdot, q, nu)
     R, p = rotations_positions(kinematics(q))
-    Iw = mm(mm(R, inertias), jnp.swapaxes(R, -1, -2))
+    Iw = world_inertias(R, inertias)
     lin = jnp.sum(masses[:, None] * v, 0)
     ang = jnp.sum(jnp.cross(p, masses[:, None] * v) + jnp.einsum("bij,bj->bi", Iw, w), 0)
     return lin, ang
