@@ -1,14 +1,16 @@
 """Benchmark of the SEL model (issue 3): vector-field evaluation (one jitted call from
 Python; inside a compiled 1000-evaluation loop, alone and per state of a vmapped batch of
-16), compile times, a 5 s simulation with diffrax (Tsit5 and the Rosenbrock-W ROS34PW2),
-and the same simulation with scipy.integrate.solve_ivp (LSODA and Radau) calling the same
-jitted vector field, measured in the same process; every solver's error against a tight
-Tsit5 reference (rtol 1e-11).
+16), compile times, a 5 s simulation with diffrax (Tsit5 and the Rosenbrock-W ROS34PW2)
+and with the JAX-native variable-order BDF (`solver="bdf"`, at the common tolerances and
+at 10x tighter ones, whose error is at or below LSODA's), and the same simulation with
+scipy.integrate.solve_ivp (LSODA and Radau) calling the same jitted vector field, measured
+in the same process; every solver's error against a tight Tsit5 reference (rtol 1e-11).
 
 Usage: python benchmarks/bench_model.py [--speeds 75 5] [--json out.json]
 Workload at each speed: straight running from the exact trim with a 5 mm upward offset of
 the main frame (in-plane transient: bounce, pitch, wheel hop; the lateral states stay at
-zero by symmetry). Tolerances rtol 1e-6, atol 1e-8 for every solver. Times: medians of
+zero by symmetry). Tolerances rtol 1e-6, atol 1e-8 for every solver (bdf_tight: 1e-7,
+1e-9). Times: medians of
 warm runs (10 for diffrax, 9 for scipy after one untimed run that compiles the field for
 the argument types scipy passes). The error is the
 largest over states of max_t |y - y_ref| / (max_t |y_ref| + 1e-6) at the 501 save times.
@@ -55,6 +57,8 @@ def main():
             model, y, T, ts, inputs=inp, solver=s, rtol=r, atol=a, max_steps=400_000))
         for name, solver, rtol, atol in (("tsit5", "tsit5", 1e-6, 1e-8),
                                          ("ros34pw2", "ros34pw2", 1e-6, 1e-8),
+                                         ("bdf", "bdf", 1e-6, 1e-8),
+                                         ("bdf_tight", "bdf", 1e-7, 1e-9),
                                          ("reference", "tsit5", 1e-11, 1e-13))}
     vf = jax.jit(lambda t, y, inp: model.vector_field(t, y, inp))
     for speed in args.speeds:
@@ -84,7 +88,7 @@ def main():
         def error(ys):
             return float((np.abs(np.asarray(ys) - ref) / scale).max())
 
-        for name in ("tsit5", "ros34pw2"):
+        for name in ("tsit5", "ros34pw2", "bdf", "bdf_tight"):
             t0 = time.perf_counter()
             sim = sims[name](y0, inputs)
             jax.block_until_ready(sim.ys)
@@ -92,6 +96,9 @@ def main():
             r[f"{name}_s"] = median_time(lambda f=sims[name]: f(y0, inputs).ys, 10)
             r[f"{name}_steps"] = int(sim.num_steps)
             r[f"{name}_error"] = error(sim.ys)
+            if name.startswith("bdf"):
+                r[f"{name}_nfev"] = int(sim.stats["nfev"])
+                r[f"{name}_njev"] = int(sim.stats["njev"])
         fastest = min(r["tsit5_s"], r["ros34pw2_s"])
 
         def f_np(t, y):
@@ -116,6 +123,8 @@ def main():
             r[f"scipy_{method}_error"] = error(out.y.T)
             r[f"ratio_scipy_{method}_over_tsit5"] = dt / r["tsit5_s"]
             r[f"ratio_scipy_{method}_over_fastest_diffrax"] = dt / fastest
+            r[f"ratio_scipy_{method}_over_bdf"] = dt / r["bdf_s"]
+            r[f"ratio_scipy_{method}_over_bdf_tight"] = dt / r["bdf_tight_s"]
         print(key, r, flush=True)
     report(res, args.json)
 

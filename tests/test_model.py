@@ -150,14 +150,16 @@ def sel(calibrated):
     return SELModel(calibrated)
 
 
-@pytest.mark.parametrize("speed", [20.0, 50.0, 75.0])
-def test_trim_loops_hold_straight_running(sel, speed):
+@pytest.mark.parametrize("speed,solver", [(20.0, "tsit5"), (50.0, "tsit5"), (75.0, "tsit5"),
+                                          (20.0, "bdf")])
+def test_trim_loops_hold_straight_running(sel, speed, solver):
     """From an approximate straight-running state (the trim solver's initial guess: static
     tyre sinkage, wheels rolling at V/R, feed-forward drive torque from drag and rolling
     resistance) the PI/PID trim loops hold speed
     within 1 % and roll within 0.1 deg for 5 s. At 20 m/s a lateral kick (steer rate
     0.05 rad/s) is added; at 50 and 75 m/s the start is upright, so roll stays zero by
-    symmetry: the wobble mode of the current parameter set is unstable there (docs/model.md)."""
+    symmetry: the wobble mode of the current parameter set is unstable there (docs/model.md).
+    The 20 m/s case runs with both the default Tsit5 and the BDF solver."""
     from motovg_jax.analysis._trim import feedforward_drive_torque, initial_guess
     from motovg_jax.control import TrimLoops
 
@@ -167,7 +169,8 @@ def test_trim_loops_hold_straight_running(sel, speed):
     ctl = TrimLoops.for_model(sel, speed,
                               drive_torque0_Nm=feedforward_drive_torque(sel, speed))
     sim = simulate(sel, y0, 5.0, jnp.linspace(0, 5, 251), inputs=Inputs(da_m=0.015),
-                   controller=ctl, controller_state0=jnp.zeros(2), max_steps=100_000)
+                   controller=ctl, controller_state0=jnp.zeros(2), max_steps=100_000,
+                   solver=solver)
     u, roll = np.asarray(sim["u"]), np.degrees(np.asarray(sim["roll"]))
     assert np.abs(u / speed - 1).max() < 0.01
     assert np.abs(roll).max() < 0.1
@@ -198,25 +201,51 @@ def test_batched_simulation_under_vmap(sel, jtrim):
     assert float(roll[0]) * float(roll[1]) < 0  # opposite torques, opposite roll
 
 
+def _bounce_against_tsit5(sel, jtrim, speed, t1, n_save, solver):
+    """Simulate t1 s from the trim at ``speed`` with a 5 mm bounce offset with Tsit5 and
+    with ``solver``; return both and the largest scaled difference."""
+    tr = jtrim(sel, jnp.array(speed), jnp.array(0.0), Inputs(da_m=0.015))
+    y0 = tr.y.at[sel.index("z")].add(0.005)
+    ts = jnp.linspace(0.0, t1, n_save)
+    a = simulate(sel, y0, t1, ts, inputs=tr.inputs)
+    b = simulate(sel, y0, t1, ts, inputs=tr.inputs, solver=solver)
+    scale = np.abs(np.asarray(a.ys)).max(axis=0) + 1e-6
+    return y0, ts, a, b, (np.abs(np.asarray(b.ys) - np.asarray(a.ys)) / scale).max()
+
+
 def test_rosenbrock_solver_matches_tsit5_at_low_speed(sel, jtrim):
     """At 5 m/s (wheel-spin/slip poles stiffen as 1/V) the Rosenbrock-W path agrees with
     Tsit5 and needs fewer steps (3 s from the trim with a 5 mm bounce offset). Its steps
     are accuracy-limited in the first second's transient (436 vs Tsit5's 349 there) and
     grow once it has decayed, while Tsit5 stays stability-limited (5 s: 453 vs 1711 steps,
     benchmarks/bench_model.py)."""
-    tr = jtrim(sel, jnp.array(5.0), jnp.array(0.0), Inputs(da_m=0.015))
-    y0 = tr.y.at[sel.index("z")].add(0.005)
-    ts = jnp.linspace(0.0, 3.0, 61)
-    a = simulate(sel, y0, 3.0, ts, inputs=tr.inputs)
-    b = simulate(sel, y0, 3.0, ts, inputs=tr.inputs, solver="ros34pw2")
-    scale = np.abs(np.asarray(a.ys)).max(axis=0) + 1e-6
-    rel = (np.abs(np.asarray(b.ys) - np.asarray(a.ys)) / scale).max()
+    y0, ts, a, b, rel = _bounce_against_tsit5(sel, jtrim, 5.0, 3.0, 61, "ros34pw2")
     assert rel < 1e-4, rel
     assert int(b.num_steps) < 0.6 * int(a.num_steps), (int(b.num_steps), int(a.num_steps))
     with pytest.raises(ValueError, match="solver"):
         simulate(sel, y0, 1.0, ts, solver="rk45")
     with pytest.raises(ValueError, match="jacobian_every"):
         simulate(sel, y0, 1.0, ts, solver="ros34pw2", jacobian_every=0)
+
+
+def test_bdf_solver_matches_tsit5_at_high_speed(sel, jtrim):
+    """At 75 m/s (Tsit5 stability-limited by the fast tyre/twist/slip poles) the BDF path
+    agrees with Tsit5 and needs far fewer field evaluations (5 s from the trim with a 5 mm
+    bounce offset, the benchmark's case: its steps are accuracy-limited in the first
+    seconds' transient, 573 evaluations against Tsit5's 1207 over the first 2 s, and grow
+    once it has decayed, while Tsit5 stays stability-limited), and rejects the options
+    that only the diffrax solvers have."""
+    y0, ts, a, b, rel = _bounce_against_tsit5(sel, jtrim, 75.0, 5.0, 51, "bdf")
+    assert rel < 1e-4, rel
+    assert int(b.stats["status"]) == 0
+    tsit5_evals = 6 * int(a.num_steps) + 1
+    bdf_evals = int(b.stats["nfev"]) + (len(sel.state_names) + 1) * int(b.stats["njev"])
+    assert bdf_evals < tsit5_evals / 3, (bdf_evals, tsit5_evals)
+    with pytest.raises(ValueError, match="constant_step_s"):
+        simulate(sel, y0, 1.0, ts, solver="bdf", constant_step_s=1e-3)
+    with pytest.raises(ValueError, match="adjoint"):
+        import diffrax
+        simulate(sel, y0, 1.0, ts, solver="bdf", adjoint=diffrax.ForwardMode())
 
 
 def test_gradients_of_simulated_roll(calibrated, jtrim):

@@ -1,6 +1,11 @@
 """Analysis: static balance, frequency response (trim, linearisation and simulation of the
 full model come with the multibody model)."""
 
+from ._bdf import MAX_STEPS as MAX_STEPS
+from ._bdf import STEP_TOO_SMALL as STEP_TOO_SMALL
+from ._bdf import SUCCESS as SUCCESS
+from ._bdf import BDFStats as BDFStats
+from ._bdf import bdf_solve as bdf_solve
 from ._compensator_sim import simulate_compensator as simulate_compensator
 from ._forced import actuator_metrics as actuator_metrics
 from ._forced import decay_time as decay_time

@@ -5,19 +5,23 @@ import equinox as eqx
 import jax.numpy as jnp
 
 from ..models import Inputs
+from ._bdf import bdf_solve
 from ._rosenbrock import ROS34PW2
 
-SOLVERS = ("tsit5", "ros34pw2")
+SOLVERS = ("tsit5", "ros34pw2", "bdf")
 
 
 class Simulation(eqx.Module):
     """Result of :func:`simulate`: save times ``ts`` (n,), states ``ys`` (n, n_state) with the
-    model's named layout, and the solver's step count."""
+    model's named layout, the solver's step count (accepted and rejected) and ``stats``:
+    diffrax's ``num_steps``/``num_accepted_steps``, or for ``solver="bdf"`` the
+    :class:`~motovg_jax.analysis.BDFStats` fields (``nfev``, ``njev``, ``nlu``, ``status``...)."""
 
     ts: jnp.ndarray
     ys: jnp.ndarray
     num_steps: jnp.ndarray
     state_names: tuple = eqx.field(static=True)
+    stats: dict = eqx.field(default_factory=dict)
 
     def __getitem__(self, name):
         """Time history of a named state, e.g. ``sim["roll"]``."""
@@ -57,23 +61,30 @@ def simulate(
 ):
     """Integrate a model from ``y0`` at t = 0 to ``t1`` (s).
 
-    Solver (``solver``): ``"tsit5"`` (default), explicit 5th-order Runge-Kutta, or
+    Solver (``solver``): ``"tsit5"`` (default), explicit 5th-order Runge-Kutta;
     ``"ros34pw2"``, a linearly implicit 3rd-order Rosenbrock-W method with a Jacobian
     (``jax.jacfwd`` of the field) reused over ``jacobian_every`` accepted steps
-    (:class:`~motovg_jax.analysis.ROS34PW2`); both with a PID step-size controller (rtol
-    1e-6, atol 1e-8 by default).
+    (:class:`~motovg_jax.analysis.ROS34PW2`), both diffrax solvers with a PID step-size
+    controller; or ``"bdf"``, the JAX-native variable-order BDF integrator
+    :func:`~motovg_jax.analysis.bdf_solve` (scipy's BDF algorithm in one compiled loop,
+    not a diffrax solver). rtol 1e-6, atol 1e-8 by default.
 
     Which to use (benchmarks/bench_model.py, 5 s from the trim with a 5 mm bounce offset;
-    docs/model.md, Performance): at 75 m/s Tsit5 (0.28 s, 450 steps) beats ROS34PW2 (0.44 s,
-    527 steps: accuracy-limited by its 3rd order); at 5 m/s ROS34PW2 (0.39 s, 453 steps)
-    beats Tsit5 (1.12 s, 1711 steps). ROS34PW2 compiles in ~60 s instead of ~8 s. The
-    fastest poles of the SEL model at 20-75 m/s are the tyre relaxation lags (V/sigma
-    ~ 100-250 1/s), the frame twist (~330 rad/s) and the longitudinal slip/wheel-spin
-    coupling (~R^2 K_x / (V I), a few hundred 1/s above 20 m/s): Tsit5 resolves them with
-    steps of ~10 ms at 75 m/s. Below ~5 m/s the slip coupling stiffens as 1/V: use
-    ``"ros34pw2"`` or raise ``max_steps``. Gradients through both solvers are tested
-    against central differences (Tsit5 on the SEL model, tests/test_model.py; ROS34PW2 in
-    forward and reverse mode on a small stiff ODE, tests/test_rosenbrock.py).
+    docs/model.md, Performance; session-8 medians): ``"bdf"`` is fastest at every speed
+    (75 m/s: 0.043 s, 529 evaluations, against Tsit5 0.17 s, 450 steps, and ROS34PW2
+    0.29 s; 5 m/s: 0.037 s against ROS34PW2 0.26 s and Tsit5 0.60 s) and compiles in
+    ~20 s (Tsit5 ~8 s, ROS34PW2 ~56 s). Its error at equal tolerances is larger (1.8e-5
+    against Tsit5's 9.8e-7 at 75 m/s): use rtol 1e-7 for ~3e-6. It differentiates in
+    forward mode only (``jax.jvp``/``jax.jacfwd``; ``jax.grad`` cannot pass its
+    ``while_loop``), and under ``vmap`` its Jacobian/inverse conditionals run every step,
+    so for reverse-mode gradients and vmapped batches use ``"tsit5"``. The fastest poles
+    of the SEL model at 20-75 m/s are the tyre relaxation lags (V/sigma ~ 100-250 1/s),
+    the frame twist (~330 rad/s) and the longitudinal slip/wheel-spin coupling
+    (~R^2 K_x / (V I), a few hundred 1/s above 20 m/s): Tsit5 resolves them with steps of
+    ~10 ms at 75 m/s; below ~5 m/s the slip coupling stiffens as 1/V. Gradients are tested
+    against central differences: Tsit5 on the SEL model (tests/test_model.py), ROS34PW2 in
+    forward and reverse mode and BDF in forward mode on small ODEs (tests/test_rosenbrock.py,
+    tests/test_bdf.py).
 
     Args:
         model: e.g. :class:`~motovg_jax.models.SELModel`.
@@ -84,16 +95,19 @@ def simulate(
         controller: optional ``controller(t, y, c, inputs) -> (inputs_t, c_dot)`` with its
             own states ``c`` (initial ``controller_state0``), e.g. the trim loops.
         road_args: pytree passed to the model's road profile.
-        adjoint: a diffrax adjoint; default ``RecursiveCheckpointAdjoint`` (reverse mode,
-            ``jax.grad``); pass ``diffrax.ForwardMode()`` for ``jax.jvp``/``jax.jacfwd``,
+        adjoint: a diffrax adjoint (diffrax solvers only); default
+            ``RecursiveCheckpointAdjoint`` (reverse mode, ``jax.grad``); pass
+            ``diffrax.ForwardMode()`` for ``jax.jvp``/``jax.jacfwd``,
             the cheaper choice with a handful of parameters.
-        solver: ``"tsit5"`` or ``"ros34pw2"`` (see above).
+        solver: ``"tsit5"``, ``"ros34pw2"`` or ``"bdf"`` (see above).
         jacobian_every: ROS34PW2 only: accepted steps between Jacobian refreshes (>= 1).
         constant_step_s: if given, fixed steps of this size (s) instead of the PID
             controller: the discrete solution is then a smooth function of the parameters
-            (adaptive step sequences make central differences noisy at the 1e-8 level).
+            (adaptive step sequences make central differences noisy at the 1e-8 level);
+            diffrax solvers only.
         throw: raise when the solver fails ("The maximum number of solver steps was
-            reached. Try increasing `max_steps`."); with False, check ``num_steps``.
+            reached. Try increasing `max_steps`."; for "bdf" also a step that fell below
+            10 ulp of t); with False, check ``num_steps`` (``stats["status"]`` for "bdf").
 
     Returns:
         :class:`Simulation` (controller states are appended after the model states).
@@ -113,6 +127,18 @@ def simulate(
         y0 = jnp.concatenate([y0, c0])
         names = names + tuple(f"controller_{i}" for i in range(c0.shape[0]))
     ts = jnp.linspace(0.0, t1, 501) if saveat is None else jnp.asarray(saveat)
+    args = (model, inputs, controller, road_args)
+    if solver == "bdf":
+        if constant_step_s is not None:
+            raise ValueError("`constant_step_s` is not available with solver='bdf' (a "
+                             "variable-order multistep method); use 'tsit5' or 'ros34pw2'")
+        if adjoint is not None:
+            raise ValueError("`adjoint` applies to the diffrax solvers only; solver='bdf' "
+                             "supports forward-mode differentiation (jax.jvp/jacfwd)")
+        ys, stats = bdf_solve(_rhs, 0.0, t1, y0, args, ts, rtol=rtol, atol=atol,
+                              max_steps=max_steps, throw=throw)
+        return Simulation(ts=ts, ys=ys, num_steps=stats.num_steps, state_names=names,
+                          stats=stats._asdict())
     sol = diffrax.diffeqsolve(
         diffrax.ODETerm(_rhs),
         diffrax.Tsit5() if solver == "tsit5" else ROS34PW2(jacobian_every=int(jacobian_every)),
@@ -120,7 +146,7 @@ def simulate(
         t1=t1,
         dt0=dt0 if constant_step_s is None else constant_step_s,
         y0=y0,
-        args=(model, inputs, controller, road_args),
+        args=args,
         saveat=diffrax.SaveAt(ts=ts),
         stepsize_controller=diffrax.PIDController(rtol=rtol, atol=atol, pcoeff=0.3,
                                                   icoeff=0.4) if constant_step_s is None
@@ -129,4 +155,5 @@ def simulate(
         throw=throw,
         adjoint=diffrax.RecursiveCheckpointAdjoint() if adjoint is None else adjoint,
     )
-    return Simulation(ts=sol.ts, ys=sol.ys, num_steps=sol.stats["num_steps"], state_names=names)
+    return Simulation(ts=sol.ts, ys=sol.ys, num_steps=sol.stats["num_steps"], state_names=names,
+                      stats={k: sol.stats[k] for k in ("num_steps", "num_accepted_steps")})
