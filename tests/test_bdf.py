@@ -127,3 +127,14 @@ def test_failures_and_argument_errors():
         bdf_solve(_robertson, 1.0, 0.5, y0, None, ts)
     with pytest.raises(ValueError, match="ts"):
         bdf_solve(_robertson, 0.0, 1.0, y0, None, ts)
+
+
+def test_reverse_mode_is_refused_with_jax_message():
+    """The documented limit: jax.grad cannot pass the while_loop (forward mode works)."""
+    def final(a):
+        return bdf_solve(lambda t, y, k: -k * y, 0.0, 1.0, jnp.ones(2), a,
+                         jnp.array([0.0, 1.0]))[0][-1, 0]
+
+    with pytest.raises(ValueError, match="Reverse-mode differentiation"):
+        jax.grad(final)(1.0)
+    assert np.isclose(float(jax.jacfwd(final)(1.0)), -np.exp(-1.0), rtol=1e-4)
