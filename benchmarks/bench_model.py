@@ -3,7 +3,8 @@ Python; inside a compiled 1000-evaluation loop, alone and per state of a vmapped
 16), compile times, a 5 s simulation with diffrax (Tsit5 and the Rosenbrock-W ROS34PW2)
 and with the JAX-native variable-order BDF (`solver="bdf"`, at the common tolerances and
 at 10x tighter ones, whose error is at or below LSODA's), and the same simulation with
-scipy.integrate.solve_ivp (LSODA and Radau) calling the same jitted vector field, measured
+scipy.integrate.solve_ivp (LSODA and Radau, and BDF: the algorithm of `solver="bdf"`, as a
+cross-check of where its speed comes from) calling the same jitted vector field, measured
 in the same process; every solver's error against a tight Tsit5 reference (rtol 1e-11).
 
 Usage: python benchmarks/bench_model.py [--speeds 75 5] [--json out.json]
@@ -104,7 +105,7 @@ def main():
         def f_np(t, y):
             return np.asarray(vf(t, jnp.asarray(y), inputs))
 
-        for method in ("LSODA", "Radau"):
+        for method in ("LSODA", "Radau", "BDF"):
             # One untimed run first: it compiles the jitted field for the argument types this
             # method passes (a first Radau run took 5.5 s instead of 0.8 s from retracing).
             solve_ivp(f_np, (0.0, T), np.asarray(y0), method=method, rtol=1e-6, atol=1e-8,

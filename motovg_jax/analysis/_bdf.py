@@ -150,8 +150,9 @@ def bdf_solve(fun, t0, t1, y0, args, ts, rtol=1e-6, atol=1e-8, max_steps=100_000
         first_step: initial step, s; default scipy's automatic choice (two evaluations).
         jacobian: ``"fd"`` (vmapped forward differences, default) or ``"ad"`` (jacfwd).
         throw: raise (``equinox.error_if``) when the solve fails; with False, read
-            ``stats.status`` (``MAX_STEPS`` or ``STEP_TOO_SMALL``) and expect NaN-free but
-            incomplete ``ys`` after the failure time.
+            ``stats.status`` (``MAX_STEPS`` or ``STEP_TOO_SMALL``); the rows of ``ys``
+            after the failure time are then zeros.
+        ``rtol`` and ``max_steps`` must be Python numbers (static under jit).
 
     Returns:
         ``(ys, stats)``: the solution at ``ts`` (m, n) and a :class:`BDFStats`.
