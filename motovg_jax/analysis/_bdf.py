@@ -22,7 +22,8 @@ method's own interpolating polynomial (``scipy``'s ``BdfDenseOutput``).
 
 Differences from scipy, on purpose: the Jacobian is by default a forward difference formed
 as one vmapped batch of n + 1 field evaluations (``jacobian="fd"``; ``"ad"`` uses
-``jax.jacfwd``, which compiles much more slowly); the first Jacobian is formed on the first
+``jax.jacfwd``: not timed on the SEL model, but ROS34PW2, with jacfwd in its loop,
+compiles in ~56 s against this solver's ~20 s); the first Jacobian is formed on the first
 step at the predicted state instead of at ``y0``; the orders are traced integers with
 masked, fixed-size arrays.
 
