@@ -243,8 +243,9 @@ def test_bdf_solver_matches_tsit5_at_high_speed(sel, jtrim):
     assert bdf_evals < tsit5_evals / 3, (bdf_evals, tsit5_evals)
     with pytest.raises(ValueError, match="constant_step_s"):
         simulate(sel, y0, 1.0, ts, solver="bdf", constant_step_s=1e-3)
+    import diffrax
+
     with pytest.raises(ValueError, match="adjoint"):
-        import diffrax
         simulate(sel, y0, 1.0, ts, solver="bdf", adjoint=diffrax.ForwardMode())
 
 

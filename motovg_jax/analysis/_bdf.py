@@ -271,7 +271,6 @@ def bdf_solve(fun, t0, t1, y0, args, ts, rtol=1e-6, atol=1e-8, max_steps=100_000
             halve, 0.5,
             jnp.maximum(MIN_FACTOR, safety * jnp.where(reject, error_norm, 1.0)
                         ** (-1.0 / (order + 1))))
-        D_rej = _change_D(D, order, shrink)
 
         # accepted: update the differences (scipy: D[k+2] = d - D[k+1]; D[k+1] = d;
         # D[i] += D[i+1] for i = k ... 0)
@@ -300,28 +299,32 @@ def bdf_solve(fun, t0, t1, y0, args, ts, rtol=1e-6, atol=1e-8, max_steps=100_000
         # order and step selection after order + 1 equal steps
         n_eq_acc = n_equal + 1
         choose = accept & (n_eq_acc >= order + 1)
-        scale_acc = atol + rtol * jnp.abs(y_new)
         err_m = jnp.where(order > 1, _rms(error_const[order - 1]
-                                          * jnp.take(D_acc, order, axis=0) / scale_acc),
+                                          * jnp.take(D_acc, order, axis=0) / scale_new),
                           jnp.inf)
         err_p = jnp.where(order < MAX_ORDER, _rms(error_const[jnp.minimum(order + 1,
                                                                           MAX_ORDER)]
                                                    * jnp.take(D_acc, order + 2, axis=0)
-                                                   / scale_acc), jnp.inf)
+                                                   / scale_new), jnp.inf)
         norms = sg(jnp.stack([err_m, error_norm, err_p]))
         expo = -1.0 / (order + jnp.arange(3)).astype(norms.dtype)
         factors = jnp.where(norms == 0.0, jnp.inf, norms ** expo)
         new_order = jnp.clip(order + jnp.argmax(factors).astype(i32) - 1, 1, MAX_ORDER)
         grow = jnp.minimum(MAX_FACTOR, safety * jnp.max(factors))
-        D_acc = jnp.where(choose, _change_D(D_acc, new_order, grow), D_acc)
 
+        # one rescale of the differences: to the chosen order and step after an accepted
+        # step, to the shrunk step after a rejected one (none when only J is refreshed)
+        rescale = choose | (~accept & ~retry_jac)
+        D_base = jnp.where(accept, D_acc, D)
+        D_next = jnp.where(rescale, _change_D(D_base, jnp.where(accept, new_order, order),
+                                              jnp.where(accept, grow, shrink)), D_base)
         h_next = jnp.where(accept, jnp.where(choose, h * grow, h),
                            jnp.where(retry_jac, h, h * shrink))
-        D_next = jnp.where(accept, D_acc, jnp.where(retry_jac, D, D_rej))
         n_equal_next = jnp.where(accept, jnp.where(choose, 0, n_eq_acc),
                                  jnp.where(retry_jac, n_equal, 0))
-        lu_next = jnp.where(accept, ~choose, ~(retry_jac | halve)) & ~retry_jac
-        lu_next = lu_next & ~halve
+        # (I - cJ)^-1 stays valid unless h changed; after a rejection by the error test
+        # scipy keeps the stale one; a J refresh invalidates it at the next attempt
+        lu_next = jnp.where(accept, ~choose, ~halve)
         status = jnp.where(too_small, STEP_TOO_SMALL, s.status)
         keep = too_small  # a too-small step stops the loop without changing the state
         pick = lambda new, old: jnp.where(keep, old, new)  # noqa: E731
