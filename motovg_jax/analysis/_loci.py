@@ -50,10 +50,12 @@ def da_to_yaw_rate(lin, omega_rad_s):
 
 
 def phase_needed_at_mode(lin, lam, vec_right, comp_output="yaw_rate"):
-    """Phase (deg) a feedback gain da = g e^{j phi} psi_dot (the paper's yaw rate,
-    YAW_RATE_SIGN * ``comp_output``) must have at the mode's
-    frequency to move the eigenvalue straight to the left (first-order eigenvalue
-    perturbation: d lambda = g e^{j phi} (w^H b)(e_r^T v)/(w^H v), b = B_da + lambda B_dadot).
+    """Phase (deg) a feedback gain da = g e^{j phi} y must have at the mode's frequency to
+    move the eigenvalue straight to the left (first-order eigenvalue perturbation:
+    d lambda = g e^{j phi} (w^H b)(e_r^T v)/(w^H v), b = B_da + lambda B_dadot). The fed-back
+    signal y is the state ``comp_output``; for ``"yaw_rate"`` it is the paper's yaw rate
+    psi_dot = YAW_RATE_SIGN * yaw_rate (SEL's z-down axes), for any other state the state
+    itself in our axes.
     """
     A, B = np.asarray(lin.A), np.asarray(lin.B)
     ev, W = np.linalg.eig(A.T)  # left eigenvectors of A
@@ -61,7 +63,8 @@ def phase_needed_at_mode(lin, lam, vec_right, comp_output="yaw_rate"):
     w = W[:, k]
     b = B[:, lin.input_names.index("da_m")] + lam * B[:, lin.input_names.index("da_dot_m_s")]
     r = lin.state_names.index(comp_output)
-    residue = YAW_RATE_SIGN * (w @ b) * vec_right[r] / (w @ vec_right)
+    sign = YAW_RATE_SIGN if comp_output == "yaw_rate" else 1.0
+    residue = sign * (w @ b) * vec_right[r] / (w @ vec_right)
     return float(np.mod(np.rad2deg(np.pi - np.angle(residue)), 360.0))
 
 

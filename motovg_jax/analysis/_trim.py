@@ -31,7 +31,8 @@ def _unknown_names(model):
 
 def initial_guess(model, speed, roll=0.0):
     """Physically informed starting point: tyres compressed by the static loads, wheels
-    rolling at V/R, swing arm at the paper's trim angle, yaw rate g tan(roll)/V."""
+    rolling at V/R, swing arm at the paper's trim angle, yaw rate -g tan(roll)/V (our z is up:
+    positive roll is a right turn, a negative yaw rate; see docs/compensator.md)."""
     p = model.params
     y = jnp.zeros(len(model.state_names))
 
@@ -47,7 +48,7 @@ def initial_guess(model, speed, roll=0.0):
     rf = p.front_tyre.rim_radius_m + p.front_tyre.crown_radius_m - 0.008
     y = put(y, "rear_spin_rate", speed / rr)
     y = put(y, "front_spin_rate", speed / rf)
-    y = put(y, "yaw_rate", p.gravity_m_s2 * jnp.tan(roll) / jnp.maximum(speed, 0.5))
+    y = put(y, "yaw_rate", -p.gravity_m_s2 * jnp.tan(roll) / jnp.maximum(speed, 0.5))
     if model.has_tyres and "z" in model.state_names and "pitch" in model.state_names:
         y = _seat_on_tyres(model, y, roll)
     return y

@@ -14,7 +14,8 @@ cells = [
        "points, four steps) so that the notebook runs in minutes; the full studies are "
        "`studies/optimise_compensator.py` and `studies/optimise_geometry.py` (docs/design.md). "
        "float64 throughout."),
-    code("import time\n\nimport numpy as np\n\nimport motovg_jax as mv\n"
+    code("%matplotlib inline\nimport time\n\nimport numpy as np\nfrom IPython.display import display\n\n"
+         "import motovg_jax as mv\n"
          "from motovg_jax import design as D\nfrom motovg_jax import plots\n"
          "from motovg_jax.models import SELModel\n\n"
          "mv.enable_compilation_cache()\nmodel = SELModel(mv.calibrated_parameters())\n"
@@ -56,7 +57,7 @@ cells = [
          "for h in hist:\n"
          "    print(h['iteration'], round(h['loss'], 5), round(h['worst_weave_zeta'], 5),\n"
          "          {k: round(x, 4) for k, x in h['x'].items() if k in D.COMPENSATOR_VARS})\n"
-         "plots.plot_design_convergence(hist, 'notebook: 4 steps, 2 points');"),
+         "display(plots.plot_design_convergence(hist, 'notebook: 4 steps, 2 points'))"),
     md("## The landscape: worst-case weave damping over kc × ω in one vmapped call\n"
        "At fixed da0 and geometry the plant does not depend on the compensator, so the "
        "trims and A, B are computed once and the closed loops of every (kc, ω) pair are "
@@ -71,7 +72,7 @@ cells = [
          "                            lin.state_names, lin.input_names,\n"
          "                            np.linspace(-12, -0.5, 12), np.geomspace(2, 40, 12))\n"
          "print('best cell: worst-case weave zeta', land['worst'].max().round(4))\n"
-         "plots.plot_landscape(land);"),
+         "display(plots.plot_landscape(land))"),
 ]
 
 if __name__ == "__main__":
