@@ -2,6 +2,8 @@
 ``equinox.error_if`` under tracing (jit, vmap, grad), so bad values never turn into silent
 NaNs."""
 
+import contextlib
+
 import equinox as eqx
 import jax
 import jax.numpy as jnp
@@ -26,6 +28,18 @@ def set_traced_checks(mode: str):
     if mode not in ("raise", "nan"):
         raise ValueError(f"`mode` must be 'raise' or 'nan', got {mode!r}")
     _ON_ERROR = "default" if mode == "raise" else "nan"
+
+
+@contextlib.contextmanager
+def traced_checks(mode: str):
+    """Trace the programs compiled inside the ``with`` block with :func:`set_traced_checks`
+    ``mode`` (``"nan"``: no host callbacks, so the persistent cache stores them; the caller
+    checks the results), then restore ``"raise"``."""
+    set_traced_checks(mode)
+    try:
+        yield
+    finally:
+        set_traced_checks("raise")
 
 
 def check(x, bad, msg: str):

@@ -11,11 +11,22 @@ import pytest  # noqa: E402
 
 import motovg_jax as mv  # noqa: E402
 
-# No persistent compilation cache in the tests (also not for the in-process CLI calls and
-# the notebook kernels, which inherit the environment): two full runs crashed inside
-# jaxlib 0.10.2's CPU compiler (abort / segfault in backend_compile_and_load, via
-# _compile_and_write_cache) late in the process with the cache on; docs/roadmap.md.
-os.environ["MOTOVG_NO_CACHE"] = "1"
+# One persistent compilation cache for the whole test run: both xdist workers, the
+# in-process CLI calls and the notebook kernels (they inherit the environment) share it, so
+# a program that two test files compile (the trim, the tracking line, the simulations) is
+# compiled once; `.ci/run` keeps it for the full tier after the fast one. Directory:
+# $MOTOVG_TEST_CACHE_DIR, else .jax_test_cache/ in the repository (git-ignored; JAX keys
+# entries by the program, so a stale entry is never used, only not hit). MOTOVG_NO_CACHE=1
+# turns it off.
+if not os.environ.get("MOTOVG_NO_CACHE"):
+    _cache = os.environ.setdefault(
+        "MOTOVG_TEST_CACHE_DIR",
+        os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))),
+                     ".jax_test_cache"))
+    os.environ["MOTOVG_CACHE_DIR"] = _cache
+    mv.enable_compilation_cache(_cache)
+    # small programs are cheaper to compile than to write and read back
+    jax.config.update("jax_persistent_cache_min_compile_time_secs", 1.0)
 
 
 @pytest.fixture(scope="session")

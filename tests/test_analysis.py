@@ -176,6 +176,7 @@ def test_failed_points_are_flagged_not_raised(model):
     assert np.all(np.isfinite(np.asarray(bad.eig_nominal[0])[conv]))
 
 
+@pytest.mark.full
 def test_parameter_set_sweep_equals_single_sweeps(model, line15):
     soft = eqx.tree_at(lambda m: m.params.twist.stiffness_Nm_per_rad, model,
                        0.5 * model.params.twist.stiffness_Nm_per_rad)
@@ -200,6 +201,7 @@ def test_grid_input_errors(model):
                     model.params)
 
 
+@pytest.mark.full
 @pytest.mark.timeout(900)
 def test_weave_damping_gradients_match_central_differences(model, line15, modes15):
     """d zeta_weave (controlled, 75 m/s, 15 deg) / d (kc, zeta, omega, da0, x of p13)

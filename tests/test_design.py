@@ -270,6 +270,7 @@ def test_public_names_resolve():
     assert {"grid_outputs", "continuation_of", "run_study", "optimise"} <= set(D.__all__)
 
 
+@pytest.mark.full
 @pytest.mark.timeout(4200)  # may wait for the compile lock first
 def test_heavy_design_tests_in_a_fresh_process(slot):
     """The ``heavy`` tests of this file in two fresh interpreters (see the module

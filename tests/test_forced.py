@@ -68,6 +68,7 @@ def test_forced_runs_deterministic_and_within_limits(setup):
     assert 0.015 < first(rr) - first(rf) < 0.025  # ~1.4 m / 75 m/s
 
 
+@pytest.mark.full
 @pytest.mark.timeout(4200)  # may wait ~30 min for the compile lock (heavy design runner)
 def test_gradient_of_forced_objective_matches_central_differences(slot, setup):
     """J = integral of the squared yaw-rate deviation over the last 0.3 s of a 0.9 s

@@ -151,7 +151,7 @@ def sel(calibrated):
 
 
 @pytest.mark.parametrize("speed,solver", [(20.0, "tsit5"), (50.0, "tsit5"), (75.0, "tsit5"),
-                                          (20.0, "bdf")])
+                                          pytest.param(20.0, "bdf", marks=pytest.mark.full)])
 def test_trim_loops_hold_straight_running(sel, speed, solver):
     """From an approximate straight-running state (the trim solver's initial guess: static
     tyre sinkage, wheels rolling at V/R, feed-forward drive torque from drag and rolling
@@ -213,6 +213,7 @@ def _bounce_against_tsit5(sel, jtrim, speed, t1, n_save, solver):
     return y0, ts, a, b, (np.abs(np.asarray(b.ys) - np.asarray(a.ys)) / scale).max()
 
 
+@pytest.mark.full
 def test_rosenbrock_solver_matches_tsit5_at_low_speed(sel, jtrim):
     """At 5 m/s (wheel-spin/slip poles stiffen as 1/V) the Rosenbrock-W path agrees with
     Tsit5 and needs fewer steps (3 s from the trim with a 5 mm bounce offset). Its steps
@@ -228,6 +229,7 @@ def test_rosenbrock_solver_matches_tsit5_at_low_speed(sel, jtrim):
         simulate(sel, y0, 1.0, ts, solver="ros34pw2", jacobian_every=0)
 
 
+@pytest.mark.full
 def test_bdf_solver_matches_tsit5_at_high_speed(sel, jtrim):
     """At 75 m/s (Tsit5 stability-limited by the fast tyre/twist/slip poles) the BDF path
     agrees with Tsit5 and needs far fewer field evaluations (5 s from the trim with a 5 mm
@@ -249,6 +251,7 @@ def test_bdf_solver_matches_tsit5_at_high_speed(sel, jtrim):
         simulate(sel, y0, 1.0, ts, solver="bdf", adjoint=diffrax.ForwardMode())
 
 
+@pytest.mark.full
 def test_gradients_of_simulated_roll(calibrated, jtrim):
     """d roll(0.5 s)/d{x of p21, front pKy1, main-frame mass} after a 3 N m steer-torque
     step at 20 m/s, by forward-mode autodiff through diffrax, against central differences."""
@@ -301,6 +304,7 @@ print(json.dumps({k: v for k, v in info.items() if k != "newton_history"}))
 """
 
 
+@pytest.mark.full
 @pytest.mark.timeout(900)
 def test_free_length_calibration_against_full_trim():
     """The full-trim calibration puts theta at 0.0794 rad at 75 m/s, 15 deg, da = 15 mm,

@@ -34,8 +34,14 @@ def kernel_name(tmp_path_factory):
 HEAVY = ("03_",)
 
 
+# notebooks 02 (grids, loci) and 03 (design programs) compile for minutes: the full tier
+FULL = ("02_", "03_")
+
+
 @pytest.mark.timeout(4200)  # notebook 03 may wait ~30 min for the compile lock
-@pytest.mark.parametrize("path", NOTEBOOKS, ids=[p.name for p in NOTEBOOKS])
+@pytest.mark.parametrize("path", [
+    pytest.param(p, marks=pytest.mark.full) if p.name.startswith(FULL) else p
+    for p in NOTEBOOKS], ids=[p.name for p in NOTEBOOKS])
 def test_notebook_executes(path, kernel_name):
     nbformat = pytest.importorskip("nbformat")
     nbclient = pytest.importorskip("nbclient")

@@ -18,7 +18,8 @@ from motovg_jax.models import SELModel
 from motovg_jax.params import KIND_RELATIVE_UNCERTAINTY, PARAMETER_KEYS, parameter_values
 
 SPEED, ROLL = 75.0, np.deg2rad(15.0)
-pytestmark = pytest.mark.timeout(1800)  # the sensitivity program compiles in 5-8 min
+# the sensitivity program compiles in 3-8 min: the full tier
+pytestmark = [pytest.mark.timeout(1800), pytest.mark.full]
 
 
 @pytest.fixture(scope="module")

@@ -80,6 +80,7 @@ def test_console_entry_point_runs():
     assert json.loads(r.stdout)["theta_rad"] == 0.1
 
 
+@pytest.mark.full
 @pytest.mark.timeout(900)
 def test_reproduce_writes_figures_and_summary(tmp_path, capsys):
     """Every study except the design optimisation (its compile is minutes and, run beside
@@ -154,6 +155,7 @@ def test_cli_optimise(tmp_path, capsys):
                  str(tmp_path / "missing.json")]) == 2
 
 
+@pytest.mark.full
 @pytest.mark.timeout(900)
 def test_cli_simulate(tmp_path, capsys):
     out = tmp_path / "sim.npz"

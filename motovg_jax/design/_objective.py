@@ -26,6 +26,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from .._errors import traced_checks
 from ..analysis._forced import wheelbase_on_ground
 from ..analysis._linearise import linearise
 from ..analysis._loci import closed_loop_matrix
@@ -447,9 +448,16 @@ def grid_outputs_and_jacobian(x, model, comp, spec, forcing=ForcingSpec(), free=
 
     Columns of da0 / geometry variables not in ``free`` are zero (not computed); kc, zeta,
     omega are always computed. One program per ``free`` set. The tangents are the
-    hand-written JVP of :func:`point_outputs` (docs/design.md "Tangents", "Cost")."""
-    return _JIT_GRID_JAC(jnp.asarray(x, dtype=jnp.float64), model, comp, spec, forcing,
-                         plant_directions(free))
+    hand-written JVP of :func:`point_outputs` (docs/design.md "Tangents", "Cost").
+
+    The program has no host callbacks, so the persistent compilation cache stores it: a
+    model check that fails inside it (a linkage outside its assembly range, a non-finite
+    trim) makes that point's outputs NaN instead of raising. Check ``isfinite`` (as
+    :func:`~motovg_jax.design.evaluate_design` does). The same holds for
+    :func:`grid_outputs` and :func:`grid_loss_and_gradient`."""
+    with traced_checks("nan"):
+        return _JIT_GRID_JAC(jnp.asarray(x, dtype=jnp.float64), model, comp, spec, forcing,
+                             plant_directions(free))
 
 
 def _grid_val(x, model, comp, spec, forcing, batch_size=8):
@@ -467,7 +475,8 @@ _JIT_GRID_VAL = eqx.filter_jit(_grid_val)
 def grid_outputs(x, model, comp, spec, forcing=ForcingSpec()):
     """Outputs (n_points, 8) and aux without derivatives (a separate compiled program: use
     it for evaluations only, e.g. as the baseline of the gradient-cost benchmark)."""
-    return _JIT_GRID_VAL(jnp.asarray(x, dtype=jnp.float64), model, comp, spec, forcing)
+    with traced_checks("nan"):  # cacheable; failed points are NaN (see above)
+        return _JIT_GRID_VAL(jnp.asarray(x, dtype=jnp.float64), model, comp, spec, forcing)
 
 
 def _grid_loss_grad(x, model, comp, spec, cfg, swingarm_ref, forcing):
@@ -492,8 +501,10 @@ def grid_loss_and_gradient(x, model, comp, spec, cfg, swingarm_ref, forcing=Forc
     # references) must not recompile the program (forcing_index stays a static int)
     cfg_t = jax.tree_util.tree_map(
         lambda v: jnp.asarray(v, dtype=jnp.float64) if isinstance(v, float) else v, cfg)
-    return _JIT_GRID_LOSS_GRAD(jnp.asarray(x, dtype=jnp.float64), model, comp, spec, cfg_t,
-                               jnp.asarray(swingarm_ref, dtype=jnp.float64), forcing)
+    with traced_checks("nan"):  # cacheable; failed points are NaN (see above)
+        return _JIT_GRID_LOSS_GRAD(jnp.asarray(x, dtype=jnp.float64), model, comp, spec,
+                                   cfg_t, jnp.asarray(swingarm_ref, dtype=jnp.float64),
+                                   forcing)
 
 
 def spec_from_grid(res, params, speed_index=None):

@@ -103,8 +103,10 @@ def evaluate_design(x, model, spec, cfg, swingarm_ref, forcing=ForcingSpec(), co
         jac = None
     if not bool(jnp.all(jnp.isfinite(out))):
         bad = np.flatnonzero(~np.all(np.isfinite(np.asarray(out)), axis=1))
-        raise ValueError(f"trim failed (residual > 1e-7) at grid point(s) {bad.tolist()} for "
-                         f"design {np.asarray(x).tolist()}; shrink the step or the bounds")
+        raise ValueError(f"design outputs not finite at grid point(s) {bad.tolist()} for "
+                         f"design {np.asarray(x).tolist()}: the trim failed (residual > "
+                         "1e-7) or a model check failed (e.g. the linkage outside its "
+                         "assembly range); shrink the step or the bounds")
     if mode == "forward":
         loss, grad = _loss_value_and_grad(out, jac, x, spec, cfg, swingarm_ref)
     g = constraint_values(out, x, spec, cfg, swingarm_ref)
