@@ -12,8 +12,8 @@ persistent-cache directory:
 - **warm cache**: a new interpreter on the cache the cold run filled: the first call's wall
   time and compile seconds, and how many modules came from the cache. A program with a host
   callback (``throw=True`` solvers, ``eqx.error_if`` under jit) is not looked up or stored
-  by JAX and compiles again: the table's "not cacheable" column counts the modules compiled
-  without a cache request.
+  by JAX and compiles again: the table's "not cacheable" column counts the cold run's
+  modules that were neither read from nor written to the cache.
 
 Setup work (the model, a trim, the spec of a design problem) runs before the timed call and
 is not counted; its own compiles are excluded by counting only the events during the call.
@@ -88,11 +88,12 @@ def setup_nyquist():
 
 
 def setup_force():
-    return _cli("force", "--json")
+    return _cli("force", "--speed", "75", "--roll", "15", "--out", _tmp(), "--json")
 
 
 def setup_simulate():
-    return _cli("simulate", "--speed", "30", "--duration", "1", "--json")
+    return _cli("simulate", "--speed", "30", "--duration", "1", "--out",
+                os.path.join(_tmp(), "sim.npz"), "--json")
 
 
 def setup_sensitivity():
@@ -151,7 +152,7 @@ PROGRAMS = {
     "modes_controlled": (setup_modes_controlled, "motovg modes ... --controlled --json"),
     "sweep": (setup_sweep, "motovg sweep --roll 15 30 45 --n 69 (the grid program)"),
     "nyquist": (setup_nyquist, "motovg nyquist --speed 75 --roll 15"),
-    "force": (setup_force, "motovg force --json (forced runs, Figs 12-13)"),
+    "force": (setup_force, "motovg force --speed 75 --roll 15 (Figs 12-13)"),
     "simulate": (setup_simulate, "motovg simulate --speed 30 --duration 1"),
     "sensitivity": (setup_sensitivity, "motovg sensitivity --speed 75 --roll 15 (forward)"),
     "sensitivity_reverse": (setup_sensitivity_reverse, "mode_sensitivities(mode='reverse')"),
@@ -281,7 +282,7 @@ def table(rows):
             f"{_fmt(c.get('peak_rss_gb'), '.1f')} | {_fmt(c.get('second_call_s'), '.3f')} | "
             + (f"{w['error']} | - |" if "error" in w else
                f"{_fmt(w.get('first_call_s'), '.1f')} | {w.get('cache_hits', '-')} / "
-               f"{c.get('modules', 0) - c.get('cache_requests', 0)} |"))
+               f"{c.get('modules', 0) - c.get('cache_hits', 0) - c.get('cache_writes', 0)} |"))
     return "\n".join(lines)
 
 
@@ -289,6 +290,7 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--only", nargs="+", choices=sorted(PROGRAMS), help="programs to run")
     ap.add_argument("--list", action="store_true", help="list the programs and exit")
+    ap.add_argument("--table", action="store_true", help="print the table of the JSON file")
     ap.add_argument("--timeout", type=float, default=1800.0, help="per process, s")
     ap.add_argument("--out", default=str(OUT))
     ap.add_argument("--child", help=argparse.SUPPRESS)
@@ -305,6 +307,9 @@ def main(argv=None):
     names = a.only or list(PROGRAMS)
     out = Path(a.out)
     rows = json.loads(out.read_text())["programs"] if out.exists() else {}
+    if a.table:
+        print(table({k: rows[k] for k in PROGRAMS if k in rows}))
+        return 0
     for name in names:
         cache = tempfile.mkdtemp(prefix="bench_compile_cache_")
         print(f"{name}: cold ...", file=sys.stderr, flush=True)

@@ -12,6 +12,7 @@ from pathlib import Path
 import jax.numpy as jnp
 import numpy as np
 
+from ._errors import traced_checks
 from .analysis import calibrate_rear_free_length, compensator_bode, suspension_grid  # noqa: I001
 from .control import CompensatorParams, compensator_frequency_response
 from .geometry import leverage_ratio, spring_length, swingarm_angle_nominal
@@ -269,8 +270,11 @@ def forced_pair(model, speed_m_s=75.0, roll_deg=15.0, amplitude_m=0.005, freq_ra
     if _FORCED_RUN is None:  # model traced: one compiled program for any design
         _FORCED_RUN = eqx.filter_jit(forced_simulation)
     run = _FORCED_RUN
-    unc, ctl = (run(model, tr, c, amplitude_m, freq_rad_s, t1_s, throw=False,
-                    max_steps=max_steps) for c in (None, comp))
+    # traced without host callbacks (cacheable): a failed check (compensator equilibrium,
+    # linkage range) gives NaN, reported below as `*_finite` = False
+    with traced_checks("nan"):
+        unc, ctl = (run(model, tr, c, amplitude_m, freq_rad_s, t1_s, throw=False,
+                        max_steps=max_steps) for c in (None, comp))
     t_end = 2.75 * 2 * np.pi / freq_rad_s
     res = {"t_force_end_s": t_end, "trim_yaw_rate": float(tr["yaw_rate"])}
     for tag, r in (("unc", unc), ("ctl", ctl)):
