@@ -34,12 +34,14 @@ def set_traced_checks(mode: str):
 def traced_checks(mode: str):
     """Trace the programs compiled inside the ``with`` block with :func:`set_traced_checks`
     ``mode`` (``"nan"``: no host callbacks, so the persistent cache stores them; the caller
-    checks the results), then restore ``"raise"``."""
+    checks the results), then restore the mode that held before (blocks nest)."""
+    global _ON_ERROR
+    before = _ON_ERROR
     set_traced_checks(mode)
     try:
         yield
     finally:
-        set_traced_checks("raise")
+        _ON_ERROR = before
 
 
 def check(x, bad, msg: str):

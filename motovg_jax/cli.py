@@ -112,13 +112,10 @@ def cmd_compensator(args):
 
 
 def cmd_simulate(args):
-    from ._errors import set_traced_checks
+    from ._errors import traced_checks
 
-    set_traced_checks("nan")  # no host callbacks: the compiled programs are cacheable
-    try:
+    with traced_checks("nan"):  # no host callbacks: the compiled programs are cacheable
         _simulate(args)
-    finally:
-        set_traced_checks("raise")
 
 
 def _simulate(args):

@@ -23,7 +23,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from .._errors import set_traced_checks
+from .._errors import traced_checks
 from ..control import CompensatorParams
 from ..models import Inputs
 from ._linearise import linearise
@@ -121,12 +121,9 @@ def _run(program, model, speeds_m_s, rolls_rad, da0_m, comp):
     speeds, rolls = _check_grid(speeds_m_s, rolls_rad)
     comp = CompensatorParams() if comp is None else comp
     inputs = Inputs(da_m=jnp.asarray(da0_m, dtype=jnp.float64))
-    set_traced_checks("nan")
-    try:
+    with traced_checks("nan"):
         out = program(model, jnp.asarray(speeds), jnp.asarray(rolls), inputs, comp,
                       N_ROLL_STEPS)
-    finally:
-        set_traced_checks("raise")
     return _result(model, speeds, rolls, out)
 
 

@@ -33,7 +33,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from .._errors import set_traced_checks
+from .._errors import traced_checks
 from ..models import Inputs
 from ..params import PARAMETER_KEYS, assemble_parameters, parameter_provenance, parameter_values
 from ._linearise import input_vector, kept_indices, linearise, state_input_field
@@ -220,15 +220,12 @@ def mode_sensitivities(model, trim, lam_refs: dict, da0_m=None, mode="forward"):
     pad = (-len(names)) % MODE_CHUNK
     refs_p = jnp.concatenate([refs, jnp.repeat(refs[:1], pad)])
     lams, dlams = [], []
-    set_traced_checks("nan")  # no host callbacks: the program stays cacheable
-    try:
+    with traced_checks("nan"):  # no host callbacks: the program stays cacheable
         for c in range(0, refs_p.shape[0], MODE_CHUNK):
             la, dla = CORES[mode](model, values, trim.y, trim.inputs,
                                   refs_p[c:c + MODE_CHUNK])
             lams.append(np.asarray(la))
             dlams.append(jax.tree.map(np.asarray, dla))
-    finally:
-        set_traced_checks("raise")
     if not all(np.all(np.isfinite(d)) for dd in dlams for d in dd.values()):
         raise ValueError("mode_sensitivities: a derivative is not finite (a model check "
                          "failed at this trim, e.g. the linkage cannot assemble): check the "
