@@ -214,10 +214,11 @@ def _simulate(args):
 def cmd_reproduce(args):
     from .reproduce import reproduce
 
-    text = reproduce(args.out, progress=not args.json, skip=tuple(args.skip))
+    text = reproduce(args.out, progress=not args.json, skip=tuple(args.skip), quick=args.quick)
     if args.json:
         rows = json.loads((Path(args.out) / "summary.json").read_text())
-        print(json.dumps({"out_dir": str(args.out), "summary": rows}))
+        print(json.dumps({"out_dir": str(args.out), "quick": bool(args.quick),
+                          "summary": rows}))
     else:
         print(text)
         print(f"figures, data and summary written to {args.out}")
@@ -283,6 +284,9 @@ def build_parser():
     rp.add_argument("--json", action="store_true")
     rp.add_argument("--skip", nargs="*", default=[], metavar="STUDY",
                     help="studies to leave out (e.g. design); the summary is still written")
+    rp.add_argument("--quick", action="store_true",
+                    help="a first look: root loci on 12 speeds, the design studies on a "
+                         "12-point grid with 3 + 2 optimiser steps, a 5 x 5 landscape")
     rp.set_defaults(fn=cmd_reproduce)
     return p
 

@@ -317,25 +317,38 @@ def run_forced(out_dir, params=None):
     return {"forced": res}
 
 
-def run_design(out_dir, params=None, steps_compensator=60, steps_geometry=40):
+#: ``motovg reproduce --quick``: the root loci on 12 speeds per line instead of 69, the
+#: design studies on :data:`design.QUICK_GRID` with 3 + 2 optimiser steps, a 5 x 5
+#: landscape and 3 da0 values. For a first look: the numbers are those of the small grids.
+QUICK = {"n_speeds": 12, "steps_compensator": 3, "steps_geometry": 2, "n_landscape": 5,
+         "n_da0": 3}
+
+
+def run_design(out_dir, params=None, steps_compensator=60, steps_geometry=40, quick=False):
     """Issue 6: optimise the compensator (from the paper's design), then compensator +
     geometry (from the compensator optimum and its mode references, with a smaller step,
     0.01, so that Adam's first full-size steps do not throw the warm start away); verify
     both on the 207-point grid and in the forced simulation; the kc x omega landscape
-    (docs/design.md)."""
-    from .design import continuation_of, run_landscape, run_study
+    (docs/design.md). ``quick``: the small grids and step counts of :data:`QUICK`."""
+    from .design import DEFAULT_GRID, QUICK_GRID, continuation_of, run_landscape, run_study
 
     out = Path(out_dir)
-    sc = run_study("compensator", out, steps=steps_compensator, params=params)
+    grid, n_land, da0s = DEFAULT_GRID, 15, None
+    if quick:
+        grid, n_land = QUICK_GRID, QUICK["n_landscape"]
+        steps_compensator, steps_geometry = QUICK["steps_compensator"], QUICK["steps_geometry"]
+        da0s = np.linspace(-0.015, 0.015, QUICK["n_da0"])
+    sc = run_study("compensator", out, steps=steps_compensator, params=params, grid=grid)
     lp, fp = sc.pop("_loci_paper"), sc.pop("_forced_paper")
     from .design import DESIGN_VARS
 
     x_c = [sc["optimised"]["x"][k] for k in DESIGN_VARS]
     sg = run_study("geometry", out, steps=steps_geometry, params=params, loci_paper=lp,
                    forced_paper=fp, x0=x_c, continuation=continuation_of(sc),
-                   learning_rate=0.01)
+                   learning_rate=0.01, grid=grid)
     sg.pop("_loci_paper"), sg.pop("_forced_paper")
-    land = run_landscape(out, params=params, loci_paper=lp)
+    land = run_landscape(out, params=params, loci_paper=lp, n_kc=n_land, n_omega=n_land,
+                         da0_values_m=da0s, grid=grid)
     for s_ in (sc, sg):
         s_.pop("continuation", None)
         for tag in ("paper", "optimised"):
@@ -562,15 +575,21 @@ def _fmt(x, unit):
     return str(x)
 
 
-def write_summary(out_dir, rows):
+def write_summary(out_dir, rows, quick=False):
     out_dir = Path(out_dir)
     (out_dir / "summary.json").write_text(json.dumps(rows, indent=1))
-    lines = ["# motovg_jax reproduction summary (Evangelou, IEEE CCA 2010)", "",
-             "Verdicts: 'holds' when |diff| is within the stated tolerance, chosen as the",
-             "reading resolution of the printed figure (0.5 % on lengths, 1 % on slopes) or",
-             "0.1 % for numbers computed from a stated formula.", "",
-             "| quantity | ours | paper | unit | diff % | tol % | verdict | paper source / note |",
-             "|---|---|---|---|---|---|---|---|"]
+    lines = ["# motovg_jax reproduction summary (Evangelou, IEEE CCA 2010)", ""]
+    if quick:
+        lines += [f"**Quick run** (`--quick`: {QUICK}): small grids and few optimiser steps;",
+                  "the root-locus ranges and the design rows are those of the small grids,",
+                  "not the paper's. Run `motovg reproduce` without `--quick` for the record.",
+                  ""]
+    lines += [
+        "Verdicts: 'holds' when |diff| is within the stated tolerance, chosen as the",
+        "reading resolution of the printed figure (0.5 % on lengths, 1 % on slopes) or",
+        "0.1 % for numbers computed from a stated formula.", "",
+        "| quantity | ours | paper | unit | diff % | tol % | verdict | paper source / note |",
+        "|---|---|---|---|---|---|---|---|"]
     for r in rows:
         pct = "-" if r["rel_diff_pct"] is None else f"{r['rel_diff_pct']:+.2f}"
         tol = "-" if r.get("tolerance_pct") is None else f"{r['tolerance_pct']:.2g}"
@@ -583,9 +602,10 @@ def write_summary(out_dir, rows):
     return text
 
 
-def reproduce(out_dir, studies=None, progress=True, skip=()):
+def reproduce(out_dir, studies=None, progress=True, skip=(), quick=False):
     """Run every available figure study (less ``skip``) into ``out_dir`` and write
-    ``summary.md/json``; with ``studies`` given, run only those and return their results."""
+    ``summary.md/json``; with ``studies`` given, run only those and return their results.
+    ``quick``: small grids and few optimiser steps (:data:`QUICK`) for a first look."""
     from tqdm.auto import tqdm
 
     names = [n for n in STUDIES if n not in skip] if studies is None else list(studies)
@@ -593,8 +613,14 @@ def reproduce(out_dir, studies=None, progress=True, skip=()):
     if bad:
         raise ValueError(f"`studies` and `skip` must be subsets of {sorted(STUDIES)}, got {bad}")
     res = {}
-    for n in tqdm(names, desc="motovg reproduce", disable=not progress):
-        res.update(STUDIES[n](out_dir))
+    for n in tqdm(names, desc="motovg reproduce" + (" --quick" if quick else ""),
+                  disable=not progress):
+        if quick and n == "root_loci":
+            res.update(run_root_loci(out_dir, n_speeds=QUICK["n_speeds"]))
+        elif quick and n == "design":
+            res.update(run_design(out_dir, quick=True))
+        else:
+            res.update(STUDIES[n](out_dir))
     if studies is None:
-        return write_summary(out_dir, summary_rows(res))
+        return write_summary(out_dir, summary_rows(res), quick=quick)
     return res

@@ -44,11 +44,16 @@ def comp():
     return mv.CompensatorParams()
 
 
-@pytest.fixture
-def slot():
-    """Run one test under the machine-wide compile lock (``helpers.heavy_compile_slot``):
-    for the tests that compile the largest programs. Yields the seconds waited."""
-    from helpers import heavy_compile_slot
-
-    with heavy_compile_slot() as waited:
-        yield waited
+@pytest.hookimpl(tryfirst=True)
+def pytest_collection_modifyitems(config, items):
+    """Scheduling under ``--dist loadgroup`` (pyproject.toml): every test without an
+    ``xdist_group`` mark is grouped by its file, so each file's module fixtures (trims,
+    models) are built on one worker, as ``--dist loadfile`` would. The long tier's largest
+    programs carry ``xdist_group("compile_heavy")`` (the design tests' runner, the
+    forced-run gradient, notebook 03): they run on one worker, in collection order, so
+    they never compile at the same time and notebook 03 finds the design programs in the
+    shared cache after the design tests; the other worker runs everything else meanwhile.
+    This replaced a machine-wide file lock."""
+    for item in items:
+        if item.get_closest_marker("xdist_group") is None:
+            item.add_marker(pytest.mark.xdist_group(item.nodeid.split("::", 1)[0]))

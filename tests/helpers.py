@@ -1,11 +1,5 @@
-"""Shared test helpers: tolerances by dtype, tree comparison, finite differences, and the
-lock that keeps the large compiles one at a time."""
+"""Shared test helpers: tolerances by dtype, tree comparison, finite differences."""
 
-import contextlib
-import fcntl
-import os
-import tempfile
-import time
 
 import jax
 import jax.numpy as jnp
@@ -50,23 +44,3 @@ def fd_grad_leaf(f, tree, get, set_, scale=None):
 
         out[idx] = central_difference(g, base[idx], scale)
     return out
-
-
-@contextlib.contextmanager
-def heavy_compile_slot():
-    """Hold the machine-wide lock for a test that compiles a large program (the design
-    program: 2.4 min and 7.4 GB peak RSS on this 2-core, 24 GiB machine; the notebook-03
-    kernel; the forced-simulation gradient). With two xdist workers (and a notebook kernel)
-    compiling such programs at once, jaxlib 0.10.2's CPU compiler segfaulted twice in
-    ``backend_compile_and_load``; with this lock only one of them compiles at a time while
-    the other worker goes on with the light tests. The lock file lives in the system temp
-    directory, so concurrent pytest sessions on the machine share it too. Yields the
-    seconds spent waiting."""
-    path = os.path.join(tempfile.gettempdir(), f"motovg-heavy-compile-{os.getuid()}.lock")
-    with open(path, "a") as fh:
-        t0 = time.perf_counter()
-        fcntl.flock(fh, fcntl.LOCK_EX)
-        try:
-            yield time.perf_counter() - t0
-        finally:
-            fcntl.flock(fh, fcntl.LOCK_UN)

@@ -265,19 +265,33 @@ def test_structural_errors():
                              ("a", "yaw_rate"), mv.analysis.INPUT_NAMES, [-5.0], [-1.0])
 
 
+def test_study_grids():
+    """The studies' grids: the default (207 verification points, 21 optimised) and the
+    quick one; a grid whose optimisation speeds do not end at the forced 75 m/s condition,
+    or are not increasing, is refused."""
+    for g, n, m in ((D.DEFAULT_GRID, 69, 7), (D.QUICK_GRID, 12, 4)):
+        assert len(g.speeds_m_s) == n and len(g.opt_speed_index) == m
+        assert g.speeds_m_s[g.opt_speed_index[-1]] == 75.0
+    with pytest.raises(ValueError, match="`opt_speed_index`.*ending at its last \\(11\\)"):
+        D.StudyGrid(np.linspace(20.0, 75.0, 12), (0, 4, 8))
+    with pytest.raises(ValueError, match="`opt_speed_index`"):
+        D.StudyGrid(np.linspace(20.0, 75.0, 12), (4, 0, 11))
+
+
 def test_public_names_resolve():
     assert all(hasattr(D, n) for n in D.__all__)
     assert {"grid_outputs", "continuation_of", "run_study", "optimise"} <= set(D.__all__)
 
 
 @pytest.mark.full
-@pytest.mark.timeout(4200)  # may wait for the compile lock first
-def test_heavy_design_tests_in_a_fresh_process(slot):
+@pytest.mark.xdist_group("compile_heavy")  # see tests/conftest.py
+@pytest.mark.timeout(3300)
+def test_heavy_design_tests_in_a_fresh_process():
     """The ``heavy`` tests of this file in two fresh interpreters (see the module
-    docstring), one after the other, while this worker holds the compile lock: the gradient
-    test alone (forward and reverse programs), then the rest. All five in one interpreter
-    ran out of jaxlib's CPU code memory ("LLVM compilation error: Cannot allocate memory",
-    then a segfault) compiling the fourth large program, at 11 GB RSS of 24 GB."""
+    docstring), one after the other: the gradient test alone (forward and reverse programs),
+    then the rest. All five in one interpreter ran out of jaxlib's CPU code memory ("LLVM
+    compilation error: Cannot allocate memory", then a segfault) compiling the fourth large
+    program, at 11 GB RSS of 24 GB."""
     import subprocess
     import sys
     from pathlib import Path

@@ -69,8 +69,9 @@ def test_forced_runs_deterministic_and_within_limits(setup):
 
 
 @pytest.mark.full
-@pytest.mark.timeout(4200)  # may wait ~30 min for the compile lock (heavy design runner)
-def test_gradient_of_forced_objective_matches_central_differences(slot, setup):
+@pytest.mark.xdist_group("compile_heavy")  # see tests/conftest.py
+@pytest.mark.timeout(900)
+def test_gradient_of_forced_objective_matches_central_differences(setup):
     """J = integral of the squared yaw-rate deviation over the last 0.3 s of a 0.9 s
     forced, controlled run started from the trim at da0 (re-solved for each da0);
     d J / d (kc, zeta, omega, da0) by forward mode through diffrax and the trim vs central

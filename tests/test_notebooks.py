@@ -1,7 +1,6 @@
 from pathlib import Path
 
 import pytest
-from helpers import heavy_compile_slot
 
 NOTEBOOKS = sorted((Path(__file__).parent.parent / "notebooks").glob("*.ipynb"))
 
@@ -29,8 +28,8 @@ def kernel_name(tmp_path_factory):
         os.environ["JUPYTER_PATH"] = old
 
 
-# notebook 03 compiles the design program (2.4 min, 7.4 GB): its kernel runs under the
-# machine-wide compile lock (see tests/test_design.py)
+# notebook 03 compiles the design programs: it runs on the worker of the design tests,
+# after them, and finds their programs in the shared cache (tests/conftest.py)
 HEAVY = ("03_",)
 
 
@@ -38,21 +37,23 @@ HEAVY = ("03_",)
 FULL = ("02_", "03_")
 
 
-@pytest.mark.timeout(4200)  # notebook 03 may wait ~30 min for the compile lock
-@pytest.mark.parametrize("path", [
-    pytest.param(p, marks=pytest.mark.full) if p.name.startswith(FULL) else p
-    for p in NOTEBOOKS], ids=[p.name for p in NOTEBOOKS])
+def _marks(p):
+    marks = [pytest.mark.full] if p.name.startswith(FULL) else []
+    if p.name.startswith(HEAVY):
+        marks.append(pytest.mark.xdist_group("compile_heavy"))
+    return marks
+
+
+@pytest.mark.timeout(900)
+@pytest.mark.parametrize("path", [pytest.param(p, marks=_marks(p)) for p in NOTEBOOKS],
+                         ids=[p.name for p in NOTEBOOKS])
 def test_notebook_executes(path, kernel_name):
     nbformat = pytest.importorskip("nbformat")
     nbclient = pytest.importorskip("nbclient")
     nb = nbformat.read(path, as_version=4)
     client = nbclient.NotebookClient(nb, timeout=600, kernel_name=kernel_name,
                                      resources={"metadata": {"path": str(path.parent)}})
-    if path.name.startswith(HEAVY):
-        with heavy_compile_slot():
-            client.execute()
-    else:
-        client.execute()
+    client.execute()
     errors = [o for c in nb.cells if c.cell_type == "code" for o in c.get("outputs", [])
               if o.get("output_type") == "error"]
     assert not errors

@@ -1,3 +1,4 @@
+import csv
 import json
 import subprocess
 import sys
@@ -83,12 +84,14 @@ def test_console_entry_point_runs():
 @pytest.mark.full
 @pytest.mark.timeout(900)
 def test_reproduce_writes_figures_and_summary(tmp_path, capsys):
-    """Every study except the design optimisation (its compile is minutes and, run beside
-    the other worker's compiles, crashed jaxlib's CPU compiler twice): see the slow test
-    below for the complete job."""
-    rc = main(["reproduce", "--out", str(tmp_path), "--json", "--skip", "design"])
+    """Every study except the design optimisation, with ``--quick`` (root loci on 12 speeds
+    per line): the design studies compile the design programs for minutes (the design
+    tests cover those programs; the slow tests below run the complete job and the quick
+    job with the design studies)."""
+    rc = main(["reproduce", "--out", str(tmp_path), "--json", "--skip", "design", "--quick"])
     assert rc == 0
     d = json.loads(capsys.readouterr().out)
+    assert d["quick"] is True
     names = [r["quantity"] for r in d["summary"]]
     assert any("dl/dtheta" in n for n in names)
     for stem in ("fig03_spring_length_vs_theta", "fig04_spring_length_vs_da",
@@ -97,7 +100,12 @@ def test_reproduce_writes_figures_and_summary(tmp_path, capsys):
                  "fig12_forced_response", "fig13_actuator"):
         for ext in ("png", "json", "csv"):
             assert (tmp_path / f"{stem}.{ext}").stat().st_size > 0
-    assert (tmp_path / "summary.md").read_text().count("|") > 40
+    # the quick grid: 12 speeds 7 -> 75 m/s on each roll line
+    with open(tmp_path / "fig09_root_locus_15deg.csv") as fh:
+        v = [float(r["speed_m_s"]) for r in csv.DictReader(fh)]
+    assert len(v) == 12 and v[0] == 7.0 and v[-1] == 75.0
+    text = (tmp_path / "summary.md").read_text()
+    assert "**Quick run**" in text and text.count("|") > 40
     assert (tmp_path / "benchmark_bicycle.md").stat().st_size > 0
     rows = {r["quantity"]: r for r in d["summary"]}
     wob = rows["wobble frequency, 75 m/s 15 deg"]
@@ -106,6 +114,24 @@ def test_reproduce_writes_figures_and_summary(tmp_path, capsys):
     assert all(r["verdict"] in ("holds", "does not hold", "") for r in d["summary"])
     assert "decay-time reduction by control (%)" in rows
     assert main(["reproduce", "--out", str(tmp_path), "--skip", "everything"]) == 2
+
+
+@pytest.mark.slow
+@pytest.mark.timeout(1800)
+def test_reproduce_quick_with_design(tmp_path, capsys):
+    """``motovg reproduce --quick`` with the design studies: 3 + 2 optimiser steps on the
+    12-point grid, verification on 36 points, a 5 x 5 landscape."""
+    rc = main(["reproduce", "--out", str(tmp_path), "--json", "--quick"])
+    assert rc == 0
+    d = json.loads(capsys.readouterr().out)
+    assert d["quick"] is True
+    h = json.loads((tmp_path / "compensator_history.json").read_text())["history"]
+    assert len(h) == 4  # the start and 3 steps
+    s = json.loads((tmp_path / "geometry_summary.json").read_text())
+    assert s["steps"] == 2 and len(s["verification_grid"]["speeds_m_s"]) == 12
+    assert s["optimised"]["verification"]["of"] == 36
+    land = json.loads((tmp_path / "landscape.json").read_text())
+    assert np.shape(land["kc_omega"]["worst"]) == (5, 5) and land["n_points"] == 12
 
 
 @pytest.mark.slow

@@ -39,10 +39,13 @@ from ._optimise import (
                          random_designs,
 )
 from ._study import (
+                         DEFAULT_GRID,
                          OPT_SPEED_INDEX,
+                         QUICK_GRID,
                          ROLLS_DEG,
                          STUDIES,
                          VERIFY_SPEEDS_M_S,
+                         StudyGrid,
                          continuation_of,
                          design_loci,
                          loci_metrics,
@@ -52,7 +55,8 @@ from ._study import (
 )
 
 __all__ = [
-    "OPT_SPEED_INDEX", "ROLLS_DEG", "STUDIES", "VERIFY_SPEEDS_M_S", "continuation_of",
+    "DEFAULT_GRID", "OPT_SPEED_INDEX", "QUICK_GRID", "ROLLS_DEG", "STUDIES", "StudyGrid",
+    "VERIFY_SPEEDS_M_S", "continuation_of",
     "continue_spec", "da0_line", "design_loci",
     "kc_omega_landscape", "loci_metrics", "run_landscape", "run_study", "setup_problem",
     "BOUNDS", "COMPENSATOR_VARS", "DESIGN_VARS", "GEOMETRY_VARS", "OUTPUT_NAMES",

@@ -10,6 +10,7 @@ verification grid (held-out speeds; fresh trims, mode naming by templates) and i
 nonlinear road-forced simulation at 75 m/s, 15 deg with the saturating Fig. 8 compensator.
 """
 
+import dataclasses
 import json
 import time
 from pathlib import Path
@@ -36,12 +37,37 @@ OPT_SPEED_INDEX = (0, 12, 24, 36, 48, 56, 68)
 STUDIES = {"compensator": COMPENSATOR_VARS, "geometry": DESIGN_VARS}
 
 
-def design_loci(model, x, progress=False):
+@dataclasses.dataclass(frozen=True, eq=False)
+class StudyGrid:
+    """The verification grid (``speeds_m_s`` x ``ROLLS_DEG``) and the optimisation grid
+    (the speeds at ``opt_speed_index`` on each roll line; the last index must be the
+    75 m/s end, the forced condition)."""
+
+    speeds_m_s: np.ndarray
+    opt_speed_index: tuple
+
+    def __post_init__(self):
+        idx = tuple(int(i) for i in self.opt_speed_index)
+        n = len(self.speeds_m_s)
+        if not (len(idx) >= 2 and list(idx) == sorted(set(idx)) and idx[0] >= 0
+                and idx[-1] == n - 1):
+            raise ValueError("`opt_speed_index` must be increasing indices into `speeds_m_s`"
+                             f" ending at its last ({n - 1}), got {idx}")
+
+
+#: the studies' grid (207 verification points, 21 optimisation points)
+DEFAULT_GRID = StudyGrid(VERIFY_SPEEDS_M_S, OPT_SPEED_INDEX)
+#: ``motovg reproduce --quick``: 12 speeds per line (36 verification points), 4 of them
+#: optimised (12 points)
+QUICK_GRID = StudyGrid(np.linspace(20.0, 75.0, 12), (0, 4, 8, 11))
+
+
+def design_loci(model, x, progress=False, grid=DEFAULT_GRID):
     """Root loci of design ``x`` on the verification grid (:func:`root_loci`)."""
     from ..analysis import root_loci
 
     m, c = apply_design(model, CompensatorParams(), x)
-    return root_loci(m, VERIFY_SPEEDS_M_S, np.deg2rad(ROLLS_DEG), float(x[3]), c,
+    return root_loci(m, grid.speeds_m_s, np.deg2rad(ROLLS_DEG), float(x[3]), c,
                      progress=progress)
 
 
@@ -49,7 +75,7 @@ def _zeta(lam):
     return -lam.real / np.abs(lam)
 
 
-def loci_metrics(loci, loci_nominal):
+def loci_metrics(loci, loci_nominal, grid=DEFAULT_GRID):
     """Worst controlled weave damping over the grid, and the least wobble damping margin
     (controlled minus the paper machine's uncontrolled) — both over converged points."""
     zw = np.stack([_zeta(t["weave"]) for t in loci["controlled"]])
@@ -60,7 +86,7 @@ def loci_metrics(loci, loci_nominal):
     k = np.unravel_index(np.argmin(np.where(ok, zw, np.inf)), zw.shape)
     return {"worst_weave_zeta": float(np.min(zw[ok])),
             "worst_weave_at": {"roll_deg": ROLLS_DEG[k[0]],
-                               "speed_m_s": float(VERIFY_SPEEDS_M_S[k[1]])},
+                               "speed_m_s": float(grid.speeds_m_s[k[1]])},
             "mean_weave_zeta": float(np.mean(zw[ok])),
             "worst_weave_zeta_uncontrolled": float(np.nanmin(zw_n)),
             "wobble_margin_min": float(np.min((zwob - zwob_n)[ok])),
@@ -87,17 +113,20 @@ def _window_peaks(f, x):
             "va_peak_m_s": float(np.max(np.abs(np.asarray(ctl["va_m_s"])[w])))}
 
 
-def setup_problem(model, loci_paper, free=COMPENSATOR_VARS, mode="forward", **cfg_kw):
+def setup_problem(model, loci_paper, free=COMPENSATOR_VARS, mode="forward", grid=DEFAULT_GRID,
+                  **cfg_kw):
     """(spec, cfg, swingarm_ref) for the studies from the paper design's root loci (``free``
     and ``mode`` select the compiled program the configuration is evaluated with)."""
-    spec = spec_from_grid(loci_paper["lines"], model.params, OPT_SPEED_INDEX)
-    forcing_index = ROLLS_DEG.index(15.0) * len(OPT_SPEED_INDEX) + OPT_SPEED_INDEX.index(68)
+    idx = grid.opt_speed_index
+    spec = spec_from_grid(loci_paper["lines"], model.params, idx)
+    forcing_index = ROLLS_DEG.index(15.0) * len(idx) + len(idx) - 1  # 75 m/s, 15 deg
     cfg, sref = make_config(model, spec, forcing_index, free=free, mode=mode, **cfg_kw)
     return spec, cfg, sref
 
 
 def run_study(study, out_dir, steps=60, params=None, learning_rate=0.03, forced=True,
-              progress=True, loci_paper=None, forced_paper=None, x0=None, continuation=None):
+              progress=True, loci_paper=None, forced_paper=None, x0=None, continuation=None,
+              grid=DEFAULT_GRID):
     """Optimise ``study`` ("compensator": kc, zeta, omega, da0; "geometry": those and the
     p13, p21 offsets) from ``x0`` (the paper's design if None; the geometry study in
     ``motovg reproduce`` starts from the compensator study's optimum); write
@@ -109,7 +138,9 @@ def run_study(study, out_dir, steps=60, params=None, learning_rate=0.03, forced=
     complex, "y": (P, n)}``, the ``continuation`` entry of a previous study's summary) gives
     the mode references at ``x0`` as that study's optimisation path left them (without it
     they are continued along the straight line from the paper's design, which can swap
-    the compensator mode with the rider-lean mode where the two are close)."""
+    the compensator mode with the rider-lean mode where the two are close). ``grid``: the
+    verification and optimisation grids (:data:`DEFAULT_GRID`; :data:`QUICK_GRID` for a
+    first look)."""
     from ..models import SELModel
     from ..params import calibrated_parameters
     from ..plots import plot_design_convergence, plot_design_forced, plot_design_loci
@@ -124,9 +155,9 @@ def run_study(study, out_dir, steps=60, params=None, learning_rate=0.03, forced=
     t0 = time.perf_counter()
     xp = design_vector()
     if loci_paper is None:
-        loci_paper = design_loci(model, xp, progress)
+        loci_paper = design_loci(model, xp, progress, grid)
     free = STUDIES[study]
-    spec, cfg, sref = setup_problem(model, loci_paper, free)
+    spec, cfg, sref = setup_problem(model, loci_paper, free, grid=grid)
     t_setup = time.perf_counter() - t0
     t1 = time.perf_counter()
     x_start = xp if x0 is None else np.asarray(x0, dtype=float)
@@ -143,12 +174,14 @@ def run_study(study, out_dir, steps=60, params=None, learning_rate=0.03, forced=
     t_opt = time.perf_counter() - t1
     ev_p = evaluate_design(xp, model, spec, cfg, sref, free=free)
     x_opt = best.x
-    loci_opt = design_loci(model, x_opt, progress)
+    loci_opt = design_loci(model, x_opt, progress, grid)
     summ = {"study": study, "free": list(STUDIES[study]), "steps": steps,
             "learning_rate": learning_rate, "setup_s": t_setup, "optimise_s": t_opt,
             "optimisation_grid": {"rolls_deg": list(ROLLS_DEG),
-                                  "speeds_m_s": VERIFY_SPEEDS_M_S[list(OPT_SPEED_INDEX)]
+                                  "speeds_m_s": grid.speeds_m_s[list(grid.opt_speed_index)]
                                   .tolist()},
+            "verification_grid": {"rolls_deg": list(ROLLS_DEG),
+                                  "speeds_m_s": grid.speeds_m_s.tolist()},
             "config": {k: getattr(cfg, k) for k in (
                 "tau", "wobble_margin", "zeta_comp_min", "ride_tol_rad", "da_ratio",
                 "va_ratio", "force_ratio", "power_ratio", "da_ref_m", "va_ref_m_s",
@@ -162,7 +195,7 @@ def run_study(study, out_dir, steps=60, params=None, learning_rate=0.03, forced=
             opt_grid_max_violation=ev.max_violation,
             opt_grid_violations={g: float(np.max(v)) for g, v in ev.constraints.items()},
             proxies_75_15={n: float(ev.outputs[k, j]) for j, n in enumerate(OUTPUT_NAMES)},
-            verification=loci_metrics(lo, loci_paper))
+            verification=loci_metrics(lo, loci_paper, grid))
     if forced:
         if forced_paper is None:
             forced_paper = forced_metrics(model, xp)
@@ -213,7 +246,7 @@ def _jsonable(o):
 
 
 def run_landscape(out_dir, params=None, loci_paper=None, n_kc=15, n_omega=15,
-                  da0_values_m=None, progress=True):
+                  da0_values_m=None, progress=True, grid=DEFAULT_GRID):
     """Worst-case weave damping over a kc x omega grid (zeta = 0.5, da0 = 15 mm, shipped
     geometry) on the optimisation grid's points, in one vmapped call; and along da0
     (continuation). Writes ``landscape.json`` and ``landscape.png``."""
@@ -227,11 +260,12 @@ def run_landscape(out_dir, params=None, loci_paper=None, n_kc=15, n_omega=15,
     model = SELModel(calibrated_parameters() if params is None else params)
     xp = design_vector()
     if loci_paper is None:
-        loci_paper = design_loci(model, xp, progress)
-    spec, cfg, sref = setup_problem(model, loci_paper)
+        loci_paper = design_loci(model, xp, progress, grid)
+    spec, cfg, sref = setup_problem(model, loci_paper, grid=grid)
     lines = loci_paper["lines"]
-    A = np.concatenate([np.asarray(ln.A[0])[list(OPT_SPEED_INDEX)] for ln in lines])
-    B = np.concatenate([np.asarray(ln.B[0])[list(OPT_SPEED_INDEX)] for ln in lines])
+    idx = list(grid.opt_speed_index)
+    A = np.concatenate([np.asarray(ln.A[0])[idx] for ln in lines])
+    B = np.concatenate([np.asarray(ln.B[0])[idx] for ln in lines])
     t0 = time.perf_counter()
     land = kc_omega_landscape(A, B, np.asarray(spec.refs)[:, 0], lines[0].lin_state_names,
                               lines[0].input_names, np.linspace(-12.0, -0.5, n_kc),
