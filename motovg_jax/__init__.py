@@ -2,10 +2,17 @@
 suspension design in JAX (after S. A. Evangelou, IEEE CCA 2010).
 
 Importing the package enables float64 (``jax_enable_x64``): every analysis in this
-project is done in double precision, and the flag must be set before any array exists.
+project is done in double precision, and the flag must be set before any array exists. It
+also adds ``--xla_cpu_use_fusion_emitters=false`` to ``$XLA_FLAGS`` (see
+``motovg_jax._xla_flags``: 4x fewer memory mappings per compiled program, and large
+programs load from the persistent cache instead of crashing).
 """
 
-import jax as _jax
+from ._xla_flags import set_xla_cpu_flags as _set_xla_cpu_flags
+
+_set_xla_cpu_flags()
+
+import jax as _jax  # noqa: E402
 
 _jax.config.update("jax_enable_x64", True)
 

@@ -74,6 +74,37 @@ def test_cli_errors(capsys):
     assert "must be positive" in capsys.readouterr().err
 
 
+@pytest.mark.parametrize("env, expect", [
+    ({}, "--xla_cpu_use_fusion_emitters=false"),
+    ({"XLA_FLAGS": "--xla_cpu_use_fusion_emitters=true"}, "--xla_cpu_use_fusion_emitters=true"),
+    ({"XLA_FLAGS": "--xla_cpu_enable_fast_math=false"},
+     "--xla_cpu_enable_fast_math=false --xla_cpu_use_fusion_emitters=false"),
+    ({"MOTOVG_KEEP_XLA_FLAGS": "1"}, None),
+])
+def test_import_sets_the_cpu_emitter_flag(env, expect):
+    """``import motovg_jax`` adds the legacy-emitter flag to $XLA_FLAGS (docs/performance.md:
+    4x fewer memory mappings, large programs load from the cache), keeps a user's own
+    setting of it, and leaves $XLA_FLAGS alone with $MOTOVG_KEEP_XLA_FLAGS; after a backend
+    exists it warns instead (the flag could not take effect)."""
+    import os
+
+    base = {k: v for k, v in os.environ.items()
+            if k not in ("XLA_FLAGS", "MOTOVG_KEEP_XLA_FLAGS")}
+    code = "import os, motovg_jax; print(repr(os.environ.get('XLA_FLAGS')))"
+    r = subprocess.run([sys.executable, "-c", code], env={**base, **env}, capture_output=True,
+                       text=True, timeout=120)
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.strip() == repr(expect)
+    code = ("import warnings, jax.numpy as jnp; jnp.ones(2).sum().block_until_ready()\n"
+            "with warnings.catch_warnings(record=True) as w:\n"
+            "    warnings.simplefilter('always')\n"
+            "    import motovg_jax\n"
+            "print(any('cannot take effect' in str(x.message) for x in w))")
+    r = subprocess.run([sys.executable, "-c", code], env=base, capture_output=True, text=True,
+                       timeout=120)
+    assert r.returncode == 0 and r.stdout.strip() == "True", r.stderr
+
+
 def test_console_entry_point_runs():
     r = subprocess.run([sys.executable, "-m", "motovg_jax", "linkage", "--theta", "0.1",
                         "--json"], capture_output=True, text=True, timeout=300)
