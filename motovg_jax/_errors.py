@@ -5,6 +5,7 @@ NaNs."""
 import contextlib
 
 import equinox as eqx
+import equinox._errors as eqx_errors
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -22,12 +23,28 @@ def is_concrete(*xs) -> bool:
 _ON_ERROR = "default"
 
 
+#: equinox's own default (``$EQX_ON_ERROR``, read once at its import), restored by "raise"
+_EQX_DEFAULT = getattr(eqx_errors, "EQX_ON_ERROR", "raise")
+
+
+def _set_library_default(on_error):
+    """The default ``on_error`` of the checks that libraries trace with ``eqx.error_if``
+    (diffrax's input checks on ``SaveAt(ts=...)``, which are traced even with
+    ``throw=False``): equinox reads the module global ``equinox._errors.EQX_ON_ERROR`` at
+    trace time. Under "nan" they also trace without a host callback (measured: the two
+    ``saveat.ts`` checks were the 4 callbacks of each forced run, docs/performance.md)."""
+    if hasattr(eqx_errors, "EQX_ON_ERROR"):
+        eqx_errors.EQX_ON_ERROR = on_error
+
+
 def set_traced_checks(mode: str):
-    """``"raise"`` (default) or ``"nan"``: how ``check`` behaves under tracing."""
+    """``"raise"`` (default) or ``"nan"``: how ``check`` (and the ``eqx.error_if`` checks
+    of diffrax and the other libraries) behave under tracing."""
     global _ON_ERROR
     if mode not in ("raise", "nan"):
         raise ValueError(f"`mode` must be 'raise' or 'nan', got {mode!r}")
     _ON_ERROR = "default" if mode == "raise" else "nan"
+    _set_library_default(_EQX_DEFAULT if mode == "raise" else "nan")
 
 
 @contextlib.contextmanager
@@ -37,11 +54,14 @@ def traced_checks(mode: str):
     checks the results), then restore the mode that held before (blocks nest)."""
     global _ON_ERROR
     before = _ON_ERROR
+    before_lib = getattr(eqx_errors, "EQX_ON_ERROR", None)
     set_traced_checks(mode)
     try:
         yield
     finally:
         _ON_ERROR = before
+        if before_lib is not None:
+            _set_library_default(before_lib)
 
 
 def check(x, bad, msg: str):

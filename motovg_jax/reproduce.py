@@ -265,14 +265,16 @@ def forced_pair(model, speed_m_s=75.0, roll_deg=15.0, amplitude_m=0.005, freq_ra
     from .models import Inputs
 
     comp = CompensatorParams() if comp is None else comp
-    tr = trim_continuation(model, speed_m_s, np.deg2rad(roll_deg), Inputs(da_m=comp.da0_m))
     global _FORCED_RUN
     if _FORCED_RUN is None:  # model traced: one compiled program for any design
         _FORCED_RUN = eqx.filter_jit(forced_simulation)
     run = _FORCED_RUN
-    # traced without host callbacks (cacheable): a failed check (compensator equilibrium,
-    # linkage range) gives NaN, reported below as `*_finite` = False
+    # traced without host callbacks (cacheable): a failed check in the trim makes its
+    # residual NaN (trim_continuation then raises), in the runs (compensator equilibrium,
+    # linkage range, diffrax's save-time checks) it gives NaN, reported below as
+    # `*_finite` = False
     with traced_checks("nan"):
+        tr = trim_continuation(model, speed_m_s, np.deg2rad(roll_deg), Inputs(da_m=comp.da0_m))
         unc, ctl = (run(model, tr, c, amplitude_m, freq_rad_s, t1_s, throw=False,
                         max_steps=max_steps) for c in (None, comp))
     t_end = 2.75 * 2 * np.pi / freq_rad_s
