@@ -118,6 +118,30 @@ def test_gradients_match_central_differences(problem):
 
 @pytest.mark.timeout(1800)
 @pytest.mark.heavy
+def test_reverse_program_loads_from_the_cache(problem):
+    """The reverse-mode design program (150 000 StableHLO ops) in a fresh interpreter: the
+    runner below executes this test after the gradient test's process compiled and stored
+    the program, so here it is loaded from the shared persistent cache. With XLA's new CPU
+    fusion emitters that load segfaulted (stack overflow in jaxlib's recursive object
+    loading; motovg_jax._xla_flags). Its loss and gradient equal the forward-mode ones."""
+    import jax
+
+    hits, on = [], [False]
+    jax.monitoring.register_event_listener(
+        lambda ev, **kw: hits.append(ev) if on[0] and ev.endswith("/cache_hits") else None)
+    model, spec, cfg, sref = problem
+    x = D.design_vector()
+    on[0] = True  # count the loads of the reverse-mode call only
+    er = D.evaluate_design(x, model, spec, cfg, sref, mode="reverse")
+    on[0] = False
+    ev = D.evaluate_design(x, model, spec, cfg, sref)
+    assert er.loss == pytest.approx(ev.loss, rel=1e-10)
+    np.testing.assert_allclose(er.grad, ev.grad, rtol=1e-7, atol=1e-12 * np.max(np.abs(ev.grad)))
+    print(f"programs loaded from the persistent cache: {len(hits)}")  # by the reverse call
+
+
+@pytest.mark.timeout(1800)
+@pytest.mark.heavy
 def test_point_jvp_in_model_parameters(problem):
     """The hand-written JVP of point_outputs (implicit trim tangent, eigenvalue
     perturbation, second-order directional derivatives; docs/design.md "Tangents") also
@@ -292,6 +316,8 @@ def test_heavy_design_tests_in_a_fresh_process():
     then the rest. All five in one interpreter ran out of jaxlib's CPU code memory ("LLVM
     compilation error: Cannot allocate memory", then a segfault) compiling the fourth large
     program, at 11 GB RSS of 24 GB."""
+    import os
+    import re
     import subprocess
     import sys
     from pathlib import Path
@@ -301,7 +327,7 @@ def test_heavy_design_tests_in_a_fresh_process():
     base = [sys.executable, "-m", "pytest", "-o", "addopts=", "-q", "-s", "-m", "heavy", "-p",
             "no:cacheprovider", here, "-k"]
     grad = "test_gradients_match_central_differences"
-    for sel, n, timeout in ((grad, 1, 1700), (f"not {grad}", 4, 1500)):
+    for sel, n, timeout in ((grad, 1, 1700), (f"not {grad}", 5, 1500)):
         r = subprocess.run(base + [sel], capture_output=True, text=True, timeout=timeout,
                            cwd=root)
         tail = r.stdout[-6000:] + r.stderr[-3000:]
@@ -310,3 +336,7 @@ def test_heavy_design_tests_in_a_fresh_process():
         assert f"{n} passed" in r.stdout, tail
         if sel == grad:
             assert "worst relative error" in r.stdout, tail
+        else:  # the reverse program came from the cache (when the cache is on)
+            m = re.search(r"programs loaded from the persistent cache: (\d+)", r.stdout)
+            assert m, tail
+            assert os.environ.get("MOTOVG_NO_CACHE") or int(m.group(1)) >= 1, tail
