@@ -53,7 +53,13 @@ def pytest_collection_modifyitems(config, items):
     forced-run gradient, notebook 03): they run on one worker, in collection order, so
     they never compile at the same time and notebook 03 finds the design programs in the
     shared cache after the design tests; the other worker runs everything else meanwhile.
-    This replaced a machine-wide file lock."""
+    This replaced a machine-wide file lock. The group is the longest chain of the tier, so
+    its tests are moved to the front (in their order): its worker starts on it at once."""
     for item in items:
         if item.get_closest_marker("xdist_group") is None:
             item.add_marker(pytest.mark.xdist_group(item.nodeid.split("::", 1)[0]))
+
+    def heavy(item):
+        return any(m.args[:1] == ("compile_heavy",) for m in item.iter_markers("xdist_group"))
+
+    items[:] = [i for i in items if heavy(i)] + [i for i in items if not heavy(i)]

@@ -1,0 +1,104 @@
+"""Output files and JSON: one strict writer for every result the package writes.
+
+- :func:`jsonable` turns results into plain JSON values: numpy/JAX scalars and arrays to
+  numbers and lists, complex numbers to ``{"re", "im"}``, tuples to lists. A non-finite
+  float becomes ``null`` (JSON has no NaN or Infinity); :func:`jsonable` raises
+  ``TypeError`` for an object it does not know instead of turning it into a string.
+- :func:`dumps` is ``json.dumps(jsonable(obj), allow_nan=False)``: the text always parses
+  with a strict parser (JavaScript's ``JSON.parse``, ``jq``).
+- :func:`atomic_write` writes a file through a temporary file in the same folder and
+  ``os.replace``, so an interrupted write (a crash, Ctrl-C) never leaves a truncated file
+  under the final name; :func:`write_json`, :func:`write_text`, :func:`write_csv`,
+  :func:`save_figure` and :func:`save_npz` use it.
+"""
+
+import contextlib
+import csv
+import json
+import math
+import os
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+
+def jsonable(obj):
+    """``obj`` as plain JSON values (module docstring); non-finite floats become None."""
+    if obj is None or isinstance(obj, (bool, str)):
+        return obj
+    if isinstance(obj, int) and not isinstance(obj, bool):
+        return obj
+    if isinstance(obj, float):
+        return obj if math.isfinite(obj) else None
+    if isinstance(obj, complex):
+        return {"re": jsonable(obj.real), "im": jsonable(obj.imag)}
+    if isinstance(obj, dict):
+        return {str(k): jsonable(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [jsonable(v) for v in obj]
+    if isinstance(obj, Path):
+        return str(obj)
+    if isinstance(obj, (np.generic, np.ndarray)) or hasattr(obj, "__jax_array__") or (
+            type(obj).__module__.startswith("jax")):
+        a = np.asarray(obj)
+        if a.dtype.kind == "b":
+            return a.tolist()
+        if a.dtype.kind in "iu":
+            return a.tolist()
+        if a.dtype.kind in "fc":
+            return jsonable(a.tolist())
+        if a.dtype.kind in "US":
+            return a.tolist()
+    raise TypeError(f"cannot write {type(obj).__name__} as JSON: {obj!r:.80}")
+
+
+def dumps(obj, **kw) -> str:
+    """Strict JSON text of ``obj`` (:func:`jsonable`, ``allow_nan=False``)."""
+    return json.dumps(jsonable(obj), allow_nan=False, **kw)
+
+
+@contextlib.contextmanager
+def atomic_write(path, mode="w", **open_kw):
+    """Open a temporary file beside ``path``; on a clean exit it replaces ``path``, on an
+    exception it is removed and ``path`` is left as it was."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    os.close(fd)
+    try:
+        with open(tmp, mode, **open_kw) as fh:
+            yield fh
+        os.replace(tmp, path)
+    except BaseException:
+        with contextlib.suppress(FileNotFoundError):
+            os.remove(tmp)
+        raise
+
+
+def write_text(path, text: str):
+    with atomic_write(path) as fh:
+        fh.write(text)
+
+
+def write_json(path, obj, **kw):
+    """Strict JSON (:func:`dumps`), written atomically."""
+    write_text(path, dumps(obj, **kw))
+
+
+def write_csv(path, header, rows):
+    with atomic_write(path, newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow(header)
+        w.writerows(rows)
+
+
+def save_figure(fig, path, **kw):
+    path = Path(path)
+    with atomic_write(path, "wb") as fh:
+        fig.savefig(fh, format=path.suffix.lstrip(".") or "png", **kw)
+
+
+def save_npz(path, **arrays):
+    with atomic_write(path, "wb") as fh:
+        np.savez(fh, **arrays)
