@@ -65,7 +65,9 @@ def _check_reason(err):
 
 
 def _emit(args, obj, text):
-    print(json.dumps(obj) if args.json else text)
+    from ._io import dumps
+
+    print(dumps(obj) if args.json else text)  # strict JSON: a non-finite number is null
 
 
 def cmd_trim(args):

@@ -19,7 +19,9 @@ def _enable_compilation_cache():
 
 def _emit(args, obj: dict, text: str):
     if args.json:
-        print(json.dumps(obj))
+        from ._io import dumps
+
+        print(dumps(obj))  # strict JSON: a non-finite number is null
     else:
         print(text)
 
@@ -217,8 +219,9 @@ def cmd_reproduce(args):
     text = reproduce(args.out, progress=not args.json, skip=tuple(args.skip), quick=args.quick)
     if args.json:
         rows = json.loads((Path(args.out) / "summary.json").read_text())
-        print(json.dumps({"out_dir": str(args.out), "quick": bool(args.quick),
-                          "summary": rows}))
+        from ._io import dumps
+
+        print(dumps({"out_dir": str(args.out), "quick": bool(args.quick), "summary": rows}))
     else:
         print(text)
         print(f"figures, data and summary written to {args.out}")

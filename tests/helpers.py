@@ -44,3 +44,14 @@ def fd_grad_leaf(f, tree, get, set_, scale=None):
 
         out[idx] = central_difference(g, base[idx], scale)
     return out
+
+
+def strict_loads(text):
+    """``json.loads`` that rejects NaN, Infinity and -Infinity (not JSON; strict parsers such
+    as JavaScript's ``JSON.parse`` and jq refuse them)."""
+    import json
+
+    def bad(c):
+        raise ValueError(f"non-standard JSON constant {c} in output")
+
+    return json.loads(text, parse_constant=bad)

@@ -4,13 +4,13 @@ Compiled programs are shared: every 69-speed single-roll sweep (the tests, `moto
 `motovg modes`, `motovg nyquist`) is the same compiled program.
 """
 
-import json
 
 import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from helpers import strict_loads
 
 import motovg_jax as mv
 from motovg_jax.analysis import (
@@ -238,7 +238,7 @@ def _run(capsys, *argv):
 def test_cli_trim_json(capsys):
     rc, out, _ = _run(capsys, "trim", "--speed", "75", "--roll", "15", "--json")
     assert rc == 0
-    d = json.loads(out)
+    d = strict_loads(out)
     assert d["residual"] < 1e-9
     assert abs(d["state"]["swingarm_angle"] - 0.0794) < 1e-9
     assert d["drive_torque_Nm"] > 0
@@ -250,7 +250,7 @@ def test_cli_set_overrides_a_parameter(capsys):
     rises above the calibrated 0.0794 rad; errors name the key, exit 2, no traceback."""
     rc, out, _ = _run(capsys, "trim", "--speed", "75", "--roll", "15", "--json",
                       "--set", "rear_unit.stiffness=70000")
-    d = json.loads(out)
+    d = strict_loads(out)
     assert rc == 0 and d["residual"] < 1e-9
     assert d["state"]["swingarm_angle"] > 0.0794 + 1e-3
     assert "rear_unit.stiffness=70000.0" in d["parameters"]
@@ -272,7 +272,7 @@ def test_cli_trim_error_names_condition(capsys):
 def test_cli_modes_sweep_nyquist(capsys, tmp_path, modes15):
     rc, out, _ = _run(capsys, "modes", "--speed", "75", "--roll", "15", "--json")
     assert rc == 0
-    d = json.loads(out)
+    d = strict_loads(out)
     names = {m["name"]: m for m in d["modes"]}
     w = modes15["nominal"][0]["weave"][-1]
     assert abs(names["weave"]["imag_rad_s"] - w.imag) < 1e-6
@@ -280,21 +280,21 @@ def test_cli_modes_sweep_nyquist(capsys, tmp_path, modes15):
     assert "wobble" in names and "damping_ratio" in names["wobble"]
     rc, out, _ = _run(capsys, "modes", "--speed", "75", "--roll", "15", "--controlled",
                       "--json")
-    assert rc == 0 and "compensator" in {m["name"] for m in json.loads(out)["modes"]}
+    assert rc == 0 and "compensator" in {m["name"] for m in strict_loads(out)["modes"]}
     rc, out, _ = _run(capsys, "sweep", "--roll", "15", "--n", "69", "--out",
                       str(tmp_path / "sw"), "--json")
     assert rc == 0
-    s = json.loads(out)
+    s = strict_loads(out)
     assert s["converged"] == 69
     for f in ("sweep.json", "sweep.npz", "root_loci.png"):
         assert (tmp_path / "sw" / f).stat().st_size > 0
-    data = json.loads((tmp_path / "sw" / "sweep.json").read_text())
+    data = strict_loads((tmp_path / "sw" / "sweep.json").read_text())
     assert np.allclose(data["lines"][0]["nominal"]["weave"]["im"],
                        modes15["nominal"][0]["weave"].imag)
     rc, out, _ = _run(capsys, "nyquist", "--speed", "75", "--roll", "15", "--out",
                       str(tmp_path / "ny" / "fig6.png"), "--json")
     assert rc == 0
-    n = json.loads(out)
+    n = strict_loads(out)
     assert (tmp_path / "ny" / "fig6.png").stat().st_size > 0
     csv = np.loadtxt(tmp_path / "ny" / "fig6.csv", delimiter=",", skiprows=1)
     assert csv.shape[1] == 5 and np.all(np.isfinite(csv))

@@ -11,10 +11,10 @@ calibration test's value_and_grad-of-trim program had aborted before (tests/test
 in a fresh process both compile. Run them directly with ``pytest -m heavy -n0
 tests/test_design.py`` (about 25 min; in two processes, see the runner test)."""
 
-import json
 
 import numpy as np
 import pytest
+from helpers import strict_loads
 
 import motovg_jax as mv
 from motovg_jax import design as D
@@ -248,7 +248,7 @@ def test_optimise_improves_and_records_history(problem, tmp_path):
     lo, hi = D.bounds_arrays()
     assert np.all(best.x >= lo) and np.all(best.x <= hi)
     D.history_to_json(hist, tmp_path / "h.json", {"seed": 0})
-    back = json.loads((tmp_path / "h.json").read_text())
+    back = strict_loads((tmp_path / "h.json").read_text())
     assert back["history"][2]["x"]["kc_m_rad"] == pytest.approx(hist[2]["x"]["kc_m_rad"])
     # deterministic: a second run gives the same iterates
     _, hist2 = D.optimise(model, spec, cfg, sref, free=D.COMPENSATOR_VARS, steps=2,

@@ -5,6 +5,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from helpers import strict_loads
 
 import motovg_jax as mv
 from motovg_jax.analysis import linearise, simulate, trim
@@ -315,14 +316,13 @@ def test_free_length_calibration_against_full_trim():
     long test process aborted inside jaxlib 0.10.2's CPU compiler (Fatal Python error:
     Aborted, no message; the same program compiles fine in a fresh process; docs/roadmap.md).
     """
-    import json
     import subprocess
     import sys
 
     out = subprocess.run([sys.executable, "-c", _CALIBRATION_SCRIPT], capture_output=True,
                          text=True, timeout=850)
     assert out.returncode == 0, out.stderr[-2000:]
-    info = json.loads(out.stdout.strip().splitlines()[-1])
+    info = strict_loads(out.stdout.strip().splitlines()[-1])
     assert abs(info["theta_rad"] - 0.0794) < 1e-9
     assert 0.32 < info["free_length_m"] < 0.36
     assert abs(info["fd"] - info["dtheta_dfree_length_rad_per_m"]) < 1e-5 * abs(info["fd"])

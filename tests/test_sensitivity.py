@@ -3,12 +3,12 @@ eigenvalue derivative against central differences of re-solved trims, the proven
 ranking, errors, and ``motovg sensitivity``. One compiled sensitivity program (two modes
 per call) serves every test here and the CLI call."""
 
-import json
 
 import equinox as eqx
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from helpers import strict_loads
 
 import motovg_jax as mv
 from motovg_jax import analysis as an
@@ -142,7 +142,7 @@ def test_cli_sensitivity(point, tmp_path, capsys):
                "10", "--out", str(tmp_path), "--json"])
     out = capsys.readouterr().out
     assert rc == 0
-    d = json.loads(out)
+    d = strict_loads(out)
     assert d["mode"] == "wobble" and len(d["top"]) == 10 and d["n_parameters"] == len(sens.keys)
     assert d["top"][0]["key"] == an.rank_sensitivities(sens, "wobble")[0]["key"]
     assert "gsxr1000_calibrated" in d["parameters"]
@@ -150,7 +150,7 @@ def test_cli_sensitivity(point, tmp_path, capsys):
     assert stem.with_suffix(".png").stat().st_size > 10_000
     lines = stem.with_suffix(".csv").read_text().splitlines()
     assert len(lines) == len(sens.keys) + 1 and lines[0].startswith("key,value,unit,kind")
-    json.loads(stem.with_suffix(".json").read_text())
+    strict_loads(stem.with_suffix(".json").read_text())
     assert not list(tmp_path.glob(".*"))  # no temporary files left
     rc = main(["sensitivity", "--speed", "75", "--roll", "15", "--mode", "weeve"])
     assert rc == 2 and "`--mode` 'weeve' was not found" in capsys.readouterr().err

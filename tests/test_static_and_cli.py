@@ -1,10 +1,10 @@
 import csv
-import json
 import subprocess
 import sys
 
 import numpy as np
 import pytest
+from helpers import strict_loads
 
 import motovg_jax as mv
 from motovg_jax.analysis import rear_spring_force_for_balance
@@ -50,18 +50,18 @@ def _run(capsys, *argv):
 def test_cli_linkage_json(capsys):
     rc, out = _run(capsys, "linkage", "--theta", "0.0794", "--da", "0", "--json")
     assert rc == 0
-    d = json.loads(out)
+    d = strict_loads(out)
     assert 0.298 <= d["l_m"] <= 0.303
     assert 0.310 <= d["dl_dtheta_m_per_rad"] <= 0.320
     rc, out = _run(capsys, "linkage", "--theta", "0.0794", "--da", "0.02", "--json")
-    d2 = json.loads(out)
+    d2 = strict_loads(out)
     assert abs(d2["l_m"] - np.sqrt(d["l0_m"] ** 2 - 0.02**2)) < 1e-15  # eq (2) exactly
 
 
 def test_cli_compensator_json(capsys):
     rc, out = _run(capsys, "compensator", "--freq", "27.5", "--json")
     assert rc == 0
-    d = json.loads(out)
+    d = strict_loads(out)
     assert abs(d["magnitude_db"] - (-14.3)) < 0.05
     assert abs(d["phase_deg"] - 112.7) < 0.05
     assert abs(d["phase_deg_unwrapped"] - (-247.3)) < 0.05
@@ -109,7 +109,7 @@ def test_console_entry_point_runs():
     r = subprocess.run([sys.executable, "-m", "motovg_jax", "linkage", "--theta", "0.1",
                         "--json"], capture_output=True, text=True, timeout=300)
     assert r.returncode == 0, r.stderr
-    assert json.loads(r.stdout)["theta_rad"] == 0.1
+    assert strict_loads(r.stdout)["theta_rad"] == 0.1
 
 
 @pytest.mark.full
@@ -121,7 +121,7 @@ def test_reproduce_writes_figures_and_summary(tmp_path, capsys):
     job with the design studies)."""
     rc = main(["reproduce", "--out", str(tmp_path), "--json", "--skip", "design", "--quick"])
     assert rc == 0
-    d = json.loads(capsys.readouterr().out)
+    d = strict_loads(capsys.readouterr().out)
     assert d["quick"] is True
     names = [r["quantity"] for r in d["summary"]]
     assert any("dl/dtheta" in n for n in names)
@@ -154,14 +154,14 @@ def test_reproduce_quick_with_design(tmp_path, capsys):
     12-point grid, verification on 36 points, a 5 x 5 landscape."""
     rc = main(["reproduce", "--out", str(tmp_path), "--json", "--quick"])
     assert rc == 0
-    d = json.loads(capsys.readouterr().out)
+    d = strict_loads(capsys.readouterr().out)
     assert d["quick"] is True
-    h = json.loads((tmp_path / "compensator_history.json").read_text())["history"]
+    h = strict_loads((tmp_path / "compensator_history.json").read_text())["history"]
     assert len(h) == 4  # the start and 3 steps
-    s = json.loads((tmp_path / "geometry_summary.json").read_text())
+    s = strict_loads((tmp_path / "geometry_summary.json").read_text())
     assert s["steps"] == 2 and len(s["verification_grid"]["speeds_m_s"]) == 12
     assert s["optimised"]["verification"]["of"] == 36
-    land = json.loads((tmp_path / "landscape.json").read_text())
+    land = strict_loads((tmp_path / "landscape.json").read_text())
     assert np.shape(land["kc_omega"]["worst"]) == (5, 5) and land["n_points"] == 12
 
 
@@ -171,7 +171,7 @@ def test_reproduce_complete_with_design(tmp_path, capsys):
     """The complete main job, design studies included (slow: ~12 min on 2 cores)."""
     rc = main(["reproduce", "--out", str(tmp_path), "--json"])
     assert rc == 0
-    d = json.loads(capsys.readouterr().out)
+    d = strict_loads(capsys.readouterr().out)
     # issue 6: the design rows and files
     des = [r for r in d["summary"] if r["paper_source"].startswith("issue 6")]
     assert len(des) >= 8
@@ -181,7 +181,7 @@ def test_reproduce_complete_with_design(tmp_path, capsys):
         assert (tmp_path / f"{stem}.png").stat().st_size > 0
     for stem in ("compensator_history", "compensator_summary", "geometry_history",
                  "geometry_summary", "landscape"):
-        assert json.loads((tmp_path / f"{stem}.json").read_text())
+        assert strict_loads((tmp_path / f"{stem}.json").read_text())
 
 
 @pytest.mark.slow
@@ -192,9 +192,9 @@ def test_cli_optimise(tmp_path, capsys):
     rc = main(["optimise", "--study", "compensator", "--out", str(tmp_path), "--steps", "2",
                "--no-forced", "--json"])
     assert rc == 0
-    d = json.loads(capsys.readouterr().out)
+    d = strict_loads(capsys.readouterr().out)
     assert d["study"] == "compensator" and d["steps"] == 2
-    h = json.loads((tmp_path / "compensator_history.json").read_text())["history"]
+    h = strict_loads((tmp_path / "compensator_history.json").read_text())["history"]
     assert len(h) == 3 and all("violations" in r for r in h)
     assert d["optimised"]["x"]["p13_dx_m"] == 0.0
     assert (tmp_path / "compensator_convergence.png").stat().st_size > 0
@@ -203,7 +203,7 @@ def test_cli_optimise(tmp_path, capsys):
                "--no-forced", "--lr", "0.01", "--json", "--start",
                str(tmp_path / "compensator_summary.json")])
     assert rc == 0
-    g = json.loads(capsys.readouterr().out)
+    g = strict_loads(capsys.readouterr().out)
     assert g["start"] == d["optimised"]["x"]
     assert g["free"][-1] == "p21_dz_m"
     assert main(["optimise", "--study", "compensator", "--out", str(tmp_path), "--steps",
@@ -219,7 +219,7 @@ def test_cli_simulate(tmp_path, capsys):
     rc = main(["simulate", "--speed", "20", "--roll", "5", "--duration", "0.5", "--out",
                str(out), "--plot", "--json"])
     assert rc == 0
-    d = json.loads(capsys.readouterr().out)
+    d = strict_loads(capsys.readouterr().out)
     assert d["trimmed"] and d["trim_residual"] < 1e-7
     assert abs(d["roll_final_deg"] - 5.0) < 0.1 and d["speed_max_rel_dev"] < 0.01
     data = np.load(out)
@@ -231,7 +231,7 @@ def test_cli_simulate(tmp_path, capsys):
     rc = main(["simulate", "--speed", "20", "--roll", "5", "--duration", "0.5", "--out",
                str(csv), "--json", "--solver", "ros34pw2"])
     assert rc == 0
-    d2 = json.loads(capsys.readouterr().out)
+    d2 = strict_loads(capsys.readouterr().out)
     assert d2["solver"] == "ros34pw2" and d["solver"] == "tsit5"
     assert abs(d2["roll_final_deg"] - d["roll_final_deg"]) < 1e-4
     with pytest.raises(SystemExit):
