@@ -165,7 +165,9 @@ def cmd_sweep(args):
 
     data = loci_data(loci)
     data["parameters"] = src
-    (out / "sweep.json").write_text(json.dumps(data))
+    from ._io import write_json
+
+    write_json(out / "sweep.json", data)  # strict JSON: a non-converged point's values are null
     arrays = {"speeds_m_s": speeds, "rolls_deg": np.asarray(args.roll),
               "converged": loci["converged"], "theta_rad": loci["theta_rad"]}
     for i, line in enumerate(loci["lines"]):

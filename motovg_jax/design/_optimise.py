@@ -224,7 +224,7 @@ def optimise(model, spec, cfg, swingarm_ref, x0=None, free=DESIGN_VARS, steps=40
 
 
 def history_to_json(hist, path, extra=None):
-    import json
+    """Write the optimiser history as strict JSON (a non-finite value is null), atomically."""
+    from .._io import write_json
 
-    with open(path, "w") as fh:
-        json.dump({"history": hist, **(extra or {})}, fh, indent=1)
+    write_json(path, {"history": hist, **(extra or {})}, indent=1)

@@ -19,6 +19,7 @@ import equinox as eqx
 import jax.numpy as jnp
 import numpy as np
 
+from .._io import write_json
 from ..control import CompensatorParams
 from ._objective import (
     COMPENSATOR_VARS,
@@ -215,9 +216,8 @@ def run_study(study, out_dir, steps=60, params=None, learning_rate=0.03, forced=
     plot_design_convergence(hist, title=f"{study} study").savefig(
         out / f"{study}_convergence.png", dpi=120)
     plot_design_loci(loci_paper, loci_opt).savefig(out / f"{study}_root_loci.png", dpi=120)
-    with open(out / f"{study}_history.json", "w") as fh:
-        json.dump({"study": study, "design_vars": list(DESIGN_VARS), "history": hist}, fh,
-                  indent=1)
+    write_json(out / f"{study}_history.json",
+               {"study": study, "design_vars": list(DESIGN_VARS), "history": hist}, indent=1)
     summ["continuation"] = {"refs_re": best.eigenvalues.real.tolist(),
                             "refs_im": best.eigenvalues.imag.tolist(),
                             "y": best.trim_y.tolist()}
@@ -276,8 +276,7 @@ def run_landscape(out_dir, params=None, loci_paper=None, n_kc=15, n_omega=15,
     res = {"kc_omega": {k: np.asarray(v).tolist() for k, v in land.items() if k != "zeta"},
            "kc_omega_s": t_land, "n_points": int(A.shape[0]),
            "da0": {"da0_m": line["da0_m"].tolist(), "worst": line["worst"].tolist()}}
-    with open(out / "landscape.json", "w") as fh:
-        json.dump(res, fh, indent=1)
+    write_json(out / "landscape.json", res, indent=1)
     plot_landscape(land, line).savefig(out / "landscape.png", dpi=120)
     import matplotlib.pyplot as plt
 
