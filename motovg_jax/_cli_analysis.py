@@ -296,23 +296,6 @@ def cmd_optimise(args):
     _emit(args, s, text)
 
 
-def _atomic_write(path, write):
-    """Write through a temporary file in the same folder, then rename (no half files)."""
-    import os
-    import tempfile
-
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=path.suffix)
-    os.close(fd)
-    try:
-        write(tmp)
-        os.replace(tmp, path)
-    finally:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-
-
 def cmd_sensitivity(args):
     import csv
 
@@ -348,20 +331,20 @@ def cmd_sensitivity(args):
         fields = ["key", "value", "unit", "kind", "sigma", "effect",
                   *[f"d_{q}" for q in QUANTITIES]]
 
-        def write_csv(tmp):
-            with open(tmp, "w", newline="") as fh:
-                w = csv.DictWriter(fh, fieldnames=fields, extrasaction="ignore")
-                w.writeheader()
-                w.writerows(rows)
 
         fig = plot_tornado(rows[:args.top], args.mode, args.quantity, value,
                            f"{args.mode} at {args.speed:g} m/s, {args.roll:g} deg: top "
                            f"{min(args.top, len(rows))} of {len(rows)} (one sigma each)")
-        _atomic_write(d / f"{stem}.csv", write_csv)
-        _atomic_write(d / f"{stem}.png", lambda tmp: fig.savefig(tmp, dpi=110, format="png"))
+        from ._io import atomic_write, save_figure
+
+        with atomic_write(d / f"{stem}.csv", newline="") as fh:
+            w = csv.DictWriter(fh, fieldnames=fields, extrasaction="ignore")
+            w.writeheader()
+            w.writerows(rows)
+        save_figure(fig, d / f"{stem}.png", dpi=110)
         out.update(csv=str(d / f"{stem}.csv"), png=str(d / f"{stem}.png"))
-        _atomic_write(d / f"{stem}.json",
-                      lambda tmp: Path(tmp).write_text(json.dumps(out, allow_nan=False)))
+        with atomic_write(d / f"{stem}.json") as fh:
+            fh.write(json.dumps(out, allow_nan=False))
     lines = [f"{args.mode} at {args.speed:g} m/s, {args.roll:g} deg: lambda = "
              f"{lam.real:+.4f} {lam.imag:+.4f}j; {args.quantity} = {value:.6g} ({src})",
              f"  {'parameter':36s} {'value':>11s} {'kind':9s} {'d/dp':>11s} {'1-sigma':>10s}"]

@@ -42,13 +42,9 @@ def jsonable(obj):
     if isinstance(obj, (np.generic, np.ndarray)) or hasattr(obj, "__jax_array__") or (
             type(obj).__module__.startswith("jax")):
         a = np.asarray(obj)
-        if a.dtype.kind == "b":
-            return a.tolist()
-        if a.dtype.kind in "iu":
-            return a.tolist()
-        if a.dtype.kind in "fc":
+        if a.dtype.kind in "fc":  # non-finite -> None, complex -> {"re", "im"}
             return jsonable(a.tolist())
-        if a.dtype.kind in "US":
+        if a.dtype.kind in "biuUS":
             return a.tolist()
     raise TypeError(f"cannot write {type(obj).__name__} as JSON: {obj!r:.80}")
 
