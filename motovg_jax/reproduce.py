@@ -259,15 +259,15 @@ def forced_pair(model, speed_m_s=75.0, roll_deg=15.0, amplitude_m=0.005, freq_ra
                 t1_s=5.0, comp=None, max_steps=400_000):
     """The §IV-B experiment: uncontrolled and controlled road-forced runs from the trim and
     their metrics (decay times of the yaw rate after the forcing, actuator demands)."""
-    import equinox as eqx
 
+    from ._programs import exported_program
     from .analysis import actuator_metrics, decay_time, forced_simulation, trim_continuation
     from .models import Inputs
 
     comp = CompensatorParams() if comp is None else comp
     global _FORCED_RUN
     if _FORCED_RUN is None:  # model traced: one compiled program for any design
-        _FORCED_RUN = eqx.filter_jit(forced_simulation)
+        _FORCED_RUN = exported_program(forced_simulation)
     run = _FORCED_RUN
     # traced without host callbacks (cacheable): a failed check in the trim makes its
     # residual NaN (trim_continuation then raises), in the runs (compensator equilibrium,

@@ -55,3 +55,33 @@ def strict_loads(text):
         raise ValueError(f"non-standard JSON constant {c} in output")
 
     return json.loads(text, parse_constant=bad)
+
+
+class BackendCompiles:
+    """Context manager that records the backend compile times (s) of every program
+    compiled inside it (JAX's monitoring events; persistent-cache loads are not compiles).
+    ``big(t)``: how many took longer than ``t`` seconds (a real program, not an eager op)."""
+
+    _active = []
+    _registered = False
+
+    def __enter__(self):
+        if not BackendCompiles._registered:
+            jax.monitoring.register_event_duration_secs_listener(BackendCompiles._on)
+            BackendCompiles._registered = True
+        self.times = []
+        BackendCompiles._active.append(self)
+        return self
+
+    def __exit__(self, *exc):
+        BackendCompiles._active.remove(self)
+        return False
+
+    @staticmethod
+    def _on(event, duration, **kw):
+        if event == "/jax/core/compile/backend_compile_duration":
+            for c in BackendCompiles._active:
+                c.times.append(duration)
+
+    def big(self, seconds=1.0):
+        return sum(t > seconds for t in self.times)

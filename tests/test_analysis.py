@@ -176,6 +176,23 @@ def test_failed_points_are_flagged_not_raised(model):
     assert np.all(np.isfinite(np.asarray(bad.eig_nominal[0])[conv]))
 
 
+def test_every_number_of_speeds_runs_one_program(model, line15):
+    """The grid runs one compiled program of SEGMENT continuation steps whatever the number
+    of speeds (issue 17): a 5-speed line after the 69-speed one compiles nothing (no
+    backend compile over 0.5 s), and its trims are the 69-speed line's last five, bit for
+    bit (the same path: roll steps at 75 m/s, then down)."""
+    from helpers import BackendCompiles
+
+    from motovg_jax.analysis._grid import SEGMENT
+
+    assert SEGMENT < len(SPEEDS)  # the 69-speed line ran in several segments
+    with BackendCompiles() as c:
+        short = sweep_grid(model, SPEEDS[-5:], [ROLL15])
+    assert c.big(0.5) == 0, c.times
+    np.testing.assert_array_equal(np.asarray(short.y[0]), np.asarray(line15.y[0, -5:]))
+    np.testing.assert_array_equal(np.asarray(short.converged), True)
+
+
 @pytest.mark.full
 def test_parameter_set_sweep_equals_single_sweeps(model, line15):
     soft = eqx.tree_at(lambda m: m.params.twist.stiffness_Nm_per_rad, model,

@@ -3,8 +3,8 @@ loss gradient) vs central differences at three random feasible designs for every
 variable, the optimiser, the landscape cross-check, errors.
 
 The tests that compile the design programs (2-3 min and 7-8 GB each while compiling) are
-marked ``heavy``: the default run executes them in one fresh interpreter
-(:func:`test_heavy_design_tests_in_a_fresh_process`) under the machine-wide compile lock.
+marked ``heavy``: the long tier executes them in two fresh interpreters
+(:func:`test_heavy_design_tests_in_a_fresh_process`).
 In a long-lived xdist worker, compiling the reverse-mode program (value_and_grad through
 the trim) segfaulted jaxlib 0.10.2's CPU compiler (backend_compile_and_load), as the
 calibration test's value_and_grad-of-trim program had aborted before (tests/test_model.py);
@@ -138,6 +138,30 @@ def test_reverse_program_loads_from_the_cache(problem):
     assert er.loss == pytest.approx(ev.loss, rel=1e-10)
     np.testing.assert_allclose(er.grad, ev.grad, rtol=1e-7, atol=1e-12 * np.max(np.abs(ev.grad)))
     print(f"programs loaded from the persistent cache: {len(hits)}")  # by the reverse call
+
+
+@pytest.mark.timeout(1800)
+@pytest.mark.heavy
+def test_one_program_for_every_number_of_points(problem):
+    """The design programs are per-point (issue 17): after the 2-point spec, a 1-point spec
+    (its second point) compiles no program (no backend compile over 1 s) in forward and
+    in reverse mode, and gives the 2-point spec's outputs and Jacobian row, bit for bit."""
+    import jax
+    from helpers import BackendCompiles
+
+    model, spec, cfg, sref = problem
+    x = D.design_vector()
+    ev = D.evaluate_design(x, model, spec, cfg, sref)
+    D.evaluate_design(x, model, spec, cfg, sref, mode="reverse")
+    one = jax.tree.map(lambda a: a[1:], spec)
+    cfg1, _ = D.make_config(model, one, forcing_index=0)
+    with BackendCompiles() as c:
+        e1 = D.evaluate_design(x, model, one, cfg1, sref[1:])
+        r1 = D.evaluate_design(x, model, one, cfg1, sref[1:], mode="reverse")
+    assert c.big(1.0) == 0, c.times
+    np.testing.assert_array_equal(e1.outputs[0], ev.outputs[1])
+    np.testing.assert_array_equal(e1.jacobian[0], ev.jacobian[1])
+    assert r1.loss == pytest.approx(e1.loss, rel=1e-10)
 
 
 @pytest.mark.timeout(1800)
@@ -327,7 +351,7 @@ def test_heavy_design_tests_in_a_fresh_process():
     base = [sys.executable, "-m", "pytest", "-o", "addopts=", "-q", "-s", "-m", "heavy", "-p",
             "no:cacheprovider", here, "-k"]
     grad = "test_gradients_match_central_differences"
-    for sel, n, timeout in ((grad, 1, 1700), (f"not {grad}", 5, 1500)):
+    for sel, n, timeout in ((grad, 1, 1700), (f"not {grad}", 6, 1500)):
         r = subprocess.run(base + [sel], capture_output=True, text=True, timeout=timeout,
                            cwd=root)
         tail = r.stdout[-6000:] + r.stderr[-3000:]

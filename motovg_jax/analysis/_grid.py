@@ -1,11 +1,14 @@
-"""One jit-compiled program: trim + linearisation + eigen-analysis over a speed x roll grid
-(and over batches of parameter sets), nominal and with the linear compensator K(s).
+"""One jit-compiled segment program: trim + linearisation + eigen-analysis over a speed x
+roll grid (and over batches of parameter sets), nominal and with the linear compensator K(s).
 
 Layout of the computation (see docs/analysis.md):
 
 - per roll angle, a ``lax.scan`` *continuation*: the trim at the top speed is reached from
   upright in 20 equal roll steps (<= 0.053 rad up to 60 deg), then the speeds are walked
-  downwards, each trim starting from its neighbour's solution (Newton, optimistix);
+  downwards, each trim starting from its neighbour's solution (Newton, optimistix). The
+  path runs through one compiled program of ``SEGMENT`` steps, called segment after
+  segment with the last trim carried over (the last segment padded by repeating its last
+  point), so every number of speeds shares one program (issue 17);
 - at each point ``jax.jacfwd`` of the vector field (A, B), ``jnp.linalg.eig`` of A and of
   the closed loop with K(s) (:func:`closed_loop_matrix`);
 - the roll angles (and parameter sets) are batched with ``lax.map(..., batch_size=16)``:
@@ -24,6 +27,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from .._errors import traced_checks
+from .._programs import exported_program
 from ..control import CompensatorParams
 from ..models import Inputs
 from ._linearise import linearise
@@ -73,14 +77,9 @@ def _check_grid(speeds, rolls):
     return s, r
 
 
-def _line(model, speeds_desc, roll, inputs, comp, n_roll_steps):
-    """One roll angle: a single scan (one compiled trim) over the continuation path: roll
-    steps at the top speed, then the speeds downwards."""
-    v0 = speeds_desc[0]
-    y = initial_guess(model, v0, 0.0)
-    fracs = jnp.arange(1, n_roll_steps + 1) / n_roll_steps
-    path_v = jnp.concatenate([jnp.full(n_roll_steps, v0), speeds_desc[1:]])
-    path_r = jnp.concatenate([roll * fracs, jnp.full(speeds_desc.shape[0] - 1, roll)])
+def _step(model, inputs, comp):
+    """One continuation step: trim from the previous solution, linearise, eig (nominal and
+    with K(s)); a failed point carries the last good trim on."""
 
     def step(y, vr):
         v, r = vr
@@ -99,31 +98,86 @@ def _line(model, speeds_desc, roll, inputs, comp, n_roll_steps):
                    en=jnp.where(ok, en, nan), vn=vn, ec=jnp.where(ok, ec, nan), vc=vc)
         return jnp.where(ok, tr.y, y), out
 
-    _, out = jax.lax.scan(step, y, (path_v, path_r))
+    return step
+
+
+def _segment_core(model, y0, rolls, path_v, path_f, fresh, inputs, comp):
+    """SEGMENT steps of every roll line's continuation: roll line i visits the speeds
+    ``path_v`` at the rolls ``rolls[i] * path_f``, starting from ``y0[i]`` (or, where
+    ``fresh``, from the upright initial guess at ``path_v[0]``). Returns the final trims
+    (R, n) and the per-step results (R, SEGMENT, ...)."""
+    y_start = initial_guess(model, path_v[0], 0.0)
+
+    def one(args):
+        y, roll = args
+        y = jnp.where(fresh, y_start, y)
+        return jax.lax.scan(_step(model, inputs, comp), y, (path_v, roll * path_f))
+
+    return jax.lax.map(one, (y0, rolls), batch_size=min(BATCH, rolls.shape[0]))
+
+
+_segment_program = exported_program(_segment_core)
+
+
+def _param_segment_program_fn(models, y0, rolls, path_v, path_f, fresh, inputs, comp):
+    arrays, static = eqx.partition(models, eqx.is_array)
+
+    def one(args):
+        a, y = args
+        return _segment_core(eqx.combine(a, static), y, rolls, path_v, path_f, fresh, inputs,
+                             comp)
+
+    n = jax.tree.leaves(arrays)[0].shape[0]
+    return jax.lax.map(one, (arrays, y0), batch_size=min(BATCH, n))
+
+
+_param_segment_program = exported_program(_param_segment_program_fn)
+
+
+#: Continuation steps per call of the compiled segment program: every grid, whatever its
+#: number of speeds, runs the same program (issue 17); the last segment is padded by
+#: repeating the last point (a converged re-trim, dropped from the result).
+SEGMENT = 16
+
+
+def _continuation(program, model, speeds, rolls, inputs, comp, lead=()):
+    """Every roll line's continuation (N_ROLL_STEPS roll steps at the top speed, then the
+    speeds downwards) in segments of SEGMENT steps through ``program``; the per-step
+    results are joined on the host and returned at increasing speed. ``lead``: the
+    leading batch shape of the model (parameter sets)."""
+    sd = speeds[::-1]
+    path_v = np.concatenate([np.full(N_ROLL_STEPS, sd[0]), sd[1:]])
+    path_f = np.concatenate([np.arange(1, N_ROLL_STEPS + 1) / N_ROLL_STEPS,
+                             np.ones(sd.size - 1)])
+    n_steps = path_v.size
+    n_seg = -(-n_steps // SEGMENT)
+    pad = n_seg * SEGMENT - n_steps
+    path_v = np.concatenate([path_v, np.full(pad, path_v[-1])])
+    path_f = np.concatenate([path_f, np.full(pad, path_f[-1])])
+    y = jnp.zeros(lead + (rolls.size, len(model.state_names)))
+    rolls_j = jnp.asarray(rolls)
+    parts = []
+    for k in range(n_seg):
+        sl = slice(k * SEGMENT, (k + 1) * SEGMENT)
+        y, out = program(model, y, rolls_j, jnp.asarray(path_v[sl]), jnp.asarray(path_f[sl]),
+                         jnp.asarray(k == 0), inputs, comp)
+        parts.append(jax.tree.map(np.asarray, out))
+    axis = len(lead) + 1  # [set..., roll, step, ...]
+    out = jax.tree.map(lambda *a: np.concatenate(a, axis=axis), *parts)
     # the last roll step is the top-speed point; keep it and the speed steps
-    return jax.tree.map(lambda a: a[n_roll_steps - 1:][::-1], out)  # increasing speed
+    keep = np.arange(N_ROLL_STEPS - 1, n_steps)[::-1]  # increasing speed
+    return jax.tree.map(lambda a: jnp.asarray(np.take(a, keep, axis=axis)), out)
 
 
-def _grid_core(model, speeds, rolls, inputs, comp, n_roll_steps):
-    def one(roll):
-        return _line(model, speeds[::-1], roll, inputs, comp, n_roll_steps)
-
-    return jax.lax.map(one, rolls, batch_size=min(BATCH, rolls.shape[0]))
-
-
-_grid_program = eqx.filter_jit(_grid_core)
-
-
-def _run(program, model, speeds_m_s, rolls_rad, da0_m, comp):
-    """Validate the grid, run a compiled grid program without host callbacks (failed points
-    become NaN, not exceptions; N_ROLL_STEPS is fixed so every roll line shares one
-    program) and wrap the result."""
+def _run(program, model, speeds_m_s, rolls_rad, da0_m, comp, lead=()):
+    """Validate the grid, run a compiled segment program without host callbacks (failed
+    points become NaN, not exceptions; N_ROLL_STEPS and SEGMENT are fixed so every roll
+    line and every number of speeds share one program) and wrap the result."""
     speeds, rolls = _check_grid(speeds_m_s, rolls_rad)
     comp = CompensatorParams() if comp is None else comp
     inputs = Inputs(da_m=jnp.asarray(da0_m, dtype=jnp.float64))
     with traced_checks("nan"):
-        out = program(model, jnp.asarray(speeds), jnp.asarray(rolls), inputs, comp,
-                      N_ROLL_STEPS)
+        out = _continuation(program, model, speeds, rolls, inputs, comp, lead)
     return _result(model, speeds, rolls, out)
 
 
@@ -143,7 +197,9 @@ def _result(model, speeds, rolls, out):
 def sweep_grid(model, speeds_m_s, rolls_rad, da0_m=0.015, comp=None):
     """Trim, linearise and eigen-analyse ``model`` on every (roll, speed) point.
 
-    One compiled program (compiled once per grid shape and model structure). The actuator
+    One compiled program of SEGMENT continuation steps, called as often as the grid needs
+    (compiled once per number of rolls and model structure, whatever the number of
+    speeds). The actuator
     is held at ``da0_m`` (m); the controlled eigenvalues use the linear compensator K(s)
     with ``comp`` (paper defaults if None), positive feedback from the yaw rate.
 
@@ -155,7 +211,7 @@ def sweep_grid(model, speeds_m_s, rolls_rad, da0_m=0.015, comp=None):
         :class:`GridResult`; ``converged`` flags each point, failed points carry NaN
         eigenvalues. Name the modes with :func:`motovg_jax.analysis.track_modes`.
     """
-    return _run(_grid_program, model, speeds_m_s, rolls_rad, da0_m, comp)
+    return _run(_segment_program, model, speeds_m_s, rolls_rad, da0_m, comp)
 
 
 #: The line every single-point analysis uses (``motovg modes``/``nyquist``/``sensitivity``):
@@ -184,24 +240,14 @@ def stack_models(models):
     return eqx.combine(stacked, static)
 
 
-@eqx.filter_jit
-def _param_program(models, speeds, rolls, inputs, comp, n_roll_steps):
-    arrays, static = eqx.partition(models, eqx.is_array)
-
-    def one(a):
-        return _grid_core(eqx.combine(a, static), speeds, rolls, inputs, comp, n_roll_steps)
-
-    n = jax.tree.leaves(arrays)[0].shape[0]
-    return jax.lax.map(one, arrays, batch_size=min(BATCH, n))
-
-
 def sweep_parameter_sets(models, speeds_m_s, rolls_rad, da0_m=0.015, comp=None):
     """:func:`sweep_grid` over a batch of parameter sets in one compiled call.
 
     ``models``: a stacked model (:func:`stack_models`), every array leaf with a leading
     batch axis. Result arrays are indexed ``[set, roll, speed]``.
     """
-    return _run(_param_program, models, speeds_m_s, rolls_rad, da0_m, comp)
+    lead = jax.tree.leaves(eqx.filter(models, eqx.is_array))[0].shape[:1]
+    return _run(_param_segment_program, models, speeds_m_s, rolls_rad, da0_m, comp, lead)
 
 
 def root_loci(model, speeds_m_s, rolls_rad, da0_m=0.015, comp=None, progress=False):

@@ -34,6 +34,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from .._errors import traced_checks
+from .._programs import exported_program
 from ..models import Inputs
 from ..params import PARAMETER_KEYS, assemble_parameters, parameter_provenance, parameter_values
 from ._linearise import input_vector, kept_indices, linearise, state_input_field
@@ -100,7 +101,7 @@ def _to_complex(total):
     return jax.tree.map(lambda t: t[:, 0] + 1j * t[:, 1], d)
 
 
-@eqx.filter_jit
+@exported_program
 def _sensitivity_core_reverse(model, values, y, inputs, lam_refs):
     """Adjoint form: one reverse pass of h (w.r.t. x and every value) and one VJP of F
     (w.r.t. every value) per mode and part; F_x by forward mode."""
@@ -115,7 +116,7 @@ def _sensitivity_core_reverse(model, values, y, inputs, lam_refs):
     return lam, _to_complex(jax.tree.map(lambda a, b: a - b, hv, fv))
 
 
-@eqx.filter_jit
+@exported_program
 def _sensitivity_core_forward(model, values, y, inputs, lam_refs):
     """Forward form: jacfwd of h and F w.r.t. (x, every value) — one batched JVP program
     over all ~250 directions, no reverse pass (compiles faster)."""

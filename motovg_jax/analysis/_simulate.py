@@ -4,6 +4,7 @@ import diffrax
 import equinox as eqx
 import jax.numpy as jnp
 
+from .._programs import exported_program
 from ..models import Inputs
 from ._bdf import bdf_solve
 from ._rosenbrock import ROS34PW2
@@ -39,7 +40,7 @@ def _rhs(t, y, args):
     return jnp.concatenate([model.vector_field(t, y[:n], inp, road_args), dc])
 
 
-@eqx.filter_jit
+@exported_program
 def simulate(
     model,
     y0,

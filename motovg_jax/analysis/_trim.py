@@ -6,6 +6,7 @@ import jax.numpy as jnp
 import optimistix as optx
 
 from .._errors import check
+from .._programs import exported_program
 from ..models import Inputs
 
 GIVEN = ("u", "roll")
@@ -199,9 +200,11 @@ def trim_continuation(model, speed, roll, inputs=None, n_steps=None, check_resul
     return tr
 
 
-_JIT_TRIM = eqx.filter_jit(
-    lambda m, v, r, i, g: trim(m, v, r, i, y_guess=g, check_result=False)
-)
+def _trim_program(m, v, r, i, g):
+    return trim(m, v, r, i, y_guess=g, check_result=False)
+
+
+_JIT_TRIM = exported_program(_trim_program)
 
 
 def calibrate_free_length_trim(model, speed=75.0, roll=None, da_m=0.015, theta_rad=0.0794,

@@ -14,9 +14,10 @@ Its derivative is a hand-written JVP (:func:`_point_jvp`: implicit trim tangent 
 derivatives of the vector field instead of the JVP of the whole Jacobian).
 
 :func:`point_outputs` returns the vector :data:`OUTPUT_NAMES` at one point;
-:func:`grid_outputs_and_jacobian` maps it over a grid (``lax.map``, not ``vmap``: the
-trim's root-find under vmap deadlocks jaxlib 0.10.2's CPU LAPACK, jax_numerics.md) with
-its forward-mode Jacobian w.r.t. ``x`` in the same pass. The objective and constraints are
+:func:`grid_outputs_and_jacobian` evaluates it at every point of a grid (one compiled
+per-point program, called point by point, not vmapped: the trim's root-find under vmap
+deadlocks jaxlib 0.10.2's CPU LAPACK, jax_numerics.md) with its forward-mode Jacobian
+w.r.t. ``x`` in the same pass. The objective and constraints are
 cheap jnp functions of those outputs (:func:`design_loss`), so their gradient is the chain
 rule through the per-point Jacobian: one compiled program serves every objective.
 """
@@ -27,6 +28,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from .._errors import traced_checks
+from .._programs import exported_program
 from ..analysis._forced import wheelbase_on_ground
 from ..analysis._linearise import linearise
 from ..analysis._loci import closed_loop_matrix
@@ -405,8 +407,12 @@ class GridSpec(eqx.Module):
         return int(self.speeds_m_s.shape[0])
 
 
-#: Points per vmapped batch in the Jacobian program (see ``_grid_jac``).
-JAC_BATCH = 1
+#: The design programs are compiled for ONE operating point and called once per point of
+#: the spec (issue 17: one program for every grid size, so the tests' 2-point specs, the
+#: quick studies' 12 points and the studies' 21 points share the cached executables).
+#: The per-point calls run one at a time, as ``lax.map(batch_size=1)`` did: vmapping the
+#: trim's LU solves inside jacfwd over 8 points hung at 0 % CPU on the 21-point grid (the
+#: jaxlib 0.10.2 CPU LAPACK deadlock of shared/reference/jax_numerics.md).
 
 
 def plant_directions(free):
@@ -418,33 +424,58 @@ def plant_directions(free):
     return tuple(i for i in PLANT_INDEX if DESIGN_VARS[i] in free)
 
 
-def _grid_jac(x, model, comp, spec, forcing, plant_idx):
+def _point_args(spec):
+    """Per-point arguments (speed, roll, trim guess, references) as host arrays, so every
+    call of a per-point program sees the same argument types and shapes."""
+    sp, ro = np.asarray(spec.speeds_m_s), np.asarray(spec.rolls_rad)
+    ys, rf = np.asarray(spec.y), np.asarray(spec.refs)
+    return [(sp[i], ro[i], ys[i], rf[i]) for i in range(sp.shape[0])]
+
+
+def _stack(results):
+    """Stack per-point results (pytrees of arrays) along a new leading point axis."""
+    return jax.tree.map(lambda *a: jnp.asarray(np.stack([np.asarray(b) for b in a])),
+                        *results)
+
+
+@exported_program
+def _point_val(x, model, comp, v, r, yg, rf, forcing):
+    return point_outputs(x, model, comp, v, r, yg, rf, forcing)
+
+
+@exported_program
+def _point_jac(x, model, comp, v, r, yg, rf, forcing, plant_idx):
     cols = jnp.array((0, 1, 2) + tuple(plant_idx), dtype=int)
 
-    def one(args):
-        v, r, yg, rf = args
+    def f(xf):
+        out, aux = point_outputs(x.at[cols].set(xf), model, comp, v, r, yg, rf, forcing)
+        return out, (out, aux)
 
-        def f(xf):
-            out, aux = point_outputs(x.at[cols].set(xf), model, comp, v, r, yg, rf, forcing)
-            return out, (out, aux)
-
-        jac_f, (out, aux) = jax.jacfwd(f, has_aux=True)(x[cols])
-        jac = jnp.zeros((out.shape[0], x.shape[0]), dtype=out.dtype).at[:, cols].set(jac_f)
-        return out, jac, aux
-
-    # one point at a time: with batch_size=8 (vmap over 8 points of the trim's LU solves
-    # inside jacfwd) the first execution hung at 0 % CPU on the 21-point grid, the jaxlib
-    # 0.10.2 CPU LAPACK deadlock of shared/reference/jax_numerics.md
-    return jax.lax.map(one, (spec.speeds_m_s, spec.rolls_rad, spec.y, spec.refs),
-                       batch_size=JAC_BATCH)
+    jac_f, (out, aux) = jax.jacfwd(f, has_aux=True)(x[cols])
+    jac = jnp.zeros((out.shape[0], x.shape[0]), dtype=out.dtype).at[:, cols].set(jac_f)
+    return out, jac, aux
 
 
-_JIT_GRID_JAC = eqx.filter_jit(_grid_jac)
+@exported_program
+def _point_vjp(x, model, comp, v, r, yg, rf, forcing, cot):
+    out, pull, aux = jax.vjp(
+        lambda xx: point_outputs(xx, model, comp, v, r, yg, rf, forcing), x, has_aux=True)
+    (g,) = pull(cot)
+    return out, g, aux
+
+
+@eqx.filter_jit
+def loss_and_grads(outputs, x, spec, cfg, swingarm_ref):
+    """:func:`design_loss` and its gradients w.r.t. the outputs and (directly) ``x``."""
+    loss, (g_out, g_x) = jax.value_and_grad(design_loss, argnums=(0, 1))(
+        outputs, x, spec, cfg, swingarm_ref)
+    return loss, g_out, g_x
 
 
 def grid_outputs_and_jacobian(x, model, comp, spec, forcing=ForcingSpec(), free=DESIGN_VARS):
     """Outputs (n_points, 8), their Jacobian (n_points, 8, n_vars) w.r.t. ``x`` and the aux
-    (selected eigenvalues (n_points, 3), trim states, residuals), in one compiled pass.
+    (selected eigenvalues (n_points, 3), trim states, residuals), in one compiled pass per
+    point (one program for every number of points).
 
     Columns of da0 / geometry variables not in ``free`` are zero (not computed); kc, zeta,
     omega are always computed. One program per ``free`` set. The tangents are the
@@ -455,56 +486,46 @@ def grid_outputs_and_jacobian(x, model, comp, spec, forcing=ForcingSpec(), free=
     trim) makes that point's outputs NaN instead of raising. Check ``isfinite`` (as
     :func:`~motovg_jax.design.evaluate_design` does). The same holds for
     :func:`grid_outputs` and :func:`grid_loss_and_gradient`."""
+    x = jnp.asarray(x, dtype=jnp.float64)
+    idx = plant_directions(free)
     with traced_checks("nan"):
-        return _JIT_GRID_JAC(jnp.asarray(x, dtype=jnp.float64), model, comp, spec, forcing,
-                             plant_directions(free))
-
-
-def _grid_val(x, model, comp, spec, forcing, batch_size=8):
-    def one(args):
-        v, r, yg, rf = args
-        return point_outputs(x, model, comp, v, r, yg, rf, forcing)
-
-    return jax.lax.map(one, (spec.speeds_m_s, spec.rolls_rad, spec.y, spec.refs),
-                       batch_size=batch_size)
-
-
-_JIT_GRID_VAL = eqx.filter_jit(_grid_val)
+        return _stack([_point_jac(x, model, comp, *a, forcing, idx) for a in _point_args(spec)])
 
 
 def grid_outputs(x, model, comp, spec, forcing=ForcingSpec()):
     """Outputs (n_points, 8) and aux without derivatives (a separate compiled program: use
     it for evaluations only, e.g. as the baseline of the gradient-cost benchmark)."""
+    x = jnp.asarray(x, dtype=jnp.float64)
     with traced_checks("nan"):  # cacheable; failed points are NaN (see above)
-        return _JIT_GRID_VAL(jnp.asarray(x, dtype=jnp.float64), model, comp, spec, forcing)
-
-
-def _grid_loss_grad(x, model, comp, spec, cfg, swingarm_ref, forcing):
-    def f(xx):
-        out, aux = _grid_val(xx, model, comp, spec, forcing, batch_size=JAC_BATCH)
-        return design_loss(out, xx, spec, cfg, swingarm_ref), (out, aux)
-
-    (loss, (out, aux)), g = jax.value_and_grad(f, has_aux=True)(x)
-    return loss, g, out, aux
-
-
-_JIT_GRID_LOSS_GRAD = eqx.filter_jit(_grid_loss_grad)
+        return _stack([_point_val(x, model, comp, *a, forcing) for a in _point_args(spec)])
 
 
 def grid_loss_and_gradient(x, model, comp, spec, cfg, swingarm_ref, forcing=ForcingSpec()):
     """Loss :func:`design_loss` and its gradient w.r.t. all of ``x`` by **reverse mode**
-    (one backward pass: the transpose of :func:`point_outputs`' hand-written JVP, whatever
-    the number of variables), with the outputs and aux of
-    :func:`grid_outputs`. No per-output Jacobian: use :func:`grid_outputs_and_jacobian`
-    for that. Returns ``(loss, grad (n_vars,), outputs, aux)``."""
+    (the transpose of :func:`point_outputs`' hand-written JVP at each point, whatever the
+    number of variables), with the outputs and aux of :func:`grid_outputs`. No per-output
+    Jacobian: use :func:`grid_outputs_and_jacobian` for that. Returns
+    ``(loss, grad (n_vars,), outputs, aux)``.
+
+    Two passes through one per-point program: the first (zero cotangent) gives the outputs,
+    hence d loss / d outputs; the second pulls that cotangent back at each point; the
+    gradient is their sum plus the loss's direct dependence on ``x``."""
+    x = jnp.asarray(x, dtype=jnp.float64)
     # the configuration's floats as traced arrays: a new cfg (make_config sets the actuator
-    # references) must not recompile the program (forcing_index stays a static int)
+    # references) must not recompile the loss (forcing_index stays a static int)
     cfg_t = jax.tree_util.tree_map(
         lambda v: jnp.asarray(v, dtype=jnp.float64) if isinstance(v, float) else v, cfg)
+    args = _point_args(spec)
+    zero = jnp.zeros(len(OUTPUT_NAMES))
     with traced_checks("nan"):  # cacheable; failed points are NaN (see above)
-        return _JIT_GRID_LOSS_GRAD(jnp.asarray(x, dtype=jnp.float64), model, comp, spec,
-                                   cfg_t, jnp.asarray(swingarm_ref, dtype=jnp.float64),
-                                   forcing)
+        out, _, aux = _stack([_point_vjp(x, model, comp, *a, forcing, zero) for a in args])
+        loss, g_out, g_x = loss_and_grads(out, x, spec, cfg_t,
+                                          jnp.asarray(swingarm_ref, dtype=jnp.float64))
+        g_out = np.asarray(g_out)
+        gs = [_point_vjp(x, model, comp, *a, forcing, jnp.asarray(g_out[i]))[1]
+              for i, a in enumerate(args)]
+    grad = np.asarray(g_x) + np.sum([np.asarray(g) for g in gs], axis=0)
+    return loss, jnp.asarray(grad), out, aux
 
 
 def spec_from_grid(res, params, speed_index=None):

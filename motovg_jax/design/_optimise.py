@@ -12,7 +12,6 @@ import dataclasses
 import time
 
 import equinox as eqx
-import jax
 import jax.numpy as jnp
 import numpy as np
 
@@ -25,23 +24,16 @@ from ._objective import (
     bounds_arrays,
     check_design,
     constraint_values,
-    design_loss,
     design_vector,
     grid_loss_and_gradient,
     grid_outputs_and_jacobian,
+    loss_and_grads,
     soft_min,
 )
 
 
-@eqx.filter_jit
-def _loss_and_grads(outputs, x, spec, cfg, swingarm_ref):
-    loss, (g_out, g_x) = jax.value_and_grad(design_loss, argnums=(0, 1))(
-        outputs, x, spec, cfg, swingarm_ref)
-    return loss, g_out, g_x
-
-
 def _loss_value_and_grad(outputs, jac, x, spec, cfg, swingarm_ref):
-    loss, g_out, g_x = _loss_and_grads(outputs, x, spec, cfg, swingarm_ref)
+    loss, g_out, g_x = loss_and_grads(outputs, x, spec, cfg, swingarm_ref)
     grad = jnp.einsum("po,pov->v", g_out, jac) + g_x
     return loss, grad
 

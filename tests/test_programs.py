@@ -1,0 +1,128 @@
+"""The exported-program layer (motovg_jax/_programs.py): a traced program stored beside the
+compilation cache is loaded by a new process without tracing, gives the same numbers, and
+every case it cannot serve falls back to equinox.filter_jit."""
+
+import subprocess
+import sys
+import textwrap
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from motovg_jax import _programs as P
+from motovg_jax._errors import traced_checks
+
+TRACES = []
+
+
+def _poly(x, params, n):
+    TRACES.append(n)  # runs only while tracing
+    return {"y": params["a"] * jnp.sin(x) ** n + params["b"], "n2": jnp.asarray(2 * n)}
+
+
+poly = P.exported_program(_poly)
+
+
+@pytest.fixture
+def folder(tmp_path, monkeypatch):
+    monkeypatch.setattr(P, "_folder", lambda: tmp_path)
+    monkeypatch.setattr(poly, "_memory", {})
+    monkeypatch.setattr(poly, "stats", {"exported": 0, "loaded": 0, "fallback": 0})
+    TRACES.clear()
+    return tmp_path
+
+
+def _args():
+    return jnp.linspace(0.0, 1.0, 5), {"a": jnp.asarray(2.0), "b": np.float64(0.5)}
+
+
+def _expected(n):
+    x, p = _args()
+    return 2.0 * np.sin(np.asarray(x)) ** n + 0.5
+
+
+def test_export_then_load_in_memory_and_from_disk(folder):
+    with traced_checks("nan"):
+        out = poly(*_args(), 3)
+        np.testing.assert_allclose(out["y"], _expected(3), rtol=1e-15)
+        assert int(out["n2"]) == 6 and poly.stats["exported"] == 1
+        assert len(list(folder.glob("*.bin"))) == 1
+        poly(*_args(), 3)  # in memory: no new trace, no new file
+        assert TRACES == [3]
+        poly(*_args(), 4)  # another static value: another program
+        assert len(list(folder.glob("*.bin"))) == 2
+        poly._memory.clear()  # as a new process would: from the file, without tracing
+        TRACES.clear()
+        out = poly(*_args(), 3)
+    assert TRACES == [] and poly.stats["loaded"] == 1
+    np.testing.assert_allclose(out["y"], _expected(3), rtol=1e-15)
+
+
+def test_falls_back_where_it_cannot_serve(folder):
+    x, p = _args()
+    out = poly(x, p, 3)  # checks that raise (the default mode): plain filter_jit
+    assert poly.stats == {"exported": 0, "loaded": 0, "fallback": 0}
+    assert not list(folder.iterdir())
+    np.testing.assert_allclose(out["y"], _expected(3), rtol=1e-15)
+    with traced_checks("nan"):
+        # traced arguments (a user's grad): differentiable as filter_jit is
+        g = jax.grad(lambda a: poly(x, {"a": a, "b": p["b"]}, 2)["y"].sum())(2.0)
+        assert float(g) == pytest.approx(float(np.sum(np.sin(np.asarray(x)) ** 2)), rel=1e-14)
+        # a static value without a stable text (a lambda): fallback, nothing stored
+        f = P.exported_program(lambda x, fn: fn(x))
+        np.testing.assert_allclose(f(x, lambda v: v + 1.0), np.asarray(x) + 1.0)
+        assert f.stats["fallback"] == 1 and not list(folder.iterdir())
+
+
+def test_a_corrupt_file_is_exported_again(folder):
+    with traced_checks("nan"):
+        poly(*_args(), 3)
+        (path,) = folder.glob("*.bin")
+        path.write_bytes(b"truncated")
+        poly._memory.clear()
+        out = poly(*_args(), 3)
+    assert poly.stats["exported"] == 2
+    np.testing.assert_allclose(out["y"], _expected(3), rtol=1e-15)
+
+
+def test_stable_texts():
+    assert P._stable((1, "a", None, 2.5)) == "tuple(1,'a',None,2.5)"
+    assert P._stable(np.sin) == "numpy.sin"
+    assert P._stable(P.exported_program) == "motovg_jax._programs.exported_program"
+    for bad in (lambda v: v, object()):
+        with pytest.raises(P._Unstable):
+            P._stable(bad)
+
+
+def test_a_new_process_loads_the_program_without_tracing(tmp_path):
+    """Two interpreters on one cache folder: the first exports the trim program (the
+    CLI's, under traced_checks("nan")), the second loads it, traces nothing and gets the
+    same trim bit for bit."""
+    code = textwrap.dedent(f"""
+        import numpy as np, jax.numpy as jnp
+        import motovg_jax as mv
+        from motovg_jax._cache import enable_compilation_cache
+        from motovg_jax._errors import traced_checks
+        from motovg_jax.analysis import _trim
+        from motovg_jax.models import Inputs, SELModel
+        enable_compilation_cache({str(tmp_path)!r})
+        m = SELModel(mv.calibrated_parameters())
+        with traced_checks("nan"):
+            tr = _trim._JIT_TRIM(m, jnp.asarray(40.0), jnp.asarray(0.2),
+                                 Inputs(da_m=jnp.asarray(0.015)),
+                                 _trim.initial_guess(m, 40.0, 0.2))
+        print("STATS", _trim._JIT_TRIM.stats)
+        print("Y", np.asarray(tr.y).tobytes().hex())
+    """)
+    outs = []
+    for _ in range(2):
+        r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                           timeout=600)
+        assert r.returncode == 0, r.stderr[-3000:]
+        outs.append(dict(line.split(" ", 1) for line in r.stdout.splitlines()
+                         if line.startswith(("STATS", "Y"))))
+    assert "'exported': 1" in outs[0]["STATS"], outs[0]
+    assert "'loaded': 1" in outs[1]["STATS"] and "'exported': 0" in outs[1]["STATS"], outs[1]
+    assert outs[0]["Y"] == outs[1]["Y"]
