@@ -217,9 +217,9 @@ def cmd_nyquist(args):
 
 
 def cmd_force(args):
+    from .analysis import forced_pair
     from .control import CompensatorParams
     from .plots import plot_forced
-    from .reproduce import forced_pair
 
     _check_speed_roll(args.speed, args.roll)
     if not 0 < args.amplitude <= 0.05 or not 0 < args.freq <= 200 or not 0 < args.duration <= 30:

@@ -12,8 +12,12 @@ from pathlib import Path
 import jax.numpy as jnp
 import numpy as np
 
-from ._errors import traced_checks
-from .analysis import calibrate_rear_free_length, compensator_bode, suspension_grid  # noqa: I001
+from .analysis import (  # noqa: I001
+    calibrate_rear_free_length,
+    compensator_bode,
+    forced_pair,  # noqa: F401  (reproduce.forced_pair: kept for callers)
+    suspension_grid,
+)
 from .control import CompensatorParams, compensator_frequency_response
 from .geometry import leverage_ratio, spring_length, swingarm_angle_nominal
 from .params import default_parameters
@@ -250,51 +254,6 @@ def run_root_loci(out_dir, params=None, n_speeds=69):
                     "KG_re": ny["KG"].real, "KG_im": ny["KG"].imag},
                    plot_nyquist(ny, "Fig. 6 (motovg_jax): da -> yaw rate, 75 m/s, 15 deg"))
     return res
-
-
-_FORCED_RUN = None
-
-
-def forced_pair(model, speed_m_s=75.0, roll_deg=15.0, amplitude_m=0.005, freq_rad_s=27.7,
-                t1_s=5.0, comp=None, max_steps=400_000):
-    """The §IV-B experiment: uncontrolled and controlled road-forced runs from the trim and
-    their metrics (decay times of the yaw rate after the forcing, actuator demands)."""
-
-    from ._programs import exported_program
-    from .analysis import actuator_metrics, decay_time, forced_simulation, trim_continuation
-    from .models import Inputs
-
-    comp = CompensatorParams() if comp is None else comp
-    global _FORCED_RUN
-    if _FORCED_RUN is None:  # model traced: one compiled program for any design
-        _FORCED_RUN = exported_program(forced_simulation)
-    run = _FORCED_RUN
-    # traced without host callbacks (cacheable): a failed check in the trim makes its
-    # residual NaN (trim_continuation then raises), in the runs (compensator equilibrium,
-    # linkage range, diffrax's save-time checks) it gives NaN, reported below as
-    # `*_finite` = False
-    with traced_checks("nan"):
-        tr = trim_continuation(model, speed_m_s, np.deg2rad(roll_deg), Inputs(da_m=comp.da0_m))
-        unc, ctl = (run(model, tr, c, amplitude_m, freq_rad_s, t1_s, throw=False,
-                        max_steps=max_steps) for c in (None, comp))
-    t_end = 2.75 * 2 * np.pi / freq_rad_s
-    res = {"t_force_end_s": t_end, "trim_yaw_rate": float(tr["yaw_rate"])}
-    for tag, r in (("unc", unc), ("ctl", ctl)):
-        yr = np.asarray(r["yaw_rate"])
-        res[f"{tag}_finite"] = bool(np.all(np.isfinite(yr)))
-        res[f"{tag}_steps"] = int(r["num_steps"])
-        res[f"{tag}_max_steps_reached"] = int(r["num_steps"]) >= max_steps
-        res[f"{tag}_steer_peak_deg"] = float(np.nanmax(np.abs(np.rad2deg(
-            np.asarray(r["steer"]) - float(tr["steer"])))))
-        try:
-            d = decay_time(r["t_s"], yr, t_end, x_ref=float(tr["yaw_rate"]))
-            res[f"{tag}_half_time_s"] = d["half_time_s"]
-            res[f"{tag}_sigma_1_s"] = d["sigma_1_s"]
-        except ValueError as e:
-            res[f"{tag}_half_time_s"] = float("nan")
-            res[f"{tag}_decay_error"] = str(e)
-    res["actuator"] = actuator_metrics(ctl, comp)
-    return res, unc, ctl
 
 
 def run_forced(out_dir, params=None):

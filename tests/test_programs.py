@@ -5,6 +5,7 @@ every case it cannot serve falls back to equinox.filter_jit."""
 import subprocess
 import sys
 import textwrap
+from pathlib import Path
 
 import jax
 import jax.numpy as jnp
@@ -13,6 +14,7 @@ import pytest
 
 from motovg_jax import _programs as P
 from motovg_jax._errors import traced_checks
+from motovg_jax.models import Inputs
 
 TRACES = []
 
@@ -96,25 +98,37 @@ def test_stable_texts():
             P._stable(bad)
 
 
+def _inputs_of(model, x):
+    TRACES.append("inputs_of")
+    return Inputs(da_m=model.params.rear_unit.free_length_m * x,
+                  steer_torque_Nm=jnp.sum(model.params.points.p2) * x)
+
+
+inputs_of = P.exported_program(_inputs_of)
+
+
 def test_a_new_process_loads_the_program_without_tracing(tmp_path):
-    """Two interpreters on one cache folder: the first exports the trim program (the
-    CLI's, under traced_checks("nan")), the second loads it, traces nothing and gets the
-    same trim bit for bit."""
+    """Two interpreters on one cache folder: the first exports a program that takes the
+    model (an equinox module with static fields, among them a road function) and returns
+    an equinox module; the second loads it, traces nothing and gets the same numbers bit
+    for bit."""
     code = textwrap.dedent(f"""
+        import sys
+        sys.path.insert(0, {str(Path(__file__).resolve().parent)!r})
         import numpy as np, jax.numpy as jnp
         import motovg_jax as mv
         from motovg_jax._cache import enable_compilation_cache
         from motovg_jax._errors import traced_checks
-        from motovg_jax.analysis import _trim
-        from motovg_jax.models import Inputs, SELModel
+        from motovg_jax.models import SELModel
+        import test_programs as T
         enable_compilation_cache({str(tmp_path)!r})
         m = SELModel(mv.calibrated_parameters())
         with traced_checks("nan"):
-            tr = _trim._JIT_TRIM(m, jnp.asarray(40.0), jnp.asarray(0.2),
-                                 Inputs(da_m=jnp.asarray(0.015)),
-                                 _trim.initial_guess(m, 40.0, 0.2))
-        print("STATS", _trim._JIT_TRIM.stats)
-        print("Y", np.asarray(tr.y).tobytes().hex())
+            out = T.inputs_of(m, jnp.asarray(1.5))
+        print("STATS", T.inputs_of.stats, T.TRACES)
+        print("TYPE", type(out).__name__)
+        print("Y", np.asarray(out.da_m).tobytes().hex(),
+              np.asarray(out.steer_torque_Nm).tobytes().hex())
     """)
     outs = []
     for _ in range(2):
@@ -122,7 +136,7 @@ def test_a_new_process_loads_the_program_without_tracing(tmp_path):
                            timeout=600)
         assert r.returncode == 0, r.stderr[-3000:]
         outs.append(dict(line.split(" ", 1) for line in r.stdout.splitlines()
-                         if line.startswith(("STATS", "Y"))))
-    assert "'exported': 1" in outs[0]["STATS"], outs[0]
-    assert "'loaded': 1" in outs[1]["STATS"] and "'exported': 0" in outs[1]["STATS"], outs[1]
-    assert outs[0]["Y"] == outs[1]["Y"]
+                         if line.startswith(("STATS", "Y", "TYPE"))))
+    assert "'exported': 1" in outs[0]["STATS"] and "['inputs_of']" in outs[0]["STATS"], outs
+    assert "'loaded': 1" in outs[1]["STATS"] and outs[1]["STATS"].endswith("[]"), outs
+    assert outs[0]["Y"] == outs[1]["Y"] and outs[1]["TYPE"] == "Inputs"

@@ -9,6 +9,7 @@ from ._bdf import bdf_solve as bdf_solve
 from ._compensator_sim import simulate_compensator as simulate_compensator
 from ._forced import actuator_metrics as actuator_metrics
 from ._forced import decay_time as decay_time
+from ._forced import forced_pair as forced_pair
 from ._forced import forced_simulation as forced_simulation
 from ._forced import sine_road as sine_road
 from ._freq import frequency_response as frequency_response

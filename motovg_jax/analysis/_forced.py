@@ -25,6 +25,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from .._errors import traced_checks
+from .._programs import exported_program
 from ..control import (
     YAW_RATE_SIGN,
     compensator_equilibrium,
@@ -181,3 +183,46 @@ def actuator_metrics(run, comp):
             "time_at_va_limit_s": float(np.sum(dt[at_v])),
             "last_time_at_da_limit_s": last_d,
             "da_limit_m": dlim, "va_limit_m_s": vlim}
+
+
+#: The forced run as one program for any model and design (the model is traced), exported
+#: beside the compilation cache (motovg_jax/_programs.py).
+_FORCED_RUN = exported_program(forced_simulation)
+
+
+def forced_pair(model, speed_m_s=75.0, roll_deg=15.0, amplitude_m=0.005, freq_rad_s=27.7,
+                t1_s=5.0, comp=None, max_steps=400_000):
+    """The §IV-B experiment: uncontrolled and controlled road-forced runs from the trim and
+    their metrics (decay times of the yaw rate after the forcing, actuator demands)."""
+    from ..control import CompensatorParams
+    from ..models import Inputs
+    from ._trim import trim_continuation
+
+    comp = CompensatorParams() if comp is None else comp
+    run = _FORCED_RUN
+    # traced without host callbacks (cacheable): a failed check in the trim makes its
+    # residual NaN (trim_continuation then raises), in the runs (compensator equilibrium,
+    # linkage range, diffrax's save-time checks) it gives NaN, reported below as
+    # `*_finite` = False
+    with traced_checks("nan"):
+        tr = trim_continuation(model, speed_m_s, np.deg2rad(roll_deg), Inputs(da_m=comp.da0_m))
+        unc, ctl = (run(model, tr, c, amplitude_m, freq_rad_s, t1_s, throw=False,
+                        max_steps=max_steps) for c in (None, comp))
+    t_end = 2.75 * 2 * np.pi / freq_rad_s
+    res = {"t_force_end_s": t_end, "trim_yaw_rate": float(tr["yaw_rate"])}
+    for tag, r in (("unc", unc), ("ctl", ctl)):
+        yr = np.asarray(r["yaw_rate"])
+        res[f"{tag}_finite"] = bool(np.all(np.isfinite(yr)))
+        res[f"{tag}_steps"] = int(r["num_steps"])
+        res[f"{tag}_max_steps_reached"] = int(r["num_steps"]) >= max_steps
+        res[f"{tag}_steer_peak_deg"] = float(np.nanmax(np.abs(np.rad2deg(
+            np.asarray(r["steer"]) - float(tr["steer"])))))
+        try:
+            d = decay_time(r["t_s"], yr, t_end, x_ref=float(tr["yaw_rate"]))
+            res[f"{tag}_half_time_s"] = d["half_time_s"]
+            res[f"{tag}_sigma_1_s"] = d["sigma_1_s"]
+        except ValueError as e:
+            res[f"{tag}_half_time_s"] = float("nan")
+            res[f"{tag}_decay_error"] = str(e)
+    res["actuator"] = actuator_metrics(ctl, comp)
+    return res, unc, ctl

@@ -96,9 +96,9 @@ def loci_metrics(loci, loci_nominal, grid=DEFAULT_GRID):
 
 
 def forced_metrics(model, x):
-    """The §IV-B forced pair (reproduce.forced_pair) for design ``x``; returns (metrics,
+    """The §IV-B forced pair (analysis.forced_pair) for design ``x``; returns (metrics,
     uncontrolled run, controlled run)."""
-    from ..reproduce import forced_pair
+    from ..analysis import forced_pair
 
     m, c = apply_design(model, CompensatorParams(), x)
     return forced_pair(m, comp=c)
