@@ -10,21 +10,27 @@ it with the same argument structure deserialises it and calls it without tracing
 executable itself then comes from the compilation cache).
 
 The file name is a SHA-256 over everything the trace depends on: the source of every
-module of this package, the JAX/jaxlib/equinox/diffrax/optimistix/lineax versions, the
-``XLA_FLAGS``, x64, the backend, the traced-checks mode (:mod:`motovg_jax._errors`), the
-function's name, the argument tree (positional and keyword) with every static value
-(shapes, dtypes and weak types of the arrays; the values of everything else).
+module of this package, the wrapped function's module-level name and the SHA-256 of its
+file, the JAX/jaxlib/NumPy/equinox/diffrax/optimistix/lineax versions, ``XLA_FLAGS``, the
+JAX settings that change a trace (x64, matmul precision, dtype and rank promotion), the
+backend, the traced-checks mode (:mod:`motovg_jax._errors`), and the argument tree
+(positional and keyword) with every static value (shapes, dtypes and weak types of the
+arrays; the values of everything else).
 
 Only programs traced under ``traced_checks("nan")`` are exported (the analysis, CLI and
 design programs: no host callbacks; a check that raises traces one, and neither
 ``jax.export`` nor the compilation cache stores those). The call falls back to
-``equinox.filter_jit`` for: a static value without a
-process-independent text (a lambda, a closure, an object whose ``repr`` shows its address,
-a function outside the package and the libraries above); traced arguments (the program
-inside a user's ``jit``, ``grad`` or ``vmap``: the wrapped function stays differentiable
-and batchable); arrays spread over several devices; a program that returns non-array
-values; any failure to export, store or load (a corrupt file is replaced).
-``MOTOVG_NO_EXPORT=1`` turns the layer off.
+``equinox.filter_jit`` for: a wrapped function that is not a module-level function (a
+lambda, a closure); a static value that is not a number, string, bytes, None, dtype,
+tuple/list/dict of those, or an importable function or class of this package or the
+libraries above (an equinox module or a NumPy array held as a static field, a lambda: their
+printout need not identify them); traced arguments (the program inside a user's ``jit``,
+``grad`` or ``vmap``: the wrapped function stays differentiable and batchable); arrays not
+on the default device; ``jax.disable_jit`` or a ``jax.default_device``; a program that
+returns non-array values; any failure to export, store or load (a corrupt file is
+replaced; a program that ``jax.export`` refuses is marked ``<key>.refused`` and not traced
+for export again). The files are loaded with ``pickle``: keep the folder as private as
+the compilation cache itself. ``MOTOVG_NO_EXPORT=1`` turns the layer off.
 """
 
 import functools
@@ -32,7 +38,6 @@ import hashlib
 import importlib
 import os
 import pickle
-import re
 import sys
 from pathlib import Path
 
@@ -40,11 +45,10 @@ import equinox as eqx
 import jax
 import numpy as np
 
-_ADDRESS = re.compile(r" at 0x[0-9a-fA-F]+")
 _LIBRARIES = ("motovg_jax", "jax", "jaxlib", "numpy", "equinox", "diffrax", "optimistix",
               "lineax", "builtins")
 _SOURCE_HASH = None
-_FORMAT = "2"  # bump when the file layout changes
+_FORMAT = "3"  # bump when the file layout changes
 
 
 def _source_hash():
@@ -59,12 +63,31 @@ def _source_hash():
     return _SOURCE_HASH
 
 
+_VERSIONS = None
+
+
 def _versions():
-    out = []
-    for name in ("jax", "jaxlib", "equinox", "diffrax", "optimistix", "lineax"):
-        mod = sys.modules.get(name)
-        out.append(f"{name}={getattr(mod, '__version__', '?')}")
-    return ";".join(out)
+    """Versions of the libraries a trace can depend on (imported here, so a library first
+    imported during a trace is not recorded as missing)."""
+    global _VERSIONS
+    if _VERSIONS is None:
+        out = []
+        for name in ("jax", "jaxlib", "numpy", "equinox", "diffrax", "optimistix", "lineax"):
+            try:
+                mod = importlib.import_module(name)
+            except ImportError:
+                mod = None
+            out.append(f"{name}={getattr(mod, '__version__', '?')}")
+        _VERSIONS = ";".join(out)
+    return _VERSIONS
+
+
+def _config():
+    """The JAX settings that change what a trace produces."""
+    c = jax.config
+    return ";".join(f"{k}={getattr(c, k, '?')}" for k in (
+        "jax_enable_x64", "jax_default_matmul_precision", "jax_numpy_dtype_promotion",
+        "jax_numpy_rank_promotion"))
 
 
 class _Unstable(Exception):
@@ -95,14 +118,16 @@ def _stable(obj):
     if isinstance(obj, dict):
         return "dict(" + ",".join(f"{_stable(k)}:{_stable(v)}" for k, v in
                                   sorted(obj.items(), key=lambda kv: repr(kv[0]))) + ")"
-    if isinstance(obj, (np.dtype, type(np.float64))):
-        return f"dtype({np.dtype(obj).str})"
+    if isinstance(obj, np.dtype):
+        return f"dtype({obj.str})"
     if isinstance(obj, type) or callable(obj) and hasattr(obj, "__qualname__"):
-        return _named(obj)
-    text = repr(obj)
-    if _ADDRESS.search(text) or "object at" in text:
-        raise _Unstable(text)
-    return f"{_named(type(obj))}:{text}"
+        return _named(obj)  # functions and classes by their importable name
+    if type(obj).__qualname__ == "_Missing" and type(obj).__module__.startswith("equinox"):
+        return "equinox.Missing"  # equinox's sentinel for unset fields
+    # anything else (an equinox module or a numpy array held as a static value, an
+    # arbitrary object): its printout need not identify it (equinox prints functions
+    # without their module, numpy truncates arrays), so no stored program for it
+    raise _Unstable(f"{type(obj).__name__}: {repr(obj)[:200]}")
 
 
 def _treedef_text(td):
@@ -120,7 +145,9 @@ def _aval(x):
 
 
 def _folder():
-    if os.environ.get("MOTOVG_NO_EXPORT"):
+    if os.environ.get("MOTOVG_NO_EXPORT", "") not in ("", "0"):
+        return None
+    if jax.config.jax_disable_jit or jax.config.jax_default_device is not None:
         return None
     cache = jax.config.jax_compilation_cache_dir
     return None if not cache else Path(cache) / "motovg_exported"
@@ -140,9 +167,10 @@ def _jit_call(exp):
     return jax.jit(exp.call, in_shardings=(dev,) * len(exp.in_avals))
 
 
-def _single_device(x):
+def _on_default_device(x):
+    """A NumPy array, or a JAX array on the default device (the exported call runs there)."""
     sh = getattr(x, "sharding", None)
-    return sh is None or len(sh.device_set) == 1
+    return sh is None or sh.device_set == {jax.devices()[0]}
 
 
 class ExportedProgram:
@@ -152,6 +180,7 @@ class ExportedProgram:
         self._fn = fn
         self._jit = eqx.filter_jit(fn)
         self._name = f"{fn.__module__}.{fn.__qualname__}"
+        self._fn_key = None  # the function's identity text, "" when it has none
         self._memory = {}  # key -> (Exported, output treedef) or None (not exportable)
         self.stats = {"exported": 0, "loaded": 0, "fallback": 0}
         functools.update_wrapper(self, fn)
@@ -159,7 +188,7 @@ class ExportedProgram:
     def _key(self, treedef, mask, statics, arrays):
         text = "|".join([
             _FORMAT, _source_hash(), _versions(), os.environ.get("XLA_FLAGS", ""),
-            str(jax.config.jax_enable_x64), jax.default_backend(), _checks_mode(), self._name,
+            _config(), jax.default_backend(), _checks_mode(), self._fn_text(),
             _treedef_text(treedef), repr(mask), _stable(statics),
             repr([_aval(x) for x in arrays])])
         return hashlib.sha256(text.encode()).hexdigest()
@@ -215,6 +244,26 @@ class ExportedProgram:
             pass  # kept in memory for this process only
         return entry
 
+    def _fn_text(self):
+        """``module.qualname`` and the SHA-256 of the defining file: the function must be a
+        module-level function (not a lambda, a closure or a local function), importable
+        back as itself (or as this wrapper), so that the name identifies the code."""
+        if self._fn_key is None:
+            fn, key = self._fn, ""
+            mod = sys.modules.get(fn.__module__)
+            qual = fn.__qualname__
+            if mod is not None and "<" not in qual and getattr(mod, "__file__", None):
+                target = mod
+                for part in qual.split("."):
+                    target = getattr(target, part, None)
+                if target is fn or getattr(target, "__wrapped__", None) is fn:
+                    digest = hashlib.sha256(Path(mod.__file__).read_bytes()).hexdigest()
+                    key = f"{self._name}:{digest}"
+            self._fn_key = key
+        if not self._fn_key:
+            raise _Unstable(f"{self._name} is not a module-level function")
+        return self._fn_key
+
     @staticmethod
     def _refuse(path, err):
         try:
@@ -237,7 +286,7 @@ class ExportedProgram:
         arrays = [x for x, m in zip(leaves, mask, strict=True) if m]
         statics = [x for x, m in zip(leaves, mask, strict=True) if not m]
         if any(isinstance(x, jax.core.Tracer) for x in leaves) or not all(
-                _single_device(x) for x in arrays):
+                _on_default_device(x) for x in arrays):
             return self._jit(*args, **kwargs)
         try:
             key = self._key(treedef, mask, statics, arrays)
@@ -255,10 +304,12 @@ class ExportedProgram:
                     try:
                         entry = self._export(folder, key, treedef, mask, statics, arrays)
                         self.stats["exported"] += 1
-                    except Exception as e:  # e.g. a host callback (a traced check that
-                        # raises): jax.export refuses it; remember, so that later processes
-                        # do not trace it twice
+                    except NotImplementedError as e:  # jax.export's refusal of a host
+                        # callback (a traced check that raises): remember, so that later
+                        # processes do not trace it twice
                         self._refuse(refused, e)
+                    except Exception:  # anything else: plain jit here, try again next time
+                        pass
             self._memory[key] = entry
         entry = self._memory[key]
         if entry is None:

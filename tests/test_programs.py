@@ -27,6 +27,13 @@ def _poly(x, params, n):
 poly = P.exported_program(_poly)
 
 
+def _apply(x, fn):
+    return fn(x)
+
+
+apply = P.exported_program(_apply)
+
+
 @pytest.fixture
 def folder(tmp_path, monkeypatch):
     monkeypatch.setattr(P, "_folder", lambda: tmp_path)
@@ -73,9 +80,14 @@ def test_falls_back_where_it_cannot_serve(folder):
         g = jax.grad(lambda a: poly(x, {"a": a, "b": p["b"]}, 2)["y"].sum())(2.0)
         assert float(g) == pytest.approx(float(np.sum(np.sin(np.asarray(x)) ** 2)), rel=1e-14)
         # a static value without a stable text (a lambda): fallback, nothing stored
-        f = P.exported_program(lambda x, fn: fn(x))
-        np.testing.assert_allclose(f(x, lambda v: v + 1.0), np.asarray(x) + 1.0)
-        assert f.stats["fallback"] == 1 and not list(folder.iterdir())
+        np.testing.assert_allclose(apply(x, lambda v: v + 1.0), np.asarray(x) + 1.0)
+        assert apply.stats["fallback"] == 1 and not list(folder.iterdir())
+        # a wrapped lambda: two of them have one name, so neither is stored
+        f = P.exported_program(lambda v: v + 1.0)
+        g = P.exported_program(lambda v: 2.0 * v)
+        np.testing.assert_allclose(f(x), np.asarray(x) + 1.0)
+        np.testing.assert_allclose(g(x), 2.0 * np.asarray(x))
+        assert f.stats["fallback"] == g.stats["fallback"] == 1 and not list(folder.iterdir())
 
 
 def test_a_corrupt_file_is_exported_again(folder):
@@ -90,10 +102,19 @@ def test_a_corrupt_file_is_exported_again(folder):
 
 
 def test_stable_texts():
+    """Static values get a text that names them, or none (then the call falls back)."""
+    import diffrax
+
     assert P._stable((1, "a", None, 2.5)) == "tuple(1,'a',None,2.5)"
     assert P._stable(np.sin) == "numpy.sin"
     assert P._stable(P.exported_program) == "motovg_jax._programs.exported_program"
-    for bad in (lambda v: v, object()):
+    assert P._stable(np.dtype("float64")) == "dtype(<f8)"
+    # classes by their names, never one text for all (a dtype branch caught every class)
+    texts = {P._stable(c) for c in (tuple, list, np.float64, diffrax.Tsit5, diffrax.Dopri5)}
+    assert len(texts) == 5
+    # printouts that need not identify the value: a lambda, an object, an array (numpy
+    # truncates it), an equinox module (it prints functions without their module)
+    for bad in (lambda v: v, object(), np.zeros(3), Inputs(da_m=0.01)):
         with pytest.raises(P._Unstable):
             P._stable(bad)
 

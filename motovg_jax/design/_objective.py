@@ -429,6 +429,8 @@ def _point_args(spec):
     call of a per-point program sees the same argument types and shapes."""
     sp, ro = np.asarray(spec.speeds_m_s), np.asarray(spec.rolls_rad)
     ys, rf = np.asarray(spec.y), np.asarray(spec.refs)
+    if sp.ndim != 1 or sp.size < 1:
+        raise ValueError(f"`spec` must hold at least one operating point, got {sp.size}")
     return [(sp[i], ro[i], ys[i], rf[i]) for i in range(sp.shape[0])]
 
 
