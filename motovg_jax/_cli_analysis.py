@@ -165,7 +165,7 @@ def cmd_sweep(args):
 
     data = loci_data(loci)
     data["parameters"] = src
-    from ._io import write_json
+    from ._io import save_figure, save_npz, write_json
 
     write_json(out / "sweep.json", data)  # strict JSON: a non-converged point's values are null
     arrays = {"speeds_m_s": speeds, "rolls_deg": np.asarray(args.roll),
@@ -173,11 +173,11 @@ def cmd_sweep(args):
     for i, line in enumerate(loci["lines"]):
         arrays[f"eig_nominal_roll{i}"] = np.asarray(line.eig_nominal[0])
         arrays[f"eig_controlled_roll{i}"] = np.asarray(line.eig_controlled[0])
-    np.savez(out / "sweep.npz", **arrays)
+    save_npz(out / "sweep.npz", **arrays)  # atomic: an interrupted write leaves no file
     from .plots import plot_root_loci
 
     fig = plot_root_loci(loci, title="motovg sweep: nominal (x) and with K(s) (o)")
-    fig.savefig(out / "root_loci.png", dpi=110)
+    save_figure(fig, out / "root_loci.png", dpi=110)
     summary = {"out_dir": str(out), "files": ["sweep.json", "sweep.npz", "root_loci.png"],
                "points": int(loci["converged"].size),
                "converged": int(loci["converged"].sum()), "parameters": src}
@@ -190,6 +190,7 @@ def cmd_sweep(args):
 
 
 def cmd_nyquist(args):
+    from ._io import atomic_write, save_figure
     from .analysis import nyquist_data
     from .plots import plot_nyquist
 
@@ -203,11 +204,11 @@ def cmd_nyquist(args):
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
     fig = plot_nyquist(ny, f"Fig. 6: G(jω), {args.speed:g} m/s, {args.roll:g} deg")
-    fig.savefig(out.with_suffix(".png"), dpi=110)
+    save_figure(fig, out.with_suffix(".png"), dpi=110)
     g, lg = ny["G"], ny["KG"]
-    np.savetxt(out.with_suffix(".csv"),
-               np.column_stack([ny["omega_rad_s"], g.real, g.imag, lg.real, lg.imag]),
-               delimiter=",", header="omega_rad_s,G_re,G_im,KG_re,KG_im", comments="")
+    with atomic_write(out.with_suffix(".csv")) as fh:
+        np.savetxt(fh, np.column_stack([ny["omega_rad_s"], g.real, g.imag, lg.real, lg.imag]),
+                   delimiter=",", header="omega_rad_s,G_re,G_im,KG_re,KG_im", comments="")
     summary = {"png": str(out.with_suffix(".png")), "csv": str(out.with_suffix(".csv")),
                "speed_m_s": args.speed, "roll_deg": args.roll, "parameters": src,
                **{k: v for k, v in ny.items() if np.ndim(v) == 0}}

@@ -305,6 +305,10 @@ def test_cli_modes_sweep_nyquist(capsys, tmp_path, modes15):
     assert s["converged"] == 69
     for f in ("sweep.json", "sweep.npz", "root_loci.png"):
         assert (tmp_path / "sw" / f).stat().st_size > 0
+    with np.load(tmp_path / "sw" / "sweep.npz") as z:  # written through a file handle
+        assert z["converged"].shape == (1, 69) and z["eig_nominal_roll0"].shape[0] == 69
+    assert (tmp_path / "sw" / "root_loci.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert not list((tmp_path / "sw").glob(".*.tmp"))  # no temporary file left behind
     data = strict_loads((tmp_path / "sw" / "sweep.json").read_text())
     assert np.allclose(data["lines"][0]["nominal"]["weave"]["im"],
                        modes15["nominal"][0]["weave"].imag)
@@ -312,7 +316,8 @@ def test_cli_modes_sweep_nyquist(capsys, tmp_path, modes15):
                       str(tmp_path / "ny" / "fig6.png"), "--json")
     assert rc == 0
     n = strict_loads(out)
-    assert (tmp_path / "ny" / "fig6.png").stat().st_size > 0
+    assert (tmp_path / "ny" / "fig6.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert (tmp_path / "ny" / "fig6.csv").read_text().startswith("omega_rad_s,G_re,")
     csv = np.loadtxt(tmp_path / "ny" / "fig6.csv", delimiter=",", skiprows=1)
     assert csv.shape[1] == 5 and np.all(np.isfinite(csv))
     assert 0 <= n["phase_needed_deg"] < 360
