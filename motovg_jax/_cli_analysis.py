@@ -50,11 +50,28 @@ def add_set_option(p):
                         "(repeatable; applied after --params / the calibration)")
 
 
-def _check_speed_roll(speed, roll_deg):
-    if not 5.0 <= speed <= 100.0:
-        raise ValueError(f"`--speed` must lie in [5, 100] m/s, got {speed}")
-    if not -60.0 < roll_deg < 60.0:
-        raise ValueError(f"`--roll` must lie in (-60, 60) deg, got {roll_deg}")
+def _check_speed_roll(speed, roll_deg, da0=None):
+    """The supported operating range (``motovg_jax._limits``, the same bounds as the API)."""
+    from ._limits import check_range, check_roll_deg, check_speed
+
+    check_speed(speed, "--speed")
+    check_roll_deg(roll_deg, "--roll")
+    if da0 is not None:
+        check_range("--da0", da0, -0.025, 0.025, "m")  # the actuator's travel
+
+
+def _check_out(args, name="--out"):
+    """Fail before any computation when ``--out`` cannot be written (creates nothing)."""
+    from ._io import check_writable
+
+    if getattr(args, "out", None) is not None:
+        check_writable(args.out, name)
+
+
+def _not_converged(msg):
+    from ._errors import ComputationError
+
+    return ComputationError(msg)
 
 
 def _check_reason(err):
@@ -75,14 +92,14 @@ def cmd_trim(args):
     from .analysis import trim_continuation
     from .models import Inputs
 
-    _check_speed_roll(args.speed, args.roll)
+    _check_speed_roll(args.speed, args.roll, args.da0)
     model, src = model_from_args(args)
     set_traced_checks("nan")
     try:
         tr = trim_continuation(model, args.speed, np.deg2rad(args.roll), Inputs(da_m=args.da0),
                                check_result=False)
     except RuntimeError as e:  # a model check inside a program compiled with checks on
-        raise ValueError(f"trim did not converge at speed {args.speed} m/s, roll {args.roll} "
+        raise _not_converged(f"trim did not converge at speed {args.speed} m/s, roll {args.roll} "
                          "deg: a model check failed during Newton, before a final residual "
                          f"({_check_reason(e)}); the tyres may not hold this condition (try "
                          "a lower roll angle or speed)") from None
@@ -90,7 +107,7 @@ def cmd_trim(args):
         set_traced_checks("raise")
     res = float(tr.residual)
     if not res < 1e-7:
-        raise ValueError(f"trim did not converge at speed {args.speed} m/s, roll {args.roll} "
+        raise _not_converged(f"trim did not converge at speed {args.speed} m/s, roll {args.roll} "
                          f"deg: final residual {res:.3g}; the tyres may not hold this "
                          "condition (try a lower roll angle or speed)")
     names = [n for n in model.state_names if n not in ("rear_distance", "front_distance")]
@@ -119,12 +136,13 @@ def cmd_modes(args):
     from .analysis._grid import LINE_POINTS
     from .analysis._grid import LINE_TOP_M_S as TOP_SPEED_M_S
 
-    _check_speed_roll(args.speed, args.roll)
+    _check_speed_roll(args.speed, args.roll, args.da0)
     model, src = model_from_args(args)
     res = _line(model, args.speed, np.deg2rad(args.roll), args.da0)
     if not bool(res.converged[0, 0]):
-        raise ValueError(f"trim did not converge at speed {args.speed} m/s, roll {args.roll} "
-                         f"deg (residual {float(res.residual[0, 0]):.3g})")
+        raise _not_converged(f"trim did not converge at speed {args.speed} m/s, roll "
+                             f"{args.roll} deg (residual {float(res.residual[0, 0]):.3g}); "
+                             "try a lower roll angle or speed")
     gm = grid_modes(res, model.params)
     table = gm["controlled" if args.controlled else "nominal"][0]
     modes = []
@@ -149,13 +167,19 @@ def cmd_modes(args):
 
 
 def cmd_sweep(args):
+    from ._limits import check_range, check_roll_deg, check_speed
     from .analysis import root_loci
 
-    if args.n < 2 or args.speed_min <= 0 or args.speed_max <= args.speed_min:
-        raise ValueError("need `--n` >= 2 and 0 < `--speed-min` < `--speed-max`, got "
-                         f"n={args.n}, {args.speed_min}..{args.speed_max} m/s")
+    check_range("--n", args.n, 2, 1000)
+    check_speed(args.speed_min, "--speed-min")
+    check_speed(args.speed_max, "--speed-max")
+    if not args.speed_max > args.speed_min:
+        raise ValueError(f"`--speed-max` must be > `--speed-min` ({args.speed_min:g} m/s), "
+                         f"got {args.speed_max:g}")
     for r in args.roll:
-        _check_speed_roll(args.speed_min, r)
+        check_roll_deg(r, "--roll")
+    _check_speed_roll(args.speed_min, args.roll[0], args.da0)
+    _check_out(args)
     model, src = model_from_args(args)
     speeds = np.linspace(args.speed_min, args.speed_max, args.n)
     loci = root_loci(model, speeds, np.deg2rad(args.roll), args.da0, progress=not args.json)
@@ -184,8 +208,13 @@ def cmd_sweep(args):
     for i, r in enumerate(args.roll):
         for nm in ("weave", "wobble"):
             lam = loci["nominal"][i].get(nm)
-            if lam is not None:
-                summary[f"{nm}_max_real_{r:g}deg_1_s"] = float(np.nanmax(lam.real))
+            key = f"{nm}_max_real_{r:g}deg_1_s"
+            if lam is None or not np.any(np.isfinite(lam.real)):
+                summary[key] = None
+                summary[f"{nm}_status_{r:g}deg"] = ("not found" if lam is None
+                                                     else "no converged point")
+            else:
+                summary[key] = float(np.nanmax(lam.real))
     _emit(args, summary, "\n".join(f"{k:28s} {v}" for k, v in summary.items()))
 
 
@@ -194,12 +223,13 @@ def cmd_nyquist(args):
     from .analysis import nyquist_data
     from .plots import plot_nyquist
 
-    _check_speed_roll(args.speed, args.roll)
+    _check_speed_roll(args.speed, args.roll, args.da0)
+    _check_out(args)
     model, src = model_from_args(args)
     res = _line(model, args.speed, np.deg2rad(args.roll), args.da0)
     if not bool(res.converged[0, 0]):
-        raise ValueError(f"trim did not converge at speed {args.speed} m/s, roll {args.roll} "
-                         "deg")
+        raise _not_converged(f"trim did not converge at speed {args.speed} m/s, roll "
+                             f"{args.roll} deg; try a lower roll angle or speed")
     ny = nyquist_data(res, model.params, 0, 0)
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
@@ -218,15 +248,16 @@ def cmd_nyquist(args):
 
 
 def cmd_force(args):
+    from ._limits import check_range
     from .analysis import forced_pair
     from .control import CompensatorParams
     from .plots import plot_forced
 
-    _check_speed_roll(args.speed, args.roll)
-    if not 0 < args.amplitude <= 0.05 or not 0 < args.freq <= 200 or not 0 < args.duration <= 30:
-        raise ValueError("need 0 < `--amplitude` <= 0.05 m, 0 < `--freq` <= 200 rad/s and "
-                         f"0 < `--duration` <= 30 s, got {args.amplitude}, {args.freq}, "
-                         f"{args.duration}")
+    _check_speed_roll(args.speed, args.roll, args.da0)
+    check_range("--amplitude", args.amplitude, 0, 0.05, "m", lo_open=True)
+    check_range("--freq", args.freq, 0, 200, "rad/s", lo_open=True)
+    check_range("--duration", args.duration, 0, 30, "s", lo_open=True)
+    _check_out(args)
     model, src = model_from_args(args)
     res, unc, ctl = forced_pair(model, args.speed, args.roll, args.amplitude, args.freq,
                                 args.duration, CompensatorParams(da0_m=args.da0))
@@ -234,11 +265,17 @@ def cmd_force(args):
     out.mkdir(parents=True, exist_ok=True)
     runs = {"uncontrolled": unc} if args.uncontrolled else {"uncontrolled": unc,
                                                              "controlled": ctl}
+    from ._io import save_figure, save_npz
+
     for tag, r in runs.items():
-        np.savez(out / f"{tag}.npz", **{k: np.asarray(v) for k, v in r.items()})
+        save_npz(out / f"{tag}.npz", **{k: np.asarray(v) for k, v in r.items()})
     f12, f13 = plot_forced(unc, ctl, res["t_force_end_s"])
-    f12.savefig(out / "fig12_forced_response.png", dpi=110)
-    f13.savefig(out / "fig13_actuator.png", dpi=110)
+    save_figure(f12, out / "fig12_forced_response.png", dpi=110)
+    save_figure(f13, out / "fig13_actuator.png", dpi=110)
+    import matplotlib.pyplot as plt
+
+    plt.close(f12)
+    plt.close(f13)
     summary = {"out_dir": str(out), "parameters": src, "speed_m_s": args.speed,
                "roll_deg": args.roll, "amplitude_m": args.amplitude, "freq_rad_s": args.freq,
                **{k: v for k, v in res.items() if k != "actuator"},
@@ -257,6 +294,7 @@ def cmd_optimise(args):
     if not 0 < args.lr <= 0.5:
         raise ValueError(f"`--lr` must lie in (0, 0.5] (fraction of each bound range per "
                          f"step), got {args.lr}")
+    _check_out(args)
     model, src = model_from_args(args)
     x0 = cont = None
     if args.start is not None:
@@ -267,9 +305,11 @@ def cmd_optimise(args):
             xs = prev["optimised"]["x"]
             x0 = check_design([xs[k] for k in DESIGN_VARS])
             cont = continuation_of(prev) if "continuation" in prev else None
-        except (OSError, KeyError, json.JSONDecodeError) as e:
+        except (OSError, KeyError, TypeError, UnicodeDecodeError, json.JSONDecodeError) as e:
+            why = e.strerror if isinstance(e, OSError) else f"{type(e).__name__}: {e}"
             raise ValueError(f"`--start` must be a *_summary.json written by `motovg "
-                             f"optimise` (with optimised.x), got {args.start}: {e}") from e
+                             f"optimise` (with optimised.x), got {args.start} ({why})"
+                             ) from None
     s = run_study(args.study, args.out, steps=args.steps, params=model.params,
                   learning_rate=args.lr, forced=not args.no_forced, progress=not args.json,
                   x0=x0, continuation=cont)
@@ -304,9 +344,10 @@ def cmd_sensitivity(args):
     from .analysis import rank_sensitivities as rank
     from .params import KIND_RELATIVE_UNCERTAINTY
 
-    _check_speed_roll(args.speed, args.roll)
+    _check_speed_roll(args.speed, args.roll, args.da0)
     if not 1 <= args.top <= 500:
         raise ValueError(f"`--top` must lie in [1, 500], got {args.top}")
+    _check_out(args)
     model, src = model_from_args(args)
     tr, named = named_modes_at(model, args.speed, np.deg2rad(args.roll), args.da0)
     if args.mode not in named:
@@ -344,8 +385,9 @@ def cmd_sensitivity(args):
             w.writerows(rows)
         save_figure(fig, d / f"{stem}.png", dpi=110)
         out.update(csv=str(d / f"{stem}.csv"), png=str(d / f"{stem}.png"))
-        with atomic_write(d / f"{stem}.json") as fh:
-            fh.write(json.dumps(out, allow_nan=False))
+        from ._io import write_json
+
+        write_json(d / f"{stem}.json", out)
     lines = [f"{args.mode} at {args.speed:g} m/s, {args.roll:g} deg: lambda = "
              f"{lam.real:+.4f} {lam.imag:+.4f}j; {args.quantity} = {value:.6g} ({src})",
              f"  {'parameter':36s} {'value':>11s} {'kind':9s} {'d/dp':>11s} {'1-sigma':>10s}"]

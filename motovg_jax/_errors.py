@@ -11,6 +11,13 @@ import jax.numpy as jnp
 import numpy as np
 
 
+class ComputationError(ValueError):
+    """A computation that was asked for correctly did not succeed (a trim that does not
+    converge, a simulation that runs out of steps). A ``ValueError`` subclass, so code that
+    catches ``ValueError`` keeps working; the CLI exits with status 1 for it and with 2 for
+    a plain ``ValueError`` (bad input)."""
+
+
 def is_concrete(*xs) -> bool:
     """True when none of ``xs`` (pytrees) holds a JAX tracer."""
     leaves = jax.tree_util.tree_leaves(xs)

@@ -98,3 +98,20 @@ def save_figure(fig, path, **kw):
 def save_npz(path, **arrays):
     with atomic_write(path, "wb") as fh:
         np.savez(fh, **arrays)
+
+
+def check_writable(path, name="--out"):
+    """Raise ``ValueError`` naming ``name`` when ``path`` (a file or a folder to be
+    written) cannot be written: its nearest existing ancestor is not a writable folder,
+    or ``path`` itself exists and is not writable. Creates nothing, so a command that
+    fails later leaves no empty folder behind."""
+    p = Path(path).absolute()
+    q = p
+    while not q.exists():
+        q = q.parent
+    if q == p and not os.access(p, os.W_OK):
+        raise ValueError(f"`{name}` {path}: not writable (permission denied)")
+    if q != p and (not q.is_dir() or not os.access(q, os.W_OK | os.X_OK)):
+        why = "is not a folder" if not q.is_dir() else "is not writable"
+        raise ValueError(f"`{name}` {path}: cannot be created ({q} {why})")
+    return p

@@ -43,9 +43,12 @@ def _params(args):
 
 def cmd_linkage(args):
     from . import calibrate_rear_free_length
+    from ._limits import check_finite
     from .forces import rear_suspension
     from .geometry import linkage_closure_residual, swingarm_angle_nominal
 
+    for name in ("theta", "da", "theta_dot", "da_dot"):
+        check_finite("--" + name.replace("_", "-"), getattr(args, name))
     params = _params(args)
     free_source = "parameter file"
     if not args.no_calibration:
@@ -80,9 +83,16 @@ def cmd_compensator(args):
     import jax.numpy as jnp
     import numpy as np
 
+    from ._limits import check_finite, check_range
     from .analysis import compensator_bode, frequency_response
     from .control import CompensatorParams, compensator_frequency_response, linearise_compensator
 
+    for f in args.freq:
+        check_range("--freq", f, 0, 1e6, "rad/s", lo_open=True)
+    check_finite("--kc", args.kc, "m/rad")
+    check_range("--zeta", args.zeta, 0, 10, lo_open=True)
+    check_range("--omega", args.omega, 0, 1e4, "rad/s", lo_open=True)
+    check_range("--da0", args.da0, -0.025, 0.025, "m")
     comp = CompensatorParams(kc=args.kc, zeta=args.zeta, omega_rad_s=args.omega, da0_m=args.da0)
     w = jnp.asarray(args.freq, dtype=jnp.float64)
     k = compensator_frequency_response(comp, w)
@@ -126,17 +136,20 @@ def _simulate(args):
     import jax.numpy as jnp
     import numpy as np
 
+    from ._cli_analysis import _check_out, _check_speed_roll, model_from_args
+    from ._errors import ComputationError
+    from ._limits import check_range
     from .analysis import simulate, trim_continuation
     from .control import TrimLoops
     from .models import Inputs
 
-    if not 0.0 <= args.speed <= 100.0 or args.speed < 5.0:
-        raise ValueError(f"`--speed` must lie in [5, 100] m/s, got {args.speed}")
-    if not -60.0 <= args.roll <= 60.0:
-        raise ValueError(f"`--roll` must lie in [-60, 60] deg, got {args.roll}")
-    if not 0.0 < args.duration <= 60.0:
-        raise ValueError(f"`--duration` must lie in (0, 60] s, got {args.duration}")
-    from ._cli_analysis import model_from_args
+    _check_speed_roll(args.speed, args.roll, args.da0)  # the same range as every command
+    check_range("--duration", args.duration, 0, 60, "s", lo_open=True)
+    check_range("--rate", args.rate, 0, 1e5, "samples/s", lo_open=True)
+    check_range("--max-steps", args.max_steps, 1, 1e8)
+    if Path(args.out).suffix not in (".npz", ".csv"):
+        raise ValueError(f"`--out` must end in .npz or .csv, got {args.out}")
+    _check_out(args)
 
     model, src = model_from_args(args)
     inputs = Inputs(da_m=args.da0)
@@ -159,17 +172,19 @@ def _simulate(args):
     steps = int(sim.num_steps)
     wall = time.time() - t0
     if steps >= args.max_steps or not np.all(np.isfinite(np.asarray(sim.ys))):
-        raise ValueError(f"simulation failed after {steps} steps (max_steps "
+        raise ComputationError(f"simulation failed after {steps} steps (max_steps "
                          f"{args.max_steps}); try --max-steps larger or a shorter --duration")
     cols = {"t_s": np.asarray(sim.ts)}
     cols.update({n: np.asarray(sim[n]) for n in sim.state_names})
+    from ._io import atomic_write, save_figure, save_npz
+
     out = Path(args.out)
-    out.parent.mkdir(parents=True, exist_ok=True)
     if out.suffix == ".csv":
-        np.savetxt(out, np.column_stack(list(cols.values())), delimiter=",",
-                   header=",".join(cols), comments="")
+        with atomic_write(out) as fh:
+            np.savetxt(fh, np.column_stack(list(cols.values())), delimiter=",",
+                       header=",".join(cols), comments="")
     else:
-        np.savez(out, **cols)
+        save_npz(out, **cols)
     u, r = cols["u"], np.rad2deg(cols["roll"])
     summary = {
         "file": str(out), "parameters": src, "speed_m_s": args.speed, "roll_deg": args.roll,
@@ -207,15 +222,18 @@ def _simulate(args):
         fig.suptitle(f"motovg simulate: {args.speed} m/s, {args.roll} deg, trim loops on")
         fig.tight_layout()
         png = out.with_suffix(".png")
-        fig.savefig(png, dpi=110)
+        save_figure(fig, png, dpi=110)
+        plt.close(fig)
         summary["plot"] = str(png)
     text = "\n".join(f"{k:26s} {v}" for k, v in summary.items())
     _emit(args, summary, text)
 
 
 def cmd_reproduce(args):
+    from ._io import check_writable
     from .reproduce import reproduce
 
+    check_writable(args.out, "--out")
     text = reproduce(args.out, progress=not args.json, skip=tuple(args.skip), quick=args.quick)
     if args.json:
         rows = json.loads((Path(args.out) / "summary.json").read_text())
@@ -228,9 +246,18 @@ def cmd_reproduce(args):
 
 
 def build_parser():
+    from ._limits import ROLL_MAX_DEG, SPEED_MAX_M_S, SPEED_MIN_M_S
     from .analysis._simulate import SOLVERS
 
-    p = argparse.ArgumentParser(prog="motovg", description=__doc__.split("\n")[0])
+    epilog = (f"Supported range (the same in the Python API, docs/ranges.md): speed "
+              f"{SPEED_MIN_M_S:g} to {SPEED_MAX_M_S:g} m/s, |roll| < {ROLL_MAX_DEG:g} deg "
+              "(negative: a left-hand corner), --da0 within the actuator travel +-0.025 m. "
+              "Exit status: 0 done, 2 bad input (the one-line message names the argument "
+              "and its range), 1 the computation failed (e.g. a trim the tyres cannot "
+              "hold). --json prints strict JSON: a number that is not finite is null, with "
+              "a status field saying why.")
+    p = argparse.ArgumentParser(prog="motovg", description=__doc__.split("\n")[0],
+                                epilog=epilog)
     sub = p.add_subparsers(dest="command", required=True)
 
     lk = sub.add_parser("linkage", help="rear linkage and variable-geometry unit (eqs 1-7)")
@@ -294,15 +321,28 @@ def build_parser():
     return p
 
 
+def _one_line(e):
+    return " ".join(str(e).split())
+
+
 def main(argv=None):
     args = build_parser().parse_args(argv)
     _enable_compilation_cache()
     import motovg_jax  # noqa: F401  (enables float64)
 
+    from ._errors import ComputationError
+
     try:
         args.fn(args)
-    except ValueError as e:
-        print(f"motovg {args.command}: error: {e}", file=sys.stderr)
+    except ComputationError as e:  # asked for correctly, did not succeed
+        print(f"motovg {args.command}: error: {_one_line(e)}", file=sys.stderr)
+        return 1
+    except ValueError as e:  # bad input (a ParameterError is one): a usage error
+        print(f"motovg {args.command}: error: {_one_line(e)}", file=sys.stderr)
+        return 2
+    except OSError as e:  # a file named on the command line cannot be read or written
+        where = f"{e.filename}: " if e.filename else ""
+        print(f"motovg {args.command}: error: {where}{e.strerror or e}", file=sys.stderr)
         return 2
     except RuntimeError as e:  # a model check that fired inside a compiled program
         from ._cli_analysis import _check_reason

@@ -5,13 +5,14 @@ Each ``run_*`` function computes one figure's data through the public API, write
 numbers that go into the summary table. The scripts in ``studies/`` are thin wrappers.
 """
 
-import csv
-import json
+
+
 from pathlib import Path
 
 import jax.numpy as jnp
 import numpy as np
 
+from ._io import write_json, write_text
 from .analysis import (  # noqa: I001
     calibrate_rear_free_length,
     compensator_bode,
@@ -45,26 +46,17 @@ PAPER = {
 
 
 def _write(out_dir: Path, name: str, data: dict, columns: dict | None = None, fig=None):
-    out_dir.mkdir(parents=True, exist_ok=True)
+    """``<name>.json`` (strict JSON: non-finite numbers null), ``<name>.csv`` and
+    ``<name>.png``, each written atomically (``motovg_jax._io``)."""
+    from ._io import save_figure, write_csv, write_json
 
-    def conv(x):
-        if isinstance(x, dict):
-            return {k: conv(v) for k, v in x.items()}
-        if isinstance(x, list | tuple):
-            return [conv(v) for v in x]
-        a = np.asarray(x)
-        return a.tolist() if a.ndim else float(a) if a.dtype.kind == "f" else a.item()
-
-    (out_dir / f"{name}.json").write_text(json.dumps(conv(data), indent=1))
+    write_json(out_dir / f"{name}.json", data, indent=1)
     if columns:
         keys = list(columns)
         rows = zip(*(np.asarray(columns[k]).ravel() for k in keys), strict=True)
-        with open(out_dir / f"{name}.csv", "w", newline="") as fh:
-            w = csv.writer(fh)
-            w.writerow(keys)
-            w.writerows(rows)
+        write_csv(out_dir / f"{name}.csv", keys, rows)
     if fig is not None:
-        fig.savefig(out_dir / f"{name}.png", dpi=120)
+        save_figure(fig, out_dir / f"{name}.png", dpi=120)
         import matplotlib.pyplot as plt
 
         plt.close(fig)
@@ -174,7 +166,7 @@ def run_benchmark_bicycle(out_dir):
     table = benchmark_table(rows)
     out = Path(out_dir)
     _write(out, "benchmark_bicycle", {"rows": rows})
-    (out / "benchmark_bicycle.md").write_text(table)
+    write_text(out / "benchmark_bicycle.md", table)
     stiff = [r for r in rows if r["stiffness_per_rad"] == max(x["stiffness_per_rad"]
                                                                for x in rows)]
     worst = max(max(r[f"{n}_rel_err"] for n in ("capsize", "weave", "castor")) for r in stiff)
@@ -538,7 +530,7 @@ def _fmt(x, unit):
 
 def write_summary(out_dir, rows, quick=False):
     out_dir = Path(out_dir)
-    (out_dir / "summary.json").write_text(json.dumps(rows, indent=1))
+    write_json(out_dir / "summary.json", rows, indent=1)
     lines = ["# motovg_jax reproduction summary (Evangelou, IEEE CCA 2010)", ""]
     if quick:
         lines += [f"**Quick run** (`--quick`: {QUICK}): small grids and few optimiser steps;",
@@ -559,7 +551,7 @@ def write_summary(out_dir, rows, quick=False):
                  r["unit"], pct, tol, r["verdict"], src]
         lines.append("| " + " | ".join(cells) + " |")
     text = "\n".join(lines) + "\n"
-    (out_dir / "summary.md").write_text(text)
+    write_text(out_dir / "summary.md", text)
     return text
 
 

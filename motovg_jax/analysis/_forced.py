@@ -193,7 +193,12 @@ _FORCED_RUN = exported_program(forced_simulation)
 def forced_pair(model, speed_m_s=75.0, roll_deg=15.0, amplitude_m=0.005, freq_rad_s=27.7,
                 t1_s=5.0, comp=None, max_steps=400_000):
     """The §IV-B experiment: uncontrolled and controlled road-forced runs from the trim and
-    their metrics (decay times of the yaw rate after the forcing, actuator demands)."""
+    their metrics (decay times of the yaw rate after the forcing, actuator demands).
+
+    ``{unc,ctl}_half_time_s`` is the yaw-rate half time (s); ``{unc,ctl}_half_time_status``
+    says what it is: "decaying", "not decaying" (inf: the oscillation grows or holds),
+    "too few peaks" (NaN, ``*_decay_error`` says why), "run failed: ..." (NaN). Written
+    as JSON, the inf/NaN become null and the status explains them."""
     from ..control import CompensatorParams
     from ..models import Inputs
     from ._trim import trim_continuation
@@ -217,12 +222,22 @@ def forced_pair(model, speed_m_s=75.0, roll_deg=15.0, amplitude_m=0.005, freq_ra
         res[f"{tag}_max_steps_reached"] = int(r["num_steps"]) >= max_steps
         res[f"{tag}_steer_peak_deg"] = float(np.nanmax(np.abs(np.rad2deg(
             np.asarray(r["steer"]) - float(tr["steer"])))))
+        # `*_half_time_status` says why a half time is not a number (JSON writes it null)
+        if not res[f"{tag}_finite"]:
+            res[f"{tag}_half_time_s"] = float("nan")
+            res[f"{tag}_half_time_status"] = (
+                "run failed: max_steps reached" if res[f"{tag}_max_steps_reached"]
+                else "run failed: non-finite state")
+            continue
         try:
             d = decay_time(r["t_s"], yr, t_end, x_ref=float(tr["yaw_rate"]))
             res[f"{tag}_half_time_s"] = d["half_time_s"]
             res[f"{tag}_sigma_1_s"] = d["sigma_1_s"]
+            res[f"{tag}_half_time_status"] = ("decaying" if d["sigma_1_s"] > 0
+                                              else "not decaying")
         except ValueError as e:
             res[f"{tag}_half_time_s"] = float("nan")
+            res[f"{tag}_half_time_status"] = "too few peaks"
             res[f"{tag}_decay_error"] = str(e)
     res["actuator"] = actuator_metrics(ctl, comp)
     return res, unc, ctl

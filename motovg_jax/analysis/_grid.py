@@ -27,6 +27,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from .._errors import traced_checks
+from .._limits import GRID_MARGIN_M_S, ROLL_MAX_DEG, SPEED_MAX_M_S, SPEED_MIN_M_S
 from .._programs import exported_program
 from ..control import CompensatorParams
 from ..models import Inputs
@@ -68,10 +69,13 @@ class GridResult(eqx.Module):
 def _check_grid(speeds, rolls):
     s = np.asarray(speeds, dtype=float)
     r = np.asarray(rolls, dtype=float)
-    if s.ndim != 1 or s.size < 1 or np.any(np.diff(s) <= 0) or s[0] <= 0:
-        raise ValueError("`speeds_m_s` must be a 1-D, strictly increasing array of positive "
-                         f"speeds (m/s), got {s!r}")
-    if r.ndim != 1 or r.size < 1 or np.any(np.abs(r) >= np.deg2rad(60.0)):
+    top = SPEED_MAX_M_S + GRID_MARGIN_M_S
+    if (s.ndim != 1 or s.size < 1 or not np.all(np.isfinite(s)) or np.any(np.diff(s) <= 0)
+            or s[0] < SPEED_MIN_M_S or s[-1] > top):
+        raise ValueError(f"`speeds_m_s` must be a 1-D, strictly increasing array of speeds in "
+                         f"[{SPEED_MIN_M_S:g}, {top:g}] m/s, got {s!r}")
+    if (r.ndim != 1 or r.size < 1 or not np.all(np.isfinite(r))
+            or np.any(np.abs(r) >= np.deg2rad(ROLL_MAX_DEG))):
         raise ValueError(f"`rolls_rad` must be a 1-D array of roll angles in (-60, 60) deg, "
                          f"got {np.rad2deg(r)!r} deg")
     return s, r
@@ -279,10 +283,18 @@ def root_loci(model, speeds_m_s, rolls_rad, da0_m=0.015, comp=None, progress=Fal
 
 
 def loci_data(loci):
-    """JSON-able dict of a :func:`root_loci` result."""
+    """JSON-able dict of a :func:`root_loci` result.
+
+    ``status`` (rolls x speeds) says for every point "converged" or "not converged" (the
+    trim's Newton residual stayed >= 1e-7, or was NaN): the values of a point that did not
+    converge are NaN in the arrays and null in the JSON (``motovg_jax._io``)."""
+    status = [["converged" if c else "not converged" for c in row]
+              for row in np.asarray(loci["converged"]).tolist()]
     out = {"speeds_m_s": loci["speeds_m_s"].tolist(),
            "rolls_deg": np.rad2deg(loci["rolls_rad"]).tolist(),
            "converged": loci["converged"].tolist(), "theta_rad": loci["theta_rad"].tolist(),
+           "status": status,
+           "residual": np.stack([np.asarray(x.residual[0]) for x in loci["lines"]]).tolist(),
            "lines": []}
     for r, tn, tc in zip(loci["rolls_rad"], loci["nominal"], loci["controlled"], strict=True):
         out["lines"].append({

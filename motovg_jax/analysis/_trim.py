@@ -5,7 +5,8 @@ import jax
 import jax.numpy as jnp
 import optimistix as optx
 
-from .._errors import check
+from .._errors import ComputationError, check, is_concrete, traced_checks
+from .._limits import check_roll_rad, check_speed
 from .._programs import exported_program
 from ..models import Inputs
 
@@ -135,10 +136,17 @@ def trim(model, speed, roll=0.0, inputs=None, y_guess=None, rtol=1e-10, atol=1e-
     With ``check_result=False`` no error is raised (the caller inspects ``residual``); the
     compiled program then stays cacheable by JAX's persistent compilation cache.
 
+    ``speed`` must lie in [5, 100] m/s or be 0 (the static equilibrium), ``|roll|`` below
+    60 deg (``motovg_jax._limits``; checked when the values are concrete).
+
     Raises:
+        ValueError: ``speed`` or ``roll`` outside the supported range (concrete values).
         ValueError (eqx.error_if under jit): "trim did not converge at speed ..., roll ...,
         final residual ...; try a closer `y_guess` (continuation from a neighbouring trim)".
     """
+    if is_concrete(speed, roll):
+        check_speed(speed, static_ok=True)
+        check_roll_rad(roll)
     inputs = Inputs() if inputs is None else inputs
     names = _unknown_names(model)
     idx = jnp.array([model.index(n) for n in names])
@@ -181,22 +189,35 @@ def trim(model, speed, roll=0.0, inputs=None, y_guess=None, rtol=1e-10, atol=1e-
 
 
 def trim_continuation(model, speed, roll, inputs=None, n_steps=None, check_result=True):
-    """Trim at ``roll`` by continuation from upright in steps of at most 0.05 rad."""
+    """Trim at ``roll`` (rad) by continuation from upright in steps of at most 0.05 rad.
+
+    ``speed`` in [5, 100] m/s, ``|roll|`` < 60 deg (``motovg_jax._limits``); otherwise
+    ``ValueError``. A trim that does not converge (``check_result``) raises
+    :class:`~motovg_jax._errors.ComputationError` (a ``ValueError``)."""
     import numpy as np
 
+    speed = check_speed(speed)
+    roll = check_roll_rad(roll)
     inputs = Inputs() if inputs is None else inputs
     n = int(np.ceil(abs(float(roll)) / 0.05)) if n_steps is None else n_steps
     jt = _JIT_TRIM
-    tr = jt(model, jnp.asarray(speed, dtype=jnp.float64), jnp.array(0.0), inputs,
-            initial_guess(model, speed, 0.0))
-    for k in range(1, n + 1):
-        tr = jt(model, jnp.asarray(speed, dtype=jnp.float64),
-                jnp.asarray(float(roll) * k / n), inputs, tr.y)
-    if check_result and not float(tr.residual) < 1e-7:
-        raise ValueError(
-            f"trim did not converge at speed {float(speed)} m/s, roll {float(roll)} rad: final "
-            f"residual {float(tr.residual):.3g}; try more continuation steps (`n_steps`)"
-        )
+    # traced without host callbacks (cacheable): a model check that fails inside Newton
+    # makes the residual NaN, reported below
+    with traced_checks("nan"):
+        tr = jt(model, jnp.asarray(speed, dtype=jnp.float64), jnp.array(0.0), inputs,
+                initial_guess(model, speed, 0.0))
+        for k in range(1, n + 1):
+            tr = jt(model, jnp.asarray(speed, dtype=jnp.float64),
+                    jnp.asarray(float(roll) * k / n), inputs, tr.y)
+    res = float(tr.residual)
+    if check_result and not res < 1e-7:
+        why = ("a model check failed inside Newton (NaN residual)" if np.isnan(res)
+               else f"final residual {res:.3g}")
+        raise ComputationError(
+            f"trim did not converge at speed {float(speed)} m/s, roll {float(roll)} rad "
+            f"({np.rad2deg(float(roll)):.1f} deg): {why}; the tyres may not hold this "
+            "condition (try a lower roll angle or speed, or more continuation steps "
+            "`n_steps`)")
     return tr
 
 

@@ -11,7 +11,6 @@ nonlinear road-forced simulation at 75 m/s, 15 deg with the saturating Fig. 8 co
 """
 
 import dataclasses
-import json
 import time
 from pathlib import Path
 
@@ -19,7 +18,7 @@ import equinox as eqx
 import jax.numpy as jnp
 import numpy as np
 
-from .._io import write_json
+from .._io import save_figure, save_npz, write_json
 from ..control import CompensatorParams
 from ._objective import (
     COMPENSATOR_VARS,
@@ -204,7 +203,7 @@ def run_study(study, out_dir, steps=60, params=None, learning_rate=0.03, forced=
         for tag, f, x in (("paper", forced_paper, xp), ("optimised", fo, x_opt)):
             summ[tag]["forced"] = {k: v for k, v in f[0].items() if k != "decay_error"}
             summ[tag]["forced"]["forcing_window"] = _window_peaks(f, x)
-        np.savez(out / f"{study}_forced.npz",
+        save_npz(out / f"{study}_forced.npz",
                  **{f"{tag}_{k}": np.asarray(f[2][k]) for tag, f in (("paper", forced_paper),
                                                                    ("optimised", fo))
                     for k in ("t_s", "roll", "steer", "yaw_rate", "da_m", "va_m_s",
@@ -212,17 +211,18 @@ def run_study(study, out_dir, steps=60, params=None, learning_rate=0.03, forced=
                  uncontrolled_yaw_rate=np.asarray(forced_paper[1]["yaw_rate"]))
         fig = plot_design_forced(forced_paper[2], fo[2], forced_paper[1],
                                  forced_paper[0]["t_force_end_s"])
-        fig.savefig(out / f"{study}_forced.png", dpi=120)
-    plot_design_convergence(hist, title=f"{study} study").savefig(
-        out / f"{study}_convergence.png", dpi=120)
-    plot_design_loci(loci_paper, loci_opt).savefig(out / f"{study}_root_loci.png", dpi=120)
+        save_figure(fig, out / f"{study}_forced.png", dpi=120)
+    save_figure(plot_design_convergence(hist, title=f"{study} study"),
+                out / f"{study}_convergence.png", dpi=120)
+    save_figure(plot_design_loci(loci_paper, loci_opt), out / f"{study}_root_loci.png",
+                dpi=120)
     write_json(out / f"{study}_history.json",
                {"study": study, "design_vars": list(DESIGN_VARS), "history": hist}, indent=1)
     summ["continuation"] = {"refs_re": best.eigenvalues.real.tolist(),
                             "refs_im": best.eigenvalues.imag.tolist(),
                             "y": best.trim_y.tolist()}
-    with open(out / f"{study}_summary.json", "w") as fh:
-        json.dump(summ, fh, indent=1, default=_jsonable)
+    # strict JSON (non-finite numbers null); an object it cannot write raises (TypeError)
+    write_json(out / f"{study}_summary.json", summ, indent=1)
     import matplotlib.pyplot as plt
 
     plt.close("all")
@@ -235,14 +235,6 @@ def continuation_of(summary):
     c = summary["continuation"]
     return {"refs": np.asarray(c["refs_re"]) + 1j * np.asarray(c["refs_im"]),
             "y": np.asarray(c["y"])}
-
-
-def _jsonable(o):
-    if isinstance(o, complex):
-        return {"re": o.real, "im": o.imag}
-    if isinstance(o, (np.generic, np.ndarray)):
-        return o.tolist()
-    return str(o)
 
 
 def run_landscape(out_dir, params=None, loci_paper=None, n_kc=15, n_omega=15,
@@ -277,7 +269,7 @@ def run_landscape(out_dir, params=None, loci_paper=None, n_kc=15, n_omega=15,
            "kc_omega_s": t_land, "n_points": int(A.shape[0]),
            "da0": {"da0_m": line["da0_m"].tolist(), "worst": line["worst"].tolist()}}
     write_json(out / "landscape.json", res, indent=1)
-    plot_landscape(land, line).savefig(out / "landscape.png", dpi=120)
+    save_figure(plot_landscape(land, line), out / "landscape.png", dpi=120)
     import matplotlib.pyplot as plt
 
     plt.close("all")

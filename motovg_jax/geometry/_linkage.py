@@ -123,7 +123,7 @@ def linkage_assembly_margin(points, theta):
 def _check_assembly(lp, theta, h2, value):
     return check(
         value,
-        h2 <= 0,
+        ~(h2 > 0),  # NaN theta fails too
         "rear linkage cannot assemble at the requested swing-arm angle `theta` "
         "(rocker p19-p20 and connecting link p20-p22 cannot reach p22); "
         "keep theta inside the connected assembly range (about -0.162 to 0.547 rad for the "
@@ -188,9 +188,10 @@ def dl0_dtheta(points, theta):
 def _check_da(l0, da):
     return check(
         l0,
-        jnp.abs(da) >= l0,
-        "actuator displacement `da` must satisfy |da| < l0 (the p13-p21 distance, about "
-        "0.3 m), or the spring unit length sqrt(l0^2 - da^2) of eq (2) does not exist",
+        ~(jnp.abs(da) < l0),  # NaN da fails too
+        "actuator displacement `da` must be finite and satisfy |da| < l0 (the p13-p21 "
+        "distance, about 0.3 m), or the spring unit length sqrt(l0^2 - da^2) of eq (2) "
+        "does not exist",
     )
 
 

@@ -107,6 +107,18 @@ def _flatten_file(tree, prefix=""):
             )
 
 
+def _read_toml(path, what):
+    """The parsed TOML at ``path``, or a one-line :class:`ParameterError` for a file that
+    cannot be read or does not parse."""
+    try:
+        with open(path, "rb") as fh:
+            return tomllib.load(fh)
+    except OSError as e:
+        raise ParameterError(f"{what} {path}: cannot be read ({e.strerror or e})") from None
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as e:
+        raise ParameterError(f"{what} {path}: not valid TOML ({e})") from None
+
+
 def read_parameter_file(path=None) -> tuple[dict, dict]:
     """Parse and check a parameter file.
 
@@ -117,8 +129,7 @@ def read_parameter_file(path=None) -> tuple[dict, dict]:
         ParameterError: unknown or missing keys, wrong units, unknown source or kind.
     """
     path = Path(path) if path is not None else default_parameter_file()
-    with open(path, "rb") as fh:
-        raw = tomllib.load(fh)
+    raw = _read_toml(path, "parameter file")
     raw.pop("meta", None)
     sources = raw.pop("sources", {})
     entries = dict(_flatten_file(raw))
@@ -148,7 +159,16 @@ def read_parameter_file(path=None) -> tuple[dict, dict]:
 
 def _check_value(key, value):
     unit, constraint, shape = _SCHEMA[key]
-    arr = np.asarray(value, dtype=np.float64)
+    try:
+        if isinstance(value, (str, bytes, bool)) or (
+                isinstance(value, (list, tuple)) and any(isinstance(x, (str, bytes, bool))
+                                                         for x in value)):
+            raise TypeError
+        arr = np.asarray(value, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise ParameterError(f"parameter {key!r}: value must be a number"
+                             f"{' or a list of ' + str(shape[0]) + ' numbers' if shape else ''}"
+                             f" ({unit}), got {value!r}") from None
     if arr.shape != shape:
         raise ParameterError(f"parameter {key!r}: expected shape {shape}, got {arr.shape}")
     if not np.all(np.isfinite(arr)):
@@ -431,18 +451,22 @@ def calibration_file():
 def read_calibration(path=None) -> dict:
     """``{dotted key: {value, unit, protocol, fitted_to, held_out, ...}}`` of a calibration
     file: values fitted by a study script, kept apart from the measured parameter set."""
-    import tomllib
-
     path = calibration_file() if path is None else Path(path)
-    with open(path, "rb") as fh:
-        raw = tomllib.load(fh)
-    out = raw.get("calibrated", {})
+    raw = _read_toml(path, "calibration file")
+    out = raw.get("calibrated")
+    if not isinstance(out, dict) or not out:
+        raise ParameterError(f"calibration file {path}: no [calibrated] table of entries "
+                             "(expected [calibrated.\"<dotted key>\"] tables with value, unit)")
     unknown = sorted(set(out) - set(_SCHEMA))
     if unknown:
         raise ParameterError(f"calibration file {path}: unknown parameter key(s) {unknown}")
     for k, e in out.items():
-        if "value" not in e:
+        if not isinstance(e, dict) or "value" not in e:
             raise ParameterError(f"calibration file {path}: entry {k!r} has no `value`")
+        if "unit" in e and e["unit"] != _SCHEMA[k][0]:
+            raise ParameterError(f"calibration file {path}: entry {k!r} has unit "
+                                 f"{e['unit']!r}, the parameter's unit is {_SCHEMA[k][0]!r}")
+        _check_value(k, e["value"])
     return out
 
 
