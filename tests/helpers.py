@@ -12,6 +12,16 @@ TOL = {
 }
 
 
+#: A state of the free-flying machine (no tyres) used by the energy and momentum tests.
+FREE_FLIGHT_STATE = {
+    "swingarm_angle": 0.1, "fork": 0.01, "twist": 0.002, "lean": 0.05, "steer": 0.1,
+    "z": 1.0, "roll": 0.2, "pitch": -0.1, "u": 10.0, "v": 1.0, "w": 2.0, "yaw_rate": 0.5,
+    "roll_rate": 1.0, "pitch_rate": -0.5, "lean_rate": 0.3, "swingarm_rate": 0.5,
+    "rear_spin_rate": 30.0, "twist_rate": 0.1, "steer_rate": -1.0, "fork_rate": 0.1,
+    "front_spin_rate": 35.0,
+}  # fmt: skip
+
+
 def tree_allclose(a, b, rtol=1e-12, atol=1e-12):
     la, lb = jax.tree_util.tree_leaves(a), jax.tree_util.tree_leaves(b)
     return len(la) == len(lb) and all(

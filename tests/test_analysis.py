@@ -168,12 +168,24 @@ def test_default_set_meets_the_identification_targets(modes15):
 
 def test_failed_points_are_flagged_not_raised(model):
     """59.9 deg is beyond what the tyres can hold (at least at most speeds): those points report
-    converged=False and NaN eigenvalues, without an exception (same compiled program)."""
-    bad = sweep_grid(model, SPEEDS, [np.deg2rad(59.9)])
+    converged=False and NaN eigenvalues, without an exception (same compiled program), and
+    every output says so: the JSON of the loci (strict: the values are null) carries a
+    status per point."""
+    from motovg_jax._io import dumps
+    from motovg_jax.analysis import loci_data, root_loci
+
+    loci = root_loci(model, SPEEDS, [np.deg2rad(59.9)])
+    bad = loci["lines"][0]
     conv = np.asarray(bad.converged[0])
     assert not conv.all()
     assert np.all(np.isnan(np.asarray(bad.eig_nominal[0])[~conv]))
     assert np.all(np.isfinite(np.asarray(bad.eig_nominal[0])[conv]))
+    data = strict_loads(dumps(loci_data(loci)))
+    assert data["status"] == [["converged" if c else "not converged" for c in conv]]
+    assert data["converged"] == [conv.tolist()]
+    for name, lam in data["lines"][0]["nominal"].items():
+        re_ = np.array(lam["re"], dtype=object)
+        assert all(v is None for v in re_[~conv]), name  # null where not converged
 
 
 def test_every_number_of_speeds_runs_one_program(model, line15):
@@ -206,6 +218,15 @@ def test_parameter_set_sweep_equals_single_sweeps(model, line15):
                            atol=1e-7)
     # the two parameter sets do differ
     assert not np.allclose(np.asarray(both.eig_nominal[0]), np.asarray(both.eig_nominal[1]))
+    # a poisoned set (NaN twist stiffness: every trim fails) never changes its neighbour's
+    # results: set 0 is bit for bit the same as beside the soft set (the same program)
+    nan = eqx.tree_at(lambda m: m.params.twist.stiffness_Nm_per_rad, model, jnp.nan)
+    pois = sweep_parameter_sets(stack_models([model, nan]), SPEEDS, [ROLL15])
+    for f in ("y", "eig_nominal", "eig_controlled", "converged", "residual", "A", "B"):
+        np.testing.assert_array_equal(np.asarray(getattr(pois, f)[0]),
+                                      np.asarray(getattr(both, f)[0]), err_msg=f)
+    assert not np.asarray(pois.converged[1]).any()  # its status: every point failed
+    assert np.all(np.isnan(np.asarray(pois.eig_nominal[1])))
 
 
 def test_grid_input_errors(model):
@@ -310,6 +331,7 @@ def test_cli_modes_sweep_nyquist(capsys, tmp_path, modes15):
     assert (tmp_path / "sw" / "root_loci.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert not list((tmp_path / "sw").glob(".*.tmp"))  # no temporary file left behind
     data = strict_loads((tmp_path / "sw" / "sweep.json").read_text())
+    assert data["status"] == [["converged"] * 69]  # a status per point (issue 18)
     assert np.allclose(data["lines"][0]["nominal"]["weave"]["im"],
                        modes15["nominal"][0]["weave"].imag)
     rc, out, _ = _run(capsys, "nyquist", "--speed", "75", "--roll", "15", "--out",

@@ -18,6 +18,7 @@ from ._load import parse_assignments as parse_assignments
 from ._load import read_calibration as read_calibration
 from ._load import read_parameter_file as read_parameter_file
 from ._load import replace_values as replace_values
+from ._load import save_parameters as save_parameters
 from ._records import BODY_COM_POINT as BODY_COM_POINT
 from ._records import BODY_NAMES as BODY_NAMES
 from ._records import MF_NAMES as MF_NAMES

@@ -359,6 +359,59 @@ def parameter_values(params: MotorcycleParams) -> dict:
     return {k: np.asarray(x) for k, x in out.items()}
 
 
+def _toml_value(x):
+    if isinstance(x, str):
+        import json
+
+        return json.dumps(x, ensure_ascii=False)  # a TOML basic string
+    a = np.asarray(x, dtype=np.float64)
+    if a.ndim:
+        return "[" + ", ".join(repr(float(v)) for v in a.ravel()) + "]"
+    return repr(float(a))  # shortest repr: reads back bit for bit
+
+
+def save_parameters(params: MotorcycleParams, path, source="motovg", note=None,
+                    provenance_from=None):
+    """Write ``params`` as a parameter file that :func:`load_parameters` reads back bit for
+    bit (atomically: ``motovg_jax._io``).
+
+    Every key keeps the unit, source, kind and note of ``provenance_from`` (default: the
+    shipped file); a value that differs from that file's is marked with ``source`` (a key
+    of its ``[sources]`` table, default "motovg") and kind "estimate", with ``note`` (default
+    "changed from <file>") — so a saved set never claims a measurement it does not hold."""
+    from .._io import write_text
+
+    entries, sources = read_parameter_file(provenance_from)
+    if source not in sources:
+        raise ParameterError(f"`source` must be a key of the [sources] table "
+                             f"{sorted(sources)}, got {source!r}")
+    base = build_parameters({k: e["value"] for k, e in entries.items()})
+    old, new = parameter_values(base), parameter_values(params)
+    src_file = Path(provenance_from) if provenance_from else default_parameter_file()
+    lines = ["# Parameter file written by motovg_jax.params.save_parameters; format and",
+             f"# provenance as in {src_file.name}.", "", "[sources]"]
+    lines += [f"{k} = {_toml_value(v)}" for k, v in sources.items()]
+    lines.append("")
+    tables = {}
+    for key in PARAMETER_KEYS:  # one [table] header per table (TOML defines each once)
+        tables.setdefault(key.rpartition(".")[0], []).append(key)
+    for head, keys in tables.items():
+        lines += ["", f"[{head}]"]
+        lines += [_entry_line(key, entries, old, new, source, note, src_file) for key in keys]
+    write_text(path, "\n".join(lines) + "\n")
+    return Path(path)
+
+
+def _entry_line(key, entries, old, new, source, note, src_file):
+    e = dict(entries[key])
+    if not np.array_equal(np.asarray(new[key]), np.asarray(old[key])):
+        e.update(source=source, kind="estimate",
+                 note=note or f"changed from {src_file.name} (value {_toml_value(old[key])})")
+    cells = [f"value = {_toml_value(new[key])}"] + [
+        f"{f} = {_toml_value(e[f])}" for f in ("unit", "source", "kind", "note") if f in e]
+    return f"{key.rpartition('.')[2]} = {{ {', '.join(cells)} }}"
+
+
 def load_parameters(path=None, overrides: dict | None = None) -> MotorcycleParams:
     """Load a parameter file (default: the shipped GSX-R1000 set) into a validated pytree.
 
