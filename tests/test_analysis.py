@@ -371,3 +371,28 @@ def test_linearisation_road_inputs_and_outputs(model, line15):
     assert float(lin.C[lin.output("roll"), lin.state("roll")]) == 1.0
     with pytest.raises(ValueError, match="outputs"):
         linearise(m, y, inp, ("no_such_state",))
+
+
+@pytest.mark.full
+@pytest.mark.timeout(900)
+def test_cli_force_json_strict_with_status(capsys, tmp_path):
+    """``motovg force --json``: strict JSON (a half time that is not finite is null, and the
+    status beside it says why), the run files written atomically and readable."""
+    out = tmp_path / "force"
+    rc, text, err = _run(capsys, "force", "--speed", "75", "--roll", "15", "--out", str(out),
+                         "--json")
+    assert rc == 0, err
+    d = strict_loads(text)
+    for tag in ("unc", "ctl"):
+        status = d[f"{tag}_half_time_status"]
+        assert status in ("decaying", "not decaying", "too few peaks") or status.startswith(
+            "run failed"), status
+        assert (d[f"{tag}_half_time_s"] is None) == (status != "decaying"), (tag, d)
+        assert d[f"{tag}_finite"] is True
+    assert d["ctl_half_time_status"] == "decaying"  # K(s) damps the forced weave (§IV-B)
+    for f in ("uncontrolled.npz", "controlled.npz"):
+        with np.load(out / f) as z:
+            assert z["t_s"].ndim == 1 and np.all(np.isfinite(z["yaw_rate"]))
+    for f in ("fig12_forced_response.png", "fig13_actuator.png"):
+        assert (out / f).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert not list(out.glob(".*.tmp"))
