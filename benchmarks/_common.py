@@ -1,6 +1,5 @@
 """Shared by the benchmark scripts: warm timing and the JSON report."""
 
-import json
 import time
 
 import jax
@@ -22,7 +21,8 @@ def timed(f, *a, n=3):
 
 def report(res, path=None):
     """Print ``res`` as JSON and write it to ``path`` when given."""
-    print(json.dumps(res, indent=1))
+    from motovg_jax._io import dumps, write_json
+
+    print(dumps(res, indent=1))  # strict JSON, written atomically
     if path:
-        with open(path, "w") as fh:
-            json.dump(res, fh, indent=1)
+        write_json(path, res, indent=1)

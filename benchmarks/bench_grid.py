@@ -12,7 +12,6 @@ from the top speed) and scaled per point to the grid size (stated in the output)
 """
 
 import argparse
-import json
 import time
 
 import equinox as eqx
@@ -148,10 +147,11 @@ def main():
         d = [np.min(np.abs(ej - x)) / max(1.0, abs(x)) for x in eb]
         errs.append(max(d))
     res["baseline_vs_jax_max_rel_eig_diff"] = float(max(errs))
-    print(json.dumps(res, indent=1))
+    from motovg_jax._io import dumps, write_json
+
+    print(dumps(res, indent=1))  # strict JSON, written atomically
     if args.json:
-        with open(args.json, "w") as fh:
-            json.dump(res, fh, indent=1)
+        write_json(args.json, res, indent=1)
 
 
 if __name__ == "__main__":

@@ -11,7 +11,6 @@ Usage: python studies/calibrate_free_length.py [--write]
 """
 
 import argparse
-import json
 from datetime import date
 
 import jax
@@ -19,6 +18,7 @@ import jax
 jax.config.update("jax_enable_x64", True)
 
 from motovg_jax import calibrate_rear_free_length, default_parameters  # noqa: E402
+from motovg_jax._io import dumps, write_text  # noqa: E402
 from motovg_jax.analysis import calibrate_free_length_trim  # noqa: E402
 from motovg_jax.models import SELModel  # noqa: E402
 from motovg_jax.params import calibration_file  # noqa: E402
@@ -45,9 +45,9 @@ if __name__ == "__main__":
     static, sinfo = calibrate_rear_free_length(default_parameters())
     model, info = calibrate_free_length_trim(SELModel(static))
     info["static_free_length_m"] = sinfo["free_length_m"]
-    print(json.dumps({k: v for k, v in info.items() if k != "newton_history"}, indent=1))
+    print(dumps({k: v for k, v in info.items() if k != "newton_history"}, indent=1))
     if args.write:
-        calibration_file().write_text(TEMPLATE.format(
+        write_text(calibration_file(), TEMPLATE.format(
             today=date.today().isoformat(), value=info["free_length_m"],
             static=sinfo["free_length_m"], theta=info["theta_rad"],
             slope=info["dtheta_dfree_length_rad_per_m"], res=info["trim_residual"]))

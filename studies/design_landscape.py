@@ -7,9 +7,9 @@ Writes landscape.json and landscape.png through motovg_jax.design.run_landscape.
 """
 
 import argparse
-import json
 
 import motovg_jax as mv
+from motovg_jax._io import dumps
 from motovg_jax.design import run_landscape
 
 if __name__ == "__main__":
@@ -19,5 +19,5 @@ if __name__ == "__main__":
     a = ap.parse_args()
     mv.enable_compilation_cache()
     res = run_landscape(a.out, n_kc=a.n, n_omega=a.n)
-    print(json.dumps({"kc_omega_s": res["kc_omega_s"], "da0": res["da0"],
+    print(dumps({"kc_omega_s": res["kc_omega_s"], "da0": res["da0"],
                       "best_cell": max(max(r) for r in res["kc_omega"]["worst"])}, indent=1))

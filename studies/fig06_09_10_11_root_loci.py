@@ -7,8 +7,8 @@ Writes PNG + JSON + CSV through motovg_jax.reproduce.run_root_loci (the same cod
 """
 
 import argparse
-import json
 
+from motovg_jax._io import dumps
 from motovg_jax.reproduce import run_root_loci
 
 if __name__ == "__main__":
@@ -17,5 +17,4 @@ if __name__ == "__main__":
     ap.add_argument("--n", type=int, default=69, help="number of speeds")
     a = ap.parse_args()
     res = run_root_loci(a.out, n_speeds=a.n)
-    print(json.dumps({k: (str(v) if isinstance(v, complex) else v) for k, v in res.items()},
-                     indent=1))
+    print(dumps(res, indent=1))  # strict JSON: complex numbers as {"re", "im"}

@@ -6,12 +6,12 @@ Writes PNG + JSON + CSV through motovg_jax.reproduce.run_fig7 (the same code pat
 """
 
 import argparse
-import json
 
+from motovg_jax._io import dumps
 from motovg_jax.reproduce import run_fig7
 
 if __name__ == "__main__":
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", default="results")
     res = run_fig7(ap.parse_args().out)
-    print(json.dumps(res, indent=1))
+    print(dumps(res, indent=1))

@@ -43,6 +43,7 @@ import numpy as np  # noqa: E402
 
 import motovg_jax as mv  # noqa: E402
 from motovg_jax import analysis as an  # noqa: E402
+from motovg_jax._io import dumps, write_json, write_text  # noqa: E402
 from motovg_jax.analysis._trim import _JIT_TRIM  # noqa: E402
 from motovg_jax.models import Inputs, SELModel  # noqa: E402
 from motovg_jax.params import (  # noqa: E402
@@ -252,7 +253,7 @@ def write_identification(result):
             protocol=PROTOCOL if k != "rear_unit.free_length"
             else "Newton on the free length after each identification step",
             fitted_to=FITTED_TO, held_out=HELD_OUT)
-    identification_file().write_text(text)
+    write_text(identification_file(), text)
     print(f"wrote {identification_file()}")
 
 
@@ -289,7 +290,7 @@ if __name__ == "__main__":
         "residuals_scaled": r.tolist(), "curvature": curvature, "history": history,
         "held_out": held_out(params), "held_out_before": held_out(base)}
     args.out.mkdir(parents=True, exist_ok=True)
-    (args.out / "identification.json").write_text(json.dumps(result, indent=1))
-    print(json.dumps({k: v for k, v in result.items() if k not in ("history",)}, indent=1))
+    write_json(args.out / "identification.json", result, indent=1)
+    print(dumps({k: v for k, v in result.items() if k not in ("history",)}, indent=1))
     if args.write:
         write_identification(result)
