@@ -61,3 +61,46 @@ def test_csv_npz_and_figure(tmp_path):
     plt.close(fig)
     assert (tmp_path / "a.png").read_bytes()[:4] == b"\x89PNG"
     assert sorted(q.name for q in tmp_path.iterdir()) == ["a.csv", "a.npz", "a.png"]
+
+
+class _Unpicklable:
+    def __reduce__(self):
+        raise KeyboardInterrupt  # Ctrl-C while np.savez is writing the archive
+
+
+def test_interrupted_npz_and_figure_leave_no_file(tmp_path):
+    """A write interrupted inside the library call (np.savez half way through its archive,
+    a figure whose rendering fails after the first bytes) leaves no file under the final
+    name and no temporary beside it; the earlier complete file survives."""
+    _io.save_npz(tmp_path / "a.npz", x=np.arange(3))
+    with pytest.raises(KeyboardInterrupt):
+        _io.save_npz(tmp_path / "a.npz", x=np.arange(1000),
+                     y=np.array([_Unpicklable()], dtype=object))
+    assert np.load(tmp_path / "a.npz")["x"].tolist() == [0, 1, 2]
+
+    class Fig:
+        def savefig(self, fh, **kw):
+            fh.write(b"\x89PNG\r\n\x1a\n partial")
+            raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        _io.save_figure(Fig(), tmp_path / "b.png")
+    assert sorted(q.name for q in tmp_path.iterdir()) == ["a.npz"]
+
+
+def test_reproduce_study_files_are_strict_and_atomic(tmp_path):
+    """reproduce._write (every figure study's files): NaN becomes null in the JSON, and a
+    figure that fails mid-write leaves the JSON and CSV complete and no PNG."""
+    from motovg_jax.reproduce import _write
+
+    class Fig:
+        def savefig(self, fh, **kw):
+            fh.write(b"partial")
+            raise RuntimeError("renderer failed")
+
+    with pytest.raises(RuntimeError):
+        _write(tmp_path, "s", {"v": np.array([1.0, np.nan]), "w": np.float64(np.inf)},
+               columns={"a": np.array([1.0, 2.0]), "b": np.array([np.nan, 3.0])}, fig=Fig())
+    assert _strict((tmp_path / "s.json").read_text()) == {"v": [1.0, None], "w": None}
+    assert (tmp_path / "s.csv").read_text().splitlines() == ["a,b", "1.0,nan", "2.0,3.0"]
+    assert sorted(q.name for q in tmp_path.iterdir()) == ["s.csv", "s.json"]
