@@ -88,28 +88,14 @@ def _emit(args, obj, text):
 
 
 def cmd_trim(args):
-    from ._errors import set_traced_checks
     from .analysis import trim_continuation
     from .models import Inputs
 
     _check_speed_roll(args.speed, args.roll, args.da0)
     model, src = model_from_args(args)
-    set_traced_checks("nan")
-    try:
-        tr = trim_continuation(model, args.speed, np.deg2rad(args.roll), Inputs(da_m=args.da0),
-                               check_result=False)
-    except RuntimeError as e:  # a model check inside a program compiled with checks on
-        raise _not_converged(f"trim did not converge at speed {args.speed} m/s, roll {args.roll} "
-                         "deg: a model check failed during Newton, before a final residual "
-                         f"({_check_reason(e)}); the tyres may not hold this condition (try "
-                         "a lower roll angle or speed)") from None
-    finally:
-        set_traced_checks("raise")
+    # raises ComputationError (exit 1) naming the speed, the roll and the residual
+    tr = trim_continuation(model, args.speed, np.deg2rad(args.roll), Inputs(da_m=args.da0))
     res = float(tr.residual)
-    if not res < 1e-7:
-        raise _not_converged(f"trim did not converge at speed {args.speed} m/s, roll {args.roll} "
-                         f"deg: final residual {res:.3g}; the tyres may not hold this "
-                         "condition (try a lower roll angle or speed)")
     names = [n for n in model.state_names if n not in ("rear_distance", "front_distance")]
     out = {"speed_m_s": args.speed, "roll_deg": args.roll, "da0_m": args.da0,
            "parameters": src, "residual": res,

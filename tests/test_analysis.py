@@ -166,26 +166,29 @@ def test_default_set_meets_the_identification_targets(modes15):
     assert weave.real < 0 and wobble.real <= -0.1  # the protocol's stability margin
 
 
-def test_failed_points_are_flagged_not_raised(model):
-    """59.9 deg is beyond what the tyres can hold (at least at most speeds): those points report
-    converged=False and NaN eigenvalues, without an exception (same compiled program), and
-    every output says so: the JSON of the loci (strict: the values are null) carries a
-    status per point."""
+def test_failed_points_are_flagged_not_raised(model, line15):
+    """59.9 deg is beyond what the tyres can hold: those points report converged=False and
+    NaN eigenvalues, without an exception (same compiled program); the failed line does not
+    change its neighbour (the 15 deg line is bit for bit the 69-speed line's last five
+    points, as in the test below), and every output says so: the loci's JSON (strict: the
+    values are null) carries a status per point."""
     from motovg_jax._io import dumps
     from motovg_jax.analysis import loci_data, root_loci
 
-    loci = root_loci(model, SPEEDS, [np.deg2rad(59.9)])
-    bad = loci["lines"][0]
+    loci = root_loci(model, SPEEDS[-5:], [ROLL15, np.deg2rad(59.9)])
+    good, bad = loci["lines"]
+    np.testing.assert_array_equal(np.asarray(good.y[0]), np.asarray(line15.y[0, -5:]))
+    np.testing.assert_array_equal(np.asarray(good.eig_nominal[0]),
+                                  np.asarray(line15.eig_nominal[0, -5:]))
     conv = np.asarray(bad.converged[0])
-    assert not conv.all()
-    assert np.all(np.isnan(np.asarray(bad.eig_nominal[0])[~conv]))
-    assert np.all(np.isfinite(np.asarray(bad.eig_nominal[0])[conv]))
+    assert not conv.any()  # no speed holds 59.9 deg
+    assert np.all(np.isnan(np.asarray(bad.eig_nominal[0])))
+    assert loci["nominal"][1] == {} and "weave" in loci["nominal"][0]
     data = strict_loads(dumps(loci_data(loci)))
-    assert data["status"] == [["converged" if c else "not converged" for c in conv]]
-    assert data["converged"] == [conv.tolist()]
-    for name, lam in data["lines"][0]["nominal"].items():
-        re_ = np.array(lam["re"], dtype=object)
-        assert all(v is None for v in re_[~conv]), name  # null where not converged
+    assert data["status"] == [["converged"] * 5, ["not converged"] * 5]
+    assert data["converged"] == [[True] * 5, [False] * 5]
+    assert all(v is None or v >= 1e-7 for v in data["residual"][1])  # NaN -> null
+    assert data["lines"][1]["nominal"] == {}
 
 
 def test_every_number_of_speeds_runs_one_program(model, line15):

@@ -140,7 +140,7 @@ CLI = [
      r"`--start` must be a \*_summary\.json .*No such file", "out"),
     # a failed computation: the tyres cannot hold 59 deg at 100 m/s
     ("trim-infeasible", "trim --speed 100 --roll 59 --json", 1,
-     r"trim did not converge at speed 100\.0 m/s, roll 59\.0 deg", None),
+     r"trim did not converge at speed 100\.0 m/s, roll 1\.0297\d* rad \(59\.0 deg\)", None),
 ]
 
 
@@ -269,7 +269,8 @@ API = [
      r"`speed` must be a number, got 'fast'"),
     ("trim-continuation-infeasible", _trim_continuation(100.0, np.deg2rad(59.0)),
      ComputationError,
-     r"trim did not converge at speed 100\.0 m/s, roll 1\.0297\d* rad \(59\.0 deg\): a model"),
+     r"trim did not converge at speed 100\.0 m/s, roll 1\.0297\d* rad \(59\.0 deg\), at the "
+     r"continuation step to 42\.1 deg: a model check failed inside Newton"),
 ]
 
 

@@ -22,6 +22,9 @@ from motovg_jax.analysis import linearise
 from motovg_jax.models import SELModel
 
 POINTS = [(75.0, np.deg2rad(15.0)), (65.0, np.deg2rad(30.0))]
+# trims that may fail among the gradient test's random draws: none did (0 of 24); a
+# failure inside the design box is a point where the optimiser would meet NaN outputs
+MAX_FAILED_DRAWS = 0
 
 
 @pytest.fixture(scope="module")
@@ -49,21 +52,28 @@ def test_gradients_match_central_differences(problem):
     model, spec, cfg, sref = problem
     lo, hi = D.bounds_arrays()
     # three random designs that satisfy every constraint (bounds and g <= 0); up to 60
-    # draws (with the issue-16 parameter set 2 of the first 20 are feasible)
-    designs = []
+    # draws (with the issue-16 parameter set 2 of the first 20 are feasible). A draw whose
+    # trim fails is skipped, but counted: the trims must converge across the design box
+    # (measured: 0 of the 24 draws it takes failed; MAX_FAILED_DRAWS)
+    designs, failed, drawn = [], [], 0
     for x in D.random_designs(60, seed=0):
+        drawn += 1
         x = np.clip(x, lo + 2e-4 * (hi - lo), hi - 2e-4 * (hi - lo))  # room for the steps
         try:
             ev, sp = _continued(model, spec, cfg, sref, x)
-        except ValueError:  # a trim failed at this draw
+        except ValueError as e:  # a trim failed at this draw
+            failed.append(f"draw {drawn}: {str(e)[:120]}")
             continue
         if ev.feasible:
             designs.append((x, ev, sp))
         if len(designs) == 3:
             break
-    assert len(designs) == 3
+    print(f"draws: {drawn}, trims failed: {len(failed)}")
+    assert len(failed) <= MAX_FAILED_DRAWS, (drawn, failed)
+    assert len(designs) == 3, (drawn, failed)
     assert not np.allclose(designs[0][0], designs[1][0])
     worst = worst_rev = 0.0
+    worst_by_output = [0.0] * len(D.OUTPUT_NAMES)
     for x, ev, sp in designs:
         assert np.all(np.isfinite(ev.outputs))
         # the reverse-mode gradient of the loss (one backward pass, all variables)
@@ -89,21 +99,25 @@ def test_gradients_match_central_differences(problem):
             (l1, o1), (l2, o2) = cd(h), cd(h / 2)
             fd_loss, fd_out = (4 * l2 - l1) / 3, (4 * o2 - o1) / 3
             e_loss = abs(ev.grad[v] - fd_loss) / max(abs(fd_loss), 1e-6)
-            # damping ratios and actuator proxies; relative to each output's scale
-            for o in (0, 1, 2, 4, 5, 6, 7):
+            # every output (damping ratios, ride height, actuator proxies); relative to
+            # each output's scale
+            for o in range(len(D.OUTPUT_NAMES)):
                 ref = np.max(np.abs(fd_out[:, o]))
                 if ref < 1e-8 * max(1.0, np.max(np.abs(ev.outputs[:, o]))):
                     assert np.max(np.abs(ev.jacobian[:, o, v])) < 1e-6
                     continue
                 e = np.max(np.abs(ev.jacobian[:, o, v] - fd_out[:, o])) / ref
                 worst = max(worst, e)
+                worst_by_output[o] = max(worst_by_output[o], e)
                 assert e < 1e-5, (D.DESIGN_VARS[v], D.OUTPUT_NAMES[o], e)
             assert e_loss < 1e-5, (D.DESIGN_VARS[v], ev.grad[v], fd_loss)
             e_rev = abs(er.grad[v] - fd_loss) / max(abs(fd_loss), 1e-6)
             worst_rev = max(worst_rev, e_rev)
             assert e_rev < 1e-5, (D.DESIGN_VARS[v], "reverse", er.grad[v], fd_loss)
-    print(f"worst relative error over 3 designs x 8 variables x 7 outputs: {worst:.2e}; "
-          f"reverse-mode loss gradient: {worst_rev:.2e}")
+    print(f"worst relative error over 3 designs x 8 variables x 8 outputs: {worst:.2e}; "
+          f"reverse-mode loss gradient: {worst_rev:.2e}; by output: " +
+          ", ".join(f"{n} {e:.1e}" for n, e in zip(D.OUTPUT_NAMES, worst_by_output,
+                                                   strict=True)))
     # the optimiser in reverse mode walks the forward-mode path to round-off (one step from
     # the last design, on the programs compiled above: a further reverse-mode compile in
     # this process ran out of mapped memory in jaxlib's CPU compiler)

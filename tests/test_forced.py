@@ -75,7 +75,7 @@ def test_gradient_of_forced_objective_matches_central_differences(setup):
     """J = integral of the squared yaw-rate deviation over the last 0.3 s of a 0.9 s
     forced, controlled run started from the trim at da0 (re-solved for each da0);
     d J / d (kc, zeta, omega, da0) by forward mode through diffrax and the trim vs central
-    differences (relative error below 1e-5)."""
+    differences with one Richardson step (relative error below 1e-7)."""
     model, tr, _ = setup
     r0 = float(tr["yaw_rate"])
     base = mv.CompensatorParams()
@@ -93,13 +93,19 @@ def test_gradient_of_forced_objective_matches_central_differences(setup):
     x0 = jnp.array([base.kc, base.zeta, base.omega_rad_s, base.da0_m])
     f = eqx.filter_jit(J)
     g = np.asarray(eqx.filter_jit(jax.jacfwd(J))(x0))
+    def cd(i, h):
+        e = jnp.zeros(4).at[i].set(h)
+        return (float(f(x0 + e)) - float(f(x0 - e))) / (2 * h)
+
     for i, h in enumerate([1e-4, 1e-5, 1e-4, 1e-6]):
         # fixed solver steps (1e-4 s: the saturated compensator's back-calculation pole is
-        # near -1e4 1/s) so that the discrete solution is smooth in x; central differences
-        # at two steps, the better one must agree
-        errs = []
-        for hh in (h, h / 10):
-            e = jnp.zeros(4).at[i].set(hh)
-            fd = (float(f(x0 + e)) - float(f(x0 - e))) / (2 * hh)
-            errs.append(abs(fd - g[i]) / abs(g[i]))
-        assert min(errs) < 1e-5, (i, g[i], errs)
+        # near -1e4 1/s) so that the discrete solution is smooth in x. Central differences
+        # with one Richardson step, (4 D(h/2) - D(h)) / 3, error O(h^4): plain differences
+        # at h were up to 1.4e-6 off (kc; O(h^2) truncation), the combination 2.3e-8, 2.3e-8,
+        # 2.7e-8, 1.4e-8 for (kc, zeta, omega, da0). What is left is round-off: plain
+        # differences at h/10 are 1.4e-7 off for kc (1.4e-8 at h, as 1/h), which the
+        # combination's weights (4/3 on D(h/2), whose round-off is twice D(h)'s) raise
+        # about 3x; the bound is 1e-7, 3.7x the worst measured
+        fd = (4 * cd(i, h / 2) - cd(i, h)) / 3
+        err = abs(fd - g[i]) / abs(g[i])
+        assert err < 1e-7, (i, g[i], fd, err)

@@ -2,11 +2,10 @@ import subprocess
 import sys
 from pathlib import Path
 
-import pytest
+import ruff  # noqa: F401  (the `test` extra: a missing linter fails here, it does not skip)
 
 
 def test_ruff_clean():
-    pytest.importorskip("ruff")
     root = Path(__file__).parent.parent
     r = subprocess.run([sys.executable, "-m", "ruff", "check", "--quiet", str(root)],
                        capture_output=True, text=True, timeout=120)

@@ -5,19 +5,11 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
-from helpers import strict_loads
+from helpers import FREE_FLIGHT_STATE, strict_loads
 
 import motovg_jax as mv
 from motovg_jax.analysis import linearise, simulate, trim
 from motovg_jax.models import Inputs, SELModel
-
-FREE_FLIGHT_STATE = {
-    "swingarm_angle": 0.1, "fork": 0.01, "twist": 0.002, "lean": 0.05, "steer": 0.1,
-    "z": 1.0, "roll": 0.2, "pitch": -0.1, "u": 10.0, "v": 1.0, "w": 2.0, "yaw_rate": 0.5,
-    "roll_rate": 1.0, "pitch_rate": -0.5, "lean_rate": 0.3, "swingarm_rate": 0.5,
-    "rear_spin_rate": 30.0, "twist_rate": 0.1, "steer_rate": -1.0, "fork_rate": 0.1,
-    "front_spin_rate": 35.0,
-}  # fmt: skip
 
 
 def _state(model, values):
@@ -107,19 +99,39 @@ def test_in_plane_out_of_plane_decoupling(calibrated, jtrim, jlin, speed):
 
 
 def test_benchmark_bicycle_eigenvalues():
-    """Capsize, weave and castor of Meijaard et al. (2007) at 1..10 m/s within 0.5 % for the
-    stiffest tyres, and the error shrinks as the tyre stiffness grows."""
-    from motovg_jax.analysis import benchmark_bicycle_errors
+    """Capsize, weave and castor of Meijaard et al. (2007) at 1..10 m/s for the stiffest
+    tyres (C = 1e5 1/rad) to the accuracy docs/model.md and the README claim, per mode, and
+    each mode's error shrinks as 1/C (C = 1e3 -> 1e5 at 10 m/s).
 
-    def worst(rows, v=None):
-        return max(r[f"{n}_rel_err"] for r in rows for n in ("capsize", "weave", "castor")
-                   if v is None or r["speed_m_s"] == v)
+    Measured at C = 1e5 (2026 parameter set, this engine): weave 1.40e-5 relative (4 m/s),
+    castor 5.19e-5 relative (10 m/s), capsize 1.32e-5 1/s absolute (4 m/s). The bounds
+    are those with a margin under 2x. Capsize gets an absolute bound: its eigenvalue
+    crosses zero near 6 m/s (-0.00407 1/s), where an absolute error of 4.3e-6 1/s, smaller
+    than at the other speeds, is 1.05e-3 relative; its absolute error is of the order of
+    the weave's (1.40e-5 x |-1.43 + 3.08j| = 4.8e-5 1/s) at every speed. From C = 1e3 to
+    1e5 at 10 m/s the weave and castor errors fell 99x and 96x, the capsize error 32x."""
+    from motovg_jax.analysis import benchmark_bicycle_errors
+    from motovg_jax.models._benchmark import BENCHMARK_EIGENVALUES
+
+    def capsize_abs(r):
+        lam = complex(r["capsize"][0], r["capsize"][1])
+        return abs(lam - BENCHMARK_EIGENVALUES[r["speed_m_s"]][0])
 
     stiff = benchmark_bicycle_errors((1e5,), range(1, 11))
-    assert worst(stiff) < 5e-3
+    assert [r["speed_m_s"] for r in stiff] == list(range(1, 11))
     assert all(r["trim_residual"] < 1e-7 for r in stiff)  # the trim convergence criterion
-    soft = benchmark_bicycle_errors((1e3,), [10])
-    assert worst(soft, 10) > 10 * worst(stiff, 10)  # convergence with growing stiffness
+    weave = max(r["weave_rel_err"] for r in stiff)
+    castor = max(r["castor_rel_err"] for r in stiff)
+    capsize = max(capsize_abs(r) for r in stiff)
+    assert weave < 2.5e-5, weave  # measured 1.40e-5
+    assert castor < 1e-4, castor  # measured 5.19e-5
+    assert capsize < 2.5e-5, capsize  # 1/s; measured 1.32e-5
+    # convergence with growing stiffness: the error is the tyre compliance's, O(1/C)
+    soft, = benchmark_bicycle_errors((1e3,), [10])
+    hard, = (r for r in stiff if r["speed_m_s"] == 10)
+    for mode, ratio in (("weave", 50.0), ("castor", 50.0), ("capsize", 16.0)):
+        got = soft[f"{mode}_rel_err"] / hard[f"{mode}_rel_err"]
+        assert got > ratio, (mode, got)
 
 
 def test_tyre_signs(params):
@@ -255,7 +267,8 @@ def test_bdf_solver_matches_tsit5_at_high_speed(sel, jtrim):
 @pytest.mark.full
 def test_gradients_of_simulated_roll(calibrated, jtrim):
     """d roll(0.5 s)/d{x of p21, front pKy1, main-frame mass} after a 3 N m steer-torque
-    step at 20 m/s, by forward-mode autodiff through diffrax, against central differences."""
+    step at 20 m/s, by forward-mode autodiff through diffrax, against central differences
+    with one Richardson step (relative error below 2e-8)."""
     import diffrax
 
     m0 = SELModel(calibrated)
@@ -274,16 +287,21 @@ def test_gradients_of_simulated_roll(calibrated, jtrim):
     th = jnp.array([p.points.p21[0], p.front_tyre.mf["pKy1"], p.bodies.main_frame.mass_kg])
     J = eqx.filter_jit(jax.jacfwd(roll_at))(th)
     f = eqx.filter_jit(roll_at)
+    def cd(i, h):
+        e = jnp.zeros(3).at[i].set(h)
+        return (float(f(th + e)) - float(f(th - e))) / (2 * h)
+
     for i in range(3):
-        # central differences at two steps (1e-3 and 1e-4 of the value): the truncation
-        # error of the larger one alone reached 1.02e-4 with the issue-16 parameter set
-        errs = []
-        for rel in (1e-3, 1e-4):
-            h = rel * abs(float(th[i]))
-            e = jnp.zeros(3).at[i].set(h)
-            fd = (float(f(th + e)) - float(f(th - e))) / (2 * h)
-            errs.append(abs(float(J[i]) - fd) / abs(fd))
-        assert min(errs) < 1e-4, (i, float(J[i]), errs)
+        # central differences at h = 1e-3 of the value with one Richardson step,
+        # (4 D(h/2) - D(h)) / 3, error O(h^4). Plain differences at h are off by their
+        # O(h^2) truncation, 1.02e-4, 1.0e-5, 1.4e-7 (p21 x, pKy1, mass); the combination by
+        # 1.6e-9, 6.3e-9, 1.4e-11. What is left for pKy1 is the adaptive steps' noise: the
+        # plain difference at h/5 departs from the h^2 scaling by 8.5e-9, i.e. about 3e-9
+        # at h/2 (as 1/h), and the combination weighs D(h/2) by 4/3: the bound is 2e-8
+        h = 1e-3 * abs(float(th[i]))
+        fd = (4 * cd(i, h / 2) - cd(i, h)) / 3
+        err = abs(float(J[i]) - fd) / abs(fd)
+        assert err < 2e-8, (i, float(J[i]), fd, err)
 
 
 _CALIBRATION_SCRIPT = """

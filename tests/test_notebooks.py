@@ -1,8 +1,100 @@
+"""The notebooks execute and reproduce their key results.
+
+Each notebook gets one extra code cell, appended here (the file on disk is not changed),
+that asserts on the variables the notebook computed: the paper's numbers where the
+notebook reproduces one, within the deviation docs/ documents for this model, and the
+internal cross-checks it shows (gradients against central differences, saturation
+limits, the optimiser's progress). nbclient raises ``CellExecutionError`` on the first
+failing cell, so a failed assertion or any error fails the test with the traceback; the
+last cell's marker shows that the checks did run to their end.
+"""
+
 from pathlib import Path
 
+import nbclient
+import nbformat
 import pytest
 
 NOTEBOOKS = sorted((Path(__file__).parent.parent / "notebooks").glob("*.ipynb"))
+
+DONE = "notebook checks passed"
+
+CHECKS = {
+    # linkage eqs (1)-(3), the calibration, the compensator and eq (9), paper §II-B and §III
+    "01_": f"""
+# Fig. 4 neighbourhood at theta = 0.0794 rad, da = 15 mm; the solved linkage closes
+_l = float(mv.spring_length(params, theta, da))
+assert 0.298 < _l < 0.303 and 0.310 < float(mv.leverage_ratio(params, theta, da)) < 0.320
+assert float(mv.linkage_closure_residual(params, theta)) < 1e-12
+# jax.grad of the leverage ratio w.r.t. x of p21 against the central difference shown
+assert abs(float(g.points.p21[0]) - float(fd)) < 1e-7 * abs(float(fd)), (g.points.p21, fd)
+# the provisional calibration's numbers (docs/parameters.md): rear load 1351.4 N, unit
+# force 2022.2 N, free length 0.33648 m, at theta = 0.0794 rad
+assert info['theta_rad'] == 0.0794 and abs(info['free_length_m'] - 0.33648) < 5e-6
+assert abs(info['rear_load_N'] - 1351.4) < 0.05 and abs(info['spring_force_N'] - 2022.2) < 0.05
+# the swing-arm moment is Fs times dl/dtheta, here by a central difference of eq (2)
+_dl = (float(mv.spring_length(cal, theta + 1e-6, da))
+       - float(mv.spring_length(cal, theta - 1e-6, da))) / 2e-6
+assert abs(float(st.moment_Nm) - float(st.spring_force_N) * _dl) < 1e-6 * float(st.moment_Nm)
+# Fig. 7 / §III: |K(j 27.5)| = -14.3 dB, phase 112.7 deg (the paper's numbers)
+assert abs(float(mag) - (-14.3)) < 0.05 and abs(float(ph) - 112.7) < 0.05, (mag, ph)
+print('grad vs fd', abs(float(g.points.p21[0]) / float(fd) - 1),
+      'moment vs fd', abs(float(st.moment_Nm) / (float(st.spring_force_N) * _dl) - 1))
+# eq (9): the anti-windup block reaches its limits and stays inside them
+_da, _va = float(out.da_m.max()), float(jnp.abs(out.va_m_s).max())
+assert 0.0249 < _da <= 0.025 and 1.149 < _va <= 1.15, (_da, _va)
+print({DONE!r})
+""",
+    # trim, modes, loci, Nyquist (paper §IV-A); numbers: docs/analysis.md, docs/parameters.md
+    "02_": f"""
+import numpy as _np
+assert float(tr.residual) < 1e-9 and abs(float(tr['swingarm_angle']) - 0.0794) < 1e-6
+assert int(res.converged.sum()) == 69
+_w, _b = complex(nom['weave'][-1]), complex(nom['wobble'][-1])
+# 75 m/s, 15 deg against the paper's 27.5 and 47.9 rad/s, both stable: this model's weave
+# is 1.5 % low, its wobble 0.26 % high (docs/parameters.md, "Identification")
+assert _w.real < 0 and abs(_w.imag / 27.5 - 1) < 0.02, _w
+assert _b.real < 0 and abs(_b.imag / 47.9 - 1) < 0.005, _b
+# and the documented values themselves, -0.836 +- 27.087j and -1.573 +- 48.026j
+assert abs(_w - complex(-0.836, 27.087)) < 1e-3 and abs(_b - complex(-1.573, 48.026)) < 1e-3
+# the 15 deg weave frequency range, 9.99-27.09 rad/s (paper 9-27.5)
+assert abs(float(_np.abs(nom['weave'].imag).min()) - 9.99) < 0.01
+# K(s) improves the weave damping at 50 of 69 speeds at 15 deg (docs/analysis.md)
+assert int((zc > zn).sum()) == 50
+# Nyquist: the phase the compensator must add at the weave, 30.6 deg (paper ~130)
+assert abs(ny['phase_needed_deg'] - 30.6) < 0.05, ny['phase_needed_deg']
+# jax.grad of the closed-loop weave damping ratio in kc against the central difference
+assert abs(float(g[0]) - float(fd)) < 1e-6 * abs(float(fd)), (g, fd)
+print('weave', _w, 'wobble', _b, 'grad vs fd', abs(float(g[0]) / float(fd) - 1))
+print({DONE!r})
+""",
+    # design gradients and the optimiser (docs/design.md)
+    "03_": f"""
+import numpy as _np
+assert _np.all(_np.isfinite(ev.outputs)) and _np.all(_np.isfinite(ev.jacobian))
+_j = D.OUTPUT_NAMES.index('swingarm_angle_rad')
+assert abs(ev.outputs[0, _j] - 0.0794) < 1e-6  # the calibration point is point 0
+# forward-mode d zeta_weave / d p13_dz against the central differences shown (the
+# notebook's `v` is reused by its last cell)
+_g = ev.jacobian[:, 0, D.DESIGN_VARS.index('p13_dz_m')]
+assert _np.allclose(_g, fd, rtol=2e-8, atol=0), (_g, fd)  # measured 8.2e-9
+# projected Adam: the loss falls at every step and the worst weave damping rises
+_loss = [h['loss'] for h in hist]
+_zw = [h['worst_weave_zeta'] for h in hist]
+assert len(hist) == 5 and all(b < a for a, b in zip(_loss, _loss[1:])), _loss
+assert abs(_zw[0] - min(ev.outputs[:, 0])) < 1e-12, _zw
+assert _zw[-1] > 1.5 * _zw[0], _zw  # measured 0.02698 -> 0.04242 (1.57x)
+# only the compensator variables moved
+assert all(h['x'][k] == D.PAPER_DESIGN[k] for h in hist for k in D.DESIGN_VARS
+           if k not in D.COMPENSATOR_VARS)
+# the landscape's best (kc, omega) cell has a better worst-case weave damping than the
+# paper's design
+assert land['worst'].max() > _zw[0] and _np.all(land['ambiguity'] < 0.5)
+print('jacobian vs fd', _np.abs(_g / fd - 1).max(), 'loss', _loss,
+      'worst zeta', _zw, 'landscape best', land['worst'].max())
+print({DONE!r})
+""",
+}
 
 
 @pytest.fixture(scope="module")
@@ -44,20 +136,27 @@ def _marks(p):
     return marks
 
 
+def _checks(path):
+    found = [c for prefix, c in CHECKS.items() if path.name.startswith(prefix)]
+    assert len(found) == 1, f"{path.name}: write its checks in CHECKS"
+    return found[0]
+
+
 @pytest.mark.timeout(900)
 @pytest.mark.parametrize("path", [pytest.param(p, marks=_marks(p)) for p in NOTEBOOKS],
                          ids=[p.name for p in NOTEBOOKS])
 def test_notebook_executes(path, kernel_name):
-    nbformat = pytest.importorskip("nbformat")
-    nbclient = pytest.importorskip("nbclient")
     nb = nbformat.read(path, as_version=4)
+    nb.cells.append(nbformat.v4.new_code_cell(_checks(path)))
     client = nbclient.NotebookClient(nb, timeout=600, kernel_name=kernel_name,
                                      resources={"metadata": {"path": str(path.parent)}})
-    client.execute()
-    errors = [o for c in nb.cells if c.cell_type == "code" for o in c.get("outputs", [])
-              if o.get("output_type") == "error"]
-    assert not errors
+    client.execute()  # raises CellExecutionError at the first failing cell
+    text = "".join(o.get("text", "") for o in nb.cells[-1].outputs
+                   if o.get("output_type") == "stream")
+    print(text)  # the measured deviations the checks print
+    assert DONE in text, text
 
 
 def test_there_is_a_notebook():
     assert any(p.name.startswith("01_") for p in NOTEBOOKS)
+    assert all(len([k for k in CHECKS if p.name.startswith(k)]) == 1 for p in NOTEBOOKS)

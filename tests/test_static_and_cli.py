@@ -7,38 +7,104 @@ import pytest
 from helpers import strict_loads
 
 import motovg_jax as mv
-from motovg_jax.analysis import rear_spring_force_for_balance
 from motovg_jax.cli import main
+
+# Each body's centre-of-mass point, as the notes of the parameter file's [points] table
+# name them (written here, not taken from motovg_jax.params.BODY_COM_POINT)
+_COM_POINT = {"main_frame": "p8", "rider_upper": "p10", "front_frame": "p3",
+              "front_unsprung": "p5", "swing_arm": "p14", "front_wheel": "p6",
+              "rear_wheel": "p7"}
+
+
+def _raw_parameter_file():
+    """The shipped parameter file read as plain TOML (no package loader)."""
+    import tomllib
+
+    return tomllib.loads(mv.params.default_parameter_file().read_text())
+
+
+def _loads_by_moments(raw, load_factor):
+    """(front, rear) normal loads (N) of the rigid machine on contacts directly below the
+    wheel centres p6 and p7, each from its own moment balance: the front load about the
+    rear contact, the rear load about the front contact."""
+    pts = {k: np.asarray(v["value"], dtype=float) for k, v in raw["points"].items()}
+    g = raw["environment"]["gravity"]["value"] * load_factor
+    xf, xr = pts["p6"][0], pts["p7"][0]
+    weights = {b: raw["bodies"][b]["mass"]["value"] * g for b in _COM_POINT}
+    x = {b: pts[p][0] for b, p in _COM_POINT.items()}
+    front = sum(weights[b] * (x[b] - xr) for b in weights) / (xf - xr)
+    rear = sum(weights[b] * (xf - x[b]) for b in weights) / (xf - xr)
+    return front, rear, sum(weights.values())
 
 
 def test_static_loads_sum_to_weight(params):
-    f, r = mv.static_wheel_loads(params)
-    w = float(params.total_mass_kg * params.gravity_m_s2)
-    assert abs(float(f + r) - w) < 1e-9 * w
-    # moment balance about the rear contact
-    m = sum(float(getattr(params.bodies, b).mass_kg) *
-            float(getattr(params.points, mv.params.BODY_COM_POINT[b])[0])
-            for b in mv.params.BODY_NAMES) * float(params.gravity_m_s2)
-    assert abs(float(f) * float(params.points.p6[0]) - m) < 1e-9 * m
+    """``static_wheel_loads`` against a balance written here from the raw parameter file:
+    the front load from the moments about the rear contact and the rear load from the
+    moments about the front contact (the implementation takes rear = weight - front, so a
+    check of the sum alone would restate it), at load factors 1 and 1/cos 30 deg. The
+    reference's two independent loads carry the weight; every body of the file is
+    counted, at a point the file's notes name as its centre of mass."""
+    raw = _raw_parameter_file()
+    assert set(_COM_POINT) == set(raw["bodies"])
+    for b, p in _COM_POINT.items():
+        note = raw["points"][p]["note"]
+        assert "centre of mass" in note or "wheel centre" in note, (b, p, note)
+    for n in (1.0, 1.0 / np.cos(np.deg2rad(30.0))):
+        f, r = (float(v) for v in mv.static_wheel_loads(params, n))
+        f_ref, r_ref, w = _loads_by_moments(raw, n)
+        assert abs(f_ref + r_ref - w) < 1e-12 * w  # the two balances close
+        assert abs(f - f_ref) < 1e-12 * w, (n, f, f_ref)
+        assert abs(r - r_ref) < 1e-12 * w, (n, r, r_ref)
+    assert 0.45 < f_ref / w < 0.5  # front share of the 250.65 kg: 46.9 %
 
 
 def test_calibrated_free_length_puts_swing_arm_at_trim_angle(params):
-    """Independent check: with the calibrated free length, find the static swing-arm angle
-    by bisection on the virtual-work residual; it must be the target 0.0794 rad."""
+    """Independent check of the provisional calibration (which solves the virtual-work
+    balance Fs dl/dtheta + N_r dz7/dtheta - n g (m_rw dz7/dtheta + m_sa dz14/dtheta) = 0
+    with eq (3)'s leverage ratio, autodiff of the swing-arm kinematics and
+    ``static_wheel_loads``): with the calibrated free length, the swing arm and rear wheel
+    sit at the minimum of their potential energy
+
+        U(theta) = k (free - l(theta))^2 / 2 + n g (m_rw z7 + m_sa z14) - N_r z7
+
+    (spring energy, the weights at load factor n = 1/cos 15 deg, the rear normal load N_r
+    as a constant force at the contact below the wheel centre), written here: the swing arm
+    rotated about p11 in the test, N_r from the moment balance about the front contact
+    (:func:`_loads_by_moments`), l(theta) from eq (2) (checked by construction in
+    tests/test_linkage.py). The minimum is found by bisection on central differences of U
+    and must be the target 0.0794 rad: measured 4.0e-11 rad off, the O(h^2) truncation of
+    the differences (slope -2.6e-7 N m/rad there at h = 1e-5, against U'' = 6.4e3 N m)."""
     cal, info = mv.calibrate_rear_free_length(params, 0.0794, 0.015)
     assert 0.31 < info["free_length_m"] < 0.36
+    n = 1.0 / np.cos(np.deg2rad(15.0))
+    assert abs(info["load_factor"] - n) < 1e-15
+    _, n_rear, _ = _loads_by_moments(_raw_parameter_file(), n)
+    pts = {k: np.asarray(getattr(cal.points, k), dtype=float) for k in ("p7", "p11", "p14")}
+    th0 = np.arctan2(pts["p11"][1] - pts["p7"][1], pts["p11"][0] - pts["p7"][0])
+    g = n * float(cal.gravity_m_s2)
+    m_rw = float(cal.bodies.rear_wheel.mass_kg)
+    m_sa = float(cal.bodies.swing_arm.mass_kg)
+    k, free = float(cal.rear_unit.stiffness_N_per_m), float(cal.rear_unit.free_length_m)
 
-    def residual(theta):
-        need = rear_spring_force_for_balance(cal, theta, 0.015, info["load_factor"])
-        have = mv.rear_unit_force(cal, mv.spring_length(cal, theta, 0.015))
-        return float(have - need)
+    def z(p, theta):  # height of a swing-arm point turned about p11 to theta
+        c, s = np.cos(theta - th0), np.sin(theta - th0)
+        d = pts[p] - pts["p11"]
+        return pts["p11"][1] + s * d[0] + c * d[1]
+
+    def energy(theta):
+        l = float(mv.spring_length(cal, theta, 0.015))
+        z7 = z("p7", theta)
+        return 0.5 * k * (free - l) ** 2 + g * (m_rw * z7 + m_sa * z("p14", theta)) - n_rear * z7
+
+    def slope(theta, h=1e-5):
+        return (energy(theta + h) - energy(theta - h)) / (2 * h)
 
     lo, hi = 0.0, 0.2
-    assert residual(lo) > 0 > residual(hi)
-    for _ in range(60):
+    assert slope(lo) < 0 < slope(hi)  # one minimum in the travel
+    for _ in range(45):
         mid = 0.5 * (lo + hi)
-        lo, hi = (mid, hi) if residual(mid) > 0 else (lo, mid)
-    assert abs(0.5 * (lo + hi) - 0.0794) < 1e-10
+        lo, hi = (mid, hi) if slope(mid) < 0 else (lo, mid)
+    assert abs(0.5 * (lo + hi) - 0.0794) < 1e-10, 0.5 * (lo + hi)
 
 
 def _run(capsys, *argv):
@@ -55,7 +121,8 @@ def test_cli_linkage_json(capsys):
     assert 0.310 <= d["dl_dtheta_m_per_rad"] <= 0.320
     rc, out = _run(capsys, "linkage", "--theta", "0.0794", "--da", "0.02", "--json")
     d2 = strict_loads(out)
-    assert abs(d2["l_m"] - np.sqrt(d["l0_m"] ** 2 - 0.02**2)) < 1e-15  # eq (2) exactly
+    # --da reaches eq (2) (which tests/test_linkage.py checks by construction)
+    assert d2["l_m"] == float(mv.spring_length(mv.default_parameters(), 0.0794, 0.02))
 
 
 def test_cli_compensator_json(capsys):
@@ -71,7 +138,7 @@ def test_cli_errors(capsys):
     assert main(["linkage", "--theta", "2.5"]) == 2
     assert "cannot assemble" in capsys.readouterr().err
     assert main(["compensator", "--freq", "10", "--zeta", "-1"]) == 2
-    assert "must be positive" in capsys.readouterr().err
+    assert "`--zeta` must lie in (0, 10]" in capsys.readouterr().err
 
 
 @pytest.mark.parametrize("env, expect", [
@@ -136,13 +203,37 @@ def test_reproduce_writes_figures_and_summary(tmp_path, capsys):
         v = [float(r["speed_m_s"]) for r in csv.DictReader(fh)]
     assert len(v) == 12 and v[0] == 7.0 and v[-1] == 75.0
     text = (tmp_path / "summary.md").read_text()
-    assert "**Quick run**" in text and text.count("|") > 40
-    assert (tmp_path / "benchmark_bicycle.md").stat().st_size > 0
+    assert "**Quick run**" in text
+    # summary.md is the table of summary.json: one row per entry, with its verdict
+    table = [ln for ln in text.splitlines() if ln.startswith("| ") and "---" not in ln][1:]
+    assert len(table) == len(d["summary"])
+    for ln, r in zip(table, d["summary"], strict=True):
+        cells = [c.strip() for c in ln.strip("|").split(" | ")]
+        assert cells[0] == r["quantity"] and cells[6] == r["verdict"], (ln, r)
+    bench = (tmp_path / "benchmark_bicycle.md").read_text().splitlines()
+    assert bench[0] == "| C (1/rad) | capsize | weave | castor |" and len(bench) >= 6, bench
     rows = {r["quantity"]: r for r in d["summary"]}
-    wob = rows["wobble frequency, 75 m/s 15 deg"]
-    assert 40 < wob["ours"] < 56  # a wobble-like mode was found at the design point
-    assert rows["theta at trim, 75 m/s 15 deg, da0 = 15 mm"]["verdict"] == "holds"  # fitted
     assert all(r["verdict"] in ("holds", "does not hold", "") for r in d["summary"])
+    # held-out numbers, recomputed here by an independent route:
+    # eq (8) at 27.5 rad/s with the paper's kc = -5, zeta = 0.5, omega = 10
+    s_ = 27.5j
+    k = -5.0 * s_ / (s_ * s_ + 2 * 0.5 * 10.0 * s_ + 100.0)
+    assert abs(rows["abs K(j27.5)"]["ours"] - 20 * np.log10(abs(k))) < 1e-9
+    assert abs(rows["phase K(j27.5)"]["ours"] - np.degrees(np.angle(k)) % 360) < 1e-9
+    assert rows["abs K(j27.5)"]["verdict"] == "holds"  # paper: -14.28 dB
+    # Fig. 4's readings (lengths 0.5 %, slopes 1 %) from the paper's points: not fitted
+    for q in ("l at theta=0.0794, da=0", "l at theta=0.0794, da=30 mm",
+              "dl/dtheta at theta=0.0794, da=0", "dl/dtheta at theta=0.0794, da=30 mm"):
+        assert rows[q]["verdict"] == "holds", rows[q]
+    assert abs(rows["l at theta=0.0794, da=0"]["ours"]
+               - float(mv.spring_length(mv.default_parameters(), 0.0794, 0.0))) < 1e-12
+    # the verdict column is the tolerance applied to the difference, for every row with one
+    for r in d["summary"]:
+        if r.get("tolerance_pct") is not None and r["rel_diff_pct"] is not None:
+            assert (r["verdict"] == "holds") == (abs(r["rel_diff_pct"]) <= r["tolerance_pct"])
+    # the wobble at the design point and the forced rows (values from the runs, not fitted)
+    assert 40 < rows["wobble frequency, 75 m/s 15 deg"]["ours"] < 56
+    assert rows["actuator displacement within +-25 mm"]["verdict"] == "holds"
     assert "decay-time reduction by control (%)" in rows
     assert main(["reproduce", "--out", str(tmp_path), "--skip", "everything"]) == 2
 

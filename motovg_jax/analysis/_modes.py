@@ -243,14 +243,22 @@ def mode_summary(lam):
 def grid_modes(res, params, ref_index=-1):
     """Named, tracked modes for every roll line of a :class:`GridResult`, nominal and
     controlled. Returns ``{"nominal": [table per roll], "controlled": [...],
-    "names_nominal": [...], "names_controlled": [...]}``."""
+    "names_nominal": [...], "names_controlled": [...]}``; a roll line on which no point
+    converged gets empty tables and every eigenvalue named "failed" (the other lines are
+    not affected)."""
     out = {"nominal": [], "controlled": [], "names_nominal": [], "names_controlled": []}
     names_state = res.lin_state_names
     en, vn = np.asarray(res.eig_nominal), np.asarray(res.vec_nominal)
     ec, vc = np.asarray(res.eig_controlled), np.asarray(res.vec_controlled)
     for i in range(en.shape[0]):
-        tn, nn = track_modes(en[i], vn[i], names_state, params, ref_index)
         ok = np.all(np.isfinite(en[i]), axis=1)
+        if not ok.any():  # a line without a converged point: no modes, every point failed
+            failed = [["failed"] * en.shape[2] for _ in range(en.shape[1])]
+            for k, v in (("nominal", {}), ("controlled", {}), ("names_nominal", failed),
+                         ("names_controlled", failed)):
+                out[k].append(v)
+            continue
+        tn, nn = track_modes(en[i], vn[i], names_state, params, ref_index)
         ref = ref_index % en.shape[1]
         if not ok[ref]:
             ref = int(np.flatnonzero(ok)[-1])

@@ -203,20 +203,26 @@ def trim_continuation(model, speed, roll, inputs=None, n_steps=None, check_resul
     jt = _JIT_TRIM
     # traced without host callbacks (cacheable): a model check that fails inside Newton
     # makes the residual NaN, reported below
+    at = 0.0
     with traced_checks("nan"):
         tr = jt(model, jnp.asarray(speed, dtype=jnp.float64), jnp.array(0.0), inputs,
                 initial_guess(model, speed, 0.0))
         for k in range(1, n + 1):
-            tr = jt(model, jnp.asarray(speed, dtype=jnp.float64),
-                    jnp.asarray(float(roll) * k / n), inputs, tr.y)
+            if check_result and not float(tr.residual) < 1e-7:
+                break  # a failed step: the continuation cannot go on from it
+            at = float(roll) * k / n
+            tr = jt(model, jnp.asarray(speed, dtype=jnp.float64), jnp.asarray(at), inputs,
+                    tr.y)
     res = float(tr.residual)
     if check_result and not res < 1e-7:
         why = ("a model check failed inside Newton (NaN residual)" if np.isnan(res)
                else f"final residual {res:.3g}")
+        where = ("" if at == float(roll) else
+                 f", at the continuation step to {np.rad2deg(at):.1f} deg")
         raise ComputationError(
             f"trim did not converge at speed {float(speed)} m/s, roll {float(roll)} rad "
-            f"({np.rad2deg(float(roll)):.1f} deg): {why}; the tyres may not hold this "
-            "condition (try a lower roll angle or speed, or more continuation steps "
+            f"({np.rad2deg(float(roll)):.1f} deg){where}: {why}; the tyres may not hold "
+            "this condition (try a lower roll angle or speed, or more continuation steps "
             "`n_steps`)")
     return tr
 
