@@ -52,20 +52,21 @@ def add_set_option(p):
 
 def _check_speed_roll(speed, roll_deg, da0=None):
     """The supported operating range (``motovg_jax._limits``, the same bounds as the API)."""
-    from ._limits import check_range, check_roll_deg, check_speed
+    from ._limits import DA0_MAX_M, check_range, check_roll_deg, check_speed
 
     check_speed(speed, "--speed")
     check_roll_deg(roll_deg, "--roll")
     if da0 is not None:
-        check_range("--da0", da0, -0.025, 0.025, "m")  # the actuator's travel
+        check_range("--da0", da0, -DA0_MAX_M, DA0_MAX_M, "m")  # the actuator's travel
 
 
-def _check_out(args, name="--out"):
-    """Fail before any computation when ``--out`` cannot be written (creates nothing)."""
+def _check_out(args, kind="dir"):
+    """Fail before any computation when ``--out`` (a folder, or with ``kind="file"`` a
+    file) cannot be written (creates nothing)."""
     from ._io import check_writable
 
     if getattr(args, "out", None) is not None:
-        check_writable(args.out, name)
+        check_writable(args.out, "--out", kind)
 
 
 def _not_converged(msg):
@@ -153,10 +154,10 @@ def cmd_modes(args):
 
 
 def cmd_sweep(args):
-    from ._limits import check_range, check_roll_deg, check_speed
+    from ._limits import SWEEP_N_MAX, check_range, check_roll_deg, check_speed
     from .analysis import root_loci
 
-    check_range("--n", args.n, 2, 1000)
+    check_range("--n", args.n, 2, SWEEP_N_MAX)
     check_speed(args.speed_min, "--speed-min")
     check_speed(args.speed_max, "--speed-max")
     if not args.speed_max > args.speed_min:
@@ -210,7 +211,7 @@ def cmd_nyquist(args):
     from .plots import plot_nyquist
 
     _check_speed_roll(args.speed, args.roll, args.da0)
-    _check_out(args)
+    _check_out(args, "file")
     model, src = model_from_args(args)
     res = _line(model, args.speed, np.deg2rad(args.roll), args.da0)
     if not bool(res.converged[0, 0]):
@@ -234,15 +235,15 @@ def cmd_nyquist(args):
 
 
 def cmd_force(args):
-    from ._limits import check_range
+    from ._limits import AMPLITUDE_MAX_M, FORCE_DURATION_MAX_S, FORCING_FREQ_MAX_RAD_S, check_range
     from .analysis import forced_pair
     from .control import CompensatorParams
     from .plots import plot_forced
 
     _check_speed_roll(args.speed, args.roll, args.da0)
-    check_range("--amplitude", args.amplitude, 0, 0.05, "m", lo_open=True)
-    check_range("--freq", args.freq, 0, 200, "rad/s", lo_open=True)
-    check_range("--duration", args.duration, 0, 30, "s", lo_open=True)
+    check_range("--amplitude", args.amplitude, 0, AMPLITUDE_MAX_M, "m", lo_open=True)
+    check_range("--freq", args.freq, 0, FORCING_FREQ_MAX_RAD_S, "rad/s", lo_open=True)
+    check_range("--duration", args.duration, 0, FORCE_DURATION_MAX_S, "s", lo_open=True)
     _check_out(args)
     model, src = model_from_args(args)
     res, unc, ctl = forced_pair(model, args.speed, args.roll, args.amplitude, args.freq,
@@ -289,7 +290,11 @@ def cmd_optimise(args):
         try:
             prev = json.loads(Path(args.start).read_text())
             xs = prev["optimised"]["x"]
-            x0 = check_design([xs[k] for k in DESIGN_VARS])
+            try:
+                x0 = check_design([xs[k] for k in DESIGN_VARS])
+            except ValueError as e:
+                raise ValueError(f"`--start` {args.start}: its optimum is not a valid design "
+                                 f"({e})") from None
             cont = continuation_of(prev) if "continuation" in prev else None
         except (OSError, KeyError, TypeError, UnicodeDecodeError, json.JSONDecodeError) as e:
             why = e.strerror if isinstance(e, OSError) else f"{type(e).__name__}: {e}"

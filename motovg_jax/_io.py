@@ -63,6 +63,13 @@ def atomic_write(path, mode="w", **open_kw):
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
     os.close(fd)
     try:
+        # mkstemp makes the file owner-only: give it the mode a plain open() would (the
+        # existing file's, else 0o666 less the umask)
+        try:
+            perm = path.stat().st_mode & 0o7777
+        except FileNotFoundError:
+            perm = 0o666 & ~_umask()
+        os.chmod(tmp, perm)
         with open(tmp, mode, **open_kw) as fh:
             yield fh
         os.replace(tmp, path)
@@ -72,8 +79,14 @@ def atomic_write(path, mode="w", **open_kw):
         raise
 
 
+def _umask():
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
+
+
 def write_text(path, text: str):
-    with atomic_write(path) as fh:
+    with atomic_write(path, encoding="utf-8") as fh:
         fh.write(text)
 
 
@@ -83,7 +96,7 @@ def write_json(path, obj, **kw):
 
 
 def write_csv(path, header, rows):
-    with atomic_write(path, newline="") as fh:
+    with atomic_write(path, newline="", encoding="utf-8") as fh:
         w = csv.writer(fh)
         w.writerow(header)
         w.writerows(rows)
@@ -100,18 +113,29 @@ def save_npz(path, **arrays):
         np.savez(fh, **arrays)
 
 
-def check_writable(path, name="--out"):
-    """Raise ``ValueError`` naming ``name`` when ``path`` (a file or a folder to be
-    written) cannot be written: its nearest existing ancestor is not a writable folder,
-    or ``path`` itself exists and is not writable. Creates nothing, so a command that
-    fails later leaves no empty folder behind."""
+def check_writable(path, name="--out", kind="dir"):
+    """Raise ``ValueError`` naming ``name`` when ``path`` cannot be written as a ``kind``
+    ("dir": a folder to write files into, "file"): an existing path of the other kind, a
+    nearest existing ancestor that is not a folder, or one in which no file can be created
+    (tried with a temporary file, removed at once, so it holds for root and for read-only
+    file systems too). Creates nothing, so a command that fails later leaves no empty
+    folder behind."""
     p = Path(path).absolute()
-    q = p
+    if p.exists():
+        if kind == "dir" and not p.is_dir():
+            raise ValueError(f"`{name}` {path}: exists and is not a folder")
+        if kind == "file" and p.is_dir():
+            raise ValueError(f"`{name}` {path}: is a folder, not a file")
+    q = p if (p.exists() and p.is_dir()) else p.parent
     while not q.exists():
         q = q.parent
-    if q == p and not os.access(p, os.W_OK):
-        raise ValueError(f"`{name}` {path}: not writable (permission denied)")
-    if q != p and (not q.is_dir() or not os.access(q, os.W_OK | os.X_OK)):
-        why = "is not a folder" if not q.is_dir() else "is not writable"
-        raise ValueError(f"`{name}` {path}: cannot be created ({q} {why})")
+    if not q.is_dir():
+        raise ValueError(f"`{name}` {path}: cannot be created ({q} is not a folder)")
+    try:
+        fd, tmp = tempfile.mkstemp(dir=q, prefix=".motovg_write_check.")
+        os.close(fd)
+        os.remove(tmp)
+    except OSError as e:
+        raise ValueError(f"`{name}` {path}: cannot be written ({q}: "
+                         f"{e.strerror or e})") from None
     return p

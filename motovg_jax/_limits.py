@@ -1,6 +1,6 @@
 """The supported operating range, written once: the CLI and the Python API check their
-arguments against these bounds with :func:`check_range`, and ``docs/usage.md`` ("Supported
-ranges") and ``motovg --help`` quote them.
+arguments against these bounds with :func:`check_range`, and ``docs/ranges.md`` and
+``motovg --help`` quote them.
 
 - forward speed: ``SPEED_MIN_M_S <= u <= SPEED_MAX_M_S`` (5 to 100 m/s). Below 5 m/s the
   tyre-lag relaxation rates (proportional to the speed) make the model stiff and the
@@ -20,6 +20,20 @@ SPEED_MIN_M_S = 5.0
 SPEED_MAX_M_S = 100.0
 ROLL_MAX_DEG = 60.0
 GRID_MARGIN_M_S = 1.0
+
+#: the CLI's other bounds (docs/ranges.md): |da0| within the actuator travel (paper §II,
+#: +-25 mm), the road forcing, the simulation, the sweep size, the compensator
+DA0_MAX_M = 0.025
+AMPLITUDE_MAX_M = 0.05
+FORCING_FREQ_MAX_RAD_S = 200.0
+FORCE_DURATION_MAX_S = 30.0
+SIM_DURATION_MAX_S = 60.0
+SIM_RATE_MAX_HZ = 1e5
+SIM_MAX_STEPS = 100_000_000
+SWEEP_N_MAX = 1000
+ZETA_MAX = 10.0
+OMEGA_MAX_RAD_S = 1e4
+FREQ_MAX_RAD_S = 1e6
 
 
 def check_range(name, value, lo, hi, unit="", lo_open=False, hi_open=False):

@@ -178,7 +178,8 @@ class ExportedProgram:
 
     def __init__(self, fn):
         self._fn = fn
-        self._jit = eqx.filter_jit(fn)
+        self._jits = {}  # traced-checks mode -> eqx.filter_jit(fn): a trace made with
+        # raising checks is never reused under "nan" checks, nor the other way round
         self._name = f"{fn.__module__}.{fn.__qualname__}"
         self._fn_key = None  # the function's identity text, "" when it has none
         self._memory = {}  # key -> (Exported, output treedef) or None (not exportable)
@@ -272,6 +273,12 @@ class ExportedProgram:
             write_text(path, f"{type(err).__name__}: {err}"[:2000])
         except OSError:
             pass
+
+    def _jit(self, *args, **kwargs):
+        mode = _checks_mode()
+        if mode not in self._jits:
+            self._jits[mode] = eqx.filter_jit(self._fn)
+        return self._jits[mode](*args, **kwargs)
 
     def __call__(self, *args, **kwargs):
         from . import _errors

@@ -83,16 +83,23 @@ def cmd_compensator(args):
     import jax.numpy as jnp
     import numpy as np
 
-    from ._limits import check_finite, check_range
+    from ._limits import (
+        DA0_MAX_M,
+        FREQ_MAX_RAD_S,
+        OMEGA_MAX_RAD_S,
+        ZETA_MAX,
+        check_finite,
+        check_range,
+    )
     from .analysis import compensator_bode, frequency_response
     from .control import CompensatorParams, compensator_frequency_response, linearise_compensator
 
     for f in args.freq:
-        check_range("--freq", f, 0, 1e6, "rad/s", lo_open=True)
+        check_range("--freq", f, 0, FREQ_MAX_RAD_S, "rad/s", lo_open=True)
     check_finite("--kc", args.kc, "m/rad")
-    check_range("--zeta", args.zeta, 0, 10, lo_open=True)
-    check_range("--omega", args.omega, 0, 1e4, "rad/s", lo_open=True)
-    check_range("--da0", args.da0, -0.025, 0.025, "m")
+    check_range("--zeta", args.zeta, 0, ZETA_MAX, lo_open=True)
+    check_range("--omega", args.omega, 0, OMEGA_MAX_RAD_S, "rad/s", lo_open=True)
+    check_range("--da0", args.da0, -DA0_MAX_M, DA0_MAX_M, "m")
     comp = CompensatorParams(kc=args.kc, zeta=args.zeta, omega_rad_s=args.omega, da0_m=args.da0)
     w = jnp.asarray(args.freq, dtype=jnp.float64)
     k = compensator_frequency_response(comp, w)
@@ -138,18 +145,18 @@ def _simulate(args):
 
     from ._cli_analysis import _check_out, _check_speed_roll, model_from_args
     from ._errors import ComputationError
-    from ._limits import check_range
+    from ._limits import SIM_DURATION_MAX_S, SIM_MAX_STEPS, SIM_RATE_MAX_HZ, check_range
     from .analysis import simulate, trim_continuation
     from .control import TrimLoops
     from .models import Inputs
 
     _check_speed_roll(args.speed, args.roll, args.da0)  # the same range as every command
-    check_range("--duration", args.duration, 0, 60, "s", lo_open=True)
-    check_range("--rate", args.rate, 0, 1e5, "samples/s", lo_open=True)
-    check_range("--max-steps", args.max_steps, 1, 1e8)
+    check_range("--duration", args.duration, 0, SIM_DURATION_MAX_S, "s", lo_open=True)
+    check_range("--rate", args.rate, 0, SIM_RATE_MAX_HZ, "samples/s", lo_open=True)
+    check_range("--max-steps", args.max_steps, 1, SIM_MAX_STEPS)
     if Path(args.out).suffix not in (".npz", ".csv"):
         raise ValueError(f"`--out` must end in .npz or .csv, got {args.out}")
-    _check_out(args)
+    _check_out(args, "file")
 
     model, src = model_from_args(args)
     inputs = Inputs(da_m=args.da0)
@@ -246,12 +253,13 @@ def cmd_reproduce(args):
 
 
 def build_parser():
-    from ._limits import ROLL_MAX_DEG, SPEED_MAX_M_S, SPEED_MIN_M_S
+    from ._limits import DA0_MAX_M, ROLL_MAX_DEG, SPEED_MAX_M_S, SPEED_MIN_M_S
     from .analysis._simulate import SOLVERS
 
-    epilog = (f"Supported range (the same in the Python API, docs/ranges.md): speed "
-              f"{SPEED_MIN_M_S:g} to {SPEED_MAX_M_S:g} m/s, |roll| < {ROLL_MAX_DEG:g} deg "
-              "(negative: a left-hand corner), --da0 within the actuator travel +-0.025 m. "
+    epilog = (f"Supported range (docs/ranges.md): speed {SPEED_MIN_M_S:g} to "
+              f"{SPEED_MAX_M_S:g} m/s, |roll| < {ROLL_MAX_DEG:g} deg (negative: a left-hand "
+              "corner), the same bounds in the Python API (trim_continuation, the grids); "
+              f"--da0 within the actuator travel +-{DA0_MAX_M:g} m. "
               "Exit status: 0 done, 2 bad input (the one-line message names the argument "
               "and its range), 1 the computation failed (e.g. a trim the tyres cannot "
               "hold). --json prints strict JSON: a number that is not finite is null, with "

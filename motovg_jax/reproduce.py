@@ -204,7 +204,7 @@ def run_root_loci(out_dir, params=None, n_speeds=69):
            "parameter_set": parameter_set_description() if params is None else "given"}
     for i, (fig_no, r) in enumerate(zip((9, 10, 11), rolls_deg, strict=True)):
         one = {k: loci[k][i:i + 1] for k in ("rolls_rad", "nominal", "controlled",
-                                             "converged", "theta_rad")}
+                                             "converged", "theta_rad", "lines")}
         one["speeds_m_s"] = speeds
         fig = plot_root_loci(one, title=f"Fig. {fig_no} (motovg_jax): nominal (x), with "
                                         "K(s) (o)")
@@ -432,7 +432,7 @@ def _forced_rows(f):
     src = "§IV-B, Figs 12-13"
     note = ("75 m/s, 15 deg, 5 mm at 27.7 rad/s for 2.75 cycles; the run does not decay "
             "(a growing mode dominates it)" if not (
-                f["unc_finite"] and f["ctl_finite"]) or f["unc_sigma_1_s"] <= 0 else
+                f["unc_finite"] and f["ctl_finite"]) or not f["unc_sigma_1_s"] > 0 else
             "75 m/s, 15 deg, 5 mm at 27.7 rad/s for 2.75 cycles")
     tu, tc = f.get("unc_half_time_s", float("nan")), f.get("ctl_half_time_s", float("nan"))
     red = 100 * (1 - tc / tu) if np.isfinite(tu) and np.isfinite(tc) and tu > 0 else None

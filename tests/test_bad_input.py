@@ -9,6 +9,7 @@ The supported ranges are those of ``motovg_jax._limits`` (docs/ranges.md), the s
 CLI and the API. Every case but the infeasible trim fails before any program is compiled.
 """
 
+import json
 import re
 
 import numpy as np
@@ -18,6 +19,7 @@ import motovg_jax as mv
 from motovg_jax import _limits
 from motovg_jax._errors import ComputationError
 from motovg_jax.cli import main
+from motovg_jax.design import PAPER_DESIGN
 from motovg_jax.params import ParameterError
 
 SHIPPED = mv.params.default_parameter_file()
@@ -40,6 +42,8 @@ def _files(tmp):
         "calibration_unit": '[calibrated."rear_unit.free_length"]\nvalue = 340.4\nunit = "mm"\n',
         "calibration_key": '[calibrated."rear_unit.free_lenght"]\nvalue = 0.34\nunit = "m"\n',
         "calibration_empty": "# no table\n",
+        "start_out_of_bounds": json.dumps({"optimised": {"x": {
+            **{k: v for k, v in PAPER_DESIGN.items()}, "kc_m_rad": 99.0}}}),
     }
     assert files["non_numeric"] != text and files["bump_rebound"] != text
     out = {}
@@ -48,6 +52,8 @@ def _files(tmp):
         p.write_text(v)
         out[k] = str(p)
     out["missing"] = str(tmp / "no_such_file.toml")
+    (tmp / "a_folder").mkdir()
+    out["folder"] = str(tmp / "a_folder")
     out["out"] = str(tmp / "out")  # must not exist after a failed command
     out["unwritable"] = str(tmp / "not_a_folder.toml" / "out")
     return out
@@ -138,6 +144,14 @@ CLI = [
      2, r"`--start` must be a \*_summary\.json .*KeyError", "out"),
     ("start-missing", "optimise --study compensator --start {missing} --out {out}", 2,
      r"`--start` must be a \*_summary\.json .*No such file", "out"),
+    ("start-out-of-bounds",
+     "optimise --study compensator --start {start_out_of_bounds} --out {out}", 2,
+     r"`--start` .*: its optimum is not a valid design \(design outside its bounds: kc_m_rad",
+     "out"),
+    ("out-is-a-file-sweep", "sweep --out {not_a_folder}", 2,
+     r"`--out` .*not_a_folder\.toml: exists and is not a folder", None),
+    ("out-is-a-folder-nyquist", "nyquist --speed 75 --out {folder}", 2,
+     r"`--out` .*: is a folder, not a file", None),
     # a failed computation: the tyres cannot hold 59 deg at 100 m/s
     ("trim-infeasible", "trim --speed 100 --roll 59 --json", 1,
      r"trim did not converge at speed 100\.0 m/s, roll 1\.0297\d* rad \(59\.0 deg\)", None),
@@ -244,9 +258,8 @@ API = [
      r"`roll` must lie in \(-60, 60\) deg"),
     ("trim-continuation-roll-negative-limit", _trim_continuation(75.0, -R60), ValueError,
      r"`roll` must lie in \(-60, 60\) deg"),
-    ("trim-speed-negative", _trim(-1.0), ValueError, r"`speed` must lie in \[5, 100\]"),
-    ("trim-speed-between-static-and-min", _trim(2.0), ValueError,
-     r"`speed` must lie in \[5, 100\]"),
+    ("trim-speed-negative", _trim(-1.0), ValueError, r"`speed` must lie in \[0, 100\] m/s"),
+    ("trim-speed-too-high", _trim(120.0), ValueError, r"`speed` must lie in \[0, 100\] m/s"),
     ("trim-roll-nan", _trim(20.0, float("nan")), ValueError, r"`roll` must lie in \(-60, 60\)"),
     ("grid-speed-nan", _grid([20.0, float("nan")], [0.2]), ValueError,
      r"`speeds_m_s` must be .* in \[5, 101\] m/s"),

@@ -104,3 +104,17 @@ def test_reproduce_study_files_are_strict_and_atomic(tmp_path):
     assert _strict((tmp_path / "s.json").read_text()) == {"v": [1.0, None], "w": None}
     assert (tmp_path / "s.csv").read_text().splitlines() == ["a,b", "1.0,nan", "2.0,3.0"]
     assert sorted(q.name for q in tmp_path.iterdir()) == ["s.csv", "s.json"]
+
+
+def test_atomic_files_get_the_usual_permissions(tmp_path):
+    """A new file gets 0o666 less the umask (as open() would; mkstemp alone gives 0o600),
+    a replaced file keeps its mode."""
+    import os
+
+    mask = os.umask(0)
+    os.umask(mask)
+    _io.write_text(tmp_path / "new.txt", "x")
+    assert (tmp_path / "new.txt").stat().st_mode & 0o777 == 0o666 & ~mask
+    os.chmod(tmp_path / "new.txt", 0o640)
+    _io.write_json(tmp_path / "new.txt", {"v": 1})
+    assert (tmp_path / "new.txt").stat().st_mode & 0o777 == 0o640

@@ -144,6 +144,19 @@ def test_parameter_file_round_trip(changes, tmp_path_factory):
 
 
 @MANY
+@given(note=st.text(max_size=40))
+def test_parameter_file_notes_round_trip(note, tmp_path_factory):
+    """Any text (quotes, backslashes, control characters, non-ASCII) as the note of a
+    changed value reads back unchanged."""
+    base = mv.default_parameters()
+    p = mv.replace_values(base, {"twist.stiffness": 1.1e5})
+    path = tmp_path_factory.mktemp("note") / "set.toml"
+    save_parameters(p, path, note=note or None)
+    got = mv.params.parameter_provenance(path)["twist.stiffness"]["note"]
+    assert got == (note or "changed from gsxr1000.toml (value 163000.0)")
+
+
+@MANY
 @given(key=st.sampled_from(_POSITIVE), value=st.one_of(
     st.floats(max_value=0.0), st.just(math.nan), st.just(math.inf), st.just(-math.inf)))
 def test_out_of_range_values_are_rejected_naming_the_key(key, value):

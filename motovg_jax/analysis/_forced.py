@@ -197,7 +197,8 @@ def forced_pair(model, speed_m_s=75.0, roll_deg=15.0, amplitude_m=0.005, freq_ra
 
     ``{unc,ctl}_half_time_s`` is the yaw-rate half time (s); ``{unc,ctl}_half_time_status``
     says what it is: "decaying", "not decaying" (inf: the oscillation grows or holds),
-    "too few peaks" (NaN, ``*_decay_error`` says why), "run failed: ..." (NaN). Written
+    "too few peaks" (NaN, ``*_decay_error`` says why), "run failed: ..." (NaN); the decay
+    rate ``*_sigma_1_s`` (1/s) is NaN in the last two. Written
     as JSON, the inf/NaN become null and the status explains them."""
     from ..control import CompensatorParams
     from ..models import Inputs
@@ -224,7 +225,7 @@ def forced_pair(model, speed_m_s=75.0, roll_deg=15.0, amplitude_m=0.005, freq_ra
             np.asarray(r["steer"]) - float(tr["steer"])))))
         # `*_half_time_status` says why a half time is not a number (JSON writes it null)
         if not res[f"{tag}_finite"]:
-            res[f"{tag}_half_time_s"] = float("nan")
+            res[f"{tag}_half_time_s"] = res[f"{tag}_sigma_1_s"] = float("nan")
             res[f"{tag}_half_time_status"] = (
                 "run failed: max_steps reached" if res[f"{tag}_max_steps_reached"]
                 else "run failed: non-finite state")
@@ -233,10 +234,11 @@ def forced_pair(model, speed_m_s=75.0, roll_deg=15.0, amplitude_m=0.005, freq_ra
             d = decay_time(r["t_s"], yr, t_end, x_ref=float(tr["yaw_rate"]))
             res[f"{tag}_half_time_s"] = d["half_time_s"]
             res[f"{tag}_sigma_1_s"] = d["sigma_1_s"]
-            res[f"{tag}_half_time_status"] = ("decaying" if d["sigma_1_s"] > 0
-                                              else "not decaying")
+            res[f"{tag}_half_time_status"] = (
+                "decaying" if d["sigma_1_s"] > 0 else "not decaying" if d["sigma_1_s"] <= 0
+                else "fit failed")
         except ValueError as e:
-            res[f"{tag}_half_time_s"] = float("nan")
+            res[f"{tag}_half_time_s"] = res[f"{tag}_sigma_1_s"] = float("nan")
             res[f"{tag}_half_time_status"] = "too few peaks"
             res[f"{tag}_decay_error"] = str(e)
     res["actuator"] = actuator_metrics(ctl, comp)

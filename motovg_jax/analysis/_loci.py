@@ -8,6 +8,7 @@ import equinox as eqx
 import jax.numpy as jnp
 import numpy as np
 
+from .._errors import ComputationError
 from ..control import YAW_RATE_SIGN, CompensatorParams
 from ._linearise import linearise
 
@@ -85,7 +86,9 @@ def nyquist_data(res, params, i_roll, i_speed, comp=None, omega_rad_s=None):
     ev = en[i_speed]
     ks = [k for k, n in enumerate(names[i_speed]) if n == "weave" and ev[k].imag > 0]
     if not ks:
-        raise ValueError("no oscillatory weave mode at this condition")
+        raise ComputationError("no oscillatory weave mode at this condition (the weave is "
+                               "overdamped or was not found): the Nyquist diagram of Fig. 6 "
+                               "needs one; try another speed or roll angle")
     weave = complex(ev[ks[0]])
     n = res.A.shape[-1]
     lin = Linearisation(A=res.A[i_roll, i_speed], B=res.B[i_roll, i_speed],

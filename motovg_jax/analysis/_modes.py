@@ -28,6 +28,8 @@ name, the one with the largest imaginary part (the largest real part if all are 
 import numpy as np
 from scipy.optimize import linear_sum_assignment
 
+from .._errors import ComputationError
+
 COORDS = ("x", "y", "z", "yaw", "roll", "pitch", "lean", "swingarm_angle", "twist", "steer",
           "fork", "rear_spin", "front_spin", "rear_Fy", "rear_Mz", "front_Fy", "front_Mz")
 _FROM_RATE = {"x": "u", "y": "v", "yaw": "yaw_rate", "rear_spin": "rear_spin_rate",
@@ -184,7 +186,7 @@ def track_modes(eigvals, eigvecs, state_names, params, ref_index=-1, ref_names=N
     S, n = lam.shape
     ok = np.all(np.isfinite(lam), axis=1)
     if not ok.any():
-        raise ValueError("track_modes: no converged point in the sequence")
+        raise ComputationError("track_modes: no converged point in the sequence")
     ref = ref_index % S
     if not ok[ref]:
         ref = int(np.flatnonzero(ok)[-1] if ref_index < 0 else np.flatnonzero(ok)[0])

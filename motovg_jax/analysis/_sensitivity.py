@@ -33,7 +33,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from .._errors import traced_checks
+from .._errors import ComputationError, traced_checks
 from .._programs import exported_program
 from ..models import Inputs
 from ..params import PARAMETER_KEYS, assemble_parameters, parameter_provenance, parameter_values
@@ -228,7 +228,7 @@ def mode_sensitivities(model, trim, lam_refs: dict, da0_m=None, mode="forward"):
             lams.append(np.asarray(la))
             dlams.append(jax.tree.map(np.asarray, dla))
     if not all(np.all(np.isfinite(d)) for dd in dlams for d in dd.values()):
-        raise ValueError("mode_sensitivities: a derivative is not finite (a model check "
+        raise ComputationError("mode_sensitivities: a derivative is not finite (a model check "
                          "failed at this trim, e.g. the linkage cannot assemble): check the "
                          "parameters and the operating point")
     lam = np.concatenate(lams)[:len(names)]
@@ -267,9 +267,10 @@ def named_modes_at(model, speed_m_s, roll_rad, da0_m=0.015):
 
     res = point_line(model, speed_m_s, roll_rad, da0_m)
     if not bool(res.converged[0, 0]):
-        raise ValueError(f"trim did not converge at speed {speed_m_s} m/s, roll "
-                         f"{np.rad2deg(roll_rad):.4g} deg (residual "
-                         f"{float(res.residual[0, 0]):.3g})")
+        raise ComputationError(f"trim did not converge at speed {speed_m_s} m/s, roll "
+                               f"{np.rad2deg(roll_rad):.4g} deg (residual "
+                               f"{float(res.residual[0, 0]):.3g}); try a lower roll angle or "
+                               "speed")
     table = grid_modes(res, model.params)["nominal"][0]
     tr = Trim(y=res.y[0, 0], inputs=Inputs(steer_torque_Nm=res.steer_torque_Nm[0, 0],
                                            drive_torque_Nm=res.drive_torque_Nm[0, 0],

@@ -6,7 +6,7 @@ import jax.numpy as jnp
 import optimistix as optx
 
 from .._errors import ComputationError, check, is_concrete, traced_checks
-from .._limits import check_roll_rad, check_speed
+from .._limits import SPEED_MAX_M_S, check_range, check_roll_rad, check_speed
 from .._programs import exported_program
 from ..models import Inputs
 
@@ -136,16 +136,18 @@ def trim(model, speed, roll=0.0, inputs=None, y_guess=None, rtol=1e-10, atol=1e-
     With ``check_result=False`` no error is raised (the caller inspects ``residual``); the
     compiled program then stays cacheable by JAX's persistent compilation cache.
 
-    ``speed`` must lie in [5, 100] m/s or be 0 (the static equilibrium), ``|roll|`` below
-    60 deg (``motovg_jax._limits``; checked when the values are concrete).
+    ``speed`` must lie in [0, 100] m/s (0: the static equilibrium; below the analysis
+    range of 5 m/s for the low-level solver, e.g. the benchmark bicycle at 1-10 m/s),
+    ``|roll|`` below 60 deg (``motovg_jax._limits``; checked when the values are concrete).
 
     Raises:
-        ValueError: ``speed`` or ``roll`` outside the supported range (concrete values).
+        ValueError: ``speed`` or ``roll`` outside that range (concrete values).
+        ComputationError (a ValueError): not converged, for concrete inputs.
         ValueError (eqx.error_if under jit): "trim did not converge at speed ..., roll ...,
         final residual ...; try a closer `y_guess` (continuation from a neighbouring trim)".
     """
     if is_concrete(speed, roll):
-        check_speed(speed, static_ok=True)
+        check_range("speed", speed, 0.0, SPEED_MAX_M_S, "m/s")
         check_roll_rad(roll)
     inputs = Inputs() if inputs is None else inputs
     names = _unknown_names(model)
@@ -178,6 +180,12 @@ def trim(model, speed, roll=0.0, inputs=None, y_guess=None, rtol=1e-10, atol=1e-
     res = _scaled_residual(model, y, residual(sol.value, None), rows)
     if not check_result:
         return Trim(y=y, inputs=inp, residual=res, state_names=model.state_names)
+    if is_concrete(res) and not float(res) < 1e-7:
+        raise ComputationError(
+            f"trim did not converge at speed {float(speed)} m/s, roll {float(roll)} rad "
+            f"(max |residual| {float(res):.3g} >= 1e-7 after Newton); try a closer `y_guess` "
+            "(continuation from a neighbouring trim: trim_continuation) or check that the "
+            "speed and roll angle can be held by the tyres")
     y = check(
         y,
         ~(res < 1e-7),
@@ -267,7 +275,7 @@ def calibrate_free_length_trim(model, speed=75.0, roll=None, da_m=0.015, theta_r
             break
         L = L - (th - theta_rad) / d
     else:
-        raise ValueError(
+        raise ComputationError(
             f"calibrate_free_length_trim: no convergence in {max_iter} Newton steps "
             f"(theta {float(th):.6g} rad, target {theta_rad}); check the trim condition"
         )

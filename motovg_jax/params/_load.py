@@ -360,10 +360,10 @@ def parameter_values(params: MotorcycleParams) -> dict:
 
 
 def _toml_value(x):
-    if isinstance(x, str):
-        import json
-
-        return json.dumps(x, ensure_ascii=False)  # a TOML basic string
+    if isinstance(x, str):  # a TOML basic string: escape ", \ and the control characters
+        esc = {'"': '\\"', "\\": "\\\\"}
+        return '"' + "".join(esc.get(c, f"\\u{ord(c):04x}" if ord(c) < 0x20 or ord(c) == 0x7F
+                                      else c) for c in x) + '"'
     a = np.asarray(x, dtype=np.float64)
     if a.ndim:
         return "[" + ", ".join(repr(float(v)) for v in a.ravel()) + "]"
