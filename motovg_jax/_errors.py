@@ -75,10 +75,20 @@ def check(x, bad, msg: str):
     """Return ``x``, raising ``msg`` where ``bad`` holds.
 
     Concrete ``bad``: raises ``ValueError(msg)`` immediately. Traced ``bad``: returns
-    ``eqx.error_if(x, bad, msg)`` (the returned value must be used, or the check vanishes).
+    ``eqx.error_if(x, bad, msg)`` (the returned value must be used, or the check vanishes);
+    under ``traced_checks("nan")`` it returns ``x`` with NaN where ``bad`` holds, decided
+    per point under vmap (unlike ``eqx.error_if``, whose predicate is reduced over the
+    whole batch).
     """
     if is_concrete(bad):
         if bool(np.any(np.asarray(bad))):
             raise ValueError(msg)
         return x
+    if _ON_ERROR == "nan":
+        # NaN where *this* point's check fails: equinox's error_if reduces its predicate
+        # over a vmap batch (unvmap_any), so one bad point of a batch made every point of
+        # it NaN (the parameter-set poison test, tests/test_analysis.py)
+        fail = jnp.any(bad)
+        return jax.tree.map(lambda v: jnp.where(fail, jnp.nan, v) if jnp.issubdtype(
+            jnp.result_type(v), jnp.inexact) else v, x)
     return eqx.error_if(x, jnp.any(bad), msg, on_error=_ON_ERROR)

@@ -223,7 +223,8 @@ def test_parameter_set_sweep_equals_single_sweeps(model, line15):
     assert not np.allclose(np.asarray(both.eig_nominal[0]), np.asarray(both.eig_nominal[1]))
     # a poisoned set (NaN twist stiffness: every trim fails) never changes its neighbour's
     # results: set 0 is bit for bit the same as beside the soft set (the same program)
-    nan = eqx.tree_at(lambda m: m.params.twist.stiffness_Nm_per_rad, model, jnp.nan)
+    nan = eqx.tree_at(lambda m: m.params.twist.stiffness_Nm_per_rad, model,
+                      jnp.asarray(jnp.nan))
     pois = sweep_parameter_sets(stack_models([model, nan]), SPEEDS, [ROLL15])
     for f in ("y", "eig_nominal", "eig_controlled", "converged", "residual", "A", "B"):
         np.testing.assert_array_equal(np.asarray(getattr(pois, f)[0]),

@@ -239,6 +239,17 @@ def stack_models(models):
     if not models:
         raise ValueError("`models` must be a non-empty list")
     arrays = [eqx.filter(m, eqx.is_array) for m in models]
+    def layout(a):
+        return (jax.tree.structure(a, is_leaf=lambda x: x is None),
+                [x is None for x in jax.tree.leaves(a, is_leaf=lambda x: x is None)])
+
+    first = layout(arrays[0])
+    for i, a in enumerate(arrays[1:], 1):
+        if layout(a) != first:
+            raise ValueError(f"`models[{i}]` does not have the structure of `models[0]` (a "
+                             "parameter that is an array in one is a Python number or "
+                             "missing in the other: give every value as an array, e.g. "
+                             "jnp.asarray(x) in eqx.tree_at)")
     static = eqx.filter(models[0], eqx.is_array, inverse=True)
     stacked = jax.tree.map(lambda *a: jnp.stack(a), *arrays)
     return eqx.combine(stacked, static)
