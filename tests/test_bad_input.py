@@ -290,7 +290,8 @@ API = [
      r"`roll` must lie in \(-60, 60\) deg"),
     ("limits-not-a-number", lambda: _limits.check_speed("fast"), ValueError,
      r"`speed` must be a number, got 'fast'"),
-    ("stack-models-mismatch", lambda: _stack_float_leaf(), ValueError, r"`models\[1\]` does not have the structure of `models\[0\]`"),
+    ("stack-models-mismatch", _stack_float_leaf, ValueError,
+     r"`models\[1\]` does not have the structure of `models\[0\]`"),
     ("trim-continuation-infeasible", _trim_continuation(100.0, np.deg2rad(59.0)),
      ComputationError,
      r"trim did not converge at speed 100\.0 m/s, roll 1\.0297\d* rad \(59\.0 deg\), at the "
