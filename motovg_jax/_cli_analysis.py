@@ -69,11 +69,6 @@ def _check_out(args, kind="dir"):
         check_writable(args.out, "--out", kind)
 
 
-def _not_converged(msg):
-    from ._errors import ComputationError
-
-    return ComputationError(msg)
-
 
 def _check_reason(err):
     """The message of an ``equinox`` runtime check, without the stack it carries."""
@@ -127,9 +122,11 @@ def cmd_modes(args):
     model, src = model_from_args(args)
     res = _line(model, args.speed, np.deg2rad(args.roll), args.da0)
     if not bool(res.converged[0, 0]):
-        raise _not_converged(f"trim did not converge at speed {args.speed} m/s, roll "
-                             f"{args.roll} deg (residual {float(res.residual[0, 0]):.3g}); "
-                             "try a lower roll angle or speed")
+        from ._errors import ComputationError
+
+        raise ComputationError(f"trim did not converge at speed {args.speed} m/s, roll "
+                               f"{args.roll} deg (residual {float(res.residual[0, 0]):.3g}); "
+                               "try a lower roll angle or speed")
     gm = grid_modes(res, model.params)
     table = gm["controlled" if args.controlled else "nominal"][0]
     modes = []
@@ -154,7 +151,7 @@ def cmd_modes(args):
 
 
 def cmd_sweep(args):
-    from ._limits import SWEEP_N_MAX, check_range, check_roll_deg, check_speed
+    from ._limits import DA0_MAX_M, SWEEP_N_MAX, check_range, check_roll_deg, check_speed
     from .analysis import root_loci
 
     check_range("--n", args.n, 2, SWEEP_N_MAX)
@@ -165,7 +162,7 @@ def cmd_sweep(args):
                          f"got {args.speed_max:g}")
     for r in args.roll:
         check_roll_deg(r, "--roll")
-    _check_speed_roll(args.speed_min, args.roll[0], args.da0)
+    check_range("--da0", args.da0, -DA0_MAX_M, DA0_MAX_M, "m")
     _check_out(args)
     model, src = model_from_args(args)
     speeds = np.linspace(args.speed_min, args.speed_max, args.n)
@@ -215,8 +212,10 @@ def cmd_nyquist(args):
     model, src = model_from_args(args)
     res = _line(model, args.speed, np.deg2rad(args.roll), args.da0)
     if not bool(res.converged[0, 0]):
-        raise _not_converged(f"trim did not converge at speed {args.speed} m/s, roll "
-                             f"{args.roll} deg; try a lower roll angle or speed")
+        from ._errors import ComputationError
+
+        raise ComputationError(f"trim did not converge at speed {args.speed} m/s, roll "
+                               f"{args.roll} deg; try a lower roll angle or speed")
     ny = nyquist_data(res, model.params, 0, 0)
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
