@@ -188,7 +188,8 @@ def cmd_sweep(args):
     save_figure(fig, out / "root_loci.png", dpi=110)
     summary = {"out_dir": str(out), "files": ["sweep.json", "sweep.npz", "root_loci.png"],
                "points": int(loci["converged"].size),
-               "converged": int(loci["converged"].sum()), "parameters": src}
+               "converged": int(loci["converged"].sum()), "parameters": src,
+               "n_devices": loci["n_devices"]}
     for i, r in enumerate(args.roll):
         for nm in ("weave", "wobble"):
             lam = loci["nominal"][i].get(nm)
@@ -389,6 +390,61 @@ def cmd_sensitivity(args):
     _emit(args, out, "\n".join(lines))
 
 
+def cmd_uncertainty(args):
+    from ._io import save_figure, save_npz, write_json
+    from ._limits import check_range
+    from .analysis import DEFAULT_FIXED, uncertainty
+    from .params import PARAMETER_KEYS
+    from .plots import plot_uncertainty_bands, plot_uncertainty_histograms
+
+    _check_speed_roll(args.speed, args.roll, args.da0)
+    check_range("--samples", args.samples, 1, 100_000)
+    check_range("--seed", args.seed, 0, 2**63 - 1)
+    check_range("--scale", args.scale, 0.0, 10.0, lo_open=True)
+    check_range("--n-speeds", args.n_speeds, 1, 200)
+    unknown = sorted(set(args.fix) - set(PARAMETER_KEYS))
+    if unknown:
+        raise ValueError(f"`--fix`: unknown parameter key(s) {unknown} (dotted keys of the "
+                         "parameter file, e.g. twist.stiffness)")
+    _check_out(args)
+    model, src = model_from_args(args)
+    res = uncertainty(model, args.speed, np.deg2rad(args.roll), args.samples, args.seed,
+                      args.scale, args.controlled, da0_m=args.da0, n_speeds=args.n_speeds,
+                      fixed=tuple(DEFAULT_FIXED) + tuple(args.fix), progress=not args.json)
+    res["parameters"] = src
+    res["fixed"] = sorted(set(DEFAULT_FIXED) | set(args.fix))
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    samples = res.pop("samples")
+    write_json(out / "uncertainty.json", res)  # strict JSON: missing values are null
+    save_npz(out / "uncertainty_samples.npz",
+             **{f"{c}_{m}": v for c, d in samples.items() for m, v in d.items()})
+    files = ["uncertainty.json", "uncertainty_samples.npz", "uncertainty_bands.png",
+             "uncertainty_hist.png"]
+    save_figure(plot_uncertainty_bands(res), out / files[2], dpi=110)
+    save_figure(plot_uncertainty_histograms({**res, "samples": samples}), out / files[3],
+                dpi=110)
+    summary = {k: v for k, v in res.items() if k not in ("bands", "speeds_m_s")}
+    summary.update(out_dir=str(out), files=files)
+    lines = [f"{res['n_samples']} samples at {args.speed:g} m/s, {args.roll:g} deg "
+             f"(scale {args.scale:g}, seed {args.seed}; {res['rejected']} draws rejected, "
+             f"{res['failed']['trim']} failed trims; {res['n_devices']} device(s); {src})"]
+    for c in ("nominal", "controlled"):
+        if c not in res:
+            continue
+        for m in ("weave", "wobble"):
+            b = res[c][m]
+            q = b["real_1_s"]
+            fmt = lambda v: "n/a" if v is None else f"{v:+.3f}"  # noqa: E731
+            lines.append(f"  {c:10s} {m:6s} Re 5/50/95 % {fmt(q['q05'])} {fmt(q['q50'])} "
+                         f"{fmt(q['q95'])} 1/s; P(stable) {b['p_stable']} (n={b['n']})")
+    if "p_k_improves_weave" in res:
+        lines.append(f"  P(K(s) improves the weave damping) = {res['p_k_improves_weave']} "
+                     f"(n={res['n_k_compared']})")
+    lines.append(f"written: {', '.join(str(out / f) for f in files)}")
+    _emit(args, summary, "\n".join(lines))
+
+
 def add_parsers(sub):
     def common(p, speed=True):
         if speed:
@@ -451,6 +507,23 @@ def add_parsers(sub):
     p.add_argument("--out", type=Path, default=None,
                    help="directory for the CSV (all parameters), tornado PNG and JSON")
     p.set_defaults(fn=cmd_sensitivity)
+    p = sub.add_parser("uncertainty",
+                       help="Monte Carlo over the provenance uncertainties: quantiles, "
+                            "stability probabilities, bands over speed")
+    common(p)
+    p.add_argument("--samples", type=int, default=1000, help="parameter sets (default 1000)")
+    p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    p.add_argument("--scale", type=float, default=1.0,
+                   help="multiplies every relative uncertainty (default 1)")
+    p.add_argument("--n-speeds", type=int, default=24,
+                   help="speeds of the band line 7 -> 75 m/s (1: the point only)")
+    p.add_argument("--fix", action="append", default=[], metavar="KEY",
+                   help="hold this parameter at its value (repeatable; gravity and the "
+                        "calibrated free length always are)")
+    p.add_argument("--controlled", action="store_true",
+                   help="also with the linear K(s) loop, and P(K improves the weave)")
+    p.add_argument("--out", type=Path, required=True, help="output directory")
+    p.set_defaults(fn=cmd_uncertainty)
     p = sub.add_parser("nyquist", help="da -> yaw-rate Nyquist diagram (Fig. 6)")
     common(p)
     p.add_argument("--out", type=Path, required=True, help="output file (.png; .csv beside)")

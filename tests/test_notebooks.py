@@ -94,6 +94,39 @@ print('jacobian vs fd', _np.abs(_g / fd - 1).max(), 'loss', _loss,
       'worst zeta', _zw, 'landscape best', land['worst'].max())
 print({DONE!r})
 """,
+    # uncertainty bands and scale-out (issue 19); rules: docs/uncertainty.md, docs/scale.md
+    "04_": f"""
+import numpy as _np
+# the sampling: seeded, rejections counted by bound, the front unsprung inertia first
+_s2 = A.sample_parameters(model.params, 2000, seed=0)
+assert _np.array_equal(_s2.values['twist.stiffness'], s.values['twist.stiffness'])
+assert s.rejected == sum(n for _, n in s.rejected_by) > 0
+assert s.rejected_by[0][0] == 'front_unsprung inertia triangle inequality', s.rejected_by
+# log-normal mass: s.d. of ln(m / m0) = 5 % (measured) within 4 standard errors
+_ln = _np.log(s.values['bodies.main_frame.mass'] / x0['bodies.main_frame.mass'])
+assert abs(_ln.std() / 0.05 - 1) < 4 / _np.sqrt(2 * 2000), _ln.std()
+# every sample accounted for; quantiles ordered; probabilities in [0, 1]
+assert res['n_samples'] == 96 and res['n_devices'] == len(jax.devices())
+for _c in ('nominal', 'controlled'):
+    for _m in ('weave', 'wobble'):
+        _b = res[_c][_m]
+        assert _b['n'] + res['failed']['trim'] + res['failed'][_c][_m] == 96, (_c, _m)
+        for _q in ('real_1_s', 'frequency_rad_s', 'damping_ratio'):
+            assert _b[_q]['q05'] <= _b[_q]['q50'] <= _b[_q]['q95'], (_c, _m, _q)
+        assert 0 <= _b['p_stable'] <= 1
+        _lam = _np.asarray(res['samples'][_c][_m])
+        assert _np.isfinite(_lam).sum() == _b['n']
+        assert abs(_np.mean(_lam[_np.isfinite(_lam)].real < 0) - _b['p_stable']) < 1e-12
+# the nominal machine's weave (docs/parameters.md: -0.836 +- 27.087j at 75 m/s, 15 deg)
+# lies inside the 5-95 % band of the samples
+_w = res['nominal']['weave']
+assert _w['real_1_s']['q05'] < -0.836 < _w['real_1_s']['q95']
+assert _w['frequency_rad_s']['q05'] < 27.087 < _w['frequency_rad_s']['q95']
+assert 0 <= res['p_k_improves_weave'] <= 1 and res['n_k_compared'] > 80
+assert len(res['bands']['nominal']['weave']['real_1_s']['q50']) == 12
+assert r1.n_devices == 1 and _np.asarray(r1.converged).shape == (4, 1, 2)
+print({DONE!r})
+""",
 }
 
 
@@ -125,8 +158,9 @@ def kernel_name(tmp_path_factory):
 HEAVY = ("03_",)
 
 
-# notebooks 02 (grids, loci) and 03 (design programs) compile for minutes: the full tier
-FULL = ("02_", "03_")
+# notebooks 02 (grids, loci), 03 (design programs) and 04 (the parameter-set sweep)
+# compile for minutes: the full tier
+FULL = ("02_", "03_", "04_")
 
 
 def _marks(p):

@@ -53,6 +53,12 @@ from ._trim import calibrate_free_length_trim as calibrate_free_length_trim
 from ._trim import trim as trim
 from ._trim import trim_continuation as trim_continuation
 from ._trim_sim import trim_by_simulation as trim_by_simulation
+from ._uncertainty import DEFAULT_FIXED as DEFAULT_FIXED  # noqa: E402
+from ._uncertainty import ParameterSamples as ParameterSamples  # noqa: E402
+from ._uncertainty import first_order_variance as first_order_variance  # noqa: E402
+from ._uncertainty import sample_parameters as sample_parameters  # noqa: E402
+from ._uncertainty import sampled_models as sampled_models  # noqa: E402
+from ._uncertainty import uncertainty as uncertainty  # noqa: E402
 from ._validation import benchmark_bicycle_errors as benchmark_bicycle_errors
 from ._validation import benchmark_table as benchmark_table
 from ._weave import damping_ratio as damping_ratio

@@ -60,6 +60,7 @@ class GridResult(eqx.Module):
     state_names: tuple = eqx.field(static=True)
     lin_state_names: tuple = eqx.field(static=True)
     input_names: tuple = eqx.field(static=True)
+    n_devices: int = eqx.field(static=True, default=1)  # devices the batch was split over
 
     def __getitem__(self, name):
         """Trim value of a named state over the grid, e.g. ``res["swingarm_angle"]``."""
@@ -120,10 +121,18 @@ def _segment_core(model, y0, rolls, path_v, path_f, fresh, inputs, comp):
     return jax.lax.map(one, (y0, rolls), batch_size=min(BATCH, rolls.shape[0]))
 
 
-_segment_program = exported_program(_segment_core)
+def _grid_core(batched, replicated):
+    """The grid's segment, batched over the roll lines: ``batched = (y0, rolls)``,
+    ``replicated = (model, path_v, path_f, fresh, inputs, comp)``."""
+    (y0, rolls), (model, path_v, path_f, fresh, inputs, comp) = batched, replicated
+    return _segment_core(model, y0, rolls, path_v, path_f, fresh, inputs, comp)
 
 
-def _param_segment_program_fn(models, y0, rolls, path_v, path_f, fresh, inputs, comp):
+def _param_core(batched, replicated):
+    """The segment over a batch of parameter sets: ``batched = (models, y0)`` (a stacked
+    model, y0 (sets, R, n)), ``replicated = (rolls, path_v, path_f, fresh, inputs,
+    comp)``."""
+    (models, y0), (rolls, path_v, path_f, fresh, inputs, comp) = batched, replicated
     arrays, static = eqx.partition(models, eqx.is_array)
 
     def one(args):
@@ -135,7 +144,9 @@ def _param_segment_program_fn(models, y0, rolls, path_v, path_f, fresh, inputs, 
     return jax.lax.map(one, (arrays, y0), batch_size=min(BATCH, n))
 
 
-_param_segment_program = exported_program(_param_segment_program_fn)
+_grid_program = exported_program(_grid_core)
+_param_program = exported_program(_param_core)
+_CORES = {"grid": (_grid_core, _grid_program), "sets": (_param_core, _param_program)}
 
 
 #: Continuation steps per call of the compiled segment program: every grid, whatever its
@@ -144,11 +155,17 @@ _param_segment_program = exported_program(_param_segment_program_fn)
 SEGMENT = 16
 
 
-def _continuation(program, model, speeds, rolls, inputs, comp, lead=()):
+def _continuation(kind, model, speeds, rolls, inputs, comp, lead, devices):
     """Every roll line's continuation (N_ROLL_STEPS roll steps at the top speed, then the
-    speeds downwards) in segments of SEGMENT steps through ``program``; the per-step
-    results are joined on the host and returned at increasing speed. ``lead``: the
-    leading batch shape of the model (parameter sets)."""
+    speeds downwards) in segments of SEGMENT steps through the ``kind`` program ("grid":
+    batched over the roll lines, "sets": over the parameter sets), the batch split over
+    ``devices`` (``motovg_jax._shard``: padded to a multiple of their number, the padding
+    dropped here); the per-step results are joined on the host and returned at increasing
+    speed. ``lead``: the leading batch shape of the model (parameter sets)."""
+    from .._shard import pad_batch, run_batched, to_host
+
+    core, program = _CORES[kind]
+    n_dev = len(devices)
     sd = speeds[::-1]
     path_v = np.concatenate([np.full(N_ROLL_STEPS, sd[0]), sd[1:]])
     path_f = np.concatenate([np.arange(1, N_ROLL_STEPS + 1) / N_ROLL_STEPS,
@@ -158,14 +175,22 @@ def _continuation(program, model, speeds, rolls, inputs, comp, lead=()):
     pad = n_seg * SEGMENT - n_steps
     path_v = np.concatenate([path_v, np.full(pad, path_v[-1])])
     path_f = np.concatenate([path_f, np.full(pad, path_f[-1])])
-    y = jnp.zeros(lead + (rolls.size, len(model.state_names)))
-    rolls_j = jnp.asarray(rolls)
+    y = np.zeros(lead + (rolls.size, len(model.state_names)))
+    if kind == "grid":
+        (y, rolls_b), n = pad_batch((y, np.asarray(rolls)), n_dev)
+        batch, rep = [y, jnp.asarray(rolls_b)], [model]
+    else:
+        (model_b, y), n = pad_batch((model, y), n_dev)
+        batch, rep = [model_b, y], [jnp.asarray(rolls)]
+    carry = 0 if kind == "grid" else 1
     parts = []
     for k in range(n_seg):
         sl = slice(k * SEGMENT, (k + 1) * SEGMENT)
-        y, out = program(model, y, rolls_j, jnp.asarray(path_v[sl]), jnp.asarray(path_f[sl]),
-                         jnp.asarray(k == 0), inputs, comp)
-        parts.append(jax.tree.map(np.asarray, out))
+        r = tuple(rep) + (jnp.asarray(path_v[sl]), jnp.asarray(path_f[sl]),
+                          jnp.asarray(k == 0), inputs, comp)
+        y, out = run_batched(core, program, tuple(batch), r, devices)
+        batch[carry] = y
+        parts.append(jax.tree.map(lambda a: a[:n], to_host(out)))
     axis = len(lead) + 1  # [set..., roll, step, ...]
     out = jax.tree.map(lambda *a: np.concatenate(a, axis=axis), *parts)
     # the last roll step is the top-speed point; keep it and the speed steps
@@ -173,19 +198,22 @@ def _continuation(program, model, speeds, rolls, inputs, comp, lead=()):
     return jax.tree.map(lambda a: jnp.asarray(np.take(a, keep, axis=axis)), out)
 
 
-def _run(program, model, speeds_m_s, rolls_rad, da0_m, comp, lead=()):
+def _run(kind, model, speeds_m_s, rolls_rad, da0_m, comp, lead=(), devices=None):
     """Validate the grid, run a compiled segment program without host callbacks (failed
     points become NaN, not exceptions; N_ROLL_STEPS and SEGMENT are fixed so every roll
     line and every number of speeds share one program) and wrap the result."""
+    from .._shard import batch_devices
+
     speeds, rolls = _check_grid(speeds_m_s, rolls_rad)
+    devs = batch_devices(devices)
     comp = CompensatorParams() if comp is None else comp
     inputs = Inputs(da_m=jnp.asarray(da0_m, dtype=jnp.float64))
     with traced_checks("nan"):
-        out = _continuation(program, model, speeds, rolls, inputs, comp, lead)
-    return _result(model, speeds, rolls, out)
+        out = _continuation(kind, model, speeds, rolls, inputs, comp, lead, devs)
+    return _result(model, speeds, rolls, out, len(devs))
 
 
-def _result(model, speeds, rolls, out):
+def _result(model, speeds, rolls, out, n_devices=1):
     lin_names = tuple(s for s in model.state_names
                       if s not in ("rear_distance", "front_distance"))
     from ._linearise import INPUT_NAMES
@@ -195,10 +223,11 @@ def _result(model, speeds, rolls, out):
         steer_torque_Nm=out["steer"], drive_torque_Nm=out["drive"], residual=out["residual"],
         converged=out["converged"], A=out["A"], B=out["B"], eig_nominal=out["en"],
         vec_nominal=out["vn"], eig_controlled=out["ec"], vec_controlled=out["vc"],
-        state_names=model.state_names, lin_state_names=lin_names, input_names=INPUT_NAMES)
+        state_names=model.state_names, lin_state_names=lin_names, input_names=INPUT_NAMES,
+        n_devices=n_devices)
 
 
-def sweep_grid(model, speeds_m_s, rolls_rad, da0_m=0.015, comp=None):
+def sweep_grid(model, speeds_m_s, rolls_rad, da0_m=0.015, comp=None, devices=None):
     """Trim, linearise and eigen-analyse ``model`` on every (roll, speed) point.
 
     One compiled program of SEGMENT continuation steps, called as often as the grid needs
@@ -210,12 +239,15 @@ def sweep_grid(model, speeds_m_s, rolls_rad, da0_m=0.015, comp=None):
     Args:
         speeds_m_s: strictly increasing forward speeds (m/s).
         rolls_rad: roll angles (rad), each in (-60, 60) deg.
+        devices: the devices the roll lines are split over (``motovg_jax._shard``;
+            default every device, ``jax.devices()``; one device: the exported
+            single-device program). The numbers do not depend on it (docs/scale.md).
 
     Returns:
         :class:`GridResult`; ``converged`` flags each point, failed points carry NaN
         eigenvalues. Name the modes with :func:`motovg_jax.analysis.track_modes`.
     """
-    return _run(_segment_program, model, speeds_m_s, rolls_rad, da0_m, comp)
+    return _run("grid", model, speeds_m_s, rolls_rad, da0_m, comp, devices=devices)
 
 
 #: The line every single-point analysis uses (``motovg modes``/``nyquist``/``sensitivity``):
@@ -255,42 +287,60 @@ def stack_models(models):
     return eqx.combine(stacked, static)
 
 
-def sweep_parameter_sets(models, speeds_m_s, rolls_rad, da0_m=0.015, comp=None):
+def sweep_parameter_sets(models, speeds_m_s, rolls_rad, da0_m=0.015, comp=None,
+                         devices=None):
     """:func:`sweep_grid` over a batch of parameter sets in one compiled call.
 
     ``models``: a stacked model (:func:`stack_models`), every array leaf with a leading
-    batch axis. Result arrays are indexed ``[set, roll, speed]``.
+    batch axis. Result arrays are indexed ``[set, roll, speed]``. ``devices``: the devices
+    the sets are split over (default every device of every host, ``jax.devices()``; the
+    batch is padded to a multiple of their number by repeating the last set, and the
+    padding dropped); ``n_devices`` of the result records how many were used.
     """
     lead = jax.tree.leaves(eqx.filter(models, eqx.is_array))[0].shape[:1]
-    return _run(_param_segment_program, models, speeds_m_s, rolls_rad, da0_m, comp, lead)
+    return _run("sets", models, speeds_m_s, rolls_rad, da0_m, comp, lead, devices)
 
 
-def root_loci(model, speeds_m_s, rolls_rad, da0_m=0.015, comp=None, progress=False):
+def line_of(res, i):
+    """Roll line ``i`` of a :class:`GridResult` as a one-line :class:`GridResult`."""
+    return jax.tree.map(lambda a: a if a.ndim == 1 else a[i:i + 1],
+                        eqx.tree_at(lambda r: r.rolls_rad, res, res.rolls_rad[i:i + 1]))
+
+
+def root_loci(model, speeds_m_s, rolls_rad, da0_m=0.015, comp=None, progress=False,
+              devices=None):
     """Root loci along speed at each roll angle, nominal and controlled, with named and
-    tracked modes: one :func:`sweep_grid` call per roll line (the same compiled program for
-    every line), then :func:`grid_modes`.
+    tracked modes: :func:`sweep_grid` on as many roll lines at a time as there are devices
+    (one line per call on one device: the same compiled program for every line), then
+    :func:`grid_modes`.
 
     Returns a dict: ``speeds_m_s``, ``rolls_rad``, ``lines`` (one :class:`GridResult`
     with a single roll per roll angle), ``nominal`` / ``controlled`` (per roll: ``{mode
-    name: eigenvalue (S,) complex}``), ``converged`` (R, S) and ``theta_rad`` (R, S),
-    the trim swing-arm angle.
+    name: eigenvalue (S,) complex}``), ``converged`` (R, S), ``theta_rad`` (R, S),
+    the trim swing-arm angle, and ``n_devices``.
     """
     from tqdm.auto import tqdm
 
+    from .._shard import batch_devices
     from ._modes import grid_modes
 
     speeds, rolls = _check_grid(speeds_m_s, rolls_rad)
+    devs = batch_devices(devices)
+    groups = [rolls[i:i + len(devs)] for i in range(0, rolls.size, len(devs))]
     lines, nom, ctl = [], [], []
-    for r in tqdm(rolls, desc="root loci (roll lines)", disable=not progress):
-        res = sweep_grid(model, speeds, [r], da0_m, comp)
-        gm = grid_modes(res, model.params)
-        lines.append(res)
-        nom.append(gm["nominal"][0])
-        ctl.append(gm["controlled"][0])
+    for g in tqdm(groups, desc="root loci (roll lines)", disable=not progress):
+        res = sweep_grid(model, speeds, g, da0_m, comp, devices=devs)
+        for i in range(g.size):
+            line = line_of(res, i)
+            gm = grid_modes(line, model.params)
+            lines.append(line)
+            nom.append(gm["nominal"][0])
+            ctl.append(gm["controlled"][0])
     return {"speeds_m_s": speeds, "rolls_rad": rolls, "lines": lines, "nominal": nom,
             "controlled": ctl,
             "converged": np.stack([np.asarray(x.converged[0]) for x in lines]),
-            "theta_rad": np.stack([np.asarray(x["swingarm_angle"][0]) for x in lines])}
+            "theta_rad": np.stack([np.asarray(x["swingarm_angle"][0]) for x in lines]),
+            "n_devices": len(devs)}
 
 
 def loci_data(loci):
@@ -304,7 +354,7 @@ def loci_data(loci):
     out = {"speeds_m_s": loci["speeds_m_s"].tolist(),
            "rolls_deg": np.rad2deg(loci["rolls_rad"]).tolist(),
            "converged": loci["converged"].tolist(), "theta_rad": loci["theta_rad"].tolist(),
-           "status": status,
+           "status": status, "n_devices": int(loci.get("n_devices", 1)),
            "residual": np.stack([np.asarray(x.residual[0]) for x in loci["lines"]]).tolist(),
            "lines": []}
     for r, tn, tc in zip(loci["rolls_rad"], loci["nominal"], loci["controlled"], strict=True):

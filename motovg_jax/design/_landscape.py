@@ -3,6 +3,7 @@ one batched (vmapped) call, and along da0 by continuation (issue 6)."""
 
 import types
 
+import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -22,8 +23,24 @@ def _point_weave(A, B, ref, kc, zeta, omega, state_names, input_names):
     return -jnp.real(lam) / jnp.abs(lam), d[k] / d2
 
 
+def _landscape_core(kcs, replicated):
+    """Weave damping for every (kc in ``kcs``, omega, point): the kc axis is the batch
+    that :func:`motovg_jax._shard.run_batched` splits over the devices."""
+    A, B, refs, oms, zeta, tau, sn, inn = replicated
+    f = lambda a, b, r, kc, om: _point_weave(a, b, r, kc, zeta, om, sn, inn)  # noqa: E731
+    over_p = jax.vmap(f, in_axes=(0, 0, 0, None, None))
+    over_w = jax.vmap(over_p, in_axes=(None, None, None, None, 0))
+    over_k = jax.vmap(over_w, in_axes=(None, None, None, 0, None))
+    z, amb = over_k(A, B, refs, kcs, oms)
+    soft = jax.vmap(jax.vmap(lambda zz: soft_min(zz, tau)))(z)
+    return z, soft, amb
+
+
+_landscape_program = eqx.filter_jit(_landscape_core)
+
+
 def kc_omega_landscape(A, B, refs_weave, state_names, input_names, kc_values, omega_values,
-                       zeta=0.5, tau=0.003):
+                       zeta=0.5, tau=0.003, devices=None):
     """Weave damping ratio with K(s) = kc s / (s^2 + 2 zeta omega s + omega^2) for every
     (kc, omega) pair at every operating point, in one vmapped call (no trim: the plant's
     A, B at fixed da0 and geometry do not depend on the compensator).
@@ -34,6 +51,8 @@ def kc_omega_landscape(A, B, refs_weave, state_names, input_names, kc_values, om
         refs_weave: (P,) complex, the weave eigenvalue the selection starts from (the
             nearest closed-loop eigenvalue is taken).
         kc_values (m/rad), omega_values (rad/s): 1-D arrays.
+        devices: the devices the kc values are split over (default every device,
+            ``jax.devices()``; ``motovg_jax._shard``).
 
     Returns dict: ``zeta`` (K, W, P), ``worst`` (K, W) true minimum over points,
     ``soft_worst`` (K, W), ``ambiguity`` (K, W) = the largest ratio over points of the
@@ -44,20 +63,15 @@ def kc_omega_landscape(A, B, refs_weave, state_names, input_names, kc_values, om
     omega_values = np.asarray(omega_values, dtype=float)
     if kc_values.ndim != 1 or omega_values.ndim != 1 or np.any(omega_values <= 0):
         raise ValueError("`kc_values` and `omega_values` must be 1-D, omega > 0 (rad/s)")
-    sn, inn = tuple(state_names), tuple(input_names)
+    from .._shard import batch_devices, pad_batch, run_batched, to_host
 
-    @jax.jit
-    def run(A, B, refs, kcs, oms):
-        f = lambda a, b, r, kc, om: _point_weave(a, b, r, kc, zeta, om, sn, inn)  # noqa: E731
-        over_p = jax.vmap(f, in_axes=(0, 0, 0, None, None))
-        over_w = jax.vmap(over_p, in_axes=(None, None, None, None, 0))
-        over_k = jax.vmap(over_w, in_axes=(None, None, None, 0, None))
-        z, amb = over_k(A, B, refs, kcs, oms)
-        soft = jax.vmap(jax.vmap(lambda zz: soft_min(zz, tau)))(z)
-        return z, soft, amb
-
-    z, soft, amb = run(jnp.asarray(A), jnp.asarray(B), jnp.asarray(refs_weave),
-                       jnp.asarray(kc_values), jnp.asarray(omega_values))
+    devs = batch_devices(devices)
+    kcs, n_kc = pad_batch(kc_values, len(devs))
+    rep = (jnp.asarray(A), jnp.asarray(B), jnp.asarray(refs_weave), jnp.asarray(omega_values),
+           float(zeta), float(tau), tuple(state_names), tuple(input_names))
+    z, soft, amb = to_host(run_batched(_landscape_core, _landscape_program,
+                                       jnp.asarray(kcs), rep, devs))
+    z, soft, amb = z[:n_kc], soft[:n_kc], amb[:n_kc]
     z = np.asarray(z)
     return {"kc_m_rad": kc_values, "omega_rad_s": omega_values, "zeta": z,
             "worst": z.min(axis=-1), "soft_worst": np.asarray(soft),
@@ -70,8 +84,6 @@ def da0_line(model, spec, cfg, swingarm_ref, x_base, da0_values, forcing=None,
     ``x_base``: the compiled design program at each value, references and trims continued
     from the previous value (the values are visited from the one nearest ``x_base``'s
     da0 outwards). Returns ``{"da0_m", "worst", "outputs" (D, P, 8)}``."""
-    import equinox as eqx
-
     from ._objective import ForcingSpec
     from ._optimise import evaluate_design
 
@@ -96,8 +108,6 @@ def continue_spec(model, spec, cfg, swingarm_ref, x_from, x_to, n_steps=8, forci
                   free=("kc_m_rad", "zeta", "omega_rad_s", "da0_m")):
     """Move a spec's references and trim guesses from design ``x_from`` to ``x_to`` along
     the straight line in ``n_steps`` evaluations (mode following by continuation)."""
-    import equinox as eqx
-
     from ._objective import ForcingSpec
     from ._optimise import evaluate_design
 

@@ -12,6 +12,7 @@ from ._load import default_parameters as default_parameters
 from ._load import identification_file as identification_file
 from ._load import load_parameters as load_parameters
 from ._load import parameter_provenance as parameter_provenance
+from ._load import parameter_schema as parameter_schema
 from ._load import parameter_set_description as parameter_set_description
 from ._load import parameter_values as parameter_values
 from ._load import parse_assignments as parse_assignments

@@ -84,6 +84,13 @@ for _t in ("front", "rear"):
 PARAMETER_KEYS = tuple(_SCHEMA)
 
 
+def parameter_schema() -> dict:
+    """``{dotted key: (unit, constraint, shape)}`` of every value of the file; constraint
+    ``"pos"`` (> 0), ``"nonneg"`` (>= 0), ``"any"`` (finite) or ``("range", lo, hi)``
+    (the open interval)."""
+    return dict(_SCHEMA)
+
+
 class ParameterError(ValueError):
     """A parameter file or override is invalid; the message names the key and the rule."""
 

@@ -13,3 +13,5 @@ from ._loci import plot_forced as plot_forced
 from ._loci import plot_nyquist as plot_nyquist
 from ._loci import plot_root_loci as plot_root_loci
 from ._sensitivity import plot_tornado as plot_tornado
+from ._uncertainty import plot_uncertainty_bands as plot_uncertainty_bands  # noqa: E402
+from ._uncertainty import plot_uncertainty_histograms as plot_uncertainty_histograms  # noqa: E402

@@ -1,0 +1,132 @@
+"""Batches split over every device, and every host, with JAX's own machinery (issue 19).
+
+A batched program (a speed x roll grid over its roll lines, a batch of parameter sets, the
+kc x omega landscape) is run as ``jax.shard_map`` over a 1-D :class:`jax.sharding.Mesh`
+of the devices (axis :data:`AXIS`): each device runs the unchanged single-device program
+on its slice of the batch, so the numbers per point are those of one device. The batch is
+padded to a multiple of the device count by repeating its last member (the padding is
+computed and dropped), and results come back in the caller's order.
+
+Several hosts: call :func:`jax.distributed.initialize` in every process first (the same
+script, the same arguments, on every host); ``jax.devices()`` then lists every host's
+devices, the mesh spans them, every process builds the same inputs (the same seed), each
+computes its devices' slice and the results are gathered to every process
+(``multihost_utils.process_allgather``). See docs/scale.md.
+
+One device (the default on a CPU machine): no mesh is built and the program runs as the
+exported, cacheable single-device program (``motovg_jax._programs``) that every caller
+used before; :func:`run_batched` is the one entry point in both cases.
+"""
+
+import equinox as eqx
+import jax
+import numpy as np
+from jax.sharding import Mesh, NamedSharding, PartitionSpec
+
+AXIS = "batch"
+
+
+def batch_devices(devices=None):
+    """The devices a batch is split over: ``devices`` (a non-empty sequence of
+    ``jax.Device``), else ``jax.devices()`` (every device of every host once
+    ``jax.distributed`` is initialised)."""
+    devs = list(jax.devices() if devices is None else devices)
+    if not devs or not all(isinstance(d, jax.Device) for d in devs):
+        raise ValueError(f"`devices` must be a non-empty sequence of jax.Device (e.g. "
+                         f"jax.devices()[:2]), got {devices!r}")
+    if len({d.id for d in devs}) != len(devs):
+        raise ValueError(f"`devices` lists a device twice: {devs!r}")
+    return devs
+
+
+def mesh_for(devices):
+    """The 1-D mesh (axis :data:`AXIS`) over ``devices``."""
+    return Mesh(np.asarray(devices, dtype=object), (AXIS,))
+
+
+def pad_batch(tree, n_devices):
+    """Pad every array leaf's leading axis to a multiple of ``n_devices`` by repeating its
+    last member. Returns ``(padded tree, original length)``."""
+    leaves = jax.tree.leaves(eqx.filter(tree, eqx.is_array))
+    n = leaves[0].shape[0]
+    pad = (-n) % n_devices
+    if pad == 0:
+        return tree, n
+
+    def one(a):
+        if not eqx.is_array(a):
+            return a
+        a = np.asarray(a)
+        return np.concatenate([a, np.repeat(a[-1:], pad, axis=0)])
+
+    return jax.tree.map(one, tree), n
+
+
+def _place(tree, sharding):
+    """Array leaves as global arrays with ``sharding`` (every process passes the same
+    host values; arrays already laid out so are passed on)."""
+
+    def one(a):
+        if not eqx.is_array(a):
+            return a
+        if isinstance(a, jax.Array) and (a.sharding == sharding
+                                         or not a.is_fully_addressable):
+            return a  # already global (e.g. a carried continuation state)
+        h = np.asarray(a)
+        return jax.make_array_from_callback(h.shape, sharding, lambda idx: h[idx])
+
+    return jax.tree.map(one, tree)
+
+
+def to_host(tree):
+    """NumPy copies of every array leaf; arrays spread over several processes are gathered
+    to every process first."""
+
+    def one(a):
+        if isinstance(a, jax.Array) and not a.is_fully_addressable:
+            from jax.experimental import multihost_utils
+
+            return np.asarray(multihost_utils.process_allgather(a, tiled=True))
+        return np.asarray(a)
+
+    return jax.tree.map(one, tree)
+
+
+@eqx.filter_jit
+def _sharded_call(core, mesh, batched, replicated):
+    """``core`` vmapped over a leading device axis, partitioned by XLA's SPMD partitioner
+    (GSPMD) along the mesh: the batch (D * local, ...) is viewed as (D, local, ...) with the
+    device axis sharded, so each device runs ``core`` on its ``local`` members."""
+    n_dev = mesh.devices.size
+    spec = NamedSharding(mesh, PartitionSpec(AXIS))
+    b_arr, b_static = eqx.partition(batched, eqx.is_array)
+    r_arr, r_static = eqx.partition(replicated, eqx.is_array)
+
+    def split(a):
+        a = a.reshape((n_dev, a.shape[0] // n_dev) + a.shape[1:])
+        return jax.lax.with_sharding_constraint(a, spec)
+
+    def join(a):
+        return jax.lax.with_sharding_constraint(a.reshape((-1,) + a.shape[2:]), spec)
+
+    def local(b):
+        return core(eqx.combine(b, b_static), eqx.combine(r_arr, r_static))
+
+    out = jax.vmap(local)(jax.tree.map(split, b_arr))
+    return jax.tree.map(join, out)
+
+
+def run_batched(core, program, batched, replicated, devices):
+    """``core(batched, replicated)`` with the leading axis of every array leaf of
+    ``batched`` (already padded to a multiple of ``len(devices)``, :func:`pad_batch`)
+    split over ``devices``; every output leaf must carry that axis first.
+
+    One device: ``program(batched, replicated)`` (the exported single-device program of
+    ``core``). Several: ``jax.shard_map`` of ``core`` over :func:`mesh_for` ``(devices)``,
+    inputs placed as global arrays, outputs left on the devices (:func:`to_host`)."""
+    if len(devices) == 1 and devices[0] == jax.devices()[0]:
+        return program(batched, replicated)
+    mesh = mesh_for(devices)
+    spec = NamedSharding(mesh, PartitionSpec(AXIS))
+    rep = NamedSharding(mesh, PartitionSpec())
+    return _sharded_call(core, mesh, _place(batched, spec), _place(replicated, rep))

@@ -1,0 +1,371 @@
+"""Uncertainty bands from the parameter file's provenance (issue 19).
+
+Every value of the parameter file carries a provenance kind, and each kind a stated
+relative (1 sigma) uncertainty (:data:`motovg_jax.params.KIND_RELATIVE_UNCERTAINTY`:
+measured 5 %, derived 10 %, estimate 30 %; the same statement that
+:func:`rank_sensitivities` ranks by). :func:`sample_parameters` draws parameter sets from it
+and :func:`uncertainty` runs each through trim -> linearise -> eig along a speed line (the
+parameter-set sweep, split over every device: ``motovg_jax._shard``), names the modes and
+reduces them to quantiles, stability probabilities and, with K(s), the probability that
+the compensator improves the weave damping. docs/uncertainty.md has the derivation.
+
+Sampling, per scalar value x0 (a point's x and z separately), sigma = scale x rel(kind):
+
+- ``pos`` / ``nonneg`` values (masses, inertias, stiffnesses, dampings, lengths, ...):
+  log-normal, x = x0 exp(sigma z): positive, median x0, first-order s.d. sigma |x0|;
+- values bounded to an open interval (lo, hi) (caster, tilts of inertia axes, the rear
+  unit's bump/rebound angles): logit-normal on (lo, hi) with first-order s.d.
+  sigma |x0|;
+- the others (point coordinates, offsets, the tyre coefficients): normal, s.d. sigma |x0|;
+- the identified values (``gsxr1000_identified.toml``) keep their kind's sigma and are
+  bounded to the identification's physical range;
+- a draw that breaks a physical bound the kinds cannot express is rejected and redrawn,
+  and counted (``rejected``): a body's inertia tensor must be positive definite with
+  principal moments that satisfy the triangle inequality, and theta_bump < theta_rebound;
+- held at their value (:data:`DEFAULT_FIXED`): gravity, and the rear unit's free length,
+  which the ride-height calibration fixes (its 30 % "estimate" would move the static
+  swing-arm angle by 3.1 rad/m x 0.1 m = 0.3 rad).
+
+With z ~ N(0, 1) independent, the first-order variance of an output q is
+sum_i (dq/dx_i)^2 sigma_i^2 x0_i^2 (:func:`first_order_variance`), to be compared with the
+Monte Carlo variance for small ``scale``.
+"""
+
+import math
+
+import equinox as eqx
+import jax
+import numpy as np
+
+from .._limits import check_range, check_roll_rad, check_speed
+
+#: Values not sampled by default (see the module docstring).
+DEFAULT_FIXED = ("environment.gravity", "rear_unit.free_length")
+#: Parameter sets per device per compiled call (the last call is padded): one program
+#: serves every number of samples.
+SET_CHUNK = 16
+#: The speed line of the bands (Fig. 9: 7 -> 75 m/s), continued down from the top.
+BAND_LOW_M_S = 7.0
+BAND_TOP_M_S = 75.0
+#: Modes reported.
+MODES = ("weave", "wobble")
+QUANTILES = (0.05, 0.5, 0.95)
+
+
+def _sampling_rules(fixed, relative_uncertainty):
+    """``{key: (rel, rule, lo, hi)}`` for every sampled key."""
+    from ..params import (
+        KIND_RELATIVE_UNCERTAINTY,
+        identification_file,
+        parameter_provenance,
+        parameter_schema,
+        read_calibration,
+    )
+
+    rel_kind = KIND_RELATIVE_UNCERTAINTY if relative_uncertainty is None else relative_uncertainty
+    prov = parameter_provenance()
+    schema = parameter_schema()
+    ranges = {}
+    if identification_file().exists():
+        for k, e in read_calibration(identification_file()).items():
+            if "range" in e:
+                ranges[k] = tuple(float(v) for v in e["range"])
+    rules = {}
+    for k, (_unit, constraint, _shape) in schema.items():
+        if k in fixed:
+            continue
+        rel = float(rel_kind[prov[k]["kind"]])
+        lo, hi = ranges.get(k, (-math.inf, math.inf))
+        if constraint in ("pos", "nonneg"):
+            rule = "lognormal"
+            lo = max(lo, 0.0)
+        elif isinstance(constraint, tuple) and constraint[0] == "range":
+            rule, lo, hi = "logit", max(lo, constraint[1]), min(hi, constraint[2])
+        else:
+            rule = "normal"
+        rules[k] = (rel, rule, lo, hi)
+    return rules
+
+
+def _draw(x0, rel, rule, lo, hi, z):
+    s = rel * np.abs(x0)
+    if rule == "lognormal":
+        return x0 * np.exp(rel * z)
+    if rule == "logit":
+        t0 = (x0 - lo) / (hi - lo)
+        u = np.log(t0 / (1 - t0)) + z * s / ((hi - lo) * t0 * (1 - t0))
+        return lo + (hi - lo) / (1 + np.exp(-u))
+    return x0 + s * z
+
+
+def _violation(draw, x0, rules):
+    """The first physical bound ``draw`` breaks (a short name), or None."""
+    from ..params._records import BODY_NAMES
+
+    for k, (_rel, _rule, lo, hi) in rules.items():
+        if not (np.all((draw[k] > lo) & (draw[k] < hi)) or np.all(draw[k] == x0[k])):
+            return f"range of {k}"
+    for b in BODY_NAMES:
+        g = f"bodies.{b}."
+        t = np.array([[draw[g + "I_roll"], 0, draw[g + "I_roll_yaw"]],
+                      [0, draw[g + "I_pitch"], 0],
+                      [draw[g + "I_roll_yaw"], 0, draw[g + "I_yaw"]]], dtype=float)
+        ev = np.linalg.eigvalsh(t)
+        if ev[0] <= 0:
+            return f"{b} inertia not positive definite"
+        if ev[2] > ev[0] + ev[1]:
+            return f"{b} inertia triangle inequality"
+    if not draw["rear_unit.theta_bump"] < draw["rear_unit.theta_rebound"]:
+        return "theta_bump < theta_rebound"
+    return None
+
+
+class ParameterSamples(eqx.Module):
+    """Parameter sets drawn by :func:`sample_parameters`.
+
+    ``values``: ``{dotted key: (N, ...) array}`` (every key of the file; fixed keys
+    repeated); ``sampled``: the keys that were drawn; ``rejected``: draws redrawn because
+    they broke a physical bound, ``rejected_by``: ``((bound, count), ...)``; ``seed``,
+    ``scale``."""
+
+    values: dict
+    sampled: tuple = eqx.field(static=True)
+    rejected: int = eqx.field(static=True)
+    rejected_by: tuple = eqx.field(static=True)
+    seed: int = eqx.field(static=True)
+    scale: float = eqx.field(static=True)
+
+    @property
+    def n(self):
+        return int(next(iter(self.values.values())).shape[0])
+
+
+def sample_parameters(params, n_samples, seed=0, scale=1.0, fixed=DEFAULT_FIXED,
+                      relative_uncertainty=None):
+    """Draw ``n_samples`` parameter sets around ``params`` from the provenance
+    uncertainties (rules: module docstring), seeded (``numpy.random.default_rng(seed)``).
+
+    Args:
+        params: ``MotorcycleParams``, the point the draws are centred on.
+        n_samples: number of sets (>= 1).
+        seed: integer seed; the same seed gives the same sets.
+        scale: multiplies every relative uncertainty (> 0; e.g. 0.1 for the first-order
+            cross-check).
+        fixed: keys held at their value.
+        relative_uncertainty: ``{kind: rel}`` instead of the file's statement.
+
+    Returns:
+        :class:`ParameterSamples`.
+    """
+    from ..params import PARAMETER_KEYS, parameter_values
+
+    if isinstance(n_samples, bool) or not isinstance(n_samples, (int, np.integer)) \
+            or n_samples < 1:
+        raise ValueError(f"`n_samples` must be an integer >= 1, got {n_samples!r}")
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
+        raise ValueError(f"`seed` must be an integer >= 0, got {seed!r}")
+    check_range("scale", scale, 0.0, 10.0, "", lo_open=True)
+    unknown = sorted(set(fixed) - set(PARAMETER_KEYS))
+    if unknown:
+        raise ValueError(f"`fixed`: unknown parameter key(s) {unknown}")
+    rules = _sampling_rules(tuple(fixed), relative_uncertainty)
+    x0 = {k: np.asarray(v, dtype=float) for k, v in parameter_values(params).items()}
+    rng = np.random.default_rng(int(seed))
+    out = {k: np.empty((n_samples,) + v.shape) for k, v in x0.items()}
+    rejected, i, why = 0, 0, {}
+    while i < n_samples:
+        draw = {}
+        for k, v in x0.items():
+            if k in rules:
+                rel, rule, lo, hi = rules[k]
+                draw[k] = _draw(v, rel * scale, rule, lo, hi, rng.standard_normal(v.shape))
+            else:
+                draw[k] = v
+        bad = _violation(draw, x0, rules)
+        if bad is None:
+            for k, v in draw.items():
+                out[k][i] = v
+            i += 1
+        else:
+            rejected += 1
+            why[bad] = why.get(bad, 0) + 1
+            if rejected > 20 * n_samples + 100:
+                raise ValueError(f"sample_parameters: {rejected} draws broke a physical "
+                                 f"bound for {i} accepted: lower `scale` (now {scale:g})")
+    return ParameterSamples(values=out, sampled=tuple(rules), rejected=rejected,
+                            rejected_by=tuple(sorted(why.items(), key=lambda kv: -kv[1])),
+                            seed=int(seed), scale=float(scale))
+
+
+def sampled_models(model, samples):
+    """``model`` with its parameters replaced by the stacked draws (every parameter leaf
+    with a leading sample axis), for :func:`sweep_parameter_sets`."""
+    from ..params import assemble_parameters
+
+    stacked = jax.vmap(assemble_parameters)({k: np.asarray(v) for k, v in
+                                             samples.values.items()})
+    return eqx.tree_at(lambda m: m.params, model, stacked)
+
+
+def band_speeds(speed_m_s, n_speeds):
+    """The speed line of :func:`uncertainty`: ``n_speeds`` speeds from min(7, speed) to
+    max(75, speed) m/s with the operating point on it (``n_speeds = 1``: the point
+    only). Returns ``(speeds, index of the point)``."""
+    if n_speeds == 1:
+        return np.array([float(speed_m_s)]), 0
+    lo, top = min(BAND_LOW_M_S, speed_m_s), max(BAND_TOP_M_S, speed_m_s)
+    s = np.linspace(lo, top, n_speeds)
+    k = int(np.argmin(np.abs(s - speed_m_s)))
+    s[k] = speed_m_s
+    return s, k
+
+
+def _quantities(lam):
+    lam = np.asarray(lam)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return {"real_1_s": lam.real, "frequency_rad_s": np.abs(lam.imag),
+                "damping_ratio": -lam.real / np.abs(lam)}
+
+
+def uncertainty(model, speed_m_s=75.0, roll_rad=float(np.deg2rad(15.0)), n_samples=1000,
+                seed=0, scale=1.0, controlled=False, comp=None, da0_m=0.015, n_speeds=24,
+                fixed=DEFAULT_FIXED, relative_uncertainty=None, devices=None,
+                progress=False):
+    """Monte Carlo over the provenance uncertainties at one operating point, with bands
+    along the speed line (:func:`band_speeds`).
+
+    Each of ``n_samples`` parameter sets (:func:`sample_parameters` around
+    ``model.params``) is trimmed, linearised and eigen-analysed along the line at
+    ``roll_rad`` (:func:`sweep_parameter_sets` in chunks of :data:`SET_CHUNK` sets per
+    device, split over ``devices``), its modes named from the top speed down
+    (:func:`grid_modes`).
+
+    Returns a dict (JSON-able, arrays as lists):
+
+    - ``point``: the operating point; ``n_samples``, ``seed``, ``scale``, ``sampled``
+      (number of sampled values), ``rejected`` (draws redrawn), ``n_devices``;
+    - ``failed``: ``{"trim": samples whose trim at the point did not converge,
+      "nominal": {mode: samples where it was not found}, ...}`` — every probability and
+      quantile is over the samples where the quantity exists, and its count is given;
+    - ``nominal`` (and ``controlled`` when asked): per mode the quantiles (5/50/95 %) of
+      the real part (1/s), frequency (rad/s) and damping ratio at the point, ``p_stable``
+      (share of the found samples with Re < 0), ``n``;
+    - ``p_k_improves_weave`` (controlled): share of the samples where both weaves exist
+      and the controlled damping ratio is larger;
+    - ``bands``: per speed the quantiles of the weave and wobble real parts and
+      frequencies (nominal and controlled);
+    - ``samples``: per sample and mode the eigenvalue at the point (NaN where missing;
+      for the histograms) — stripped from the JSON by the CLI unless asked.
+    """
+    from .._shard import batch_devices
+    from ..control import CompensatorParams
+    from ._grid import sweep_parameter_sets
+    from ._modes import grid_modes
+
+    check_speed(speed_m_s, "speed_m_s")
+    check_roll_rad(roll_rad, "roll_rad")
+    if isinstance(n_speeds, bool) or not isinstance(n_speeds, (int, np.integer)) \
+            or not 1 <= n_speeds <= 200:
+        raise ValueError(f"`n_speeds` must be an integer in [1, 200], got {n_speeds!r}")
+    from tqdm.auto import tqdm
+
+    comp = CompensatorParams() if comp is None else comp
+    devs = batch_devices(devices)
+    samples = sample_parameters(model.params, n_samples, seed, scale, fixed,
+                                relative_uncertainty)
+    speeds, k_pt = band_speeds(float(speed_m_s), int(n_speeds))
+    chunk = SET_CHUNK * len(devs)
+    names = ("nominal", "controlled")
+    lam = {m: {c: np.full((n_samples, speeds.size), np.nan + 0j) for c in names}
+           for m in MODES}
+    converged = np.zeros((n_samples, speeds.size), dtype=bool)
+    for c0 in tqdm(range(0, n_samples, chunk), desc="uncertainty (parameter sets)",
+                   disable=not progress):
+        idx = np.arange(c0, c0 + chunk)
+        idx = np.minimum(idx, n_samples - 1)  # the last chunk padded by repetition
+        part = ParameterSamples(values={k: v[idx] for k, v in samples.values.items()},
+                                sampled=samples.sampled, rejected=0, rejected_by=(),
+                                seed=samples.seed,
+                                scale=samples.scale)
+        res = sweep_parameter_sets(sampled_models(model, part), speeds, [roll_rad], da0_m,
+                                   comp, devices=devs)
+        res = jax.tree.map(np.asarray, res)
+        n_new = min(chunk, n_samples - c0)
+        for j in range(n_new):
+            one = jax.tree.map(lambda a, j=j: a if a.ndim < 2 else a[j], res)
+            gm = grid_modes(one, model.params)
+            converged[c0 + j] = np.asarray(one.converged[0])
+            for c in names:
+                table = gm[c][0]
+                for m in MODES:
+                    if m in table:
+                        lam[m][c][c0 + j] = np.asarray(table[m])
+    return _summarise(lam, converged, k_pt, speeds, samples, controlled, devs,
+                      float(speed_m_s), float(roll_rad), float(da0_m))
+
+
+def _q(x):
+    x = x[np.isfinite(x)]
+    if x.size == 0:
+        return {"q05": None, "q50": None, "q95": None}
+    q = np.quantile(x, QUANTILES)
+    return {"q05": float(q[0]), "q50": float(q[1]), "q95": float(q[2])}
+
+
+def _summarise(lam, converged, k, speeds, samples, controlled, devs, speed, roll, da0):
+    cases = ("nominal", "controlled") if controlled else ("nominal",)
+    n = converged.shape[0]
+    out = {"point": {"speed_m_s": speed, "roll_deg": float(np.rad2deg(roll)), "da0_m": da0},
+           "n_samples": n, "seed": samples.seed, "scale": samples.scale,
+           "sampled": len(samples.sampled), "rejected": samples.rejected,
+           "rejected_by": dict(samples.rejected_by),
+           "n_devices": len(devs), "quantiles": list(QUANTILES),
+           "speeds_m_s": speeds.tolist(),
+           "failed": {"trim": int(np.sum(~converged[:, k]))}}
+    for c in cases:
+        out["failed"][c] = {m: int(np.sum(converged[:, k] & ~np.isfinite(lam[m][c][:, k])))
+                            for m in MODES}
+        block = {}
+        for m in MODES:
+            v = lam[m][c][:, k]
+            ok = np.isfinite(v)
+            q = _quantities(v[ok])
+            block[m] = {name: _q(x) for name, x in q.items()}
+            block[m]["n"] = int(ok.sum())
+            block[m]["p_stable"] = float(np.mean(v[ok].real < 0)) if ok.any() else None
+        out[c] = block
+    if controlled:
+        wn, wc = lam["weave"]["nominal"][:, k], lam["weave"]["controlled"][:, k]
+        ok = np.isfinite(wn) & np.isfinite(wc)
+        zn, zc = _quantities(wn[ok])["damping_ratio"], _quantities(wc[ok])["damping_ratio"]
+        out["p_k_improves_weave"] = float(np.mean(zc > zn)) if ok.any() else None
+        out["n_k_compared"] = int(ok.sum())
+    bands = {}
+    for c in cases:
+        bands[c] = {}
+        for m in MODES:
+            v = lam[m][c]
+            qs = [_quantities(v[:, s]) for s in range(speeds.size)]
+            bands[c][m] = {q: {name: [_q(qq[q])[name] for qq in qs]
+                               for name in ("q05", "q50", "q95")}
+                           for q in ("real_1_s", "frequency_rad_s")}
+            bands[c][m]["n"] = [int(np.isfinite(v[:, s]).sum()) for s in range(speeds.size)]
+    out["bands"] = bands
+    out["samples"] = {c: {m: lam[m][c][:, k] for m in MODES} for c in cases}
+    return out
+
+
+def first_order_variance(sens, mode, quantity="real_1_s", scale=1.0, fixed=DEFAULT_FIXED,
+                         relative_uncertainty=None):
+    """First-order (linearised) variance of ``quantity`` of ``mode`` under the sampling of
+    :func:`sample_parameters`: sum_i (dq/dx_i)^2 (scale rel_i x0_i)^2 over the sampled
+    values, from a :class:`ModeSensitivities` at the same point."""
+    rules = _sampling_rules(tuple(fixed), relative_uncertainty)
+    d = sens.derivative(mode, quantity)
+    var = 0.0
+    for i, key in enumerate(sens.keys):
+        base = key.split("[")[0]
+        if base in rules:
+            sigma = scale * rules[base][0] * abs(float(sens.values[i]))
+            var += (float(d[i]) * sigma) ** 2
+    return var

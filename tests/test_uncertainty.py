@@ -1,0 +1,177 @@
+"""Uncertainty bands from the provenance (issue 19): the sampling rules, the Monte Carlo
+pipeline, and its first-order cross-check."""
+
+import numpy as np
+import pytest
+from helpers import strict_loads
+
+from motovg_jax.analysis import DEFAULT_FIXED, sample_parameters
+from motovg_jax.params import KIND_RELATIVE_UNCERTAINTY, parameter_provenance, parameter_values
+
+
+@pytest.fixture(scope="module")
+def cal():
+    import motovg_jax as mv
+
+    return mv.calibrated_parameters()
+
+
+@pytest.fixture(scope="module")
+def draws(cal):
+    return sample_parameters(cal, 3000, seed=7)
+
+
+def test_sampling_is_seeded(cal):
+    a, b = sample_parameters(cal, 5, seed=3), sample_parameters(cal, 5, seed=3)
+    c = sample_parameters(cal, 5, seed=4)
+    for k in a.values:
+        assert np.array_equal(a.values[k], b.values[k])
+    assert not np.array_equal(a.values["bodies.main_frame.mass"],
+                              c.values["bodies.main_frame.mass"])
+
+
+def test_sampling_follows_the_provenance(cal, draws):
+    """Log-normal positive values: median x0 and s.d. of ln x = the kind's relative
+    uncertainty; normal values (coordinates): mean x0, s.d. rel |x0|; fixed values held;
+    zero values stay zero. 3000 draws: bounds at ~4 standard errors."""
+    x0 = parameter_values(cal)
+    prov = parameter_provenance()
+    v = draws.values
+    n = draws.n
+    assert n == 3000 and set(draws.sampled).isdisjoint(DEFAULT_FIXED)
+    for k in DEFAULT_FIXED:
+        assert np.all(v[k] == x0[k])
+    for k in ("bodies.main_frame.mass", "rear_unit.stiffness", "twist.damping",
+              "tyres.front.radial_stiffness"):
+        rel = KIND_RELATIVE_UNCERTAINTY[prov[k]["kind"]]
+        ln = np.log(v[k] / x0[k])
+        assert np.all(v[k] > 0)
+        assert abs(np.median(ln)) < 4 * 1.25 * rel / np.sqrt(n), k
+        assert abs(ln.std() / rel - 1) < 4 / np.sqrt(2 * n), k
+    k = "points.p21"
+    rel = KIND_RELATIVE_UNCERTAINTY[prov[k]["kind"]]
+    sd = v[k].std(axis=0) / (rel * np.abs(np.asarray(x0[k])))
+    assert np.all(np.abs(sd - 1) < 4 / np.sqrt(2 * n))
+    assert np.all(np.abs(v[k].mean(axis=0) - x0[k]) < 4 * rel * np.abs(x0[k]) / np.sqrt(n))
+    assert np.all(v["bodies.main_frame.inertia_axes_tilt"] == 0.0)  # zero: no relative error
+
+
+def test_sampling_respects_the_physical_bounds(cal, draws):
+    """Every accepted draw has positive-definite inertia tensors whose principal moments
+    satisfy the triangle inequality, the caster inside (0, pi/2), theta_bump <
+    theta_rebound and the identified values inside their identification ranges; the
+    rejected draws are counted by bound."""
+    from motovg_jax.params import BODY_NAMES, identification_file, read_calibration
+
+    v = draws.values
+    for b in BODY_NAMES:
+        g = f"bodies.{b}."
+        t = np.zeros((draws.n, 3, 3))
+        t[:, 0, 0], t[:, 1, 1], t[:, 2, 2] = v[g + "I_roll"], v[g + "I_pitch"], v[g + "I_yaw"]
+        t[:, 0, 2] = t[:, 2, 0] = v[g + "I_roll_yaw"]
+        ev = np.linalg.eigvalsh(t)
+        assert np.all(ev[:, 0] > 0) and np.all(ev[:, 2] <= ev[:, 0] + ev[:, 1]), b
+    c = v["geometry.caster"]
+    assert np.all((c > 0) & (c < np.pi / 2))
+    assert np.all(v["rear_unit.theta_bump"] < v["rear_unit.theta_rebound"])
+    for k, e in read_calibration(identification_file()).items():
+        if "range" in e and k in draws.sampled:
+            lo, hi = e["range"]
+            assert np.all((v[k] > lo) & (v[k] < hi)), k
+    why = dict(draws.rejected_by)
+    assert sum(why.values()) == draws.rejected > 0
+    # the front unsprung inertias (estimate, 30 %: I_roll = I_pitch = 0.1 against I_yaw =
+    # 0.02) break the triangle inequality most often
+    assert max(why, key=why.get) == "front_unsprung inertia triangle inequality"
+    small = sample_parameters(cal, 200, seed=1, scale=0.05)
+    assert small.rejected == 0
+
+
+@pytest.mark.parametrize("kw, match", [
+    (dict(n_samples=0), "n_samples"), (dict(n_samples=2.5), "n_samples"),
+    (dict(n_samples=3, seed=-1), "seed"), (dict(n_samples=3, scale=0.0), "scale"),
+    (dict(n_samples=3, scale=float("nan")), "scale"),
+    (dict(n_samples=3, fixed=("no.such",)), "fixed"),
+])
+def test_sampling_bad_input(cal, kw, match):
+    with pytest.raises(ValueError, match=match):
+        sample_parameters(cal, **kw)
+
+
+def test_uncertainty_bad_input():
+    import motovg_jax as mv
+    from motovg_jax.analysis import uncertainty
+    from motovg_jax.models import SELModel
+
+    m = SELModel(mv.calibrated_parameters())
+    for kw, match in ((dict(speed_m_s=150.0), "speed_m_s"), (dict(roll_rad=1.2), "roll_rad"),
+                      (dict(n_speeds=0), "n_speeds"), (dict(n_samples=0), "n_samples")):
+        with pytest.raises(ValueError, match=match):
+            uncertainty(m, **{"n_samples": 2, **kw})
+
+
+@pytest.mark.full
+def test_cli_uncertainty(tmp_path, capsys):
+    """``motovg uncertainty`` end to end on a few samples: strict JSON on stdout and in
+    the file, every sample accounted for (found + failed = samples), quantiles ordered,
+    probabilities in [0, 1], the bands over the line, the plots and the npz."""
+    from motovg_jax.cli import main
+
+    rc = main(["uncertainty", "--speed", "75", "--roll", "15", "--samples", "18", "--seed",
+               "2", "--n-speeds", "6", "--controlled", "--out", str(tmp_path), "--json"])
+    cap = capsys.readouterr()
+    assert rc == 0, cap.err
+    s = strict_loads(cap.out)
+    f = strict_loads((tmp_path / "uncertainty.json").read_text())
+    assert s["n_samples"] == f["n_samples"] == 18 and s["n_devices"] == 1
+    assert len(f["speeds_m_s"]) == 6 and f["speeds_m_s"][-1] == 75.0
+    for c in ("nominal", "controlled"):
+        for m in ("weave", "wobble"):
+            b = f[c][m]
+            assert b["n"] + f["failed"]["trim"] + f["failed"][c][m] == 18
+            q = b["real_1_s"]
+            assert q["q05"] <= q["q50"] <= q["q95"]
+            assert 0.0 <= b["p_stable"] <= 1.0
+            assert len(f["bands"][c][m]["real_1_s"]["q50"]) == 6
+    assert 0.0 <= f["p_k_improves_weave"] <= 1.0
+    npz = np.load(tmp_path / "uncertainty_samples.npz")
+    assert npz["nominal_weave"].shape == (18,)
+    assert np.sum(np.isfinite(npz["nominal_weave"])) == f["nominal"]["weave"]["n"]
+    for name in ("uncertainty_bands.png", "uncertainty_hist.png"):
+        assert (tmp_path / name).stat().st_size > 10_000
+
+
+@pytest.mark.full
+def test_first_order_variance_matches_monte_carlo():
+    """For small uncertainties (scale 0.05) the Monte Carlo variance of the weave and
+    wobble real parts and frequencies at 75 m/s, 15 deg (128 samples) agrees with the
+    first-order variance sum (d q / d x_i)^2 sigma_i^2 from the adjoint sensitivities
+    within 4 standard errors of a variance estimate (sqrt(2 / (N - 1)) = 12.5 %), and the
+    Monte Carlo mean with the nominal value within 4 standard errors of a mean."""
+    import motovg_jax as mv
+    from motovg_jax.analysis import (
+        first_order_variance,
+        mode_sensitivities,
+        named_modes_at,
+        uncertainty,
+    )
+    from motovg_jax.models import SELModel
+
+    m = SELModel(mv.calibrated_parameters())
+    roll = np.deg2rad(15.0)
+    tr, named = named_modes_at(m, 75.0, roll)
+    sens = mode_sensitivities(m, tr, {k: named[k] for k in ("weave", "wobble")})
+    n, scale = 128, 0.05
+    res = uncertainty(m, 75.0, roll, n_samples=n, seed=11, scale=scale, n_speeds=1)
+    assert res["failed"]["trim"] == 0
+    se = np.sqrt(2.0 / (n - 1))
+    for mode in ("weave", "wobble"):
+        lam = np.asarray(res["samples"]["nominal"][mode])
+        assert np.all(np.isfinite(lam))
+        for q, x in (("real_1_s", lam.real), ("frequency_rad_s", np.abs(lam.imag))):
+            v1 = first_order_variance(sens, mode, q, scale=scale)
+            vmc = float(np.var(x, ddof=1))
+            print(mode, q, "first order", v1, "Monte Carlo", vmc, "ratio", vmc / v1)
+            assert abs(vmc / v1 - 1) < 4 * se, (mode, q, vmc, v1)
+            nominal = sens.value_of(mode, q)
+            assert abs(x.mean() - nominal) < 4 * np.sqrt(v1 / n), (mode, q)
