@@ -18,12 +18,36 @@ exported, cacheable single-device program (``motovg_jax._programs``) that every 
 used before; :func:`run_batched` is the one entry point in both cases.
 """
 
+import contextlib
+import contextvars
+import os
+
 import equinox as eqx
 import jax
 import numpy as np
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
 AXIS = "batch"
+_SERIAL = contextvars.ContextVar("motovg_serial_members", default=False)
+
+
+def local_batch(n, batch):
+    """The ``lax.map`` batch size a core uses over its ``n`` local members: ``min(batch,
+    n)``, or 1 while a partitioned program with more CPU devices than cores is traced.
+    Measured (jaxlib 0.10.2, 2 cores, 4 forced host devices): with 16 sets per device the
+    partitioned sweep hung on its first execution at 0 % CPU — the batched LAPACK kernels
+    of the four device threads wait on the thread pool they share (the deadlock of
+    shared/reference/jax_numerics.md) — and ran with one member per map step."""
+    return 1 if _SERIAL.get() else min(batch, n)
+
+
+@contextlib.contextmanager
+def _serial_members(on):
+    token = _SERIAL.set(bool(on))
+    try:
+        yield
+    finally:
+        _SERIAL.reset(token)
 
 
 def batch_devices(devices=None):
@@ -129,4 +153,6 @@ def run_batched(core, program, batched, replicated, devices):
     mesh = mesh_for(devices)
     spec = NamedSharding(mesh, PartitionSpec(AXIS))
     rep = NamedSharding(mesh, PartitionSpec())
-    return _sharded_call(core, mesh, _place(batched, spec), _place(replicated, rep))
+    serial = devices[0].platform == "cpu" and len(devices) > (os.cpu_count() or 1)
+    with _serial_members(serial):  # read while tracing; the mesh is part of the cache key
+        return _sharded_call(core, mesh, _place(batched, spec), _place(replicated, rep))

@@ -3,7 +3,7 @@ same script runs as process 0 and 1 on localhost, each with one CPU device; both
 same batch of parameter sets (split over the two processes' devices) and process 0 writes
 the gathered result.
 
-Usage: python tests/_distributed_worker.py PORT PROCESS_ID OUT.npz
+Usage: python tests/_distributed_worker.py PORT PROCESS_ID OUT.npz [CACHE_DIR]
 """
 
 import os
@@ -25,11 +25,14 @@ def main():
     import numpy as np
     from _scale_cases import parameter_batch, result_arrays
 
+    import motovg_jax as mv
     from motovg_jax.analysis import sweep_parameter_sets
 
+    if len(sys.argv) > 4 and sys.argv[4]:
+        mv.enable_compilation_cache(sys.argv[4])
     models, speeds, rolls = parameter_batch()
     res = sweep_parameter_sets(models, speeds, rolls)
-    arrays = result_arrays(res)
+    arrays = result_arrays(res)  # gathered to every process
     if pid == 0:
         np.savez(out, n_devices=res.n_devices, n_processes=jax.process_count(), **arrays)
     jax.distributed.shutdown()

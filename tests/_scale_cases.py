@@ -1,13 +1,15 @@
 """The batches the scale-out tests compare (tests/test_scale.py and the subprocesses it
-starts): a batch of parameter sets with one failing set, and a grid with a failing roll
-line. Kept small: every compiled program here is the grid's segment program."""
+starts). The shapes are those of tests/test_analysis.py (a single-roll line, two parameter
+sets) so that the one-device references come from programs the other tests compile."""
 
 import equinox as eqx
 import jax.numpy as jnp
 import numpy as np
 
 SPEEDS = np.array([66.0, 75.0])
-ROLL15 = np.deg2rad(15.0)
+ROLLS = np.deg2rad([15.0, 30.0, 59.9])  # the 59.9 deg trims fail at these speeds
+KC = np.linspace(0.0, 2.0, 5)  # the landscape's kc values (padded to 8 on 4 devices)
+OMEGA = np.array([20.0, 30.0])
 
 
 def nominal_model():
@@ -18,30 +20,72 @@ def nominal_model():
 
 
 def parameter_batch():
-    """Three sets: nominal, a softer twist stiffness, and one whose twist stiffness is NaN
-    (every point fails)."""
+    """Two sets: nominal, and one whose twist stiffness is NaN (every point fails)."""
     from motovg_jax.analysis import stack_models
 
     m = nominal_model()
-    k = m.params.twist.stiffness_Nm_per_rad
-    soft = eqx.tree_at(lambda q: q.params.twist.stiffness_Nm_per_rad, m, 0.7 * k)
     bad = eqx.tree_at(lambda q: q.params.twist.stiffness_Nm_per_rad, m, jnp.asarray(np.nan))
-    return stack_models([m, soft, bad]), SPEEDS, [ROLL15]
+    return stack_models([m, bad]), SPEEDS, [ROLLS[0]]
 
 
-def grid_case():
-    """Three roll lines, the last at 59.9 deg (its trims fail at these speeds)."""
-    return nominal_model(), SPEEDS, np.deg2rad([15.0, 30.0, 59.9])
+def _sorted_eig(e):
+    e = np.asarray(e)
+    return np.sort_complex(e.reshape(-1, e.shape[-1])).reshape(e.shape)
 
 
 def result_arrays(res):
     """The arrays compared: eigenvalues sorted per point (LAPACK's order is not part of
     the result), trims, residuals, flags, A and B."""
-    def srt(e):
-        e = np.asarray(e)
-        return np.sort_complex(e.reshape(-1, e.shape[-1])).reshape(e.shape)
-
     return {"y": np.asarray(res.y), "residual": np.asarray(res.residual),
             "converged": np.asarray(res.converged), "A": np.asarray(res.A),
-            "B": np.asarray(res.B), "eig_nominal": srt(res.eig_nominal),
-            "eig_controlled": srt(res.eig_controlled)}
+            "B": np.asarray(res.B), "eig_nominal": _sorted_eig(res.eig_nominal),
+            "eig_controlled": _sorted_eig(res.eig_controlled)}
+
+
+def run_all(devices):
+    """Every case on ``devices``: {case: {array name: array}} (flat keys ``case/name``)."""
+    from motovg_jax.analysis import root_loci, sweep_parameter_sets
+    from motovg_jax.design import kc_omega_landscape
+
+    out = {}
+    models, speeds, rolls = parameter_batch()
+    res = sweep_parameter_sets(models, speeds, rolls, devices=devices)
+    out.update({f"sets/{k}": v for k, v in result_arrays(res).items()})
+    out["sets/n_devices"] = np.asarray(res.n_devices)
+    loci = root_loci(nominal_model(), SPEEDS, ROLLS, devices=devices)
+    for i, line in enumerate(loci["lines"]):
+        out.update({f"grid{i}/{k}": v for k, v in result_arrays(line).items()})
+    out["grid/n_devices"] = np.asarray(loci["n_devices"])
+    good = loci["lines"][0]
+    refs = np.array([e[np.argmin(np.abs(e - (-1 + 27.5j)))]
+                     for e in np.asarray(good.eig_nominal[0])])
+    land = kc_omega_landscape(np.asarray(good.A[0]), np.asarray(good.B[0]), refs,
+                              good.lin_state_names, good.input_names, KC, OMEGA,
+                              devices=devices)
+    out.update({f"landscape/{k}": np.asarray(land[k]) for k in ("zeta", "soft_worst",
+                                                                 "ambiguity")})
+    return out
+
+
+def compare(ref, got, tol):
+    """{key: worst difference}: relative to max |ref| over the finite entries (absolute
+    for the trim residuals, rounding noise of ~1e-12); inf where the finite/failed pattern
+    or a flag differs. Raises if a key is missing."""
+    diffs = {}
+    for k, a in ref.items():
+        if k.endswith("n_devices"):
+            continue
+        a, b = np.asarray(a), np.asarray(got[k])
+        if a.dtype == bool:
+            diffs[k] = 0.0 if np.array_equal(a, b) else float("inf")
+            continue
+        fa, fb = np.isfinite(a), np.isfinite(b)
+        if not np.array_equal(fa, fb):
+            diffs[k] = float("inf")
+            continue
+        if not fa.any():
+            diffs[k] = 0.0
+            continue
+        d = float(np.max(np.abs(a[fa] - b[fa])))
+        diffs[k] = d if k.endswith("residual") else d / float(np.max(np.abs(a[fa])))
+    return diffs

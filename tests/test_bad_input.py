@@ -152,6 +152,23 @@ CLI = [
      r"`--out` .*not_a_folder\.toml: exists and is not a folder", None),
     ("out-is-a-folder-nyquist", "nyquist --speed 75 --out {folder}", 2,
      r"`--out` .*: is a folder, not a file", None),
+    # motovg uncertainty (issue 19)
+    ("uncertainty-samples-0", "uncertainty --speed 75 --roll 15 --samples 0 --out {out}", 2,
+     r"`--samples` must lie in \[1, 100000\], got 0", "out"),
+    ("uncertainty-scale-0", "uncertainty --speed 75 --scale 0 --out {out}", 2,
+     r"`--scale` must lie in \(0, 10\], got 0", "out"),
+    ("uncertainty-scale-nan", "uncertainty --speed 75 --scale nan --out {out}", 2,
+     r"`--scale` must lie in", "out"),
+    ("uncertainty-seed-negative", "uncertainty --speed 75 --seed -1 --out {out}", 2,
+     r"`--seed` must lie in \[0, ", "out"),
+    ("uncertainty-n-speeds-0", "uncertainty --speed 75 --n-speeds 0 --out {out}", 2,
+     r"`--n-speeds` must lie in \[1, 200\], got 0", "out"),
+    ("uncertainty-fix-unknown", "uncertainty --speed 75 --fix twist.stifness --out {out}", 2,
+     r"`--fix`: unknown parameter key\(s\) \['twist\.stifness'\]", "out"),
+    ("uncertainty-roll-60", "uncertainty --speed 75 --roll 60 --out {out}", 2,
+     r"`--roll` must lie in \(-60, 60\) deg, got 60", "out"),
+    ("uncertainty-out-unwritable", "uncertainty --speed 75 --out {unwritable}", 2,
+     r"`--out`", None),
     # a failed computation: the tyres cannot hold 59 deg at 100 m/s
     ("trim-infeasible", "trim --speed 100 --roll 59 --json", 1,
      r"trim did not converge at speed 100\.0 m/s, roll 1\.0297\d* rad \(59\.0 deg\)", None),
@@ -234,6 +251,27 @@ def _linkage(theta, da=0.0):
 R60 = np.deg2rad(60.0)
 
 # (id, call (no argument, or the corpus files), exception class, message pattern)
+def _uncertainty(**kw):
+    from motovg_jax.analysis import uncertainty
+    from motovg_jax.models import SELModel
+
+    return uncertainty(SELModel(mv.calibrated_parameters()), **{"n_samples": 2, **kw})
+
+
+def _samples(**kw):
+    from motovg_jax.analysis import sample_parameters
+
+    return sample_parameters(mv.calibrated_parameters(), 3, **kw)
+
+
+def _sweep_devices(devices):
+    from motovg_jax.analysis import sweep_grid
+    from motovg_jax.models import SELModel
+
+    return sweep_grid(SELModel(mv.calibrated_parameters()), [70.0, 75.0], [0.2],
+                      devices=devices)
+
+
 API = [
     ("load-malformed", _load("malformed"), ParameterError, r"not valid TOML"),
     ("load-entry-not-a-table", _load("not_table"), ParameterError, r"expected a table"),
@@ -290,6 +328,15 @@ API = [
      r"`roll` must lie in \(-60, 60\) deg"),
     ("limits-not-a-number", lambda: _limits.check_speed("fast"), ValueError,
      r"`speed` must be a number, got 'fast'"),
+    ("uncertainty-devices-empty", lambda: _uncertainty(devices=[]), ValueError,
+     r"`devices` must be a non-empty sequence of jax\.Device"),
+    ("uncertainty-speed", lambda: _uncertainty(speed_m_s=0.0), ValueError,
+     r"`speed_m_s` must lie in \[5, 100\] m/s, got 0"),
+    ("sample-scale", lambda: _samples(scale=-1.0), ValueError, r"`scale` must lie in \(0, 10\]"),
+    ("sample-fixed-unknown", lambda: _samples(fixed=("no.key",)), ValueError,
+     r"`fixed`: unknown parameter key\(s\) \['no\.key'\]"),
+    ("sweep-devices-not-devices", lambda: _sweep_devices(["cpu"]), ValueError,
+     r"`devices` must be a non-empty sequence of jax\.Device"),
     ("stack-models-mismatch", _stack_float_leaf, ValueError,
      r"`models\[1\]` does not have the structure of `models\[0\]`"),
     ("trim-continuation-infeasible", _trim_continuation(100.0, np.deg2rad(59.0)),

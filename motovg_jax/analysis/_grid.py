@@ -29,6 +29,7 @@ import numpy as np
 from .._errors import traced_checks
 from .._limits import GRID_MARGIN_M_S, ROLL_MAX_DEG, SPEED_MAX_M_S, SPEED_MIN_M_S
 from .._programs import exported_program
+from .._shard import local_batch
 from ..control import CompensatorParams
 from ..models import Inputs
 from ._linearise import linearise
@@ -118,7 +119,7 @@ def _segment_core(model, y0, rolls, path_v, path_f, fresh, inputs, comp):
         y = jnp.where(fresh, y_start, y)
         return jax.lax.scan(_step(model, inputs, comp), y, (path_v, roll * path_f))
 
-    return jax.lax.map(one, (y0, rolls), batch_size=min(BATCH, rolls.shape[0]))
+    return jax.lax.map(one, (y0, rolls), batch_size=local_batch(rolls.shape[0], BATCH))
 
 
 def _grid_core(batched, replicated):
@@ -141,7 +142,7 @@ def _param_core(batched, replicated):
                              comp)
 
     n = jax.tree.leaves(arrays)[0].shape[0]
-    return jax.lax.map(one, (arrays, y0), batch_size=min(BATCH, n))
+    return jax.lax.map(one, (arrays, y0), batch_size=local_batch(n, BATCH))
 
 
 _grid_program = exported_program(_grid_core)
