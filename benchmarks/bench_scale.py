@@ -67,17 +67,37 @@ def timed_sweep(models, devices, n=2):
 
 
 def direct_one_device(models):
-    """The pre-issue path: the exported program called segment by segment without
-    ``_shard`` (the same arithmetic; only the routing differs)."""
+    """The pre-issue path: the exported single-device program called segment by segment
+    directly (no device list, no padding, no routing through ``motovg_jax._shard``), with
+    the arguments the API passes."""
+    import jax.numpy as jnp
+
     from motovg_jax._errors import traced_checks
     from motovg_jax.analysis import _grid
     from motovg_jax.control import CompensatorParams
     from motovg_jax.models import Inputs
 
-    inputs, comp = Inputs(da_m=jax.numpy.asarray(0.015)), CompensatorParams()
+    inputs = Inputs(da_m=jnp.asarray(0.015, dtype=jnp.float64))
+    comp = CompensatorParams()
+    sd = SPEEDS[::-1]
+    n = _grid.N_ROLL_STEPS
+    path_v = np.concatenate([np.full(n, sd[0]), sd[1:]])
+    path_f = np.concatenate([np.arange(1, n + 1) / n, np.ones(sd.size - 1)])
+    seg = _grid.SEGMENT
+    n_seg = -(-path_v.size // seg)
+    pad = n_seg * seg - path_v.size
+    path_v = np.concatenate([path_v, np.full(pad, path_v[-1])])
+    path_f = np.concatenate([path_f, np.full(pad, path_f[-1])])
+    y = np.zeros((args.sets, 1, len(models.state_names)))
+    outs = []
     with traced_checks("nan"):
-        return _grid._continuation("sets", models, SPEEDS, np.asarray(ROLL), inputs, comp,
-                                   (args.sets,), [jax.devices()[0]])
+        for k in range(n_seg):
+            sl = slice(k * seg, (k + 1) * seg)
+            y, out = _grid._param_program(
+                (models, y), (jnp.asarray(ROLL), jnp.asarray(path_v[sl]),
+                              jnp.asarray(path_f[sl]), jnp.asarray(k == 0), inputs, comp))
+            outs.append(jax.tree.map(np.asarray, out))
+    return outs
 
 
 def main():
@@ -103,15 +123,21 @@ def main():
         row["throughput_ratio_vs_1"] = row["sets_per_s"] / base["sets_per_s"]
         out["rows"].append(row)
         print(row, flush=True)
-    # the one-device route against the direct program loop, same process, warm
-    t0 = time.perf_counter()
+    # the one-device route against the direct program loop, same process, warm (the
+    # program is the one the 1-device row compiled), alternating, median of 3 each
     direct_one_device(models)
-    t_direct = time.perf_counter() - t0
-    t0 = time.perf_counter()
-    sweep_parameter_sets(models, SPEEDS, ROLL, devices=devs[:1])
-    t_api = time.perf_counter() - t0
+    t_api, t_direct = [], []
+    for _ in range(3):
+        t0 = time.perf_counter()
+        direct_one_device(models)
+        t_direct.append(time.perf_counter() - t0)
+        t0 = time.perf_counter()
+        sweep_parameter_sets(models, SPEEDS, ROLL, devices=devs[:1])
+        t_api.append(time.perf_counter() - t0)
+    t_api, t_direct = float(np.median(t_api)), float(np.median(t_direct))
     out["one_device_api_over_direct"] = t_api / t_direct
     out["one_device_api_s"], out["one_device_direct_s"] = t_api, t_direct
+    print("one device: API", t_api, "direct", t_direct, flush=True)
     if not args.skip_uncertainty:
         # once, on the device count with the best measured throughput
         k = max(out["rows"], key=lambda r: r["sets_per_s"])["devices"]

@@ -3,7 +3,12 @@ same script runs as process 0 and 1 on localhost, each with one CPU device; both
 same batch of parameter sets (split over the two processes' devices) and process 0 writes
 the gathered result.
 
-Usage: python tests/_distributed_worker.py PORT PROCESS_ID OUT.npz [CACHE_DIR]
+Usage: python tests/_distributed_worker.py PORT PROCESS_ID OUT.npz
+
+No persistent compilation cache here: with it, one of two runs (2026-12-18) ended with
+process 1 missing the shutdown barrier for 300 s (process 0 then aborts: "Shutdown
+barrier has failed ... DEADLINE_EXCEEDED"); without it both runs passed. The cause was
+not traced (docs/scale.md).
 """
 
 import os
@@ -25,17 +30,17 @@ def main():
     import numpy as np
     from _scale_cases import parameter_batch, result_arrays
 
-    import motovg_jax as mv
     from motovg_jax.analysis import sweep_parameter_sets
 
-    if len(sys.argv) > 4 and sys.argv[4]:
-        mv.enable_compilation_cache(sys.argv[4])
+    print(f"process {pid}: initialised, {jax.device_count()} devices", flush=True)
     models, speeds, rolls = parameter_batch()
     res = sweep_parameter_sets(models, speeds, rolls)
     arrays = result_arrays(res)  # gathered to every process
+    print(f"process {pid}: swept {res.n_devices} devices", flush=True)
     if pid == 0:
         np.savez(out, n_devices=res.n_devices, n_processes=jax.process_count(), **arrays)
     jax.distributed.shutdown()
+    print(f"process {pid}: shut down", flush=True)
 
 
 if __name__ == "__main__":

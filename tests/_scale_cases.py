@@ -69,8 +69,8 @@ def run_all(devices):
 
 def compare(ref, got, tol):
     """{key: worst difference}: relative to max |ref| over the finite entries (absolute
-    for the trim residuals, rounding noise of ~1e-12); inf where the finite/failed pattern
-    or a flag differs. Raises if a key is missing."""
+    for the trim residuals, rounding noise of ~1e-12, and for an all-zero array); inf
+    where the finite/failed pattern or a flag differs. Raises if a key is missing."""
     diffs = {}
     for k, a in ref.items():
         if k.endswith("n_devices"):
@@ -86,6 +86,6 @@ def compare(ref, got, tol):
         if not fa.any():
             diffs[k] = 0.0
             continue
-        d = float(np.max(np.abs(a[fa] - b[fa])))
-        diffs[k] = d if k.endswith("residual") else d / float(np.max(np.abs(a[fa])))
+        d, scale = float(np.max(np.abs(a[fa] - b[fa]))), float(np.max(np.abs(a[fa])))
+        diffs[k] = d if k.endswith("residual") or scale == 0.0 else d / scale
     return diffs

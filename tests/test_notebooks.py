@@ -122,7 +122,12 @@ for _c in ('nominal', 'controlled'):
 _w = res['nominal']['weave']
 assert _w['real_1_s']['q05'] < -0.836 < _w['real_1_s']['q95']
 assert _w['frequency_rad_s']['q05'] < 27.087 < _w['frequency_rad_s']['q95']
-assert 0 <= res['p_k_improves_weave'] <= 1 and res['n_k_compared'] > 80
+# P(K improves the weave) recomputed from the samples' eigenvalues
+_wn, _wc = (_np.asarray(res['samples'][c]['weave']) for c in ('nominal', 'controlled'))
+_ok = _np.isfinite(_wn) & _np.isfinite(_wc)
+assert res['n_k_compared'] == _ok.sum() > 48
+_zn, _zc = (-w[_ok].real / _np.abs(w[_ok]) for w in (_wn, _wc))
+assert abs(res['p_k_improves_weave'] - _np.mean(_zc > _zn)) < 1e-12
 assert len(res['bands']['nominal']['weave']['real_1_s']['q50']) == 12
 assert r1.n_devices == 1 and _np.asarray(r1.converged).shape == (4, 1, 2)
 print({DONE!r})

@@ -81,9 +81,8 @@ def test_two_processes_reproduce_one_process(tmp_path):
     from motovg_jax.analysis import sweep_parameter_sets
 
     port, out = _free_port(), tmp_path / "dist.npz"
-    cache = os.environ.get("MOTOVG_CACHE_DIR", "")
-    procs = [subprocess.Popen([sys.executable, str(HERE / "_distributed_worker.py"),
-                               str(port), str(i), str(out), cache], env=_env(),
+    procs = [subprocess.Popen([sys.executable, "-u", str(HERE / "_distributed_worker.py"),
+                               str(port), str(i), str(out)], env=_env(),
                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
              for i in range(2)]
     try:
@@ -91,8 +90,8 @@ def test_two_processes_reproduce_one_process(tmp_path):
     finally:
         for p in procs:
             p.kill()
-    for p, (_, err) in zip(procs, logs, strict=True):
-        assert p.returncode == 0, err[-3000:]
+    for i, (p, (so, err)) in enumerate(zip(procs, logs, strict=True)):
+        assert p.returncode == 0, f"process {i}: {so}\n{err[-3000:]}"
     got = dict(np.load(out))
     assert int(got["n_devices"]) == 2 and int(got["n_processes"]) == 2
     models, speeds, rolls = parameter_batch()

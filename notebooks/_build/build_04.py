@@ -36,14 +36,15 @@ cells = [
          "for k in ('bodies.main_frame.mass', 'twist.stiffness', 'points.p21', "
          "'bodies.front_unsprung.I_yaw'):\n"
          "    v = s.values[k]\n"
-         "    print(f'{k:30s} nominal {np.round(x0[k], 4)}  median {np.round(np.median(v, 0), 4)}"
-         "  sd/|x0| {np.round(v.std(0) / np.abs(x0[k]), 3)}')"),
+         "    med, rel = np.median(v, 0), v.std(0) / np.abs(x0[k])\n"
+         "    print(f'{k:30s} nominal {np.round(x0[k], 4)}  median {np.round(med, 4)}'\n"
+         "          f'  sd/|x0| {np.round(rel, 3)}')"),
     md("## The Monte Carlo at 75 m/s, 15° roll\nNominal and with K(s) (the paper's "
        "compensator, positive yaw-rate feedback). Failed trims are counted, never dropped "
        "silently: every probability says over how many samples it was taken."),
     code("t0 = time.time()\n"
-         "res = A.uncertainty(model, 75.0, np.deg2rad(15.0), n_samples=96, seed=0, "
-         "controlled=True, n_speeds=12)\n"
+         "res = A.uncertainty(model, 75.0, np.deg2rad(15.0), n_samples=96, seed=0,\n"
+         "                    controlled=True, n_speeds=12)\n"
          "print(f'{time.time() - t0:.0f} s on {res[\"n_devices\"]} device(s); '\n"
          "      f'failed trims {res[\"failed\"][\"trim\"]} of {res[\"n_samples\"]}')\n"
          "rows = []\n"
@@ -84,10 +85,10 @@ cells = [
        "samples (same seed) and gets the gathered result. `benchmarks/bench_scale.py` "
        "measures the throughput on 1, 2 and 4 devices."),
     code("sub = A.sample_parameters(model.params, 4, seed=5)\n"
-         "r1 = A.sweep_parameter_sets(A.sampled_models(model, sub), [70.0, 75.0], "
-         "[np.deg2rad(15.0)], devices=jax.devices()[:1])\n"
-         "print('sets:', r1.converged.shape[0], 'devices used:', r1.n_devices, "
-         "'converged:', np.asarray(r1.converged).all(axis=(1, 2)))"),
+         "r1 = A.sweep_parameter_sets(A.sampled_models(model, sub), [70.0, 75.0],\n"
+         "                            [np.deg2rad(15.0)], devices=jax.devices()[:1])\n"
+         "print('sets:', r1.converged.shape[0], 'devices used:', r1.n_devices,\n"
+         "      'converged:', np.asarray(r1.converged).all(axis=(1, 2)))"),
 ]
 
 if __name__ == "__main__":
