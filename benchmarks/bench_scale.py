@@ -101,7 +101,8 @@ def direct_one_device(models):
 
 
 def main():
-    mv.enable_compilation_cache()
+    cache = mv.enable_compilation_cache()
+    n_cached = len(os.listdir(cache)) if cache else 0
     devs = jax.devices()
     model = SELModel(mv.calibrated_parameters())
     models = sampled_models(model, sample_parameters(model.params, args.sets, seed=0,
@@ -109,7 +110,9 @@ def main():
     out = {"device_kind": devs[0].device_kind, "platform": devs[0].platform,
            "n_devices_available": len(devs), "cpu_count": os.cpu_count(),
            "XLA_FLAGS": os.environ.get("XLA_FLAGS", ""), "sets": args.sets,
-           "speeds_m_s": SPEEDS.tolist(), "jax": jax.__version__, "rows": []}
+           "speeds_m_s": SPEEDS.tolist(), "jax": jax.__version__,
+           # first calls are cold compiles only when the cache started empty
+           "compilation_cache_entries_at_start": n_cached, "rows": []}
     counts = [k for k in (1, 2, 4, 8) if k <= len(devs)]
     base = None
     for k in counts:
