@@ -9,11 +9,13 @@ On a CPU machine the devices are forced host devices
 the ratios share the process, the machine and the hour. The same script runs unchanged on
 a GPU machine (``--platform gpu``: the devices it has) and records the device kind.
 
-Also measured: the one-device path against the program called directly (the pre-issue
-code path, without the padding and routing of ``motovg_jax._shard``), in the same process.
+Also measured: the one-device API against the pre-issue code path (the exported program
+called directly, without the padding and routing of ``motovg_jax._shard``), warm, in the
+same process.
 
 Usage: python benchmarks/bench_scale.py [--sets 64] [--samples 1000] [--skip-uncertainty]
-       [--platform cpu|gpu] [--json benchmarks/results/bench_scale.json]
+       [--overhead-only] [--reps 5] [--platform cpu|gpu]
+       [--json benchmarks/results/bench_scale.json]
 """
 
 import argparse
@@ -25,6 +27,9 @@ ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
 ap.add_argument("--sets", type=int, default=64, help="parameter sets in the throughput batch")
 ap.add_argument("--samples", type=int, default=1000, help="samples of the uncertainty run")
 ap.add_argument("--skip-uncertainty", action="store_true")
+ap.add_argument("--reps", type=int, default=5, help="alternating repeats of the overhead")
+ap.add_argument("--overhead-only", action="store_true",
+                help="only the one-device API against the pre-issue path")
 ap.add_argument("--platform", default="cpu", choices=("cpu", "gpu"))
 ap.add_argument("--devices", type=int, default=4, help="forced CPU devices (CPU only)")
 ap.add_argument("--json", default=None)
@@ -67,9 +72,10 @@ def timed_sweep(models, devices, n=2):
 
 
 def direct_one_device(models):
-    """The pre-issue path: the exported single-device program called segment by segment
-    directly (no device list, no padding, no routing through ``motovg_jax._shard``), with
-    the arguments the API passes."""
+    """The pre-issue code path of ``sweep_parameter_sets`` (commit d1cdc83's ``_run`` and
+    ``_continuation``, verbatim but for the program's argument layout): the exported
+    single-device program called segment by segment, no device list, no padding, no
+    routing through ``motovg_jax._shard``; the same grid check and result assembly."""
     import jax.numpy as jnp
 
     from motovg_jax._errors import traced_checks
@@ -77,27 +83,52 @@ def direct_one_device(models):
     from motovg_jax.control import CompensatorParams
     from motovg_jax.models import Inputs
 
-    inputs = Inputs(da_m=jnp.asarray(0.015, dtype=jnp.float64))
+    speeds, rolls = _grid._check_grid(SPEEDS, ROLL)
     comp = CompensatorParams()
-    sd = SPEEDS[::-1]
+    inputs = Inputs(da_m=jnp.asarray(0.015, dtype=jnp.float64))
+    lead = (args.sets,)
+    sd = speeds[::-1]
     n = _grid.N_ROLL_STEPS
     path_v = np.concatenate([np.full(n, sd[0]), sd[1:]])
     path_f = np.concatenate([np.arange(1, n + 1) / n, np.ones(sd.size - 1)])
     seg = _grid.SEGMENT
-    n_seg = -(-path_v.size // seg)
-    pad = n_seg * seg - path_v.size
+    n_steps = path_v.size
+    n_seg = -(-n_steps // seg)
+    pad = n_seg * seg - n_steps
     path_v = np.concatenate([path_v, np.full(pad, path_v[-1])])
     path_f = np.concatenate([path_f, np.full(pad, path_f[-1])])
-    y = np.zeros((args.sets, 1, len(models.state_names)))
-    outs = []
+    y = jnp.zeros(lead + (rolls.size, len(models.state_names)))
+    rolls_j = jnp.asarray(rolls)
+    parts = []
     with traced_checks("nan"):
         for k in range(n_seg):
             sl = slice(k * seg, (k + 1) * seg)
             y, out = _grid._param_program(
-                (models, y), (jnp.asarray(ROLL), jnp.asarray(path_v[sl]),
-                              jnp.asarray(path_f[sl]), jnp.asarray(k == 0), inputs, comp))
-            outs.append(jax.tree.map(np.asarray, out))
-    return outs
+                (models, y), (rolls_j, jnp.asarray(path_v[sl]), jnp.asarray(path_f[sl]),
+                              jnp.asarray(k == 0), inputs, comp))
+            parts.append(jax.tree.map(np.asarray, out))
+    axis = len(lead) + 1
+    out = jax.tree.map(lambda *a: np.concatenate(a, axis=axis), *parts)
+    keep = np.arange(n - 1, n_steps)[::-1]
+    out = jax.tree.map(lambda a: jnp.asarray(np.take(a, keep, axis=axis)), out)
+    return _grid._result(models, speeds, rolls, out)
+
+
+def overhead(models, dev, reps):
+    """Warm one-device API call over the pre-issue path, alternating, median of ``reps``."""
+    direct_one_device(models)
+    t_api, t_direct = [], []
+    for _ in range(reps):
+        t0 = time.perf_counter()
+        direct_one_device(models)
+        t_direct.append(time.perf_counter() - t0)
+        t0 = time.perf_counter()
+        sweep_parameter_sets(models, SPEEDS, ROLL, devices=[dev])
+        t_api.append(time.perf_counter() - t0)
+    return {"one_device_api_over_direct": float(np.median(t_api) / np.median(t_direct)),
+            "one_device_api_s": float(np.median(t_api)),
+            "one_device_direct_s": float(np.median(t_direct)),
+            "one_device_api_all_s": t_api, "one_device_direct_all_s": t_direct}
 
 
 def main():
@@ -113,7 +144,7 @@ def main():
            "speeds_m_s": SPEEDS.tolist(), "jax": jax.__version__,
            # first calls are cold compiles only when the cache started empty
            "compilation_cache_entries_at_start": n_cached, "rows": []}
-    counts = [k for k in (1, 2, 4, 8) if k <= len(devs)]
+    counts = [1] if args.overhead_only else [k for k in (1, 2, 4, 8) if k <= len(devs)]
     base = None
     for k in counts:
         first, warm, r = timed_sweep(models, devs[:k])
@@ -126,22 +157,11 @@ def main():
         row["throughput_ratio_vs_1"] = row["sets_per_s"] / base["sets_per_s"]
         out["rows"].append(row)
         print(row, flush=True)
-    # the one-device route against the direct program loop, same process, warm (the
-    # program is the one the 1-device row compiled), alternating, median of 3 each
-    direct_one_device(models)
-    t_api, t_direct = [], []
-    for _ in range(3):
-        t0 = time.perf_counter()
-        direct_one_device(models)
-        t_direct.append(time.perf_counter() - t0)
-        t0 = time.perf_counter()
-        sweep_parameter_sets(models, SPEEDS, ROLL, devices=devs[:1])
-        t_api.append(time.perf_counter() - t0)
-    t_api, t_direct = float(np.median(t_api)), float(np.median(t_direct))
-    out["one_device_api_over_direct"] = t_api / t_direct
-    out["one_device_api_s"], out["one_device_direct_s"] = t_api, t_direct
-    print("one device: API", t_api, "direct", t_direct, flush=True)
-    if not args.skip_uncertainty:
+    # the one-device route against the pre-issue path, same process, warm (the program is
+    # the one the 1-device row compiled)
+    out.update(overhead(models, devs[0], args.reps))
+    print("one device: API / pre-issue path", out["one_device_api_over_direct"], flush=True)
+    if not (args.skip_uncertainty or args.overhead_only):
         # once, on the device count with the best measured throughput
         k = max(out["rows"], key=lambda r: r["sets_per_s"])["devices"]
         t0 = time.perf_counter()
