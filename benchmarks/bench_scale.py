@@ -14,7 +14,7 @@ called directly, without the padding and routing of ``motovg_jax._shard``), warm
 same process.
 
 Usage: python benchmarks/bench_scale.py [--sets 64] [--samples 1000] [--skip-uncertainty]
-       [--overhead-only] [--reps 5] [--platform cpu|gpu]
+       [--overhead-only] [--reps 6] [--platform cpu|gpu]
        [--json benchmarks/results/bench_scale.json]
 """
 
@@ -27,7 +27,7 @@ ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
 ap.add_argument("--sets", type=int, default=64, help="parameter sets in the throughput batch")
 ap.add_argument("--samples", type=int, default=1000, help="samples of the uncertainty run")
 ap.add_argument("--skip-uncertainty", action="store_true")
-ap.add_argument("--reps", type=int, default=5, help="alternating repeats of the overhead")
+ap.add_argument("--reps", type=int, default=6, help="alternating repeats of the overhead")
 ap.add_argument("--overhead-only", action="store_true",
                 help="only the one-device API against the pre-issue path")
 ap.add_argument("--platform", default="cpu", choices=("cpu", "gpu"))
@@ -115,16 +115,20 @@ def direct_one_device(models):
 
 
 def overhead(models, dev, reps):
-    """Warm one-device API call over the pre-issue path, alternating, median of ``reps``."""
+    """Warm one-device API call over the pre-issue path, median of ``reps`` each, the
+    order within each pair alternating (the second call of a pair ran up to 15 % slower
+    whichever it was: 2026-12-18, 2 cores)."""
     direct_one_device(models)
-    t_api, t_direct = [], []
-    for _ in range(reps):
-        t0 = time.perf_counter()
-        direct_one_device(models)
-        t_direct.append(time.perf_counter() - t0)
-        t0 = time.perf_counter()
-        sweep_parameter_sets(models, SPEEDS, ROLL, devices=[dev])
-        t_api.append(time.perf_counter() - t0)
+    sweep_parameter_sets(models, SPEEDS, ROLL, devices=[dev])
+    calls = {"api": lambda: sweep_parameter_sets(models, SPEEDS, ROLL, devices=[dev]),
+             "direct": lambda: direct_one_device(models)}
+    t = {"api": [], "direct": []}
+    for i in range(reps):
+        for name in (("direct", "api") if i % 2 == 0 else ("api", "direct")):
+            t0 = time.perf_counter()
+            calls[name]()
+            t[name].append(time.perf_counter() - t0)
+    t_api, t_direct = t["api"], t["direct"]
     return {"one_device_api_over_direct": float(np.median(t_api) / np.median(t_direct)),
             "one_device_api_s": float(np.median(t_api)),
             "one_device_direct_s": float(np.median(t_direct)),

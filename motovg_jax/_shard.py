@@ -1,11 +1,15 @@
 """Batches split over every device, and every host, with JAX's own machinery (issue 19).
 
 A batched program (a speed x roll grid over its roll lines, a batch of parameter sets, the
-kc x omega landscape) is run as ``jax.shard_map`` over a 1-D :class:`jax.sharding.Mesh`
-of the devices (axis :data:`AXIS`): each device runs the unchanged single-device program
-on its slice of the batch, so the numbers per point are those of one device. The batch is
-padded to a multiple of the device count by repeating its last member (the padding is
-computed and dropped), and results come back in the caller's order.
+kc x omega landscape) is written once as a per-member ``core``. On several devices the
+batch (D * L, ...) is viewed as (D, L, ...), ``core`` is vmapped over the device axis inside
+one ``jit`` and ``with_sharding_constraint`` puts that axis on a 1-D
+:class:`jax.sharding.Mesh` of the devices (axis :data:`AXIS`, ``NamedSharding``): XLA's
+SPMD partitioner runs each device's L members on that device, so the numbers per point
+are those of one device. (``jax.shard_map`` of ``core`` is the natural form but fails in
+the trim's lineax solve, patrick-kidger/lineax#185; docs/scale.md.) The batch is padded to
+a multiple of the device count by repeating its last member (the padding is computed and
+dropped), and results come back in the caller's order.
 
 Several hosts: call :func:`jax.distributed.initialize` in every process first (the same
 script, the same arguments, on every host); ``jax.devices()`` then lists every host's
@@ -145,9 +149,10 @@ def run_batched(core, program, batched, replicated, devices):
     ``batched`` (already padded to a multiple of ``len(devices)``, :func:`pad_batch`)
     split over ``devices``; every output leaf must carry that axis first.
 
-    One device: ``program(batched, replicated)`` (the exported single-device program of
-    ``core``). Several: ``jax.shard_map`` of ``core`` over :func:`mesh_for` ``(devices)``,
-    inputs placed as global arrays, outputs left on the devices (:func:`to_host`)."""
+    One device (the default device): ``program(batched, replicated)`` (the exported
+    single-device program of ``core``). Several: :func:`_sharded_call`, the partitioned
+    vmap of ``core`` over :func:`mesh_for` ``(devices)``, inputs placed as global arrays,
+    outputs left on the devices (:func:`to_host`)."""
     if len(devices) == 1 and devices[0] == jax.devices()[0]:
         return program(batched, replicated)
     mesh = mesh_for(devices)
