@@ -410,7 +410,8 @@ def cmd_uncertainty(args):
     model, src = model_from_args(args)
     res = uncertainty(model, args.speed, np.deg2rad(args.roll), args.samples, args.seed,
                       args.scale, args.controlled, da0_m=args.da0, n_speeds=args.n_speeds,
-                      fixed=tuple(DEFAULT_FIXED) + tuple(args.fix), progress=not args.json)
+                      fixed=tuple(DEFAULT_FIXED) + tuple(args.fix), progress=not args.json,
+                      parameter_file=getattr(args, "params", None) or None)
     res["parameters"] = src
     res["fixed"] = sorted(set(DEFAULT_FIXED) | set(args.fix))
     out = Path(args.out)

@@ -6,10 +6,11 @@ batch (D * L, ...) is viewed as (D, L, ...), ``core`` is vmapped over the device
 one ``jit`` and ``with_sharding_constraint`` puts that axis on a 1-D
 :class:`jax.sharding.Mesh` of the devices (axis :data:`AXIS`, ``NamedSharding``): XLA's
 SPMD partitioner runs each device's L members on that device, so the numbers per point
-are those of one device. (``jax.shard_map`` of ``core`` is the natural form but fails in
-the trim's lineax solve, patrick-kidger/lineax#185; docs/scale.md.) The batch is padded to
-a multiple of the device count by repeating its last member (the padding is computed and
-dropped), and results come back in the caller's order.
+are those of one device (to rounding; eigenvalues may come back in another order).
+(``jax.shard_map`` of ``core`` is the natural form but fails in the trim's lineax solve,
+patrick-kidger/lineax#185; docs/scale.md.) The batch is padded to a multiple of the device
+count by repeating its last member (the padding is computed and dropped), and results
+come back in the caller's order.
 
 Several hosts: call :func:`jax.distributed.initialize` in every process first (the same
 script, the same arguments, on every host); ``jax.devices()`` then lists every host's
@@ -37,7 +38,8 @@ _SERIAL = contextvars.ContextVar("motovg_serial_members", default=False)
 
 def local_batch(n, batch):
     """The ``lax.map`` batch size a core uses over its ``n`` local members: ``min(batch,
-    n)``, or 1 while a partitioned program with more CPU devices than cores is traced.
+    n)``, or 1 while a partitioned program with more CPU devices in this process than
+    cores it may use is traced.
     Measured (jaxlib 0.10.2, 2 cores, 4 forced host devices): with 16 sets per device the
     partitioned sweep hung on its first execution at 0 % CPU — the batched LAPACK kernels
     of the four device threads wait on the thread pool they share (the deadlock of
@@ -144,6 +146,20 @@ def _sharded_call(core, mesh, batched, replicated):
     return jax.tree.map(join, out)
 
 
+def _cores():
+    """Cores this process may run on (its CPU affinity where the OS reports one)."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except (AttributeError, OSError):
+        return os.cpu_count() or 1
+
+
+def _local_count(devices):
+    """How many of ``devices`` belong to this process (they share its cores)."""
+    me = jax.process_index()
+    return sum(d.process_index == me for d in devices)
+
+
 def run_batched(core, program, batched, replicated, devices):
     """``core(batched, replicated)`` with the leading axis of every array leaf of
     ``batched`` (already padded to a multiple of ``len(devices)``, :func:`pad_batch`)
@@ -158,6 +174,6 @@ def run_batched(core, program, batched, replicated, devices):
     mesh = mesh_for(devices)
     spec = NamedSharding(mesh, PartitionSpec(AXIS))
     rep = NamedSharding(mesh, PartitionSpec())
-    serial = devices[0].platform == "cpu" and len(devices) > (os.cpu_count() or 1)
+    serial = devices[0].platform == "cpu" and _local_count(devices) > _cores()
     with _serial_members(serial):  # read while tracing; the mesh is part of the cache key
         return _sharded_call(core, mesh, _place(batched, spec), _place(replicated, rep))

@@ -169,6 +169,10 @@ CLI = [
      r"`--roll` must lie in \(-60, 60\) deg, got 60", "out"),
     ("uncertainty-out-unwritable", "uncertainty --speed 75 --out {unwritable}", 2,
      r"`--out`", None),
+    ("uncertainty-value-outside-range",
+     "uncertainty --speed 75 --samples 2 --set twist.stiffness=400000 --out {out}", 2,
+     r"twist\.stiffness = 400000\.0 lies outside \(30000, 300000\).*--fix twist\.stiffness",
+     "out"),
     # a failed computation: the tyres cannot hold 59 deg at 100 m/s
     ("trim-infeasible", "trim --speed 100 --roll 59 --json", 1,
      r"trim did not converge at speed 100\.0 m/s, roll 1\.0297\d* rad \(59\.0 deg\)", None),

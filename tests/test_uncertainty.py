@@ -54,6 +54,14 @@ def test_sampling_follows_the_provenance(cal, draws):
     assert np.all(np.abs(sd - 1) < 4 / np.sqrt(2 * n))
     assert np.all(np.abs(v[k].mean(axis=0) - x0[k]) < 4 * rel * np.abs(x0[k]) / np.sqrt(n))
     assert np.all(v["bodies.main_frame.inertia_axes_tilt"] == 0.0)  # zero: no relative error
+    assert "bodies.main_frame.inertia_axes_tilt" not in draws.sampled
+    assert all(np.any(v[k].std(axis=0) > 0) for k in draws.sampled)
+    # logit-normal inside (0, pi/2): median x0, first-order s.d. rel |x0| (5 %: the
+    # curvature of the logistic changes the s.d. by well under 1 %)
+    k = "geometry.caster"
+    rel = KIND_RELATIVE_UNCERTAINTY[prov[k]["kind"]]
+    assert abs(np.median(v[k]) - x0[k]) < 4 * 1.25 * rel * x0[k] / np.sqrt(n)
+    assert abs(v[k].std() / (rel * x0[k]) - 1) < 4 / np.sqrt(2 * n) + 0.01
 
 
 def test_sampling_respects_the_physical_bounds(cal, draws):
@@ -85,6 +93,30 @@ def test_sampling_respects_the_physical_bounds(cal, draws):
     assert max(why, key=why.get) == "front_unsprung inertia triangle inequality"
     small = sample_parameters(cal, 200, seed=1, scale=0.05)
     assert small.rejected == 0
+
+
+def test_sampling_uses_the_given_parameter_file(cal, tmp_path):
+    """The kinds come from the parameter file given (here a copy of the shipped file in
+    which the front unsprung mass is an estimate, 30 %, not measured, 5 %); the
+    identification's ranges bound only the shipped file's draws, and a value outside the
+    interval its draws are bounded to is refused up front, naming the key."""
+    from motovg_jax.params import default_parameter_file, replace_values
+
+    text = default_parameter_file().read_text()
+    line = next(ln for ln in text.splitlines() if ln.startswith("mass       = { value = 7.25"))
+    own = tmp_path / "own.toml"
+    own.write_text(text.replace(line, line.replace('kind = "measured"', 'kind = "estimate"')))
+    k = "bodies.front_unsprung.mass"
+    x0 = parameter_values(cal)[k]
+    for path, rel in ((None, 0.05), (own, 0.30)):
+        ln = np.log(sample_parameters(cal, 400, seed=2, parameter_file=path).values[k] / x0)
+        assert abs(ln.std() / rel - 1) < 4 / np.sqrt(800), path
+    stiff = replace_values(cal, {"twist.stiffness": 4e5})  # above its identified range
+    with pytest.raises(ValueError, match=r"`params`: twist\.stiffness = 400000\.0 lies "
+                                         r"outside \(30000, 300000\)"):
+        sample_parameters(stiff, 3)
+    s = sample_parameters(stiff, 50, seed=3, parameter_file=own)
+    assert np.any(s.values["twist.stiffness"] > 3e5)
 
 
 @pytest.mark.parametrize("kw, match", [

@@ -52,8 +52,10 @@ MODES = ("weave", "wobble")
 QUANTILES = (0.05, 0.5, 0.95)
 
 
-def _sampling_rules(fixed, relative_uncertainty):
-    """``{key: (rel, rule, lo, hi)}`` for every sampled key."""
+def _sampling_rules(fixed, relative_uncertainty, parameter_file=None):
+    """``{key: (rel, rule, lo, hi)}`` for every sampled key: the kinds of
+    ``parameter_file`` (default the shipped file), the identification's ranges only for
+    the shipped file (they bound the values fitted to it)."""
     from ..params import (
         KIND_RELATIVE_UNCERTAINTY,
         identification_file,
@@ -63,10 +65,10 @@ def _sampling_rules(fixed, relative_uncertainty):
     )
 
     rel_kind = KIND_RELATIVE_UNCERTAINTY if relative_uncertainty is None else relative_uncertainty
-    prov = parameter_provenance()
+    prov = parameter_provenance(parameter_file)
     schema = parameter_schema()
     ranges = {}
-    if identification_file().exists():
+    if parameter_file is None and identification_file().exists():
         for k, e in read_calibration(identification_file()).items():
             if "range" in e:
                 ranges[k] = tuple(float(v) for v in e["range"])
@@ -124,7 +126,8 @@ class ParameterSamples(eqx.Module):
     """Parameter sets drawn by :func:`sample_parameters`.
 
     ``values``: ``{dotted key: (N, ...) array}`` (every key of the file; fixed keys
-    repeated); ``sampled``: the keys that were drawn; ``rejected``: draws redrawn because
+    repeated); ``sampled``: the keys that were drawn (not the fixed ones, nor those whose
+    value is zero: a relative uncertainty of zero is zero); ``rejected``: draws redrawn because
     they broke a physical bound, ``rejected_by``: ``((bound, count), ...)``; ``seed``,
     ``scale``."""
 
@@ -140,8 +143,22 @@ class ParameterSamples(eqx.Module):
         return int(next(iter(self.values.values())).shape[0])
 
 
+def _check_inside(x0, rules):
+    """Every sampled value must lie inside the interval its draws are bounded to (else
+    every draw would be rejected)."""
+    for k, (_rel, rule, lo, hi) in rules.items():
+        v = x0[k]
+        if np.all(v == 0) and rule != "logit":
+            continue  # a zero has no spread
+        if not np.all((v > lo) & (v < hi)):
+            raise ValueError(f"`params`: {k} = {np.round(v, 6).tolist()} lies outside "
+                             f"({lo:g}, {hi:g}), the interval its draws are bounded to "
+                             f"(its physical range, or the identification's range for the "
+                             f"shipped file); hold it with `fixed` (CLI: --fix {k})")
+
+
 def sample_parameters(params, n_samples, seed=0, scale=1.0, fixed=DEFAULT_FIXED,
-                      relative_uncertainty=None):
+                      relative_uncertainty=None, parameter_file=None):
     """Draw ``n_samples`` parameter sets around ``params`` from the provenance
     uncertainties (rules: module docstring), seeded (``numpy.random.default_rng(seed)``).
 
@@ -153,6 +170,9 @@ def sample_parameters(params, n_samples, seed=0, scale=1.0, fixed=DEFAULT_FIXED,
             cross-check).
         fixed: keys held at their value.
         relative_uncertainty: ``{kind: rel}`` instead of the file's statement.
+        parameter_file: the parameter file whose provenance kinds set each value's
+            sigma (default: the shipped file; the identification's ranges bound only
+            its draws). ``params`` need not be that file's values.
 
     Returns:
         :class:`ParameterSamples`.
@@ -168,8 +188,9 @@ def sample_parameters(params, n_samples, seed=0, scale=1.0, fixed=DEFAULT_FIXED,
     unknown = sorted(set(fixed) - set(PARAMETER_KEYS))
     if unknown:
         raise ValueError(f"`fixed`: unknown parameter key(s) {unknown}")
-    rules = _sampling_rules(tuple(fixed), relative_uncertainty)
+    rules = _sampling_rules(tuple(fixed), relative_uncertainty, parameter_file)
     x0 = {k: np.asarray(v, dtype=float) for k, v in parameter_values(params).items()}
+    _check_inside(x0, rules)
     rng = np.random.default_rng(int(seed))
     out = {k: np.empty((n_samples,) + v.shape) for k, v in x0.items()}
     rejected, i, why = 0, 0, {}
@@ -192,7 +213,9 @@ def sample_parameters(params, n_samples, seed=0, scale=1.0, fixed=DEFAULT_FIXED,
             if rejected > 20 * n_samples + 100:
                 raise ValueError(f"sample_parameters: {rejected} draws broke a physical "
                                  f"bound for {i} accepted: lower `scale` (now {scale:g})")
-    return ParameterSamples(values=out, sampled=tuple(rules), rejected=rejected,
+    # a zero has no spread (relative statements): listed as sampled only what varies
+    varied = tuple(k for k in rules if np.any(x0[k] != 0))
+    return ParameterSamples(values=out, sampled=varied, rejected=rejected,
                             rejected_by=tuple(sorted(why.items(), key=lambda kv: -kv[1])),
                             seed=int(seed), scale=float(scale))
 
@@ -230,7 +253,7 @@ def _quantities(lam):
 def uncertainty(model, speed_m_s=75.0, roll_rad=float(np.deg2rad(15.0)), n_samples=1000,
                 seed=0, scale=1.0, controlled=False, comp=None, da0_m=0.015, n_speeds=24,
                 fixed=DEFAULT_FIXED, relative_uncertainty=None, devices=None,
-                progress=False):
+                progress=False, parameter_file=None):
     """Monte Carlo over the provenance uncertainties at one operating point, with bands
     along the speed line (:func:`band_speeds`).
 
@@ -272,7 +295,7 @@ def uncertainty(model, speed_m_s=75.0, roll_rad=float(np.deg2rad(15.0)), n_sampl
     comp = CompensatorParams() if comp is None else comp
     devs = batch_devices(devices)
     samples = sample_parameters(model.params, n_samples, seed, scale, fixed,
-                                relative_uncertainty)
+                                relative_uncertainty, parameter_file)
     speeds, k_pt = band_speeds(float(speed_m_s), int(n_speeds))
     chunk = SET_CHUNK * len(devs)
     names = ("nominal", "controlled")
@@ -317,7 +340,10 @@ def _summarise(lam, converged, k, speeds, samples, controlled, devs, speed, roll
     n = converged.shape[0]
     out = {"point": {"speed_m_s": speed, "roll_deg": float(np.rad2deg(roll)), "da0_m": da0},
            "n_samples": n, "seed": samples.seed, "scale": samples.scale,
-           "sampled": len(samples.sampled), "rejected": samples.rejected,
+           "sampled": len(samples.sampled),
+           "sampled_scalars": int(sum(np.count_nonzero(samples.values[k][0] != 0)
+                                      for k in samples.sampled)),
+           "rejected": samples.rejected,
            "rejected_by": dict(samples.rejected_by),
            "n_devices": len(devs), "quantiles": list(QUANTILES),
            "speeds_m_s": speeds.tolist(),
@@ -356,11 +382,11 @@ def _summarise(lam, converged, k, speeds, samples, controlled, devs, speed, roll
 
 
 def first_order_variance(sens, mode, quantity="real_1_s", scale=1.0, fixed=DEFAULT_FIXED,
-                         relative_uncertainty=None):
+                         relative_uncertainty=None, parameter_file=None):
     """First-order (linearised) variance of ``quantity`` of ``mode`` under the sampling of
     :func:`sample_parameters`: sum_i (dq/dx_i)^2 (scale rel_i x0_i)^2 over the sampled
     values, from a :class:`ModeSensitivities` at the same point."""
-    rules = _sampling_rules(tuple(fixed), relative_uncertainty)
+    rules = _sampling_rules(tuple(fixed), relative_uncertainty, parameter_file)
     d = sens.derivative(mode, quantity)
     var = 0.0
     for i, key in enumerate(sens.keys):
