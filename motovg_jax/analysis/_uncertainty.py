@@ -266,7 +266,8 @@ def uncertainty(model, speed_m_s=75.0, roll_rad=float(np.deg2rad(15.0)), n_sampl
     Returns a dict (JSON-able, arrays as lists):
 
     - ``point``: the operating point; ``n_samples``, ``seed``, ``scale``, ``sampled``
-      (number of sampled values), ``rejected`` (draws redrawn), ``n_devices``;
+      (number of parameter keys that vary), ``sampled_scalars`` (their non-zero scalars),
+      ``rejected`` (draws redrawn), ``rejected_by``, ``n_devices``;
     - ``failed``: ``{"trim": samples whose trim at the point did not converge,
       "nominal": {mode: samples where it was not found}, ...}`` — every probability and
       quantile is over the samples where the quantity exists, and its count is given;
