@@ -341,6 +341,8 @@ API = [
      r"`fixed`: unknown parameter key\(s\) \['no\.key'\]"),
     ("sweep-devices-not-devices", lambda: _sweep_devices(["cpu"]), ValueError,
      r"`devices` must be a non-empty sequence of jax\.Device"),
+    ("sweep-devices-twice", lambda: _sweep_devices(__import__("jax").devices()[:1] * 2),
+     ValueError, r"`devices` lists a device twice"),
     ("stack-models-mismatch", _stack_float_leaf, ValueError,
      r"`models\[1\]` does not have the structure of `models\[0\]`"),
     ("trim-continuation-infeasible", _trim_continuation(100.0, np.deg2rad(59.0)),
