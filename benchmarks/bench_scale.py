@@ -73,9 +73,10 @@ def timed_sweep(models, devices, n=2):
 
 def direct_one_device(models):
     """The pre-issue code path of ``sweep_parameter_sets`` (commit d1cdc83's ``_run`` and
-    ``_continuation``, verbatim but for the program's argument layout): the exported
-    single-device program called segment by segment, no device list, no padding, no
-    routing through ``motovg_jax._shard``; the same grid check and result assembly."""
+    ``_continuation``, verbatim but for the program's argument layout and the path, now
+    built by ``_grid._path``): the exported single-device program called segment by
+    segment, no device list, no padding, no routing through ``motovg_jax._shard``; the
+    same grid check and result assembly."""
     import jax.numpy as jnp
 
     from motovg_jax._errors import traced_checks
@@ -87,16 +88,8 @@ def direct_one_device(models):
     comp = CompensatorParams()
     inputs = Inputs(da_m=jnp.asarray(0.015, dtype=jnp.float64))
     lead = (args.sets,)
-    sd = speeds[::-1]
-    n = _grid.N_ROLL_STEPS
-    path_v = np.concatenate([np.full(n, sd[0]), sd[1:]])
-    path_f = np.concatenate([np.arange(1, n + 1) / n, np.ones(sd.size - 1)])
-    seg = _grid.SEGMENT
-    n_steps = path_v.size
-    n_seg = -(-n_steps // seg)
-    pad = n_seg * seg - n_steps
-    path_v = np.concatenate([path_v, np.full(pad, path_v[-1])])
-    path_f = np.concatenate([path_f, np.full(pad, path_f[-1])])
+    n, seg = _grid.N_ROLL_STEPS, _grid.SEGMENT
+    path_v, path_f, n_steps, n_seg = _grid._path(speeds)  # the path itself is unchanged
     y = jnp.zeros(lead + (rolls.size, len(models.state_names)))
     rolls_j = jnp.asarray(rolls)
     parts = []

@@ -156,6 +156,23 @@ _CORES = {"grid": (_grid_core, _grid_program), "sets": (_param_core, _param_prog
 SEGMENT = 16
 
 
+def _path(speeds):
+    """The continuation path for increasing ``speeds``: N_ROLL_STEPS roll steps at the
+    top speed, then the speeds downwards, padded by repeating its last step to whole
+    segments of SEGMENT steps. Returns ``(speed per step, roll fraction per step, steps
+    before padding, segments)``."""
+    sd = speeds[::-1]
+    path_v = np.concatenate([np.full(N_ROLL_STEPS, sd[0]), sd[1:]])
+    path_f = np.concatenate([np.arange(1, N_ROLL_STEPS + 1) / N_ROLL_STEPS,
+                             np.ones(sd.size - 1)])
+    n_steps = path_v.size
+    n_seg = -(-n_steps // SEGMENT)
+    pad = n_seg * SEGMENT - n_steps
+    path_v = np.concatenate([path_v, np.full(pad, path_v[-1])])
+    path_f = np.concatenate([path_f, np.full(pad, path_f[-1])])
+    return path_v, path_f, n_steps, n_seg
+
+
 def _continuation(kind, model, speeds, rolls, inputs, comp, lead, devices):
     """Every roll line's continuation (N_ROLL_STEPS roll steps at the top speed, then the
     speeds downwards) in segments of SEGMENT steps through the ``kind`` program ("grid":
@@ -167,15 +184,7 @@ def _continuation(kind, model, speeds, rolls, inputs, comp, lead, devices):
 
     core, program = _CORES[kind]
     n_dev = len(devices)
-    sd = speeds[::-1]
-    path_v = np.concatenate([np.full(N_ROLL_STEPS, sd[0]), sd[1:]])
-    path_f = np.concatenate([np.arange(1, N_ROLL_STEPS + 1) / N_ROLL_STEPS,
-                             np.ones(sd.size - 1)])
-    n_steps = path_v.size
-    n_seg = -(-n_steps // SEGMENT)
-    pad = n_seg * SEGMENT - n_steps
-    path_v = np.concatenate([path_v, np.full(pad, path_v[-1])])
-    path_f = np.concatenate([path_f, np.full(pad, path_f[-1])])
+    path_v, path_f, n_steps, n_seg = _path(speeds)
     y = np.zeros(lead + (rolls.size, len(model.state_names)))
     if kind == "grid":
         (y, rolls_b), n = pad_batch((y, np.asarray(rolls)), n_dev)
