@@ -1,4 +1,5 @@
-"""``motovg trim | modes | sweep | nyquist``: the analysis subcommands (issue 4)."""
+"""The analysis subcommands of ``motovg`` (trim, modes, sweep, force, optimise, sensitivity,
+uncertainty, nyquist) and the options they share."""
 
 import json
 from pathlib import Path
@@ -8,14 +9,43 @@ import numpy as np
 
 def model_from_args(args):
     """SEL model from ``--params`` (as is) or the calibrated shipped set (default) or the
-    uncalibrated shipped set (``--no-calibration``), then every ``--set KEY=VALUE``.
+    uncalibrated shipped set (``--no-calibration``), then every ``--set KEY=VALUE``, on the
+    actuator path of ``--actuator-path``.
 
     Returns ``(model, description)``; the description names the set and the overrides
-    (every output records it)."""
+    (every output records it, and the model's ``actuator_path`` beside it)."""
     from .models import SELModel
 
+    path = actuator_path_from_args(args)
     params, src = params_from_args(args)
-    return SELModel(params), src
+    return SELModel(params, actuator_path=path), src
+
+
+def actuator_path_from_args(args):
+    """``--actuator-path`` checked (a one-line error naming the allowed paths), or the
+    models' default when it is not given."""
+    from .forces import ACTUATOR_PATHS
+    from .models import DEFAULT_ACTUATOR_PATH
+
+    path = getattr(args, "actuator_path", None)
+    if path is None:
+        return DEFAULT_ACTUATOR_PATH
+    if path not in ACTUATOR_PATHS:
+        raise ValueError(f"`--actuator-path` must be one of {sorted(ACTUATOR_PATHS)}, got "
+                         f"{path!r}")
+    return path
+
+
+def add_actuator_path_option(p):
+    """``--actuator-path {unit,spring}`` (docs/compensator.md, "The actuator path")."""
+    from .models import DEFAULT_ACTUATOR_PATH
+
+    p.add_argument("--actuator-path", default=None, metavar="{unit,spring}",
+                   help="how the actuator acts on the rear unit: 'unit' (eq 7 as written: "
+                        "it moves the whole spring/damper unit, the damper sees its rate) "
+                        "or 'spring' (it moves the spring's seat only; the damper sees the "
+                        f"swing arm alone); default {DEFAULT_ACTUATOR_PATH!r} "
+                        "(docs/compensator.md)")
 
 
 def params_from_args(args):
@@ -94,7 +124,8 @@ def cmd_trim(args):
     res = float(tr.residual)
     names = [n for n in model.state_names if n not in ("rear_distance", "front_distance")]
     out = {"speed_m_s": args.speed, "roll_deg": args.roll, "da0_m": args.da0,
-           "parameters": src, "residual": res,
+           "parameters": src,
+           "actuator_path": model.actuator_path, "residual": res,
            "steer_torque_Nm": float(tr.inputs.steer_torque_Nm),
            "drive_torque_Nm": float(tr.inputs.drive_torque_Nm),
            "state": {n: float(tr[n]) for n in names},
@@ -136,11 +167,13 @@ def cmd_modes(args):
     modes.sort(key=lambda m: m["natural_frequency_rad_s"])
     out = {"speed_m_s": args.speed, "roll_deg": args.roll, "da0_m": args.da0,
            "controlled": bool(args.controlled), "parameters": src,
+           "actuator_path": model.actuator_path,
            "theta_trim_rad": float(res["swingarm_angle"][0, 0]), "modes": modes,
            "naming": f"tracked from {max(TOP_SPEED_M_S, args.speed + 1):.0f} m/s along "
                      f"{LINE_POINTS} speeds (docs/analysis.md)"}
     lines = [f"modes at {args.speed} m/s, {args.roll} deg ("
-             f"{'with K(s)' if args.controlled else 'nominal'}):",
+             f"{'with K(s)' if args.controlled else 'nominal'}; actuator path "
+             f"{model.actuator_path}):",
              f"  {'mode':20s} {'Re (1/s)':>10s} {'Im (rad/s)':>11s} {'f (Hz)':>8s} "
              f"{'zeta':>8s}"]
     for m in modes:
@@ -173,6 +206,7 @@ def cmd_sweep(args):
 
     data = loci_data(loci)
     data["parameters"] = src
+    data["actuator_path"] = model.actuator_path
     from ._io import save_figure, save_npz, write_json
 
     write_json(out / "sweep.json", data)  # strict JSON: a non-converged point's values are null
@@ -189,6 +223,7 @@ def cmd_sweep(args):
     summary = {"out_dir": str(out), "files": ["sweep.json", "sweep.npz", "root_loci.png"],
                "points": int(loci["converged"].size),
                "converged": int(loci["converged"].sum()), "parameters": src,
+               "actuator_path": model.actuator_path,
                "n_devices": loci["n_devices"]}
     for i, r in enumerate(args.roll):
         for nm in ("weave", "wobble"):
@@ -228,6 +263,7 @@ def cmd_nyquist(args):
                    delimiter=",", header="omega_rad_s,G_re,G_im,KG_re,KG_im", comments="")
     summary = {"png": str(out.with_suffix(".png")), "csv": str(out.with_suffix(".csv")),
                "speed_m_s": args.speed, "roll_deg": args.roll, "parameters": src,
+               "actuator_path": model.actuator_path,
                **{k: v for k, v in ny.items() if np.ndim(v) == 0}}
     for k in ("weave", "G_at_weave"):
         summary.pop(k, None)
@@ -263,7 +299,8 @@ def cmd_force(args):
 
     plt.close(f12)
     plt.close(f13)
-    summary = {"out_dir": str(out), "parameters": src, "speed_m_s": args.speed,
+    summary = {"out_dir": str(out), "parameters": src,
+               "actuator_path": model.actuator_path, "speed_m_s": args.speed,
                "roll_deg": args.roll, "amplitude_m": args.amplitude, "freq_rad_s": args.freq,
                **{k: v for k, v in res.items() if k != "actuator"},
                **{f"actuator_{k}": v for k, v in res["actuator"].items()}}
@@ -303,13 +340,14 @@ def cmd_optimise(args):
                              ) from None
     s = run_study(args.study, args.out, steps=args.steps, params=model.params,
                   learning_rate=args.lr, forced=not args.no_forced, progress=not args.json,
-                  x0=x0, continuation=cont)
+                  x0=x0, continuation=cont, actuator_path=model.actuator_path)
     lp = s.pop("_loci_paper")
     s.pop("_forced_paper")
     s.pop("continuation", None)
     if args.landscape:
         s["landscape"] = run_landscape(args.out, params=model.params, loci_paper=lp,
-                                       progress=not args.json)
+                                       progress=not args.json,
+                                       actuator_path=model.actuator_path)
     rows = []
     for tag in ("paper", "optimised"):
         v = s[tag]
@@ -319,9 +357,9 @@ def cmd_optimise(args):
                     f"{ver['wobble_margin_min']:+.4f}, max violation "
                     f"{v['opt_grid_max_violation']:+.2f}; "
                     + ", ".join(f"{k}={x:.4g}" for k, x in v["x"].items()))
-    text = (f"study {args.study} ({src}), {args.steps} steps, optimise "
-            f"{s['optimise_s']:.1f} s, setup {s['setup_s']:.1f} s\n" + "\n".join(rows)
-            + f"\nwritten to {args.out}")
+    text = (f"study {args.study} ({src}; actuator path {model.actuator_path}), "
+            f"{args.steps} steps, optimise {s['optimise_s']:.1f} s, setup "
+            f"{s['setup_s']:.1f} s\n" + "\n".join(rows) + f"\nwritten to {args.out}")
     for tag in ("paper", "optimised"):
         s[tag]["verification"].pop("zeta_weave", None)
         s[tag]["verification"].pop("zeta_wobble", None)
@@ -349,7 +387,8 @@ def cmd_sensitivity(args):
     value = sens.value_of(args.mode, args.quantity)
     lam = sens.eigenvalues[args.mode]
     out = {"speed_m_s": args.speed, "roll_deg": args.roll, "da0_m": args.da0,
-           "parameters": src, "mode": args.mode, "quantity": args.quantity,
+           "parameters": src, "actuator_path": model.actuator_path,
+           "mode": args.mode, "quantity": args.quantity,
            "eigenvalue": {"real_1_s": lam.real, "imag_rad_s": lam.imag},
            "value": value, "n_parameters": len(rows),
            "relative_uncertainty_by_kind": KIND_RELATIVE_UNCERTAINTY,
@@ -413,6 +452,7 @@ def cmd_uncertainty(args):
                       fixed=tuple(DEFAULT_FIXED) + tuple(args.fix), progress=not args.json,
                       parameter_file=getattr(args, "params", None) or None)
     res["parameters"] = src
+    res["actuator_path"] = model.actuator_path
     res["fixed"] = sorted(set(DEFAULT_FIXED) | set(args.fix))
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
@@ -457,6 +497,7 @@ def add_parsers(sub):
                        help="the reconstructed set as shipped: without the calibrated free "
                             "length and the identified values")
         add_set_option(p)
+        add_actuator_path_option(p)
         p.add_argument("--json", action="store_true")
 
     p = sub.add_parser("trim", help="steady-cornering trim (Newton)")

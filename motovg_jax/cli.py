@@ -49,13 +49,19 @@ def cmd_linkage(args):
 
     for name in ("theta", "da", "theta_dot", "da_dot"):
         check_finite("--" + name.replace("_", "-"), getattr(args, name))
+    from ._cli_analysis import actuator_path_from_args
+    from .forces import damper_coupling_of
+
+    path = actuator_path_from_args(args)
     params = _params(args)
     free_source = "parameter file"
     if not args.no_calibration:
         params, _ = calibrate_rear_free_length(params)
         free_source = "static planar calibration (theta=0.0794 rad, da=15 mm, 15 deg roll)"
-    st = rear_suspension(params, args.theta, args.da, args.theta_dot, args.da_dot)
+    st = rear_suspension(params, args.theta, args.da, args.theta_dot, args.da_dot,
+                         damper_coupling_of(path))
     out = {
+        "actuator_path": path,
         "theta_rad": args.theta,
         "da_m": args.da,
         "theta_dot_rad_s": args.theta_dot,
@@ -66,6 +72,8 @@ def cmd_linkage(args):
         "dl_dtheta_m_per_rad": float(st.dl_dtheta_m_per_rad),
         "dl_dda": float(st.dl_dda),
         "spring_force_N": float(st.spring_force_N),
+        "damper_force_N": float(st.damper_force_N),
+        "damper_rate_m_s": float(st.damper_rate_m_s),
         "actuator_force_N": float(st.actuator_force_N),
         "moment_Nm": float(st.moment_Nm),
         "actuator_power_W": float(st.actuator_power_W),
@@ -194,7 +202,8 @@ def _simulate(args):
         save_npz(out, **cols)
     u, r = cols["u"], np.rad2deg(cols["roll"])
     summary = {
-        "file": str(out), "parameters": src, "speed_m_s": args.speed, "roll_deg": args.roll,
+        "file": str(out), "parameters": src, "actuator_path": model.actuator_path,
+        "speed_m_s": args.speed, "roll_deg": args.roll,
         "duration_s": args.duration, "trim_residual": res, "trimmed": trimmed,
         "solver": args.solver, "solver_steps": steps, "wall_s": wall, "trim_wall_s": t_trim,
         "speed_final_m_s": float(u[-1]),
@@ -237,16 +246,20 @@ def _simulate(args):
 
 
 def cmd_reproduce(args):
+    from ._cli_analysis import actuator_path_from_args
     from ._io import check_writable
     from .reproduce import reproduce
 
+    path = actuator_path_from_args(args)
     check_writable(args.out, "--out")
-    text = reproduce(args.out, progress=not args.json, skip=tuple(args.skip), quick=args.quick)
+    text = reproduce(args.out, progress=not args.json, skip=tuple(args.skip), quick=args.quick,
+                     actuator_path=path)
     if args.json:
         rows = json.loads((Path(args.out) / "summary.json").read_text())
         from ._io import dumps
 
-        print(dumps({"out_dir": str(args.out), "quick": bool(args.quick), "summary": rows}))
+        print(dumps({"out_dir": str(args.out), "quick": bool(args.quick),
+                     "actuator_path": path, "summary": rows}))
     else:
         print(text)
         print(f"figures, data and summary written to {args.out}")
@@ -276,9 +289,10 @@ def build_parser():
     lk.add_argument("--params", type=Path, default=None, help="parameter TOML file")
     lk.add_argument("--no-calibration", action="store_true",
                     help="use the file's free length instead of the static calibration")
-    from ._cli_analysis import add_set_option
+    from ._cli_analysis import add_actuator_path_option, add_set_option
 
     add_set_option(lk)
+    add_actuator_path_option(lk)
     lk.add_argument("--json", action="store_true")
     lk.set_defaults(fn=cmd_linkage)
 
@@ -306,9 +320,10 @@ def build_parser():
     sm.add_argument("--params", type=Path, default=None, help="parameter TOML file")
     sm.add_argument("--no-calibration", action="store_true",
                     help="shipped set without the calibrated free length")
-    from ._cli_analysis import add_set_option
+    from ._cli_analysis import add_actuator_path_option, add_set_option
 
     add_set_option(sm)
+    add_actuator_path_option(sm)
     sm.add_argument("--plot", action="store_true", help="also write a PNG of main channels")
     sm.add_argument("--json", action="store_true")
     sm.set_defaults(fn=cmd_simulate)
@@ -325,6 +340,9 @@ def build_parser():
     rp.add_argument("--quick", action="store_true",
                     help="a first look: root loci on 12 speeds, the design studies on a "
                          "12-point grid with 3 + 2 optimiser steps, a 5 x 5 landscape")
+    from ._cli_analysis import add_actuator_path_option
+
+    add_actuator_path_option(rp)
     rp.set_defaults(fn=cmd_reproduce)
     return p
 

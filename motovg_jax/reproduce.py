@@ -173,13 +173,87 @@ def run_benchmark_bicycle(out_dir):
     return {"benchmark_table": table, "benchmark_worst_rel_err": worst}
 
 
-def run_root_loci(out_dir, params=None, n_speeds=69):
+def _paths(actuator_path):
+    """(the path the figures are drawn on, the other path)."""
+    from .forces import ACTUATOR_PATHS, damper_coupling_of
+    from .models import DEFAULT_ACTUATOR_PATH
+
+    main = DEFAULT_ACTUATOR_PATH if actuator_path is None else actuator_path
+    damper_coupling_of(main)  # a one-line error for an unknown path
+    return main, next(p for p in ACTUATOR_PATHS if p != main)
+
+
+def _loci_figures(out, loci, speeds, rolls_deg, params, n_speeds, path, tag=""):
+    """Figs 9-11 and Fig. 6 of one actuator path into ``out``; the numbers of its
+    controlled-machine statements (docs/compensator.md, "The actuator path")."""
+    from .analysis import loci_data, nyquist_data
+    from .plots import plot_nyquist, plot_root_loci
+
+    res = {}
+    for i, (fig_no, r) in enumerate(zip((9, 10, 11), rolls_deg, strict=True)):
+        one = {k: loci[k][i:i + 1] for k in ("rolls_rad", "nominal", "controlled",
+                                             "converged", "theta_rad", "lines")}
+        one["speeds_m_s"] = speeds
+        fig = plot_root_loci(one, title=f"Fig. {fig_no} (motovg_jax{tag}): nominal (x), "
+                                        f"with K(s) (o), actuator path {path}")
+        tn, tc = loci["nominal"][i], loci["controlled"][i]
+        cols = {"speed_m_s": speeds, "theta_rad": loci["theta_rad"][i],
+                "converged": loci["converged"][i].astype(int)}
+        for nm in ("weave", "wobble"):
+            for t, tab in (("nom", tn), ("ctl", tc)):
+                cols[f"{nm}_{t}_re"] = tab[nm].real
+                cols[f"{nm}_{t}_im"] = tab[nm].imag
+        _write(out, f"fig{fig_no:02d}_root_locus_{r:.0f}deg",
+               {**loci_data(one), "actuator_path": path}, cols, fig)
+        zn = -tn["weave"].real / np.abs(tn["weave"])
+        zc = -tc["weave"].real / np.abs(tc["weave"])
+        ok = np.isfinite(zn) & np.isfinite(zc)
+        res[f"weave_better_{r:.0f}"] = (int(np.sum(zc[ok] > zn[ok])), int(ok.sum()))
+        hi = ok & (speeds >= 50.0)
+        res[f"weave_better_high_{r:.0f}"] = (int(np.sum(zc[hi] > zn[hi])), int(hi.sum()))
+        wn = -tn["wobble"].real / np.abs(tn["wobble"])
+        wc = -tc["wobble"].real / np.abs(tc["wobble"])
+        rel = (wc - wn) / np.abs(wn)  # relative change of the wobble's damping ratio
+        okw = np.isfinite(rel)
+        res[f"wobble_dzeta_rel_{r:.0f}"] = np.where(okw, rel, np.nan)
+        res[f"wobble_max_rel_change_{r:.0f}"] = (float(np.max(np.abs(rel[okw])))
+                                                 if okw.any() else float("nan"))
+        low = okw & (speeds <= 30.0)
+        res[f"wobble_low_min_rel_{r:.0f}"] = (float(np.min(rel[low])) if low.any()
+                                              else float("nan"))
+        res[f"wobble_low_ctl_stable_{r:.0f}"] = bool(np.all(tc["wobble"].real[low] < 0))
+        res[f"wobble_rest_max_rel_{r:.0f}"] = (float(np.max(np.abs(rel[okw & ~low])))
+                                               if (okw & ~low).any() else float("nan"))
+        if r == 15.0:
+            res["weave_ctl_75"] = complex(tc["weave"][-1])
+            ny = nyquist_data(loci["lines"][i], params, 0, n_speeds - 1)
+            res["phase_needed"] = ny["phase_needed_deg"]
+            res["K_phase_at_weave"] = ny["K_phase_at_weave_deg"]
+            res["G_at_weave"] = ny["G_at_weave"]
+            g = ny["G"]
+            _write(out, "fig06_nyquist",
+                   {"omega_rad_s": ny["omega_rad_s"], "G_re": g.real, "G_im": g.imag,
+                    "KG_re": ny["KG"].real, "KG_im": ny["KG"].imag, "actuator_path": path,
+                    **{k: v for k, v in ny.items() if np.ndim(v) == 0
+                       and not isinstance(v, complex)}},
+                   {"omega_rad_s": ny["omega_rad_s"], "G_re": g.real, "G_im": g.imag,
+                    "KG_re": ny["KG"].real, "KG_im": ny["KG"].imag},
+                   plot_nyquist(ny, f"Fig. 6 (motovg_jax{tag}): da -> yaw rate, 75 m/s, "
+                                    f"15 deg, actuator path {path}"))
+    return res
+
+
+def run_root_loci(out_dir, params=None, n_speeds=69, actuator_path=None):
     """Figs 9, 10, 11: root loci 7 -> 75 m/s at 15, 30 and 45 deg, nominal (x) and with the
     linear compensator K(s) (o), modes named and tracked (analysis.root_loci); Fig. 6: the
     da -> yaw-rate Nyquist diagram at 75 m/s, 15 deg. The default set
     (``calibrated_parameters()``: the reconstructed file + the free-length calibration +
-    the identification, when present; ``parameter_set`` in the results says which)."""
-    from .analysis import loci_data, nyquist_data, root_loci
+    the identification, when present; ``parameter_set`` in the results says which).
+
+    On ``actuator_path`` (default the models' default) into ``out_dir``, and on the other
+    path into ``out_dir/actuator_path_<other>/``; the other path's numbers are under
+    ``"other"`` in the result. The nominal machine (K = 0, da held) is the same on both."""
+    from .analysis import root_loci
     from .models import SELModel
     from .params import (
         calibrated_parameters,
@@ -187,87 +261,71 @@ def run_root_loci(out_dir, params=None, n_speeds=69):
         parameter_set_description,
         read_calibration,
     )
-    from .plots import plot_nyquist, plot_root_loci
 
+    main, other = _paths(actuator_path)
+    given = params is not None
     params = calibrated_parameters() if params is None else params
-    model = SELModel(params)
     speeds = np.linspace(7.0, 75.0, n_speeds)
     rolls_deg = (15.0, 30.0, 45.0)
-    loci = root_loci(model, speeds, np.deg2rad(rolls_deg), progress=True)
     out = Path(out_dir)
-    res = {"loci_converged": int(loci["converged"].sum()),
-           "loci_points": int(loci["converged"].size),
+    res = {"actuator_path": main,
            "calibration": {k: v["value"] for k, v in read_calibration().items()},
            "identification": ({k: v["value"] for k, v in
                                read_calibration(identification_file()).items()}
                               if identification_file().exists() else {}),
-           "parameter_set": parameter_set_description() if params is None else "given"}
-    for i, (fig_no, r) in enumerate(zip((9, 10, 11), rolls_deg, strict=True)):
-        one = {k: loci[k][i:i + 1] for k in ("rolls_rad", "nominal", "controlled",
-                                             "converged", "theta_rad", "lines")}
-        one["speeds_m_s"] = speeds
-        fig = plot_root_loci(one, title=f"Fig. {fig_no} (motovg_jax): nominal (x), with "
-                                        "K(s) (o)")
-        tn, tc = loci["nominal"][i], loci["controlled"][i]
-        cols = {"speed_m_s": speeds, "theta_rad": loci["theta_rad"][i],
-                "converged": loci["converged"][i].astype(int)}
-        for nm in ("weave", "wobble"):
-            for tag, tab in (("nom", tn), ("ctl", tc)):
-                cols[f"{nm}_{tag}_re"] = tab[nm].real
-                cols[f"{nm}_{tag}_im"] = tab[nm].imag
-        _write(out, f"fig{fig_no:02d}_root_locus_{r:.0f}deg", loci_data(one), cols, fig)
-        zn = -tn["weave"].real / np.abs(tn["weave"])
-        zc = -tc["weave"].real / np.abs(tc["weave"])
-        ok = np.isfinite(zn) & np.isfinite(zc)
-        res[f"weave_better_{r:.0f}"] = (int(np.sum(zc[ok] > zn[ok])), int(ok.sum()))
-        hi = ok & (speeds >= 50.0)
-        res[f"weave_better_high_{r:.0f}"] = (int(np.sum(zc[hi] > zn[hi])), int(hi.sum()))
-        dw = np.abs(tc["wobble"] - tn["wobble"]) / np.abs(tn["wobble"])
-        res[f"wobble_max_rel_change_{r:.0f}"] = float(np.nanmax(dw))
-        if r == 15.0:
+           "parameter_set": "given" if given else parameter_set_description()}
+    for path in (main, other):
+        model = SELModel(params, actuator_path=path)
+        loci = root_loci(model, speeds, np.deg2rad(rolls_deg), progress=True)
+        if path == main:
+            res.update(_loci_figures(out, loci, speeds, rolls_deg, params, n_speeds, path))
+            res["loci_converged"] = int(loci["converged"].sum())
+            res["loci_points"] = int(loci["converged"].size)
+            tn = loci["nominal"][0]
             res["weave_75"] = complex(tn["weave"][-1])
             res["wobble_75"] = complex(tn["wobble"][-1])
-            res["weave_ctl_75"] = complex(tc["weave"][-1])
             res["weave_range"] = (float(np.nanmin(tn["weave"].imag)),
                                   float(np.nanmax(tn["weave"].imag)))
             res["wobble_range"] = (float(np.nanmin(tn["wobble"].imag)),
                                    float(np.nanmax(tn["wobble"].imag)))
-            res["theta_trim_75_15"] = float(loci["theta_rad"][i][-1])
-            ny = nyquist_data(loci["lines"][i], params, 0, n_speeds - 1)
-            res["phase_needed"] = ny["phase_needed_deg"]
-            res["K_phase_at_weave"] = ny["K_phase_at_weave_deg"]
-            g = ny["G"]
-            _write(out, "fig06_nyquist",
-                   {"omega_rad_s": ny["omega_rad_s"], "G_re": g.real, "G_im": g.imag,
-                    "KG_re": ny["KG"].real, "KG_im": ny["KG"].imag,
-                    **{k: v for k, v in ny.items() if np.ndim(v) == 0
-                       and not isinstance(v, complex)}},
-                   {"omega_rad_s": ny["omega_rad_s"], "G_re": g.real, "G_im": g.imag,
-                    "KG_re": ny["KG"].real, "KG_im": ny["KG"].imag},
-                   plot_nyquist(ny, "Fig. 6 (motovg_jax): da -> yaw rate, 75 m/s, 15 deg"))
+            res["theta_trim_75_15"] = float(loci["theta_rad"][0][-1])
+        else:
+            sub = out / f"actuator_path_{path}"
+            sub.mkdir(parents=True, exist_ok=True)
+            res["other"] = {"actuator_path": path,
+                            **_loci_figures(sub, loci, speeds, rolls_deg, params, n_speeds,
+                                            path, tag=", other path")}
     return res
 
 
-def run_forced(out_dir, params=None):
+def run_forced(out_dir, params=None, actuator_path=None):
     """Figs 12, 13 (§IV-B): 5 mm road forcing at 27.7 rad/s for 2.75 cycles at 75 m/s,
-    15 deg, torques held at trim; uncontrolled (da = da0) vs the Fig. 8 compensator."""
+    15 deg, torques held at trim; uncontrolled (da = da0) vs the Fig. 8 compensator, on
+    ``actuator_path`` (figures in ``out_dir``) and on the other path (figures in
+    ``out_dir/actuator_path_<other>/``, metrics under ``"forced_other"``)."""
     from .models import SELModel
     from .params import calibrated_parameters
     from .plots import plot_forced
 
+    main, other = _paths(actuator_path)
     params = calibrated_parameters() if params is None else params
-    res, unc, ctl = forced_pair(SELModel(params))
-    f12, f13 = plot_forced(unc, ctl, res["t_force_end_s"])
-    out = Path(out_dir)
-    keys = ("t_s", "roll", "steer", "yaw_rate", "da_m", "va_m_s", "actuator_force_N",
-            "actuator_power_W", "road_front_m", "road_rear_m")
-    cols = {f"{k}_unc": np.asarray(unc[k]) for k in keys}
-    cols.update({f"{k}_ctl": np.asarray(ctl[k]) for k in keys})
-    _write(out, "fig12_forced_response", {"metrics": res}, cols, f12)
-    _write(out, "fig13_actuator", {"metrics": res["actuator"]},
-           {"t_s": np.asarray(ctl["t_s"]), "da_m": np.asarray(ctl["da_m"]),
-            "va_m_s": np.asarray(ctl["va_m_s"])}, f13)
-    return {"forced": res}
+    result = {}
+    for path in (main, other):
+        res, unc, ctl = forced_pair(SELModel(params, actuator_path=path))
+        res["actuator_path"] = path
+        f12, f13 = plot_forced(unc, ctl, res["t_force_end_s"])
+        out = Path(out_dir) if path == main else Path(out_dir) / f"actuator_path_{path}"
+        out.mkdir(parents=True, exist_ok=True)
+        keys = ("t_s", "roll", "steer", "yaw_rate", "da_m", "va_m_s", "actuator_force_N",
+                "actuator_power_W", "road_front_m", "road_rear_m")
+        cols = {f"{k}_unc": np.asarray(unc[k]) for k in keys}
+        cols.update({f"{k}_ctl": np.asarray(ctl[k]) for k in keys})
+        _write(out, "fig12_forced_response", {"metrics": res}, cols, f12)
+        _write(out, "fig13_actuator", {"metrics": res["actuator"], "actuator_path": path},
+               {"t_s": np.asarray(ctl["t_s"]), "da_m": np.asarray(ctl["da_m"]),
+                "va_m_s": np.asarray(ctl["va_m_s"])}, f13)
+        result["forced" if path == main else "forced_other"] = res
+    return result
 
 
 #: ``motovg reproduce --quick``: the root loci on 12 speeds per line instead of 69, the
@@ -277,12 +335,14 @@ QUICK = {"n_speeds": 12, "steps_compensator": 3, "steps_geometry": 2, "n_landsca
          "n_da0": 3}
 
 
-def run_design(out_dir, params=None, steps_compensator=60, steps_geometry=40, quick=False):
+def run_design(out_dir, params=None, steps_compensator=60, steps_geometry=40, quick=False,
+               actuator_path=None):
     """Issue 6: optimise the compensator (from the paper's design), then compensator +
     geometry (from the compensator optimum and its mode references, with a smaller step,
     0.01, so that Adam's first full-size steps do not throw the warm start away); verify
     both on the 207-point grid and in the forced simulation; the kc x omega landscape
-    (docs/design.md). ``quick``: the small grids and step counts of :data:`QUICK`."""
+    (docs/design.md). ``quick``: the small grids and step counts of :data:`QUICK`.
+    ``actuator_path``: the model's (default the models' default)."""
     from .design import DEFAULT_GRID, QUICK_GRID, continuation_of, run_landscape, run_study
 
     out = Path(out_dir)
@@ -291,17 +351,18 @@ def run_design(out_dir, params=None, steps_compensator=60, steps_geometry=40, qu
         grid, n_land = QUICK_GRID, QUICK["n_landscape"]
         steps_compensator, steps_geometry = QUICK["steps_compensator"], QUICK["steps_geometry"]
         da0s = np.linspace(-0.015, 0.015, QUICK["n_da0"])
-    sc = run_study("compensator", out, steps=steps_compensator, params=params, grid=grid)
+    sc = run_study("compensator", out, steps=steps_compensator, params=params, grid=grid,
+                   actuator_path=actuator_path)
     lp, fp = sc.pop("_loci_paper"), sc.pop("_forced_paper")
     from .design import DESIGN_VARS
 
     x_c = [sc["optimised"]["x"][k] for k in DESIGN_VARS]
     sg = run_study("geometry", out, steps=steps_geometry, params=params, loci_paper=lp,
                    forced_paper=fp, x0=x_c, continuation=continuation_of(sc),
-                   learning_rate=0.01, grid=grid)
+                   learning_rate=0.01, grid=grid, actuator_path=actuator_path)
     sg.pop("_loci_paper"), sg.pop("_forced_paper")
     land = run_landscape(out, params=params, loci_paper=lp, n_kc=n_land, n_omega=n_land,
-                         da0_values_m=da0s, grid=grid)
+                         da0_values_m=da0s, grid=grid, actuator_path=actuator_path)
     for s_ in (sc, sg):
         s_.pop("continuation", None)
         for tag in ("paper", "optimised"):
@@ -359,7 +420,7 @@ def summary_rows(res: dict, params=None) -> list[dict]:
     if "weave_75" in res:
         rows += _loci_rows(res)
     if "forced" in res:
-        rows += _forced_rows(res["forced"])
+        rows += _forced_rows(res["forced"], res.get("forced_other"))
     if "design" in res:
         rows += _design_rows(res["design"])
     rows.append({"quantity": "nominal swing-arm angle (p11->p7 below x)", "ours": th0,
@@ -400,9 +461,6 @@ def _loci_rows(res):
              f"{fitted}"),
         _row("theta at trim, 75 m/s 15 deg, da0 = 15 mm", res["theta_trim_75_15"],
              "theta_trim", "rad", 1e-6, "FITTED (the calibration target), not a check"),
-        _row("phase the compensator must add at weave", res["phase_needed"], "phase_needed",
-             "deg", 0.1, f"K(s) has {res['K_phase_at_weave']:.1f} deg there; first-order "
-             "eigenvalue sensitivity to da = g e^{j phi} yaw rate"),
     ]
     lo, hi = res["weave_range"]
     rows.append(_claim("weave frequency range 7-75 m/s, 15 deg (rad/s)", f"{lo:.1f}-{hi:.1f}",
@@ -412,55 +470,158 @@ def _loci_rows(res):
     rows.append(_claim("wobble frequency range 7-75 m/s, 15 deg (rad/s)", f"{lo:.1f}-{hi:.1f}",
                        "48-56", abs(lo - 48) <= 2.4 and abs(hi - 56) <= 2.8, "§IV-A, Fig. 9",
                        f"5 % tolerance on each end; {held}"))
-    for r, fig in ((15, 9), (30, 10)):
-        nb, nt = res[f"weave_better_{r}"]
-        rows.append(_claim(f"controlled weave better damped (zeta) at all speeds, {r} deg",
-                           f"{nb} of {nt} speeds", "all", nb == nt, f"§IV-A, Fig. {fig}"))
-    nb, nt = res["weave_better_high_45"]
-    rows.append(_claim("controlled weave better damped at high speed (>= 50 m/s), 45 deg",
-                       f"{nb} of {nt} speeds", "all high speeds", nb == nt, "§IV-A, Fig. 11"))
-    for r, fig in ((15, 9), (30, 10), (45, 11)):
-        ch = res[f"wobble_max_rel_change_{r}"]
-        rows.append(_claim(f"wobble essentially unchanged by control, {r} deg",
-                           f"max |d lambda|/|lambda| {100 * ch:.1f} %", "unchanged", ch < 0.05,
-                           f"§IV-A, Fig. {fig}", "tolerance 5 %"))
-    return rows
+    return rows + _controlled_loci_rows(res)
 
 
-def _forced_rows(f):
-    """Rows for §IV-B (Figs 12, 13)."""
-    src = "§IV-B, Figs 12-13"
-    note = ("75 m/s, 15 deg, 5 mm at 27.7 rad/s for 2.75 cycles; the run does not decay "
-            "(a growing mode dominates it)" if not (
-                f["unc_finite"] and f["ctl_finite"]) or not f["unc_sigma_1_s"] > 0 else
-            "75 m/s, 15 deg, 5 mm at 27.7 rad/s for 2.75 cycles")
+#: The criteria of docs/compensator.md ("The actuator path"), fixed before the numbers.
+PHASE_WINDOW_DEG = (100.0, 160.0)  # C1
+FIG6_WINDOW = ((-1.0, 2.0), (-1.0, 1.0))  # C2: (real, imaginary) ranges of Fig. 6
+WOBBLE_UNAFFECTED_REL = 0.10  # C4, C6, C8: |d zeta_wobble| / zeta_wobble
+WOBBLE_SLIGHT_REL = 0.50  # C8: "slightly destabilised"
+LOW_SPEED_M_S = 30.0  # C8: "low speeds"
+REDUCTION_WINDOW_PCT = (24.0, 48.0)  # C9
+DA_BUILD_UP_S = 0.5  # C10: at the limit by then
+DA_LAST_WINDOW_S = (1.5, 2.5)  # C10: last at the limit
+
+
+def _ctl_row(number, name, paper, source, main, other, note=""):
+    """A controlled-machine row: ``main`` and ``other`` are (path, text, holds); ``number``
+    the protocol's criterion (None: a row outside it)."""
+    return {"quantity": name if number is None else f"{number}: {name}", "ours": main[1],
+            "paper": paper, "unit": "-", "diff": None, "rel_diff_pct": None, "tolerance_pct": None,
+            "verdict": "holds" if main[2] else "does not hold", "paper_source": source,
+            "note": note, "actuator_path": main[0], "other_path": other[0],
+            "other_ours": other[1],
+            "other_verdict": "holds" if other[2] else "does not hold"}
+
+
+def _loci_criteria(d):
+    """C1-C8 of one actuator path: {number: (text, holds)}."""
+    ph, g = d["phase_needed"], d["G_at_weave"]
+    (r0, r1), (i0, i1) = FIG6_WINDOW
+    out = {
+        "C1": (f"{ph:.1f} deg (K(s) has {d['K_phase_at_weave']:.1f})",
+               PHASE_WINDOW_DEG[0] <= ph <= PHASE_WINDOW_DEG[1]),
+        "C2": (f"G = {g.real:+.2f} {g.imag:+.2f}j (|G| {abs(g):.2f})",
+               r0 <= g.real <= r1 and i0 <= g.imag <= i1),
+    }
+    for c, r in (("C3", 15), ("C5", 30)):
+        nb, nt = d[f"weave_better_{r}"]
+        out[c] = (f"{nb} of {nt} speeds", nb == nt and nt > 0)
+    for c, r in (("C4", 15), ("C6", 30)):
+        ch = d[f"wobble_max_rel_change_{r}"]
+        out[c] = (f"max |d zeta|/zeta {100 * ch:.1f} %", ch <= WOBBLE_UNAFFECTED_REL)
+    nb, nt = d["weave_better_high_45"]
+    out["C7"] = (f"{nb} of {nt} speeds >= 50 m/s", nb == nt and nt > 0)
+    lo, rest = d["wobble_low_min_rel_45"], d["wobble_rest_max_rel_45"]
+    out["C8"] = (f"<= {LOW_SPEED_M_S:g} m/s: largest decrease {-100 * lo:.1f} % "
+                 f"({'stable' if d['wobble_low_ctl_stable_45'] else 'UNSTABLE'}); above: "
+                 f"max |change| {100 * rest:.1f} %",
+                 lo < 0 and -lo <= WOBBLE_SLIGHT_REL and d["wobble_low_ctl_stable_45"]
+                 and rest <= WOBBLE_UNAFFECTED_REL)
+    return out
+
+
+def _controlled_loci_rows(res):
+    """C1-C8 (docs/compensator.md, "The actuator path") on both actuator paths."""
+    if "other" not in res:
+        return []
+    a, b = _loci_criteria(res), _loci_criteria(res["other"])
+    pa, pb = res["actuator_path"], res["other"]["actuator_path"]
+    lo, hi = PHASE_WINDOW_DEG
+    spec = [
+        ("C1", "phase the compensator must add at the weave, 75 m/s 15 deg", "about +130 deg",
+         "§III, Fig. 6", f"holds in [{lo:g}, {hi:g}] deg; first-order residue"),
+        ("C2", "G(j omega_weave) inside Fig. 6's axes", "real -1..2, imag -1..1",
+         "§III, Fig. 6", "rad/s of yaw rate per m of da"),
+        ("C3", "controlled weave better damped (zeta) at all speeds, 15 deg", "all",
+         "§IV-A, Fig. 9", ""),
+        ("C4", "wobble essentially unaffected, 15 deg", "unaffected", "§IV-A, Fig. 9",
+         f"holds if |d zeta|/zeta <= {100 * WOBBLE_UNAFFECTED_REL:g} % at every speed"),
+        ("C5", "controlled weave better damped at all speeds, 30 deg", "all",
+         "§IV-A, Fig. 10", ""),
+        ("C6", "wobble retains its behaviour, 30 deg", "unaffected", "§IV-A, Fig. 10",
+         "as C4"),
+        ("C7", "controlled weave better damped at high speed (>= 50 m/s), 45 deg",
+         "all high speeds", "§IV-A, Fig. 11", ""),
+        ("C8", "wobble slightly destabilised at low speed, unaffected elsewhere, 45 deg",
+         "slightly less damped at low speed", "§IV-A, Fig. 11",
+         f"holds if some decrease at <= {LOW_SPEED_M_S:g} m/s, none beyond "
+         f"{100 * WOBBLE_SLIGHT_REL:g} %, stable, and C4's bound above"),
+    ]
+    return [_ctl_row(c, name, paper, src, (pa, *a[c]), (pb, *b[c]), note)
+            for c, name, paper, src, note in spec]
+
+
+def _forced_criteria(f):
+    """C9-C11 of one actuator path's forced pair, and the controlled half time."""
     tu, tc = f.get("unc_half_time_s", float("nan")), f.get("ctl_half_time_s", float("nan"))
     red = 100 * (1 - tc / tu) if np.isfinite(tu) and np.isfinite(tc) and tu > 0 else None
     a = f["actuator"]
+    lo, hi = REDUCTION_WINDOW_PCT
+    t_lo, t_hi = DA_LAST_WINDOW_S
+    first, last = a["first_time_at_da_limit_s"], a["last_time_at_da_limit_s"]
+    return {
+        "half": (f"{tc:.3g}", np.isfinite(tc) and abs(tc - 0.47) <= 0.047),
+        "C9": ("-" if red is None else f"{red:.0f} % ({tu:.3g} -> {tc:.3g} s)",
+               red is not None and lo <= red <= hi),
+        "C10": (f"first at the da limit {first:.2f} s, last {last:.2f} s "
+                f"({a['time_at_da_limit_s']:.2f} s there in all)",
+                first <= DA_BUILD_UP_S and t_lo <= last <= t_hi),
+        "C11": (f"peak {a['va_peak_m_s']:.3f} m/s",
+                0.99 * a["va_limit_m_s"] <= a["va_peak_m_s"] <= a["va_limit_m_s"] + 1e-9),
+    }
+
+
+def _forced_rows(f, f_other=None):
+    """Rows for §IV-B (Figs 12, 13): the uncontrolled half time (the same machine on both
+    actuator paths) and C9-C11 on both paths."""
+    src = "§IV-B, Figs 12-13"
+    note = ("75 m/s, 15 deg, 5 mm at 27.7 rad/s for 2.75 cycles; the run does not decay "
+            "(a growing mode dominates it)" if not (
+                f["unc_finite"] and f["unc_sigma_1_s"] > 0) else
+            "75 m/s, 15 deg, 5 mm at 27.7 rad/s for 2.75 cycles")
+    tu = f.get("unc_half_time_s", float("nan"))
+    a = f["actuator"]
     rows = [
         _claim("weave half-amplitude decay time, uncontrolled (s)", f"{tu:.3g}", "0.74",
-               np.isfinite(tu) and abs(tu - 0.74) <= 0.074, src, note),
-        _claim("weave half-amplitude decay time, controlled (s)", f"{tc:.3g}", "0.47",
-               np.isfinite(tc) and abs(tc - 0.47) <= 0.047, src, note),
-        _claim("decay-time reduction by control (%)", "-" if red is None else f"{red:.0f}",
-               "36", red is not None and abs(red - 36) <= 5, src, note),
+               np.isfinite(tu) and abs(tu - 0.74) <= 0.074, src,
+               note + "; the nominal machine, the same on both actuator paths"),
         _claim("actuator displacement within +-25 mm", f"peak {1e3 * a['da_peak_m']:.2f} mm",
-               "clipped at 25 mm", a["da_peak_m"] <= 0.025 + 1e-9, src),
-        _claim("actuator velocity within +-1.15 m/s", f"peak {a['va_peak_m_s']:.3f} m/s",
-               "within 1.15", a["va_peak_m_s"] <= 1.15 + 1e-9, src),
-        _claim("actuator at full capacity until about 2 s",
-               f"last at the da limit {a['last_time_at_da_limit_s']:.2f} s", "~2 s",
-               abs(a["last_time_at_da_limit_s"] - 2.0) <= 0.5, src,
-               f"{a['time_at_da_limit_s']:.2f} s at the da limit in all"),
+               "clipped at 25 mm", a["da_peak_m"] <= 0.025 + 1e-9, src,
+               "the saturation's bound (both paths)"),
     ]
-    return rows
+    if f_other is None:
+        return rows
+    a, b = _forced_criteria(f), _forced_criteria(f_other)
+    pa, pb = f["actuator_path"], f_other["actuator_path"]
+    lo, hi = REDUCTION_WINDOW_PCT
+    t_lo, t_hi = DA_LAST_WINDOW_S
+    spec = [
+        ("half", "weave half-amplitude decay time, controlled (s)", "0.47", src,
+         "10 % tolerance"),
+        ("C9", "decay-time reduction by control", "about 36 % (0.74 -> 0.47 s)", src,
+         f"holds in [{lo:g}, {hi:g}] %"),
+        ("C10", "da builds up in 0.2 s, clipped at +-25 mm until about 2 s", "~0.2 s, ~2 s",
+         src, f"holds if at the limit (within 1 %) by {DA_BUILD_UP_S:g} s and last there in "
+              f"[{t_lo:g}, {t_hi:g}] s"),
+        ("C11", "actuator velocity confined to +-1.15 m/s", "reaches, never exceeds", src,
+         "holds if the peak is within 1 % below the limit"),
+    ]
+    out = []
+    for c, name, paper, source, nt in spec:
+        out.append(_ctl_row(None if c == "half" else c, name, paper, source, (pa, *a[c]),
+                            (pb, *b[c]), nt))
+    return rows + out
 
 
 def _design_rows(d):
-    """Issue 6 rows: the paper's design vs the optimised designs, all in our model."""
+    """Design-study rows: the paper's design vs the optimised designs, all in our model, on
+    the actuator path of the studies."""
     sc, sg = d["compensator"], d["geometry"]
     p = sc["paper"]
-    src = "issue 6 (beyond the paper; our model for both designs)"
+    src = (f"design study (beyond the paper; our model for both designs, actuator path "
+           f"{sc.get('actuator_path', '-')})")
     rows = []
     wp = p["verification"]["worst_weave_zeta"]
     wc = sc["optimised"]["verification"]["worst_weave_zeta"]
@@ -537,43 +698,63 @@ def write_summary(out_dir, rows, quick=False):
                   "the root-locus ranges and the design rows are those of the small grids,",
                   "not the paper's. Run `motovg reproduce` without `--quick` for the record.",
                   ""]
+    paths = sorted({(r["actuator_path"], r["other_path"]) for r in rows
+                    if "other_path" in r})
+    main, other = paths[0] if paths else ("-", "-")
     lines += [
         "Verdicts: 'holds' when |diff| is within the stated tolerance, chosen as the",
         "reading resolution of the printed figure (0.5 % on lengths, 1 % on slopes) or",
-        "0.1 % for numbers computed from a stated formula.", "",
-        "| quantity | ours | paper | unit | diff % | tol % | verdict | paper source / note |",
-        "|---|---|---|---|---|---|---|---|"]
+        "0.1 % for numbers computed from a stated formula. Rows C1-C11 are the",
+        "controlled-machine statements of the paper with the criteria fixed before the",
+        "numbers (docs/compensator.md, \"The actuator path\"); they are computed on both",
+        f"actuator paths: 'ours' on `{main}` (the figures), the last two columns on",
+        f"`{other}` (figures in actuator_path_{other}/). Other rows do not depend on the path.",
+        "",
+        "| quantity | ours | paper | unit | diff % | tol % | verdict | paper source / note "
+        f"| ours, `{other}` | verdict, `{other}` |",
+        "|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
         pct = "-" if r["rel_diff_pct"] is None else f"{r['rel_diff_pct']:+.2f}"
         tol = "-" if r.get("tolerance_pct") is None else f"{r['tolerance_pct']:.2g}"
         src = r["paper_source"] + (f"; {r['note']}" if r["note"] else "")
         cells = [r["quantity"], _fmt(r["ours"], r["unit"]), _fmt(r["paper"], r["unit"]),
-                 r["unit"], pct, tol, r["verdict"], src]
-        lines.append("| " + " | ".join(cells) + " |")
+                 r["unit"], pct, tol, r["verdict"], src,
+                 _fmt(r["other_ours"], "") if "other_ours" in r else "same",
+                 r.get("other_verdict", "")]
+        lines.append("| " + " | ".join(str(c).replace("|", "\\|") for c in cells) + " |")
     text = "\n".join(lines) + "\n"
     write_text(out_dir / "summary.md", text)
     return text
 
 
-def reproduce(out_dir, studies=None, progress=True, skip=(), quick=False):
+def reproduce(out_dir, studies=None, progress=True, skip=(), quick=False, actuator_path=None):
     """Run every available figure study (less ``skip``) into ``out_dir`` and write
     ``summary.md/json``; with ``studies`` given, run only those and return their results.
-    ``quick``: small grids and few optimiser steps (:data:`QUICK`) for a first look."""
+    ``quick``: small grids and few optimiser steps (:data:`QUICK`) for a first look.
+    ``actuator_path``: the path of the figures and the design studies (default the models'
+    default); the root loci and the forced runs are also computed on the other path, and
+    every controlled-machine row reports both."""
     from tqdm.auto import tqdm
 
     names = [n for n in STUDIES if n not in skip] if studies is None else list(studies)
     bad = sorted((set(names) | set(skip)) - set(STUDIES))
     if bad:
         raise ValueError(f"`studies` and `skip` must be subsets of {sorted(STUDIES)}, got {bad}")
+    main, _ = _paths(actuator_path)
     res = {}
     for n in tqdm(names, desc="motovg reproduce" + (" --quick" if quick else ""),
                   disable=not progress):
-        if quick and n == "root_loci":
-            res.update(run_root_loci(out_dir, n_speeds=QUICK["n_speeds"]))
-        elif quick and n == "design":
-            res.update(run_design(out_dir, quick=True))
+        if n == "root_loci":
+            res.update(run_root_loci(out_dir, n_speeds=QUICK["n_speeds"] if quick else 69,
+                                     actuator_path=main))
+        elif n in ("forced", "design"):
+            res.update(STUDIES[n](out_dir, actuator_path=main,
+                                  **({"quick": True} if quick and n == "design" else {})))
         else:
             res.update(STUDIES[n](out_dir))
     if studies is None:
-        return write_summary(out_dir, summary_rows(res), quick=quick)
+        rows = summary_rows(res)
+        for r in rows:  # the path every row's 'ours' was computed on
+            r.setdefault("actuator_path", main)
+        return write_summary(out_dir, rows, quick=quick)
     return res

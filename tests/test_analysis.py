@@ -27,7 +27,8 @@ from motovg_jax.analysis import (
 )
 from motovg_jax.analysis._trim_sim import compare_trims, trim_by_simulation
 from motovg_jax.cli import main
-from motovg_jax.models import Inputs, SELModel
+from motovg_jax.forces import ACTUATOR_PATHS
+from motovg_jax.models import DEFAULT_ACTUATOR_PATH, Inputs, SELModel
 
 SPEEDS = np.linspace(7.0, 75.0, 69)
 ROLL15 = np.deg2rad(15.0)
@@ -284,6 +285,55 @@ def test_cli_trim_json(capsys):
     assert d["residual"] < 1e-9
     assert abs(d["state"]["swingarm_angle"] - 0.0794) < 1e-9
     assert d["drive_torque_Nm"] > 0
+    assert d["actuator_path"] == DEFAULT_ACTUATOR_PATH
+    # the other path: recorded, and the trim (da_dot = 0) is the same machine
+    other = next(p for p in ACTUATOR_PATHS if p != DEFAULT_ACTUATOR_PATH)
+    rc, out, _ = _run(capsys, "trim", "--speed", "75", "--roll", "15", "--json",
+                      "--actuator-path", other)
+    e = strict_loads(out)
+    assert rc == 0 and e["actuator_path"] == other
+    assert e["state"] == d["state"]
+    rc, out, err = _run(capsys, "trim", "--speed", "75", "--actuator-path", "damper")
+    assert rc == 2 and out == "" and err.count("\n") == 1
+    assert "`--actuator-path` must be one of ['spring', 'unit'], got 'damper'" in err
+
+
+@pytest.fixture(scope="session")
+def line15_other(model):
+    """The 15 deg line on the actuator path that is not the default (the same compiled
+    program as ``line15``: the damper coupling is an array of the model)."""
+    other = next(p for p in ACTUATOR_PATHS if p != model.actuator_path)
+    return sweep_grid(SELModel(model.params, actuator_path=other), SPEEDS, [ROLL15])
+
+
+def test_actuator_path_input_columns(model, line15, line15_other):
+    """Each actuator path pinned by a physical fact computed here from the parameters: with
+    'spring' the da_dot column of B is zero; with 'unit', B_da_dot = tau B_da row by row,
+    tau = c / (k + Fs / l) (both act through the suspension moment only: dM/d da_dot =
+    -c dl/dda dl/dtheta, dM/d da = -(k + Fs / l) dl/dda dl/dtheta, eqs 2-4 and 7). The
+    nominal machine (trim, A, B_da) is the same on both."""
+    lines = {model.actuator_path: line15,
+             next(p for p in ACTUATOR_PATHS if p != model.actuator_path): line15_other}
+    u, sp = lines["unit"], lines["spring"]
+    i_da, i_dd = u.input_names.index("da_m"), u.input_names.index("da_dot_m_s")
+    assert np.all(np.asarray(u.converged)) and np.all(np.asarray(sp.converged))
+    np.testing.assert_array_equal(np.asarray(u.y), np.asarray(sp.y))
+    np.testing.assert_array_equal(np.asarray(u.A), np.asarray(sp.A))
+    np.testing.assert_array_equal(np.asarray(u.B[..., i_da]), np.asarray(sp.B[..., i_da]))
+    assert float(np.max(np.abs(np.asarray(sp.B[..., i_dd])))) == 0.0
+    ru = model.params.rear_unit
+    k, c, free = (float(x) for x in (ru.stiffness_N_per_m, ru.damping_Ns_per_m,
+                                      ru.free_length_m))
+    theta = np.asarray(u["swingarm_angle"][0])
+    for j in (0, 34, 68):
+        l = float(mv.spring_length(model.params, theta[j], 0.015))
+        tau = c / (k + k * (free - l) / l)
+        b_da, b_dd = np.asarray(u.B[0, j, :, i_da]), np.asarray(u.B[0, j, :, i_dd])
+        assert np.max(np.abs(b_da)) > 1.0
+        assert np.max(np.abs(b_dd - tau * b_da)) < 1e-9 * np.max(np.abs(b_dd)), j
+    assert 0.17 < tau < 0.18  # docs/compensator.md: 0.176 s at 75 m/s, 15 deg
+    np.testing.assert_allclose(np.asarray(u.eig_nominal), np.asarray(sp.eig_nominal))
+    assert np.max(np.abs(np.asarray(u.eig_controlled) - np.asarray(sp.eig_controlled))) > 0.1
 
 
 def test_cli_set_overrides_a_parameter(capsys):

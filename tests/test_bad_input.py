@@ -173,6 +173,13 @@ CLI = [
      "uncertainty --speed 75 --samples 2 --set twist.stiffness=400000 --out {out}", 2,
      r"twist\.stiffness = 400000\.0 lies outside \(30000, 300000\).*--fix twist\.stiffness",
      "out"),
+    # the actuator path
+    ("actuator-path-unknown", "modes --speed 75 --actuator-path damper", 2,
+     r"`--actuator-path` must be one of \['spring', 'unit'\], got 'damper'", None),
+    ("actuator-path-unknown-reproduce", "reproduce --actuator-path Unit --out {out}", 2,
+     r"`--actuator-path` must be one of \['spring', 'unit'\], got 'Unit'", "out"),
+    ("actuator-path-unknown-linkage", "linkage --theta 0.08 --actuator-path none", 2,
+     r"`--actuator-path` must be one of", None),
     # a failed computation: the tyres cannot hold 59 deg at 100 m/s
     ("trim-infeasible", "trim --speed 100 --roll 59 --json", 1,
      r"trim did not converge at speed 100\.0 m/s, roll 1\.0297\d* rad \(59\.0 deg\)", None),
@@ -276,7 +283,21 @@ def _sweep_devices(devices):
                       devices=devices)
 
 
+def _sel(**kw):
+    from motovg_jax.models import SELModel
+
+    return lambda: SELModel(mv.calibrated_parameters(), **kw)
+
+
 API = [
+    ("model-actuator-path-unknown", _sel(actuator_path="damper"), ValueError,
+     r"`actuator_path` must be one of \['spring', 'unit'\], got 'damper'"),
+    ("model-damper-coupling-above-1", _sel(damper_coupling=1.5), ValueError,
+     r"`SELModel\(damper_coupling=...\)` must lie in \[0, 1\], got 1\.5"),
+    ("model-damper-coupling-nan", _sel(damper_coupling=float("nan")), ValueError,
+     r"must lie in \[0, 1\], got nan"),
+    ("model-path-and-coupling", _sel(actuator_path="unit", damper_coupling=1.0), ValueError,
+     r"give `actuator_path` or `damper_coupling`, not both"),
     ("load-malformed", _load("malformed"), ParameterError, r"not valid TOML"),
     ("load-entry-not-a-table", _load("not_table"), ParameterError, r"expected a table"),
     ("load-non-numeric", _load("non_numeric"), ParameterError,

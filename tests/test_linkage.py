@@ -96,6 +96,56 @@ def test_moment_with_rates_eq7(params):
     assert rel_err(st_.actuator_power_W, st_.actuator_force_N * dad) < 1e-14
 
 
+@pytest.mark.parametrize("kappa", [0.0, 1.0, 0.3])
+def test_actuator_path_damper_coupling(params, kappa):
+    """The damper coupling kappa (docs/compensator.md, "The actuator path"), from the
+    parameters by hand: the damper is stroked at dl/dtheta theta_dot + kappa dl/dda da_dot,
+    the spring at the full rate of l; M = (spring + damper force) dl/dtheta; the actuator
+    carries the spring force and kappa times the damper force (eq 5)."""
+    theta, da, thd, dad = 0.0794, 0.015, 0.7, -0.4
+    ru = params.rear_unit
+    k, c, free = (float(x) for x in (ru.stiffness_N_per_m, ru.damping_Ns_per_m,
+                                      ru.free_length_m))
+    l0 = float(mv.spring_length_l0(params, theta))
+    l = np.sqrt(l0**2 - da**2)  # eq (2)
+    h = 1e-6
+    dl0 = float(mv.spring_length_l0(params, theta + h) - mv.spring_length_l0(params, theta - h)
+                ) / (2 * h)
+    lt, ld = l0 / l * dl0, -da / l  # eqs (3), (4)
+    rate = lt * thd + kappa * ld * dad
+    f_spring, f_damper = k * (free - l), -c * rate
+    st_ = rear_suspension(params, theta, da, thd, dad, kappa)
+    assert rel_err(st_.damper_rate_m_s, rate) < 1e-8
+    assert rel_err(st_.l_dot_m_s, lt * thd + ld * dad) < 1e-8  # the spring sees it all
+    assert rel_err(st_.damper_force_N, f_damper) < 1e-8
+    # forces that nearly cancel: errors relative to the size of the parts
+    scale = (abs(f_spring) + abs(f_damper)) * lt
+    assert abs(float(st_.moment_Nm) - (f_spring + f_damper) * lt) < 1e-8 * scale
+    fa = (f_spring + kappa * f_damper) * da / l
+    assert abs(float(st_.actuator_force_N) - fa) < 1e-8 * scale * da / l / lt
+    assert abs(float(st_.actuator_power_W) - fa * dad) < 1e-8 * scale * da / l / lt * abs(dad)
+    if kappa == 1.0:  # eq (7) as written: M = f(l, l_dot) dl/dtheta
+        assert rel_err(st_.moment_Nm, mv.rear_unit_force(params, l, lt * thd + ld * dad) * lt
+                       ) < 1e-8
+    if kappa == 0.0:  # the damper does not see the actuator: M independent of da_dot
+        assert float(st_.moment_Nm) == float(rear_suspension(params, theta, da, thd, 0.0,
+                                                             0.0).moment_Nm)
+    # the default is eq (7) as written
+    assert float(rear_suspension(params, theta, da, thd, dad).moment_Nm) == float(
+        rear_suspension(params, theta, da, thd, dad, 1.0).moment_Nm)
+
+
+def test_gradient_wrt_damper_coupling(params):
+    """d(M, Fa)/d kappa against central differences, at both ends and inside."""
+    for kappa in (0.0, 0.5, 1.0):
+        for field in ("moment_Nm", "actuator_force_N"):
+            def f(kp, field=field):
+                return getattr(rear_suspension(params, 0.0794, 0.015, 0.7, -0.4, kp), field)
+
+            assert rel_err(jax.grad(f)(kappa), central_difference(f, kappa, scale=0.1)
+                           ) < 1e-7, (kappa, field)
+
+
 @pytest.mark.parametrize("da", [0.005, 0.015, -0.02, 0.03])
 def test_actuator_force_eq5_against_force_balance(params, da):
     """Direct planar force balance of the p13-p21 assembly (paper Fig. 2).

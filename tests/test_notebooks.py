@@ -59,10 +59,15 @@ assert _b.real < 0 and abs(_b.imag / 47.9 - 1) < 0.005, _b
 assert abs(_w - complex(-0.836, 27.087)) < 1e-3 and abs(_b - complex(-1.573, 48.026)) < 1e-3
 # the 15 deg weave frequency range, 9.99-27.09 rad/s (paper 9-27.5)
 assert abs(float(_np.abs(nom['weave'].imag).min()) - 9.99) < 0.01
-# K(s) improves the weave damping at 50 of 69 speeds at 15 deg (docs/analysis.md)
-assert int((zc > zn).sum()) == 50
-# Nyquist: the phase the compensator must add at the weave, 30.6 deg (paper ~130)
-assert abs(ny['phase_needed_deg'] - 30.6) < 0.05, ny['phase_needed_deg']
+# K(s) improves the weave damping at 69 of 69 speeds at 15 deg on the default actuator
+# path (spring), at 50 on unit (docs/compensator.md, "The actuator path")
+assert model.actuator_path == 'spring' and unit.actuator_path == 'unit'
+assert int((zc > zn).sum()) == 69 and int((zu > zn).sum()) == 50
+_np.testing.assert_array_equal(_np.asarray(res.eig_nominal), _np.asarray(res_u.eig_nominal))
+# Nyquist: the phase the compensator must add at the weave, 110.5 deg on spring, 30.6 on
+# unit (paper ~130)
+assert abs(ny['phase_needed_deg'] - 110.5) < 0.05, ny['phase_needed_deg']
+assert abs(ny_u['phase_needed_deg'] - 30.6) < 0.05, ny_u['phase_needed_deg']
 # jax.grad of the closed-loop weave damping ratio in kc against the central difference
 assert abs(float(g[0]) - float(fd)) < 1e-6 * abs(float(fd)), (g, fd)
 print('weave', _w, 'wobble', _b, 'grad vs fd', abs(float(g[0]) / float(fd) - 1))

@@ -179,6 +179,13 @@ def test_console_entry_point_runs():
     assert strict_loads(r.stdout)["theta_rad"] == 0.1
 
 
+def cells_other(text, start):
+    """The last two cells (the other actuator path) of the summary.md row that starts so."""
+    ln = next(x for x in text.splitlines() if x.startswith(f"| {start}"))
+    cells = [c.strip() for c in ln.strip().strip("|").split(" | ")]
+    return cells[-2], cells[-1]
+
+
 @pytest.mark.full
 @pytest.mark.timeout(900)
 def test_reproduce_writes_figures_and_summary(tmp_path, capsys):
@@ -234,7 +241,26 @@ def test_reproduce_writes_figures_and_summary(tmp_path, capsys):
     # the wobble at the design point and the forced rows (values from the runs, not fitted)
     assert 40 < rows["wobble frequency, 75 m/s 15 deg"]["ours"] < 56
     assert rows["actuator displacement within +-25 mm"]["verdict"] == "holds"
-    assert "decay-time reduction by control (%)" in rows
+    # the controlled-machine rows C1-C11 on both actuator paths (docs/compensator.md): the
+    # figures on the default path, the other path's beside them and in its own folder
+    assert d["actuator_path"] == "spring"
+    crit = [r for r in d["summary"] if r["quantity"][:2] in ("C1", "C2", "C3", "C4", "C5",
+                                                             "C6", "C7", "C8", "C9")]
+    assert len(crit) == 11 and {r["actuator_path"] for r in crit} == {"spring"}
+    assert {r["other_path"] for r in crit} == {"unit"}
+    assert all(r["verdict"] in ("holds", "does not hold") and r["other_verdict"] in (
+        "holds", "does not hold") for r in crit)
+    assert all(r["actuator_path"] == "spring" for r in d["summary"])
+    c1 = next(r for r in crit if r["quantity"].startswith("C1:"))
+    for folder, key in ((tmp_path, "verdict"), (tmp_path / "actuator_path_unit",
+                                                "other_verdict")):
+        ny = strict_loads((folder / "fig06_nyquist.json").read_text())
+        assert ny["actuator_path"] == ("spring" if key == "verdict" else "unit")
+        assert (c1[key] == "holds") == (100.0 <= ny["phase_needed_deg"] <= 160.0), (c1, ny)
+        for stem in ("fig06_nyquist", "fig09_root_locus_15deg", "fig12_forced_response",
+                     "fig13_actuator"):
+            assert (folder / f"{stem}.png").stat().st_size > 0
+    assert cells_other(text, "C1:") == (c1["other_ours"], c1["other_verdict"])
     assert main(["reproduce", "--out", str(tmp_path), "--skip", "everything"]) == 2
 
 

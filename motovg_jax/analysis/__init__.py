@@ -28,6 +28,7 @@ from ._linearise import linearise as linearise
 from ._loci import closed_loop_matrix as closed_loop_matrix
 from ._loci import da_to_yaw_rate as da_to_yaw_rate
 from ._loci import nyquist_data as nyquist_data
+from ._loci import nyquist_frequencies as nyquist_frequencies
 from ._loci import phase_needed_at_mode as phase_needed_at_mode
 from ._modes import TEMPLATES as TEMPLATES
 from ._modes import grid_modes as grid_modes

@@ -86,8 +86,8 @@ def forced_simulation(model, trim, comp=None, amplitude_m=0.005, freq_rad_s=27.7
     Returns a dict of (n_save,) arrays: ``t_s``, every model state by name, and ``da_m``,
     ``va_m_s``, ``da_dot_m_s`` (the actuator displacement, saturated velocity command and
     true rate: da0, 0, 0 when uncontrolled), ``actuator_force_N`` (eq 5 with the dynamic
-    spring/damper force), ``actuator_power_W`` (Fa x da_dot), ``road_front_m``,
-    ``road_rear_m``; and ``num_steps``.
+    forces the actuator carries on the model's actuator path), ``actuator_power_W``
+    (Fa x da_dot), ``road_front_m``, ``road_rear_m``; and ``num_steps``.
     """
     import dataclasses
 
@@ -121,7 +121,8 @@ def forced_simulation(model, trim, comp=None, amplitude_m=0.005, freq_rad_s=27.7
         co = jax.vmap(lambda y: compensator_outputs(comp, y[n:], YAW_RATE_SIGN * y[i_r]))(
             sim.ys)
         da, va, dd = co.da_m, co.va_m_s, co.da_dot_m_s
-    st = rear_suspension(model.params, out["swingarm_angle"], da, out["swingarm_rate"], dd)
+    st = rear_suspension(model.params, out["swingarm_angle"], da, out["swingarm_rate"], dd,
+                         model.damper_coupling)
     out.update(da_m=da, va_m_s=va, da_dot_m_s=dd, actuator_force_N=st.actuator_force_N,
                actuator_power_W=st.actuator_force_N * dd,
                road_front_m=sine_road(out["front_distance"], road_args),
@@ -166,8 +167,9 @@ def decay_time(t_s, x, t_start_s, x_ref=None, floor_rel=1e-3):
 
 
 def actuator_metrics(run, comp):
-    """Peaks of the actuator displacement (about 0), velocity, force and power, and the time
-    (s) spent within 1 % of the displacement and velocity limits."""
+    """Peaks of the actuator displacement (about 0), velocity, force and power, the time
+    (s) spent within 1 % of the displacement and velocity limits, and the first and last
+    time (s) within 1 % of the displacement limit (inf and 0 if never)."""
     t = np.asarray(run["t_s"])
     dt = np.gradient(t)
     da, va = np.asarray(run["da_m"]), np.asarray(run["va_m_s"])
@@ -176,11 +178,13 @@ def actuator_metrics(run, comp):
     at_d = np.abs(da) >= 0.99 * dlim
     at_v = np.abs(va) >= 0.99 * vlim
     last_d = float(t[at_d][-1]) if at_d.any() else 0.0
+    first_d = float(t[at_d][0]) if at_d.any() else float("inf")
     return {"da_peak_m": float(np.max(np.abs(da))), "va_peak_m_s": float(np.max(np.abs(va))),
             "force_peak_N": float(np.max(np.abs(np.asarray(run["actuator_force_N"])))),
             "power_peak_W": float(np.max(np.abs(np.asarray(run["actuator_power_W"])))),
             "time_at_da_limit_s": float(np.sum(dt[at_d])),
             "time_at_va_limit_s": float(np.sum(dt[at_v])),
+            "first_time_at_da_limit_s": first_d,
             "last_time_at_da_limit_s": last_d,
             "da_limit_m": dlim, "va_limit_m_s": vlim}
 

@@ -69,18 +69,37 @@ def phase_needed_at_mode(lin, lam, vec_right, comp_output="yaw_rate"):
     return float(np.mod(np.rad2deg(np.pi - np.angle(residue)), 360.0))
 
 
+def nyquist_frequencies(A, omega_min_rad_s=1.0, omega_max_rad_s=200.0, n_base=600,
+                        n_per_mode=121, zeta_max=0.3):
+    """Frequencies (rad/s, sorted) for a smooth Nyquist curve of a plant with state matrix
+    ``A``: ``n_base`` log-spaced points, and near every lightly damped pole lambda (damping
+    ratio below ``zeta_max``, frequency inside the range) ``n_per_mode`` points
+    omega = Im lambda + |Re lambda| tan(theta), theta uniform in (-86, 86) deg. Near such a
+    pole G ~ R / (j omega - lambda) traces a circle, and these points are evenly spaced
+    around it, however small |Re lambda| is."""
+    lo, hi = float(omega_min_rad_s), float(omega_max_rad_s)
+    w = [np.logspace(np.log10(lo), np.log10(hi), n_base)]
+    for lam in np.linalg.eigvals(np.asarray(A)):
+        if lam.imag > 0 and lo <= lam.imag <= hi and -lam.real / abs(lam) < zeta_max:
+            th = np.linspace(-1.5, 1.5, n_per_mode)
+            w.append(lam.imag + abs(lam.real) * np.tan(th))
+    w = np.concatenate(w)
+    return np.unique(w[(w >= lo) & (w <= hi)])
+
+
 def nyquist_data(res, params, i_roll, i_speed, comp=None, omega_rad_s=None):
     """Fig. 6 data at one point of a :class:`GridResult` (``res``, modes named by tracking
     along its speed line): G(jw) da -> yaw rate (da_dot = jw da), the paper's K(jw), the
     loop K G, the weave eigenvalue, G at the weave frequency, the phase the compensator
     must add there (:func:`phase_needed_at_mode`) and the phase K actually has.
+    ``omega_rad_s``: the frequencies (default :func:`nyquist_frequencies` of the plant,
+    1-200 rad/s, dense near its lightly damped modes).
     """
     from ..control import compensator_frequency_response
     from ._linearise import Linearisation
     from ._modes import track_modes
 
     comp = CompensatorParams() if comp is None else comp
-    w = np.logspace(0, np.log10(200.0), 600) if omega_rad_s is None else np.asarray(omega_rad_s)
     en, vn = np.asarray(res.eig_nominal[i_roll]), np.asarray(res.vec_nominal[i_roll])
     _, names = track_modes(en, vn, res.lin_state_names, params)
     ev = en[i_speed]
@@ -94,6 +113,7 @@ def nyquist_data(res, params, i_roll, i_speed, comp=None, omega_rad_s=None):
     lin = Linearisation(A=res.A[i_roll, i_speed], B=res.B[i_roll, i_speed],
                         C=np.zeros((0, n)), D=np.zeros((0, res.B.shape[-1])),
                         state_names=res.lin_state_names, input_names=res.input_names)
+    w = nyquist_frequencies(lin.A) if omega_rad_s is None else np.asarray(omega_rad_s)
     g = da_to_yaw_rate(lin, w)
     k = np.asarray(compensator_frequency_response(comp, w))
     gw = complex(da_to_yaw_rate(lin, [abs(weave.imag)])[0])

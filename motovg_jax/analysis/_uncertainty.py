@@ -35,6 +35,7 @@ import math
 
 import equinox as eqx
 import jax
+import jax.numpy as jnp
 import numpy as np
 
 from .._limits import check_range, check_roll_rad, check_speed
@@ -227,7 +228,10 @@ def sampled_models(model, samples):
 
     stacked = jax.vmap(assemble_parameters)({k: np.asarray(v) for k, v in
                                              samples.values.items()})
-    return eqx.tree_at(lambda m: m.params, model, stacked)
+    n = jax.tree.leaves(stacked)[0].shape[0]
+    # the model's own array leaves (its damper coupling) get the sample axis too
+    return eqx.tree_at(lambda m: (m.params, m.damper_coupling), model,
+                       (stacked, jnp.full((n,), model.damper_coupling)))
 
 
 def band_speeds(speed_m_s, n_speeds):

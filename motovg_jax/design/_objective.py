@@ -146,7 +146,8 @@ def _force_terms(model, theta0, da0):
     da_dot): the linear force proxy's coefficients."""
 
     def force(t, td, d, dd):
-        return rear_suspension(model.params, t, d, td, dd).actuator_force_N
+        return rear_suspension(model.params, t, d, td, dd,
+                               model.damper_coupling).actuator_force_N
 
     f0 = force(theta0, 0.0, da0, 0.0)
     gf = jnp.stack(jax.grad(force, argnums=(0, 1, 2, 3))(theta0, 0.0, da0, 0.0))

@@ -126,7 +126,7 @@ def setup_problem(model, loci_paper, free=COMPENSATOR_VARS, mode="forward", grid
 
 def run_study(study, out_dir, steps=60, params=None, learning_rate=0.03, forced=True,
               progress=True, loci_paper=None, forced_paper=None, x0=None, continuation=None,
-              grid=DEFAULT_GRID):
+              grid=DEFAULT_GRID, actuator_path=None):
     """Optimise ``study`` ("compensator": kc, zeta, omega, da0; "geometry": those and the
     p13, p21 offsets) from ``x0`` (the paper's design if None; the geometry study in
     ``motovg reproduce`` starts from the compensator study's optimum); write
@@ -140,8 +140,9 @@ def run_study(study, out_dir, steps=60, params=None, learning_rate=0.03, forced=
     they are continued along the straight line from the paper's design, which can swap
     the compensator mode with the rider-lean mode where the two are close). ``grid``: the
     verification and optimisation grids (:data:`DEFAULT_GRID`; :data:`QUICK_GRID` for a
-    first look)."""
-    from ..models import SELModel
+    first look). ``actuator_path``: the model's (``SELModel``; None: its default), recorded
+    in the summary."""
+    from ..models import DEFAULT_ACTUATOR_PATH, SELModel
     from ..params import calibrated_parameters
     from ..plots import plot_design_convergence, plot_design_forced, plot_design_loci
 
@@ -151,7 +152,8 @@ def run_study(study, out_dir, steps=60, params=None, learning_rate=0.03, forced=
         raise ValueError(f"`steps` must be >= 1, got {steps}")
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    model = SELModel(calibrated_parameters() if params is None else params)
+    model = SELModel(calibrated_parameters() if params is None else params,
+                     actuator_path=actuator_path or DEFAULT_ACTUATOR_PATH)
     t0 = time.perf_counter()
     xp = design_vector()
     if loci_paper is None:
@@ -175,7 +177,8 @@ def run_study(study, out_dir, steps=60, params=None, learning_rate=0.03, forced=
     ev_p = evaluate_design(xp, model, spec, cfg, sref, free=free)
     x_opt = best.x
     loci_opt = design_loci(model, x_opt, progress, grid)
-    summ = {"study": study, "free": list(STUDIES[study]), "steps": steps,
+    summ = {"study": study, "actuator_path": model.actuator_path,
+            "free": list(STUDIES[study]), "steps": steps,
             "learning_rate": learning_rate, "setup_s": t_setup, "optimise_s": t_opt,
             "optimisation_grid": {"rolls_deg": list(ROLLS_DEG),
                                   "speeds_m_s": grid.speeds_m_s[list(grid.opt_speed_index)]
@@ -238,18 +241,20 @@ def continuation_of(summary):
 
 
 def run_landscape(out_dir, params=None, loci_paper=None, n_kc=15, n_omega=15,
-                  da0_values_m=None, progress=True, grid=DEFAULT_GRID):
+                  da0_values_m=None, progress=True, grid=DEFAULT_GRID, actuator_path=None):
     """Worst-case weave damping over a kc x omega grid (zeta = 0.5, da0 = 15 mm, shipped
     geometry) on the optimisation grid's points, in one vmapped call; and along da0
-    (continuation). Writes ``landscape.json`` and ``landscape.png``."""
-    from ..models import SELModel
+    (continuation). Writes ``landscape.json`` and ``landscape.png``. ``actuator_path`` as
+    :func:`run_study`."""
+    from ..models import DEFAULT_ACTUATOR_PATH, SELModel
     from ..params import calibrated_parameters
     from ..plots import plot_landscape
     from ._landscape import da0_line, kc_omega_landscape
 
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    model = SELModel(calibrated_parameters() if params is None else params)
+    model = SELModel(calibrated_parameters() if params is None else params,
+                     actuator_path=actuator_path or DEFAULT_ACTUATOR_PATH)
     xp = design_vector()
     if loci_paper is None:
         loci_paper = design_loci(model, xp, progress, grid)
@@ -265,7 +270,8 @@ def run_landscape(out_dir, params=None, loci_paper=None, n_kc=15, n_omega=15,
     t_land = time.perf_counter() - t0
     da0s = np.linspace(-0.015, 0.015, 7) if da0_values_m is None else da0_values_m
     line = da0_line(model, spec, cfg, sref, xp, da0s)
-    res = {"kc_omega": {k: np.asarray(v).tolist() for k, v in land.items() if k != "zeta"},
+    res = {"actuator_path": model.actuator_path,
+           "kc_omega": {k: np.asarray(v).tolist() for k, v in land.items() if k != "zeta"},
            "kc_omega_s": t_land, "n_points": int(A.shape[0]),
            "da0": {"da0_m": line["da0_m"].tolist(), "worst": line["worst"].tolist()}}
     write_json(out / "landscape.json", res, indent=1)

@@ -13,6 +13,18 @@ from .._types import Scalar
 from ..geometry import dl_dda, leverage_ratio, spring_length, spring_length_l0
 from ..geometry._linkage import dl0_dtheta
 
+#: The actuator paths and the damper coupling each one means (module docstring).
+ACTUATOR_PATHS = {"unit": 1.0, "spring": 0.0}
+
+
+def damper_coupling_of(actuator_path):
+    """The damper coupling kappa (1 or 0) of a named actuator path; a one-line error for
+    any other name."""
+    if actuator_path not in ACTUATOR_PATHS:
+        raise ValueError(f"`actuator_path` must be one of {sorted(ACTUATOR_PATHS)}, got "
+                         f"{actuator_path!r}")
+    return ACTUATOR_PATHS[actuator_path]
+
 
 def rear_unit_force(rear_unit, l, l_dot=0.0):
     """Spring/damper force f(l, l_dot) = k (free_length - l) - c l_dot (N, compression > 0).
@@ -43,24 +55,34 @@ class RearSuspensionState(eqx.Module):
     dl_dtheta_m_per_rad: Scalar
     dl_dda: Scalar
     l_dot_m_s: Scalar
+    damper_rate_m_s: Scalar
     spring_force_N: Scalar
+    damper_force_N: Scalar
     actuator_force_N: Scalar
     moment_Nm: Scalar
     actuator_power_W: Scalar
 
 
-def rear_suspension(params, theta, da=0.0, theta_dot=0.0, da_dot=0.0) -> RearSuspensionState:
+def rear_suspension(params, theta, da=0.0, theta_dot=0.0, da_dot=0.0,
+                    damper_coupling=1.0) -> RearSuspensionState:
     """Evaluate the variable-geometry rear suspension (eqs 1-7).
 
     Args:
         params: ``MotorcycleParams`` (linkage points and rear unit).
         theta: swing-arm angle, rad. da: actuator displacement, m.
         theta_dot: rad/s. da_dot: m/s.
+        damper_coupling: kappa in [0, 1], the share of the actuator's rate the damper sees
+            (module docstring; 1: path ``"unit"``, eq (7) as written; 0: path ``"spring"``).
+            Differentiable.
 
     Returns:
-        :class:`RearSuspensionState`; ``moment_Nm`` is eq (7), M = f(l, l_dot) dl/dtheta
-        with l_dot = dl/dtheta theta_dot + dl/dda da_dot; ``actuator_force_N`` is eq (5) with
-        the dynamic spring/damper force; ``actuator_power_W`` = Fa da_dot.
+        :class:`RearSuspensionState`: ``l_dot_m_s`` = dl/dtheta theta_dot + dl/dda da_dot
+        (the spring's rate); ``damper_rate_m_s`` = dl/dtheta theta_dot + kappa dl/dda da_dot;
+        ``spring_force_N`` the total force k (free_length - l) - c damper_rate (compression
+        > 0), of which ``damper_force_N`` = -c damper_rate; ``moment_Nm`` = spring_force_N
+        dl/dtheta (eq 7; with kappa = 1 exactly M = f(l, l_dot) dl/dtheta);
+        ``actuator_force_N`` = (spring_force_N - (1 - kappa) damper_force_N) da / l (eq 5 with
+        the forces the actuator carries); ``actuator_power_W`` = Fa da_dot.
     """
     theta = jnp.asarray(theta, dtype=jnp.float64)
     l0 = spring_length_l0(params, theta)
@@ -68,8 +90,12 @@ def rear_suspension(params, theta, da=0.0, theta_dot=0.0, da_dot=0.0) -> RearSus
     lt = leverage_ratio(params, theta, da)
     ld = dl_dda(params, theta, da)
     l_dot = lt * theta_dot + ld * da_dot
-    fs = rear_unit_force(params, l, l_dot)
-    fa = actuator_force_static(fs, l, da)
+    kappa = jnp.asarray(damper_coupling, dtype=jnp.float64)
+    rate = lt * theta_dot + kappa * ld * da_dot
+    fs = rear_unit_force(params, l, rate)
+    ru = params.rear_unit
+    fd = -ru.damping_Ns_per_m * rate
+    fa = actuator_force_static(fs - (1.0 - kappa) * fd, l, da)
     return RearSuspensionState(
         l0_m=l0,
         l_m=l,
@@ -77,13 +103,16 @@ def rear_suspension(params, theta, da=0.0, theta_dot=0.0, da_dot=0.0) -> RearSus
         dl_dtheta_m_per_rad=lt,
         dl_dda=ld,
         l_dot_m_s=l_dot,
+        damper_rate_m_s=rate,
         spring_force_N=fs,
+        damper_force_N=fd,
         actuator_force_N=fa,
         moment_Nm=fs * lt,
         actuator_power_W=fa * da_dot,
     )
 
 
-def suspension_moment(params, theta, da=0.0, theta_dot=0.0, da_dot=0.0):
-    """Equivalent swing-arm moment M(theta, da, theta_dot, da_dot) (N m) — eq (7)."""
-    return rear_suspension(params, theta, da, theta_dot, da_dot).moment_Nm
+def suspension_moment(params, theta, da=0.0, theta_dot=0.0, da_dot=0.0, damper_coupling=1.0):
+    """Equivalent swing-arm moment M(theta, da, theta_dot, da_dot) (N m) — eq (7), with the
+    damper coupling of :func:`rear_suspension`."""
+    return rear_suspension(params, theta, da, theta_dot, da_dot, damper_coupling).moment_Nm

@@ -25,7 +25,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from .. import multibody as mb
-from ..forces import rear_suspension
+from ..forces import ACTUATOR_PATHS, damper_coupling_of, rear_suspension
 from ..forces._tyre import mf_mc, normal_force, relaxation_length, rolling_resistance_coefficient
 from ..geometry import swingarm_angle_nominal, torus_contact
 from ..params import BODY_COM_POINT
@@ -72,6 +72,11 @@ class Inputs(eqx.Module):
     da_dot_m_s: jax.Array = eqx.field(converter=jnp.asarray, default=0.0)
 
 
+#: The actuator path a model gets unless told otherwise (docs/compensator.md, "The actuator
+#: path": the protocol, the evidence and the decision).
+DEFAULT_ACTUATOR_PATH = "spring"
+
+
 def flat_road(distance_m, road_args=None):
     return jnp.zeros_like(distance_m)
 
@@ -94,6 +99,16 @@ class SELModel(eqx.Module):
         full_state: keep the cyclic coordinates (x, y, yaw, wheel spin angles) in the state
             (for trajectories and momentum checks; steady cornering is then not an
             equilibrium).
+        actuator_path: how the variable-geometry actuator acts on the rear unit
+            (docs/compensator.md, "The actuator path"): ``"unit"`` (eq (7) as written: the
+            actuator displaces the whole spring/damper unit, the damper is stroked at
+            dl/dtheta theta_dot + dl/dda da_dot) or ``"spring"`` (the actuator moves the
+            spring's seat only; the damper, which it does not move, is stroked at
+            dl/dtheta theta_dot). Default :data:`DEFAULT_ACTUATOR_PATH`.
+        damper_coupling: instead of ``actuator_path``, the share kappa in [0, 1] of the
+            actuator's rate the damper sees (1: ``"unit"``, 0: ``"spring"``). It is an array
+            leaf of the model, not a static setting: one compiled program serves both
+            paths, and derivatives with respect to it exist.
     """
 
     params: object
@@ -106,6 +121,32 @@ class SELModel(eqx.Module):
     road: object = eqx.field(static=True, default=flat_road)
     full_state: bool = eqx.field(static=True, default=False)
     drive_reaction: str = eqx.field(static=True, default="main_frame")
+    damper_coupling: jax.Array = 1.0
+
+    def __init__(self, params, linear_tyre=None, locked=(), tyre_model="mf_mc", aero=True,
+                 rolling_resistance=True, dissipation=True, road=flat_road, full_state=False,
+                 drive_reaction="main_frame", actuator_path=None, damper_coupling=None):
+        self.params = params
+        self.linear_tyre = linear_tyre
+        self.locked = tuple(locked)
+        self.tyre_model = tyre_model
+        self.aero = aero
+        self.rolling_resistance = rolling_resistance
+        self.dissipation = dissipation
+        self.road = road
+        self.full_state = full_state
+        self.drive_reaction = drive_reaction
+        if actuator_path is not None and damper_coupling is not None:
+            raise ValueError("`SELModel`: give `actuator_path` or `damper_coupling`, not both")
+        if damper_coupling is None:
+            damper_coupling = damper_coupling_of(
+                DEFAULT_ACTUATOR_PATH if actuator_path is None else actuator_path)
+        elif not isinstance(damper_coupling, jax.core.Tracer):
+            k = np.asarray(damper_coupling, dtype=float)
+            if k.shape == () and not 0.0 <= float(k) <= 1.0:
+                raise ValueError("`SELModel(damper_coupling=...)` must lie in [0, 1], got "
+                                 f"{float(k)!r}")
+        self.damper_coupling = jnp.asarray(damper_coupling, dtype=jnp.float64)
 
     def __check_init__(self):
         bad = sorted(set(self.locked) - set(LOCKABLE))
@@ -123,6 +164,18 @@ class SELModel(eqx.Module):
             raise ValueError("`SELModel(tyre_model='linear')` needs `linear_tyre=LinearTyre(...)`")
 
     # ------------------------------------------------------------------ layout
+    @property
+    def actuator_path(self):
+        """The name of the actuator path (``"unit"`` or ``"spring"``) of a concrete
+        :attr:`damper_coupling` of 1 or 0; ``"coupling <kappa>"`` for any other value."""
+        k = np.asarray(self.damper_coupling)
+        if k.shape != ():
+            raise ValueError("`actuator_path` of a stacked model: read `damper_coupling`")
+        for name, v in ACTUATOR_PATHS.items():
+            if float(k) == v:
+                return name
+        return f"coupling {float(k):g}"
+
     @property
     def free_speeds(self):
         return tuple(s for s, c in zip(SPEEDS, COORDS) if c not in self.locked)
@@ -350,7 +403,8 @@ class SELModel(eqx.Module):
         Q = jnp.zeros(len(COORDS))
         ru = p.rear_unit
         if self.dissipation:
-            st = rear_suspension(p, q[7], inputs.da_m, qd[7], inputs.da_dot_m_s)
+            st = rear_suspension(p, q[7], inputs.da_m, qd[7], inputs.da_dot_m_s,
+                                 self.damper_coupling)
         else:
             st = rear_suspension(eqx.tree_at(lambda r: r.rear_unit.damping_Ns_per_m, p,
                                              0.0 * ru.damping_Ns_per_m), q[7], inputs.da_m)

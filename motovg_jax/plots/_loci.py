@@ -51,7 +51,9 @@ def plot_nyquist(ny, title=""):
                 f"{ny['omega_rad_s'][0]:.0f}-{ny['omega_rad_s'][-1]:.0f} rad/s")
     axs[0].plot([gw.real], [gw.imag], "k+", ms=14, mew=2,
                 label=f"weave {abs(ny['weave'].imag):.2f} rad/s")
-    axs[0].set_title(title or "Fig. 6: G(jω)")
+    axs[0].plot([-1, 2, 2, -1, -1], [-1, -1, 1, 1, -1], "k:", lw=1,
+                label="Fig. 6's axes (paper)")
+    axs[0].set_title(title or "Fig. 6: G(jω)", fontsize=9)
     axs[1].plot(lg.real, lg.imag, color="C1", label="K(jω)G(jω)")
     axs[1].plot([1], [0], "r*", ms=10, label="+1 (positive feedback)")
     axs[1].set_title("loop K(jω)G(jω) (paper compensator)")

@@ -26,7 +26,8 @@ cells = [
          "for path in (None, mv.params.identification_file()):\n"
          "    for k, e in mv.params.read_calibration(path).items():\n"
          "        print(f\"{k:24s} {e['value']:.6g} {e['unit']}\")\n"
-         "model = SELModel(mv.calibrated_parameters())"),
+         "model = SELModel(mv.calibrated_parameters())\n"
+         "print('actuator path:', model.actuator_path)"),
     md("## Trim at 75 m/s, 15° roll\nNewton (optimistix) from a physically informed guess, "
        "continuation in roll. The residual is max |f| with the tyre-lag rows in N."),
     code("t0 = time.time()\n"
@@ -59,11 +60,35 @@ cells = [
          "display(plots.plot_root_loci(loci))\n"
          "zn = -nom['weave'].real / abs(nom['weave'])\nzc = -ctl['weave'].real / abs(ctl['weave'])\n"
          "print('speeds where K(s) improves the weave damping ratio:', int((zc > zn).sum()), 'of 69')"),
-    md("## Nyquist diagram (Fig. 6) and the phase the compensator must add"),
+    md("## The actuator path: `spring` (default) and `unit`\n"
+       "Whether the rear damper sees the actuator's rate ḋa is a stated model choice "
+       "(docs/compensator.md, \"The actuator path\"): on `spring`, the default, the actuator "
+       "moves the spring's seat and the damper beside it sees the swing arm alone; on `unit` "
+       "(eq 7 as printed) it moves the whole spring/damper unit. The damper coupling is an "
+       "array of the model, so the `unit` line below runs the same compiled program. The "
+       "nominal machine (K = 0, ḋa = 0) is the same on both paths."),
+    code("unit = SELModel(model.params, actuator_path='unit')\n"
+         "res_u = an.sweep_grid(unit, speeds, [np.deg2rad(15.0)])\n"
+         "ctl_u = an.grid_modes(res_u, unit.params)['controlled'][0]\n"
+         "zu = -ctl_u['weave'].real / abs(ctl_u['weave'])\n"
+         "print('nominal modes identical on both paths:',\n"
+         "      bool(np.array_equal(np.asarray(res.eig_nominal), np.asarray(res_u.eig_nominal))))\n"
+         "print('speeds where K(s) improves the weave: spring', int((zc > zn).sum()),\n"
+         "      'of 69; unit', int((zu > zn).sum()), 'of 69')\n"
+         "display(plots.plot_root_loci({'speeds_m_s': speeds, 'rolls_rad': np.deg2rad([15.0]),\n"
+         "                              'nominal': [nom], 'controlled': [ctl_u]},\n"
+         "                             title='actuator path unit: nominal (x), with K(s) (o)'))"),
+    md("## Nyquist diagram (Fig. 6) and the phase the compensator must add\n"
+       "The frequencies are dense near the lightly damped modes (`an.nyquist_frequencies`), so "
+       "the circle at the weave is smooth; the dotted box is the paper's axes."),
     code("ny = an.nyquist_data(res, model.params, 0, 68)\n"
-         "display(plots.plot_nyquist(ny, 'da -> yaw rate, 75 m/s, 15 deg'))\n"
-         "print(f\"weave {ny['weave']:.3f}; phase needed {ny['phase_needed_deg']:.1f} deg \"\n"
-         "      f\"(paper ~130); K(s) gives {ny['K_phase_at_weave_deg']:.1f} deg\")"),
+         "ny_u = an.nyquist_data(res_u, unit.params, 0, 68)\n"
+         "display(plots.plot_nyquist(ny, 'spring (default): da -> yaw rate, 75 m/s, 15 deg'))\n"
+         "display(plots.plot_nyquist(ny_u, 'unit: da -> yaw rate, 75 m/s, 15 deg'))\n"
+         "for tag, n in (('spring', ny), ('unit', ny_u)):\n"
+         "    print(f\"{tag:6s}: G(j w_weave) {n['G_at_weave']:.2f}; phase needed \"\n"
+         "          f\"{n['phase_needed_deg']:.1f} deg (paper ~130); K(s) gives \"\n"
+         "          f\"{n['K_phase_at_weave_deg']:.1f} deg\")"),
     md("## Gradients of the weave damping ratio\nWith the trim held (the compensator does not "
        "move it), the closed-loop weave damping ratio is a smooth function of kc, ζ, ω: "
        "`jax.grad` through `closed_loop_matrix` and `eigvals`. Gradients that move the trim "
