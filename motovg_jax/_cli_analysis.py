@@ -131,7 +131,7 @@ def cmd_trim(args):
            "state": {n: float(tr[n]) for n in names},
            "state_units": "rad, m, m/s, rad/s, N, N m (docs/model.md)"}
     text = "\n".join([f"trim at {args.speed} m/s, {args.roll} deg, da0 = {args.da0} m "
-                      f"(residual {res:.2e})",
+                      f"(residual {res:.2e}; actuator path {model.actuator_path})",
                       f"  steer torque {out['steer_torque_Nm']:+.4f} N m, drive torque "
                       f"{out['drive_torque_Nm']:+.3f} N m"]
                      + [f"  {n:18s} {v:+.8g}" for n, v in out["state"].items()])
@@ -227,14 +227,21 @@ def cmd_sweep(args):
                "n_devices": loci["n_devices"]}
     for i, r in enumerate(args.roll):
         for nm in ("weave", "wobble"):
-            lam = loci["nominal"][i].get(nm)
-            key = f"{nm}_max_real_{r:g}deg_1_s"
-            if lam is None or not np.any(np.isfinite(lam.real)):
-                summary[key] = None
-                summary[f"{nm}_status_{r:g}deg"] = ("not found" if lam is None
-                                                     else "no converged point")
-            else:
-                summary[key] = float(np.nanmax(lam.real))
+            for case, tag in (("nominal", ""), ("controlled", "controlled_")):
+                lam = loci[case][i].get(nm)
+                key = f"{tag}{nm}_max_real_{r:g}deg_1_s"
+                if lam is None or not np.any(np.isfinite(lam.real)):
+                    summary[key] = None
+                    summary[f"{tag}{nm}_status_{r:g}deg"] = ("not found" if lam is None
+                                                             else "no converged point")
+                else:
+                    summary[key] = float(np.nanmax(lam.real))
+    if all("weave" in t and "wobble" in t for t in loci["nominal"] + loci["controlled"]):
+        from .analysis import control_effect
+
+        for r, e in zip(args.roll, control_effect(loci), strict=True):
+            summary[f"K_improves_weave_{r:g}deg"] = f"{e['weave_improved']} of {e['compared']}"
+            summary[f"wobble_max_rel_zeta_change_{r:g}deg"] = e["wobble_max_rel_change"]
     _emit(args, summary, "\n".join(f"{k:28s} {v}" for k, v in summary.items()))
 
 
@@ -333,6 +340,13 @@ def cmd_optimise(args):
                 raise ValueError(f"`--start` {args.start}: its optimum is not a valid design "
                                  f"({e})") from None
             cont = continuation_of(prev) if "continuation" in prev else None
+            # a summary without the field predates the choice: eq (7) as printed
+            was = prev.get("actuator_path", "unit")
+            if was != model.actuator_path:
+                raise ValueError(f"`--start` {args.start} was optimised on actuator path "
+                                 f"{was!r}, this run is on {model.actuator_path!r} (its mode "
+                                 f"references differ): pass --actuator-path {was} or start "
+                                 "from the paper's design")
         except (OSError, KeyError, TypeError, UnicodeDecodeError, json.JSONDecodeError) as e:
             why = e.strerror if isinstance(e, OSError) else f"{type(e).__name__}: {e}"
             raise ValueError(f"`--start` must be a *_summary.json written by `motovg "
@@ -419,7 +433,8 @@ def cmd_sensitivity(args):
 
         write_json(d / f"{stem}.json", out)
     lines = [f"{args.mode} at {args.speed:g} m/s, {args.roll:g} deg: lambda = "
-             f"{lam.real:+.4f} {lam.imag:+.4f}j; {args.quantity} = {value:.6g} ({src})",
+             f"{lam.real:+.4f} {lam.imag:+.4f}j; {args.quantity} = {value:.6g} ({src}; "
+             f"actuator path {model.actuator_path})",
              f"  {'parameter':36s} {'value':>11s} {'kind':9s} {'d/dp':>11s} {'1-sigma':>10s}"]
     for r in rows[:args.top]:
         lines.append(f"  {r['key']:36s} {r['value']:11.4g} {r['kind']:9s} "
@@ -469,7 +484,8 @@ def cmd_uncertainty(args):
     summary.update(out_dir=str(out), files=files)
     lines = [f"{res['n_samples']} samples at {args.speed:g} m/s, {args.roll:g} deg "
              f"(scale {args.scale:g}, seed {args.seed}; {res['rejected']} draws rejected, "
-             f"{res['failed']['trim']} failed trims; {res['n_devices']} device(s); {src})"]
+             f"{res['failed']['trim']} failed trims; {res['n_devices']} device(s); {src}; "
+             f"actuator path {model.actuator_path})"]
     for c in ("nominal", "controlled"):
         if c not in res:
             continue

@@ -186,10 +186,11 @@ def _paths(actuator_path):
 def _loci_figures(out, loci, speeds, rolls_deg, params, n_speeds, path, tag=""):
     """Figs 9-11 and Fig. 6 of one actuator path into ``out``; the numbers of its
     controlled-machine statements (docs/compensator.md, "The actuator path")."""
-    from .analysis import loci_data, nyquist_data
+    from .analysis import control_effect, loci_data, nyquist_data
     from .plots import plot_nyquist, plot_root_loci
 
     res = {}
+    effect = control_effect(loci, high_speed_m_s=HIGH_SPEED_M_S, low_speed_m_s=LOW_SPEED_M_S)
     for i, (fig_no, r) in enumerate(zip((9, 10, 11), rolls_deg, strict=True)):
         one = {k: loci[k][i:i + 1] for k in ("rolls_rad", "nominal", "controlled",
                                              "converged", "theta_rad", "lines")}
@@ -205,25 +206,13 @@ def _loci_figures(out, loci, speeds, rolls_deg, params, n_speeds, path, tag=""):
                 cols[f"{nm}_{t}_im"] = tab[nm].imag
         _write(out, f"fig{fig_no:02d}_root_locus_{r:.0f}deg",
                {**loci_data(one), "actuator_path": path}, cols, fig)
-        zn = -tn["weave"].real / np.abs(tn["weave"])
-        zc = -tc["weave"].real / np.abs(tc["weave"])
-        ok = np.isfinite(zn) & np.isfinite(zc)
-        res[f"weave_better_{r:.0f}"] = (int(np.sum(zc[ok] > zn[ok])), int(ok.sum()))
-        hi = ok & (speeds >= 50.0)
-        res[f"weave_better_high_{r:.0f}"] = (int(np.sum(zc[hi] > zn[hi])), int(hi.sum()))
-        wn = -tn["wobble"].real / np.abs(tn["wobble"])
-        wc = -tc["wobble"].real / np.abs(tc["wobble"])
-        rel = (wc - wn) / np.abs(wn)  # relative change of the wobble's damping ratio
-        okw = np.isfinite(rel)
-        res[f"wobble_dzeta_rel_{r:.0f}"] = np.where(okw, rel, np.nan)
-        res[f"wobble_max_rel_change_{r:.0f}"] = (float(np.max(np.abs(rel[okw])))
-                                                 if okw.any() else float("nan"))
-        low = okw & (speeds <= 30.0)
-        res[f"wobble_low_min_rel_{r:.0f}"] = (float(np.min(rel[low])) if low.any()
-                                              else float("nan"))
-        res[f"wobble_low_ctl_stable_{r:.0f}"] = bool(np.all(tc["wobble"].real[low] < 0))
-        res[f"wobble_rest_max_rel_{r:.0f}"] = (float(np.max(np.abs(rel[okw & ~low])))
-                                               if (okw & ~low).any() else float("nan"))
+        e = effect[i]
+        res[f"weave_better_{r:.0f}"] = (e["weave_improved"], e["compared"])
+        res[f"weave_better_high_{r:.0f}"] = (e["weave_improved_high"], e["compared_high"])
+        res[f"wobble_max_rel_change_{r:.0f}"] = e["wobble_max_rel_change"]
+        res[f"wobble_low_min_rel_{r:.0f}"] = e["wobble_low_min_rel_change"]
+        res[f"wobble_low_ctl_stable_{r:.0f}"] = e["wobble_low_stable"]
+        res[f"wobble_rest_max_rel_{r:.0f}"] = e["wobble_rest_max_rel_change"]
         if r == 15.0:
             res["weave_ctl_75"] = complex(tc["weave"][-1])
             ny = nyquist_data(loci["lines"][i], params, 0, n_speeds - 1)
@@ -337,11 +326,11 @@ QUICK = {"n_speeds": 12, "steps_compensator": 3, "steps_geometry": 2, "n_landsca
 
 def run_design(out_dir, params=None, steps_compensator=60, steps_geometry=40, quick=False,
                actuator_path=None):
-    """Issue 6: optimise the compensator (from the paper's design), then compensator +
-    geometry (from the compensator optimum and its mode references, with a smaller step,
-    0.01, so that Adam's first full-size steps do not throw the warm start away); verify
-    both on the 207-point grid and in the forced simulation; the kc x omega landscape
-    (docs/design.md). ``quick``: the small grids and step counts of :data:`QUICK`.
+    """The design studies: optimise the compensator (from the paper's design), then
+    compensator + geometry (from the compensator optimum and its mode references, with a
+    smaller step, 0.01, so that Adam's first full-size steps do not throw the warm start
+    away); verify both on the 207-point grid and in the forced simulation; the kc x omega
+    landscape (docs/design.md). ``quick``: the small grids and step counts of :data:`QUICK`.
     ``actuator_path``: the model's (default the models' default)."""
     from .design import DEFAULT_GRID, QUICK_GRID, continuation_of, run_landscape, run_study
 
@@ -479,6 +468,7 @@ FIG6_WINDOW = ((-1.0, 2.0), (-1.0, 1.0))  # C2: (real, imaginary) ranges of Fig.
 WOBBLE_UNAFFECTED_REL = 0.10  # C4, C6, C8: |d zeta_wobble| / zeta_wobble
 WOBBLE_SLIGHT_REL = 0.50  # C8: "slightly destabilised"
 LOW_SPEED_M_S = 30.0  # C8: "low speeds"
+HIGH_SPEED_M_S = 50.0  # C7: "high speeds"
 REDUCTION_WINDOW_PCT = (24.0, 48.0)  # C9
 DA_BUILD_UP_S = 0.5  # C10: at the limit by then
 DA_LAST_WINDOW_S = (1.5, 2.5)  # C10: last at the limit
@@ -512,7 +502,7 @@ def _loci_criteria(d):
         ch = d[f"wobble_max_rel_change_{r}"]
         out[c] = (f"max |d zeta|/zeta {100 * ch:.1f} %", ch <= WOBBLE_UNAFFECTED_REL)
     nb, nt = d["weave_better_high_45"]
-    out["C7"] = (f"{nb} of {nt} speeds >= 50 m/s", nb == nt and nt > 0)
+    out["C7"] = (f"{nb} of {nt} speeds >= {HIGH_SPEED_M_S:g} m/s", nb == nt and nt > 0)
     lo, rest = d["wobble_low_min_rel_45"], d["wobble_rest_max_rel_45"]
     out["C8"] = (f"<= {LOW_SPEED_M_S:g} m/s: largest decrease {-100 * lo:.1f} % "
                  f"({'stable' if d['wobble_low_ctl_stable_45'] else 'UNSTABLE'}); above: "
@@ -672,12 +662,14 @@ def _design_rows(d):
                            f"compensator-opt {sig[0]:+.3f}, +geometry {sig[1]:+.3f}",
                            f"paper design {p['forced']['ctl_sigma_1_s']:+.3f}",
                            min(sig) > p["forced"]["ctl_sigma_1_s"], src))
+    for r in rows:  # the design studies run on one actuator path only
+        r["other_ours"], r["other_verdict"] = "not computed", ""
     xs = lambda x: ", ".join(f"{k}={v:.4g}" for k, v in x.items())  # noqa: E731
     rows.append({"quantity": "optimised designs", "ours": f"compensator-opt: "
                  f"{xs(sc['optimised']['x'])}; +geometry: {xs(sg['optimised']['x'])}",
                  "paper": xs(p["x"]), "unit": "-", "diff": None, "rel_diff_pct": None,
                  "tolerance_pct": None, "verdict": "", "paper_source": src,
-                 "note": "docs/design.md"})
+                 "note": "docs/design.md", "other_ours": "not computed", "other_verdict": ""})
     return rows
 
 

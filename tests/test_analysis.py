@@ -306,6 +306,30 @@ def line15_other(model):
     return sweep_grid(SELModel(model.params, actuator_path=other), SPEEDS, [ROLL15])
 
 
+def test_gradient_wrt_model_damper_coupling(model, line15):
+    """The model's damper coupling is differentiable: d(vector field)/d kappa by forward
+    mode against central differences, at a trimmed state with the actuator moving
+    (da_dot = 0.3 m/s), at both ends and inside; and zero with the actuator at rest."""
+    y, k = line15.y[0, -1], -1
+
+    def field(kappa, da_dot):
+        m = SELModel(model.params, damper_coupling=kappa)
+        inp = Inputs(steer_torque_Nm=line15.steer_torque_Nm[0, k],
+                     drive_torque_Nm=line15.drive_torque_Nm[0, k], da_m=0.015,
+                     da_dot_m_s=da_dot)
+        return m.vector_field(0.0, y, inp)
+
+    f = jax.jit(field)
+    df = jax.jit(lambda kappa, dd: jax.jvp(lambda q: field(q, dd), (kappa,), (1.0,))[1])
+    h = 1e-3
+    for kappa in (0.0, 0.5, 1.0):
+        fd = (np.asarray(f(kappa + h, 0.3)) - np.asarray(f(kappa - h, 0.3))) / (2 * h)
+        ad = np.asarray(df(kappa, 0.3))
+        assert np.max(np.abs(ad)) > 1.0, kappa  # the damper does feel the actuator
+        assert np.max(np.abs(ad - fd)) < 1e-7 * np.max(np.abs(ad)), kappa
+    assert float(np.max(np.abs(np.asarray(df(0.5, 0.0))))) == 0.0
+
+
 def test_actuator_path_input_columns(model, line15, line15_other):
     """Each actuator path pinned by a physical fact computed here from the parameters: with
     'spring' the da_dot column of B is zero; with 'unit', B_da_dot = tau B_da row by row,
@@ -388,6 +412,17 @@ def test_cli_modes_sweep_nyquist(capsys, tmp_path, modes15):
     assert data["status"] == [["converged"] * 69]  # a status per point (issue 18)
     assert np.allclose(data["lines"][0]["nominal"]["weave"]["im"],
                        modes15["nominal"][0]["weave"].imag)
+    # the summary's count of speeds where K(s) damps the weave better, recomputed from the
+    # written eigenvalues, and the wobble's largest relative change of damping ratio
+    ln = data["lines"][0]
+    lam = {(c, m): np.array(ln[c][m]["re"]) + 1j * np.array(ln[c][m]["im"])
+           for c in ("nominal", "controlled") for m in ("weave", "wobble")}
+    z = {k: -v.real / np.abs(v) for k, v in lam.items()}
+    better = int(np.sum(z["controlled", "weave"] > z["nominal", "weave"]))
+    assert s["K_improves_weave_15deg"] == f"{better} of 69"
+    dz = np.abs(z["controlled", "wobble"] / z["nominal", "wobble"] - 1)
+    assert abs(s["wobble_max_rel_zeta_change_15deg"] - dz.max()) < 1e-12
+    assert data["actuator_path"] == s["actuator_path"] == DEFAULT_ACTUATOR_PATH
     rc, out, _ = _run(capsys, "nyquist", "--speed", "75", "--roll", "15", "--out",
                       str(tmp_path / "ny" / "fig6.png"), "--json")
     assert rc == 0

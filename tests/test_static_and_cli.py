@@ -172,6 +172,50 @@ def test_import_sets_the_cpu_emitter_flag(env, expect):
     assert r.returncode == 0 and r.stdout.strip() == "True", r.stderr
 
 
+#: Every subcommand that builds the model, with the arguments it requires.
+MODEL_COMMANDS = {
+    "linkage": ["--theta", "0.08"], "trim": ["--speed", "75"], "modes": ["--speed", "75"],
+    "sweep": ["--out", "x"], "nyquist": ["--speed", "75", "--out", "x.png"],
+    "force": ["--speed", "75", "--out", "x"], "simulate": ["--speed", "20", "--out", "x.npz"],
+    "sensitivity": ["--speed", "75"], "uncertainty": ["--speed", "75", "--out", "x"],
+    "optimise": ["--study", "compensator", "--out", "x"], "reproduce": []}
+
+
+def test_every_model_command_takes_the_actuator_path():
+    """``--actuator-path`` on every subcommand that builds the model (absent: the models'
+    default, decided in docs/compensator.md); the subcommands that do not build one
+    (compensator) are the only ones without it."""
+    from motovg_jax._cli_analysis import actuator_path_from_args
+    from motovg_jax.cli import build_parser
+    from motovg_jax.models import DEFAULT_ACTUATOR_PATH
+
+    parser = build_parser()
+    for cmd, req in MODEL_COMMANDS.items():
+        for path in ("unit", "spring"):
+            args = parser.parse_args([cmd, *req, "--actuator-path", path])
+            assert actuator_path_from_args(args) == path, cmd
+        assert actuator_path_from_args(parser.parse_args([cmd, *req])) == DEFAULT_ACTUATOR_PATH
+    sub = next(a for a in parser._actions if a.dest == "command")
+    assert set(sub.choices) - set(MODEL_COMMANDS) == {"compensator"}
+    assert DEFAULT_ACTUATOR_PATH == "spring"
+
+
+def test_linkage_json_on_both_actuator_paths(capsys):
+    """``motovg linkage``: the path is recorded; on 'spring' the damper is not stroked by the
+    actuator's rate (theta_dot = 0: no damper force), on 'unit' it is (-c dl/dda da_dot)."""
+    out = {}
+    for path in ("spring", "unit"):
+        rc = main(["linkage", "--theta", "0.0794", "--da", "0.015", "--da-dot", "0.5",
+                   "--actuator-path", path, "--json"])
+        assert rc == 0
+        out[path] = strict_loads(capsys.readouterr().out)
+        assert out[path]["actuator_path"] == path
+    c = float(mv.default_parameters().rear_unit.damping_Ns_per_m)
+    assert out["spring"]["damper_rate_m_s"] == 0.0 and out["spring"]["damper_force_N"] == 0.0
+    assert abs(out["unit"]["damper_force_N"] + c * out["unit"]["dl_dda"] * 0.5) < 1e-9
+    assert out["unit"]["l_m"] == out["spring"]["l_m"]
+
+
 def test_console_entry_point_runs():
     r = subprocess.run([sys.executable, "-m", "motovg_jax", "linkage", "--theta", "0.1",
                         "--json"], capture_output=True, text=True, timeout=300)
@@ -289,8 +333,8 @@ def test_reproduce_complete_with_design(tmp_path, capsys):
     rc = main(["reproduce", "--out", str(tmp_path), "--json"])
     assert rc == 0
     d = strict_loads(capsys.readouterr().out)
-    # issue 6: the design rows and files
-    des = [r for r in d["summary"] if r["paper_source"].startswith("issue 6")]
+    # the design rows and files
+    des = [r for r in d["summary"] if r["paper_source"].startswith("design study")]
     assert len(des) >= 8
     for stem in ("compensator_convergence", "compensator_root_loci", "compensator_forced",
                  "geometry_convergence", "geometry_root_loci", "geometry_forced",

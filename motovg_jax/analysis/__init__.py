@@ -31,6 +31,7 @@ from ._loci import nyquist_data as nyquist_data
 from ._loci import nyquist_frequencies as nyquist_frequencies
 from ._loci import phase_needed_at_mode as phase_needed_at_mode
 from ._modes import TEMPLATES as TEMPLATES
+from ._modes import control_effect as control_effect
 from ._modes import grid_modes as grid_modes
 from ._modes import identify_modes as identify_modes
 from ._modes import mode_summary as mode_summary

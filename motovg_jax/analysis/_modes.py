@@ -271,3 +271,42 @@ def grid_modes(res, params, ref_index=-1):
         out["names_nominal"].append(nn)
         out["names_controlled"].append(nc)
     return out
+
+
+def control_effect(loci, high_speed_m_s=50.0, low_speed_m_s=30.0):
+    """What the loop changes along each roll line of a :func:`root_loci` result: per roll, a
+    dict with ``weave_improved`` / ``compared`` (speeds where the controlled weave's damping
+    ratio exceeds the nominal one, of the speeds where both are finite), the same at speeds
+    >= ``high_speed_m_s`` (``weave_improved_high`` / ``compared_high``), the relative change
+    of the wobble's damping ratio (zeta_ctl - zeta_nom) / zeta_nom per speed
+    (``wobble_rel_change``, NaN where a side is missing), its largest magnitude
+    (``wobble_max_rel_change``), its most negative value at speeds <= ``low_speed_m_s``
+    (``wobble_low_min_rel_change``) and whether the controlled wobble is stable there
+    (``wobble_low_stable``), and its largest magnitude above (``wobble_rest_max_rel_change``).
+    Maxima over no speed are NaN."""
+    speeds = np.asarray(loci["speeds_m_s"])
+
+    def zeta(lam):
+        return -lam.real / np.abs(lam)
+
+    def extreme(f, x, where):
+        return float(f(x[where])) if where.any() else float("nan")
+
+    out = []
+    for tn, tc in zip(loci["nominal"], loci["controlled"], strict=True):
+        zn, zc = zeta(tn["weave"]), zeta(tc["weave"])
+        ok = np.isfinite(zn) & np.isfinite(zc)
+        hi = ok & (speeds >= high_speed_m_s)
+        wn, wc = zeta(tn["wobble"]), zeta(tc["wobble"])
+        rel = (wc - wn) / np.abs(wn)
+        okw = np.isfinite(rel)
+        low = okw & (speeds <= low_speed_m_s)
+        out.append({
+            "weave_improved": int(np.sum(zc[ok] > zn[ok])), "compared": int(ok.sum()),
+            "weave_improved_high": int(np.sum(zc[hi] > zn[hi])), "compared_high": int(hi.sum()),
+            "wobble_rel_change": np.where(okw, rel, np.nan),
+            "wobble_max_rel_change": extreme(np.max, np.abs(rel), okw),
+            "wobble_low_min_rel_change": extreme(np.min, rel, low),
+            "wobble_low_stable": bool(np.all(tc["wobble"].real[low] < 0)),
+            "wobble_rest_max_rel_change": extreme(np.max, np.abs(rel), okw & ~low)})
+    return out

@@ -231,7 +231,7 @@ def sampled_models(model, samples):
     n = jax.tree.leaves(stacked)[0].shape[0]
     # the model's own array leaves (its damper coupling) get the sample axis too
     return eqx.tree_at(lambda m: (m.params, m.damper_coupling), model,
-                       (stacked, jnp.full((n,), model.damper_coupling)))
+                       (stacked, jnp.broadcast_to(model.damper_coupling, (n,))))
 
 
 def band_speeds(speed_m_s, n_speeds):

@@ -4,6 +4,17 @@ Sign conventions (docs/conventions.md): the unit force ``Fs`` is positive in com
 (pushing p13 and p21' apart); the swing-arm moment ``M`` is the generalised force on the
 swing-arm angle theta, positive in the direction of increasing theta (rebound: wheel away
 from the frame), so the spring's static moment is positive.
+
+The actuator path (docs/compensator.md, "The actuator path"): ``damper_coupling`` kappa in
+[0, 1] says how much of the actuator's rate the damper sees. Its stroke rate is
+dl/dtheta theta_dot + kappa dl/dda da_dot, while the spring sees the full rate of l.
+kappa = 1 is eq (7) as printed (the actuator displaces the whole spring/damper unit, path
+``"unit"``), and it is the default of the functions here, which state the paper's
+equations; a model's path is its own (``SELModel.actuator_path``, default ``"spring"``).
+kappa = 0 is a damper the actuator does not move (path ``"spring"``: the actuator carries
+the spring's lower seat, the damper beside it is stroked by the swing arm alone). The
+actuator carries the spring force and kappa times the damper force, so eq (5) reads
+Fa = (F_spring + kappa F_damper) da / l.
 """
 
 import equinox as eqx

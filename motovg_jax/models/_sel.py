@@ -121,7 +121,7 @@ class SELModel(eqx.Module):
     road: object = eqx.field(static=True, default=flat_road)
     full_state: bool = eqx.field(static=True, default=False)
     drive_reaction: str = eqx.field(static=True, default="main_frame")
-    damper_coupling: jax.Array = 1.0
+    damper_coupling: jax.Array = None  # always set by __init__ (from the actuator path)
 
     def __init__(self, params, linear_tyre=None, locked=(), tyre_model="mf_mc", aero=True,
                  rolling_resistance=True, dissipation=True, road=flat_road, full_state=False,
@@ -143,9 +143,10 @@ class SELModel(eqx.Module):
                 DEFAULT_ACTUATOR_PATH if actuator_path is None else actuator_path)
         elif not isinstance(damper_coupling, jax.core.Tracer):
             k = np.asarray(damper_coupling, dtype=float)
-            if k.shape == () and not 0.0 <= float(k) <= 1.0:
+            if not np.all((k >= 0.0) & (k <= 1.0)):  # NaN fails too
+                bad = k if k.shape == () else k[~((k >= 0.0) & (k <= 1.0))][0]
                 raise ValueError("`SELModel(damper_coupling=...)` must lie in [0, 1], got "
-                                 f"{float(k)!r}")
+                                 f"{float(bad)!r}")
         self.damper_coupling = jnp.asarray(damper_coupling, dtype=jnp.float64)
 
     def __check_init__(self):
