@@ -83,8 +83,7 @@ def nyquist_frequencies(A, omega_min_rad_s=1.0, omega_max_rad_s=200.0, n_base=60
         if lam.imag > 0 and lo <= lam.imag <= hi and -lam.real / abs(lam) < zeta_max:
             th = np.linspace(-1.5, 1.5, n_per_mode)
             w.append(lam.imag + abs(lam.real) * np.tan(th))
-    w = np.concatenate(w)
-    return np.unique(w[(w >= lo) & (w <= hi)])
+    return np.unique(np.clip(np.concatenate(w), lo, hi))  # the log-spaced ends exactly
 
 
 def nyquist_data(res, params, i_roll, i_speed, comp=None, omega_rad_s=None):

@@ -57,7 +57,17 @@ cells = [
          "for h in hist:\n"
          "    print(h['iteration'], round(h['loss'], 5), round(h['worst_weave_zeta'], 5),\n"
          "          {k: round(x, 4) for k, x in h['x'].items() if k in D.COMPENSATOR_VARS})\n"
-         "display(plots.plot_design_convergence(hist, 'notebook: 4 steps, 2 points'))"),
+         "display(plots.plot_design_convergence(hist, 'notebook: 4 steps, 2 points'))\n"
+         "print('returned (best feasible iterate): worst-case weave zeta',\n"
+         "      round(best.worst_weave_zeta, 5))"),
+    md("On the default actuator path (`spring`) the paper's design sits on this small "
+       "problem's actuator-proxy constraints (their references are the paper design's own "
+       "proxies, so g = 0 there): the first step lowers the loss, the later fixed-size steps "
+       "trade the penalty against the weave and the iterates' worst-case weave damping "
+       "falls; `optimise` returns the best feasible iterate. The full studies, on 21 points "
+       "and 60 + 40 steps, do improve on the paper's design (docs/design.md, \"Results on the "
+       "default `spring` actuator path\"); making the studies converge is the design work "
+       "that follows (docs/roadmap.md)."),
     md("## The landscape: worst-case weave damping over kc × ω in one vmapped call\n"
        "At fixed da0 and geometry the plant does not depend on the compensator, so the "
        "trims and A, B are computed once and the closed loops of every (kc, ω) pair are "
