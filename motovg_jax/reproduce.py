@@ -196,7 +196,7 @@ def _loci_figures(out, loci, speeds, rolls_deg, params, n_speeds, path, tag=""):
                                              "converged", "theta_rad", "lines")}
         one["speeds_m_s"] = speeds
         fig = plot_root_loci(one, title=f"Fig. {fig_no} (motovg_jax{tag}): nominal (x), "
-                                        f"with K(s) (o), actuator path {path}")
+                                        f"with K(s) (o)\nactuator path {path}")
         tn, tc = loci["nominal"][i], loci["controlled"][i]
         cols = {"speed_m_s": speeds, "theta_rad": loci["theta_rad"][i],
                 "converged": loci["converged"][i].astype(int)}

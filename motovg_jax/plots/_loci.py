@@ -32,7 +32,7 @@ def plot_root_loci(loci, names=("weave", "wobble"), title=""):
         ax.grid(alpha=0.3)
         ax.legend(fontsize=7)
     if title:
-        fig.suptitle(title)
+        fig.suptitle(title, fontsize=10 if len(rolls) > 1 else 9)
     fig.tight_layout()
     return fig
 
