@@ -75,37 +75,50 @@ def test_gradient_of_forced_objective_matches_central_differences(setup):
     """J = integral of the squared yaw-rate deviation over the last 0.3 s of a 0.9 s
     forced, controlled run started from the trim at da0 (re-solved for each da0);
     d J / d (kc, zeta, omega, da0) by forward mode through diffrax and the trim vs central
-    differences with one Richardson step (relative error below 1e-7)."""
+    differences with one Richardson step, on both actuator paths (one compiled program:
+    the damper coupling is an input)."""
     model, tr, _ = setup
     r0 = float(tr["yaw_rate"])
     base = mv.CompensatorParams()
 
-    def J(x):
+    def J(x, kappa):
+        m = SELModel(model.params, damper_coupling=kappa)
         c = eqx.tree_at(lambda c: (c.kc, c.zeta, c.omega_rad_s, c.da0_m), base,
                         (x[0], x[1], x[2], x[3]))
-        tr_c = trim(model, 75.0, np.deg2rad(15.0), Inputs(da_m=x[3]), y_guess=tr.y,
+        tr_c = trim(m, 75.0, np.deg2rad(15.0), Inputs(da_m=x[3]), y_guess=tr.y,
                     check_result=False)  # the start moves with da0 (implicit derivative)
-        out = forced_simulation(model, tr_c, c, t1_s=0.9, n_save=181, constant_step_s=1e-4,
+        out = forced_simulation(m, tr_c, c, t1_s=0.9, n_save=181, constant_step_s=1e-4,
                                 adjoint=diffrax.ForwardMode())
         e = (out["yaw_rate"] - r0)[120:]
         return jnp.sum(0.5 * (e[1:] ** 2 + e[:-1] ** 2)) * (out["t_s"][1] - out["t_s"][0])
 
     x0 = jnp.array([base.kc, base.zeta, base.omega_rad_s, base.da0_m])
     f = eqx.filter_jit(J)
-    g = np.asarray(eqx.filter_jit(jax.jacfwd(J))(x0))
-    def cd(i, h):
-        e = jnp.zeros(4).at[i].set(h)
-        return (float(f(x0 + e)) - float(f(x0 - e))) / (2 * h)
+    jac = eqx.filter_jit(jax.jacfwd(J))
 
-    for i, h in enumerate([1e-4, 1e-5, 1e-4, 1e-6]):
-        # fixed solver steps (1e-4 s: the saturated compensator's back-calculation pole is
-        # near -1e4 1/s) so that the discrete solution is smooth in x. Central differences
-        # with one Richardson step, (4 D(h/2) - D(h)) / 3, error O(h^4): plain differences
-        # at h were up to 1.4e-6 off (kc; O(h^2) truncation), the combination 2.3e-8, 2.3e-8,
-        # 2.7e-8, 1.4e-8 for (kc, zeta, omega, da0). What is left is round-off: plain
-        # differences at h/10 are 1.4e-7 off for kc (1.4e-8 at h, as 1/h), which the
-        # combination's weights (4/3 on D(h/2), whose round-off is twice D(h)'s) raise
-        # about 3x; the bound is 1e-7, 3.7x the worst measured
-        fd = (4 * cd(i, h / 2) - cd(i, h)) / 3
-        err = abs(fd - g[i]) / abs(g[i])
-        assert err < 1e-7, (i, g[i], fd, err)
+    def cd(i, h, kappa):
+        e = jnp.zeros(4).at[i].set(h)
+        return (float(f(x0 + e, kappa)) - float(f(x0 - e, kappa))) / (2 * h)
+
+    # fixed solver steps (1e-4 s: the saturated compensator's back-calculation pole is
+    # near -1e4 1/s) so that the discrete solution is smooth in x. Central differences with
+    # one Richardson step, (4 D(h/2) - D(h)) / 3, error O(h^4). 'unit' (eq 7 as printed):
+    # plain differences at h were up to 1.4e-6 off (kc; O(h^2) truncation), the combination
+    # 2.3e-8, 2.3e-8, 2.7e-8, 1.4e-8 for (kc, zeta, omega, da0); the bound is 1e-7.
+    # 'spring' (the default): the combination 9.2e-7, 7.0e-8, 3.0e-8, 3.8e-9 at the steps
+    # below. There the paper's kc is close to stationary for J (dJ/dkc = 2.9e-6, against
+    # -1.5e-4 for zeta) and the difference for kc has an absolute floor of 2.7e-12 at every
+    # step from 1e-4 to 3e-4 (8.8e-7 at 3e-4), about 2e-10 of J: its bound is absolute,
+    # 1e-11, the others' relative, 1e-7
+    cases = {1.0: ((1e-4, 1e-5, 1e-4, 1e-6), (None, None, None, None)),
+             0.0: ((1e-4, 1e-4, 1e-3, 1e-5), (1e-11, None, None, None))}
+    for k, (steps, absolute) in cases.items():
+        kappa = jnp.asarray(k)  # an array: one compiled program for both paths
+        g = np.asarray(jac(x0, kappa))
+        for i, (h, a) in enumerate(zip(steps, absolute, strict=True)):
+            fd = (4 * cd(i, h / 2, kappa) - cd(i, h, kappa)) / 3
+            if a is None:
+                err = abs(fd - g[i]) / abs(g[i])
+                assert err < 1e-7, (k, i, g[i], fd, err)
+            else:
+                assert abs(fd - g[i]) < a, (k, i, g[i], fd)
