@@ -1,9 +1,8 @@
-"""Traced programs kept on disk beside the persistent compilation cache (issue 17).
+"""Traced programs kept on disk beside the persistent compilation cache (docs/performance.md).
 
 JAX's persistent cache stores compiled executables, but every new process still *traces*
-and lowers a program before it can look the executable up: measured 6.7 s of the trim's
-10.9 s warm-cache first call, 40.5 s of the reverse design program's 80.7 s
-(docs/performance.md). :func:`exported_program` wraps a function like
+and lowers a program before it can look the executable up, a large part of a warm-cache
+first call (measured in docs/performance.md). :func:`exported_program` wraps a function like
 ``equinox.filter_jit`` and, when the compilation cache is on, also serialises the traced
 program (``jax.export``) into ``<cache dir>/motovg_exported/``; a later process that calls
 it with the same argument structure deserialises it and calls it without tracing (the

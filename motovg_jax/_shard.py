@@ -1,4 +1,4 @@
-"""Batches split over every device, and every host, with JAX's own machinery (issue 19).
+"""Batches split over every device, and every host, with JAX's own machinery (docs/scale.md).
 
 A batched program (a speed x roll grid over its roll lines, a batch of parameter sets, the
 kc x omega landscape) is written once as a per-member ``core``. On several devices the
@@ -39,11 +39,9 @@ _SERIAL = contextvars.ContextVar("motovg_serial_members", default=False)
 def local_batch(n, batch):
     """The ``lax.map`` batch size a core uses over its ``n`` local members: ``min(batch,
     n)``, or 1 while a partitioned program with more CPU devices in this process than
-    cores it may use is traced.
-    Measured (jaxlib 0.10.2, 2 cores, 4 forced host devices): with 16 sets per device the
-    partitioned sweep hung on its first execution at 0 % CPU — the batched LAPACK kernels
-    of the four device threads wait on the thread pool they share (the deadlock of
-    shared/reference/jax_numerics.md) — and ran with one member per map step."""
+    cores it may use is traced: the batched LAPACK kernels of several device threads
+    can wait on the thread pool they share (docs/reference/jax_numerics.md; the case is
+    described in docs/scale.md)."""
     return 1 if _SERIAL.get() else min(batch, n)
 
 

@@ -314,9 +314,9 @@ def build_parser():
     sm.add_argument("--rate", type=float, default=200.0, help="samples per second")
     sm.add_argument("--max-steps", type=int, default=200_000)
     sm.add_argument("--solver", choices=SOLVERS, default="tsit5",
-                    help="tsit5 (explicit, default, ~8 s compile), ros34pw2 (Rosenbrock-W, "
-                         "~56 s compile) or bdf (variable-order BDF: 4-16x faster runs than "
-                         "tsit5 at 5-75 m/s, ~20 s compile)")
+                    help="tsit5 (explicit, default, compiles fastest), ros34pw2 "
+                         "(Rosenbrock-W, compiles slowest) or bdf (variable-order BDF: the "
+                         "fastest runs; docs/model.md, Performance)")
     sm.add_argument("--params", type=Path, default=None, help="parameter TOML file")
     sm.add_argument("--no-calibration", action="store_true",
                     help="shipped set without the calibrated free length")

@@ -10,3 +10,41 @@ def test_ruff_clean():
     r = subprocess.run([sys.executable, "-m", "ruff", "check", "--quiet", str(root)],
                        capture_output=True, text=True, timeout=120)
     assert r.returncode == 0, r.stdout + r.stderr
+
+
+ROOT = Path(__file__).parent.parent
+PACKAGE = ROOT / "motovg_jax"
+
+import re  # noqa: E402
+
+#: history in code: issue numbers, sessions, dated notes
+HISTORY = re.compile(r"\bissues? #?\d|\bsession[- ]\d|\bin session\b|\b20\d\d-\d\d-\d\d\b",
+                     re.IGNORECASE)
+#: a cited document: a path ending in .md/.txt (outputs the CLI writes are not citations)
+CITED = re.compile(r"(?:docs|benchmarks|studies|tests)/[A-Za-z0-9_./-]+\.(?:md|txt|py|toml)")
+
+
+def _py_files(*dirs):
+    for d in dirs:
+        yield from sorted((ROOT / d).rglob("*.py"))
+
+
+def test_no_history_in_the_package():
+    """Comments and docstrings carry no issue numbers, session notes or dates (docs/ and
+    the commit messages hold the history)."""
+    hits = [f"{p.relative_to(ROOT)}:{i}: {line.strip()}"
+            for p in _py_files("motovg_jax")
+            for i, line in enumerate(p.read_text().splitlines(), 1) if HISTORY.search(line)]
+    assert not hits, "\n".join(hits)
+
+
+def test_every_cited_document_exists():
+    """Every docs/..., benchmarks/..., studies/... or tests/... path that the package, the
+    studies and the benchmarks cite is a file of the repository."""
+    missing = []
+    for p in _py_files("motovg_jax", "studies", "benchmarks"):
+        for i, line in enumerate(p.read_text().splitlines(), 1):
+            for m in CITED.findall(line):
+                if not (ROOT / m.rstrip(".")).exists():
+                    missing.append(f"{p.relative_to(ROOT)}:{i}: {m}")
+    assert not missing, "\n".join(missing)

@@ -22,8 +22,8 @@ method's own interpolating polynomial (``scipy``'s ``BdfDenseOutput``).
 
 Differences from scipy, on purpose: the Jacobian is by default a forward difference formed
 as one vmapped batch of n + 1 field evaluations (``jacobian="fd"``; ``"ad"`` uses
-``jax.jacfwd``: not timed on the SEL model, but ROS34PW2, with jacfwd in its loop,
-compiles in ~56 s against this solver's ~20 s); the first Jacobian is formed on the first
+``jax.jacfwd``: ROS34PW2, with jacfwd in its loop, compiles about 3x slower than this
+solver, docs/model.md); the first Jacobian is formed on the first
 step at the predicted state instead of at ``y0``; the orders are traced integers with
 masked, fixed-size arrays.
 
@@ -251,7 +251,7 @@ def bdf_solve(fun, t0, t1, y0, args, ts, rtol=1e-6, atol=1e-8, max_steps=100_000
         jac_fresh = s.jac_fresh | s.need_jac
         lu_valid = lu_valid & ~s.need_jac
         # The inverse instead of lu_factor/lu_solve: the batched LAPACK triangular solve is
-        # the kernel that deadlocked under vmap on this jaxlib (shared/reference/
+        # the kernel that deadlocked under vmap on this jaxlib (docs/reference/
         # jax_numerics.md); for n ~ 30 a matrix-vector product per Newton iteration is cheap.
         Minv = jax.lax.cond(lu_valid, lambda: s.Minv,
                             lambda: sg(jnp.linalg.solve(eye - sg(c) * J, eye)))

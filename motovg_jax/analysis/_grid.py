@@ -8,13 +8,13 @@ Layout of the computation (see docs/analysis.md):
   downwards, each trim starting from its neighbour's solution (Newton, optimistix). The
   path runs through one compiled program of ``SEGMENT`` steps, called segment after
   segment with the last trim carried over (the last segment padded by repeating its last
-  point), so every number of speeds shares one program (issue 17);
+  point), so every number of speeds shares one program;
 - at each point ``jax.jacfwd`` of the vector field (A, B), ``jnp.linalg.eig`` of A and of
   the closed loop with K(s) (:func:`closed_loop_matrix`);
 - the roll angles (and parameter sets) are batched with ``lax.map(..., batch_size=16)``:
   vmapped in chunks of at most 16. jaxlib 0.10.2's CPU LAPACK kernels can deadlock when a
   root-find with linear solves is vmapped over >= 128 members
-  (``shared/reference/jax_numerics.md``); chunks of 16 are measured safe.
+  (``docs/reference/jax_numerics.md``); chunks of 16 are safe there.
 
 Per-point status: ``converged`` is False where Newton did not reach ``TRIM_TOL``; such a
 point's eigenvalues are NaN and the continuation carries the last good trim past it, so
@@ -151,7 +151,7 @@ _CORES = {"grid": (_grid_core, _grid_program), "sets": (_param_core, _param_prog
 
 
 #: Continuation steps per call of the compiled segment program: every grid, whatever its
-#: number of speeds, runs the same program (issue 17); the last segment is padded by
+#: number of speeds, runs the same program; the last segment is padded by
 #: repeating the last point (a converged re-trim, dropped from the result).
 SEGMENT = 16
 

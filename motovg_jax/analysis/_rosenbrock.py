@@ -91,7 +91,7 @@ class ROS34PW2(diffrax.AbstractAdaptiveSolver):
         # One dense inverse per step (27 x 27 for the SEL model), applied to the 4 stages.
         # jnp.linalg.solve rather than lu_factor/lu_solve: the batched LAPACK triangular
         # solve behind lu_solve/cho_solve is the kernel that deadlocked under vmap on this
-        # jaxlib (shared/reference/jax_numerics.md).
+        # jaxlib (docs/reference/jax_numerics.md).
         Minv = jnp.linalg.solve(jnp.eye(n, dtype=y0.dtype) - (h * _G) * W,
                                 jnp.eye(n, dtype=y0.dtype))
         ks = []

@@ -1,4 +1,4 @@
-"""Sensitivities of the named modes to every parameter of the file (issue 16).
+"""Sensitivities of the named modes to every parameter of the file (docs/analysis.md).
 
 At a trim x* (the trim unknowns: states and the steering/drive torques) the eigenvalue
 lambda of a simple mode of A(x*, p), with right and left eigenvectors v, w (w^H v = 1),
@@ -12,11 +12,11 @@ Jacobian-vector product of the vector field, so h costs a few field evaluations.
 forms, the same numbers (:data:`CORES`):
 
 - ``"forward"`` (default): jacfwd of h and F w.r.t. (x, every value): one batched JVP
-  program over the 23 + 224 directions (forward over forward for h). Measured at 75 m/s,
-  15 deg on 2 cores: compile + first call 167 s, warm 0.19 s;
+  program over the 23 + 224 directions (forward over forward for h): compiles about
+  3x faster;
 - ``"reverse"``: one reverse pass of h (reverse over a JVP of the field) and one VJP of F
-  per mode and part (real, imaginary), whatever the number of parameters: warm 0.063 s,
-  but compile + first call 494 s (benchmarks/bench_sensitivity.py, docs/analysis.md).
+  per mode and part (real, imaginary), whatever the number of parameters: about 3x
+  faster once compiled (benchmarks/bench_sensitivity.py; figures in docs/analysis.md).
 
 Parameters are the file's values (:data:`motovg_jax.params.PARAMETER_KEYS`) mapped to the
 model by :func:`motovg_jax.params.assemble_parameters`, so derivatives are w.r.t. exactly

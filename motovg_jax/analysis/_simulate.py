@@ -70,12 +70,10 @@ def simulate(
     :func:`~motovg_jax.analysis.bdf_solve` (scipy's BDF algorithm in one compiled loop,
     not a diffrax solver). rtol 1e-6, atol 1e-8 by default.
 
-    Which to use (benchmarks/bench_model.py, 5 s from the trim with a 5 mm bounce offset;
-    docs/model.md, Performance; session-8 medians of the first of two runs): ``"bdf"`` is
-    fastest at every speed (75 m/s: 0.043 s, 529 evaluations, against Tsit5 0.17 s, 450
-    steps, and ROS34PW2 0.29 s; 5 m/s: 0.037 s against ROS34PW2 0.26 s and Tsit5 0.60 s) and
-    compiles in ~20 s (Tsit5 ~8 s, ROS34PW2 ~56 s). Its error at equal tolerances is larger
-    (1.8e-5 against Tsit5's 9.8e-7 at 75 m/s): use rtol 1e-7 for ~3e-6. It differentiates in
+    Which to use (benchmarks/bench_model.py; the measured times are in docs/model.md,
+    Performance): ``"bdf"`` runs fastest at every speed and compiles in between the other
+    two; its error at equal tolerances is larger (about 20x Tsit5's at 75 m/s): use rtol
+    1e-7 for an error near 3e-6. It differentiates in
     forward mode only (``jax.jvp``/``jax.jacfwd``; ``jax.grad`` cannot pass its
     ``while_loop``), and under ``vmap`` its Jacobian/inverse conditionals run every step, so
     for reverse-mode gradients and vmapped batches use ``"tsit5"``. The fastest poles of the

@@ -1,7 +1,7 @@
 """Static planar force balance: wheel loads and the provisional rear-spring calibration.
 
-This is the *provisional* calibration the foundation issue asks for, to be replaced by one
-against the full steady-cornering trim once the multibody model exists. Assumptions (all
+A first, planar calibration; the calibration against the full steady-cornering trim is
+``calibrate_free_length_trim`` (docs/parameters.md). Assumptions (all
 stated in docs/parameters.md): rigid tyres at the nominal geometry (the frame does not
 pitch), the machine's own plane carries the resultant of gravity and the centripetal
 acceleration in steady cornering at roll angle phi (load factor n = 1/cos phi), no

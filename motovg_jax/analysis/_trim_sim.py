@@ -1,5 +1,5 @@
 """Trim by nonlinear simulation with the paper's PI/PID trim loops: the paper's own method,
-used here as an independent cross-check of the Newton trim (issue 4 §1)."""
+used here as an independent cross-check of the Newton trim (docs/model.md)."""
 
 import jax.numpy as jnp
 import numpy as np

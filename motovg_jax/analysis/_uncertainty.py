@@ -1,4 +1,4 @@
-"""Uncertainty bands from the parameter file's provenance (issue 19).
+"""Uncertainty bands from the parameter file's provenance (docs/uncertainty.md).
 
 Every value of the parameter file carries a provenance kind, and each kind a stated
 relative (1 sigma) uncertainty (:data:`motovg_jax.params.KIND_RELATIVE_UNCERTAINTY`:

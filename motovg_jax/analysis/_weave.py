@@ -7,7 +7,7 @@ the *selection* is not differentiated, the selected eigenvalue is). Differentiab
 respect to the compensator (kc, zeta, omega), the actuator offset da0 and every model
 parameter (geometry, masses, tyres). Use forward mode (``jax.jacfwd``) for a handful of
 design variables: reverse mode through a trim and an eigenvalue needs third derivatives of
-the kinematics and compiles an order of magnitude slower (jax_numerics.md).
+the kinematics and compiles an order of magnitude slower (docs/reference/jax_numerics.md).
 
 Valid away from eigenvalue coalescence (the derivative of a repeated eigenvalue is not
 defined); the reference must be closer to the tracked eigenvalue than to any other.

@@ -1,5 +1,5 @@
 """Differentiable design optimisation of the compensator and the variable-geometry
-mechanism (issue 6; docs/design.md)."""
+mechanism (docs/design.md)."""
 
 from ._landscape import continue_spec, da0_line, kc_omega_landscape
 from ._objective import (

@@ -1,5 +1,5 @@
 """The landscape the optimiser walks on: worst-case weave damping over a kc x omega grid in
-one batched (vmapped) call, and along da0 by continuation (issue 6)."""
+one batched (vmapped) call, and along da0 by continuation (docs/design.md)."""
 
 import types
 

@@ -1,5 +1,5 @@
 """Design variables, per-point mode damping and actuator proxies, and the grid objective
-(issue 6). Conventions and the protocol: docs/design.md.
+Conventions and the protocol: docs/design.md.
 
 The pipeline for one design ``x`` (a flat float64 vector, :data:`DESIGN_VARS`) at one
 operating point (speed, roll):
@@ -16,7 +16,7 @@ derivatives of the vector field instead of the JVP of the whole Jacobian).
 :func:`point_outputs` returns the vector :data:`OUTPUT_NAMES` at one point;
 :func:`grid_outputs_and_jacobian` evaluates it at every point of a grid (one compiled
 per-point program, called point by point, not vmapped: the trim's root-find under vmap
-deadlocks jaxlib 0.10.2's CPU LAPACK, jax_numerics.md) with its forward-mode Jacobian
+deadlocks jaxlib 0.10.2's CPU LAPACK, docs/reference/jax_numerics.md) with its forward-mode Jacobian
 w.r.t. ``x`` in the same pass. The objective and constraints are
 cheap jnp functions of those outputs (:func:`design_loss`), so their gradient is the chain
 rule through the per-point Jacobian: one compiled program serves every objective.
@@ -409,11 +409,11 @@ class GridSpec(eqx.Module):
 
 
 #: The design programs are compiled for ONE operating point and called once per point of
-#: the spec (issue 17: one program for every grid size, so the tests' 2-point specs, the
+#: the spec (one program for every grid size, so the tests' 2-point specs, the
 #: quick studies' 12 points and the studies' 21 points share the cached executables).
 #: The per-point calls run one at a time, as ``lax.map(batch_size=1)`` did: vmapping the
 #: trim's LU solves inside jacfwd over 8 points hung at 0 % CPU on the 21-point grid (the
-#: jaxlib 0.10.2 CPU LAPACK deadlock of shared/reference/jax_numerics.md).
+#: jaxlib 0.10.2 CPU LAPACK deadlock of docs/reference/jax_numerics.md).
 
 
 def plant_directions(free):

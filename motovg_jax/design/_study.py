@@ -1,5 +1,5 @@
 """The design studies behind ``studies/optimise_*.py``, ``motovg optimise`` and the
-``design`` rows of ``motovg reproduce`` (issue 6; protocol in docs/design.md).
+``design`` rows of ``motovg reproduce`` (protocol in docs/design.md).
 
 Protocol: the paper's machine (calibrated parameter set) and design (kc = -5 m/rad,
 zeta = 0.5, omega = 10 rad/s, da0 = 15 mm, shipped linkage) are swept on the verification

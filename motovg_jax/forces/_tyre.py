@@ -47,8 +47,9 @@ def normal_force(tyre, penetration_m, penetration_rate_m_s, width_N=5.0):
 
 
 def mf_mc(tyre, fz, kappa, alpha, gamma):
-    """MF-MC steady-state forces (tyre_mf_mc.md): returns (Fx, Fy, Mz, Kya) in N, N, N m,
-    N/rad. ``alpha`` and ``gamma`` in rad, ``kappa`` dimensionless, ``fz`` > 0 in N."""
+    """MF-MC steady-state forces (docs/reference/tyre_mf_mc.md): returns (Fx, Fy, Mz,
+    Kya) in N, N, N m, N/rad. ``alpha`` and ``gamma`` in rad, ``kappa`` dimensionless,
+    ``fz`` > 0 in N."""
     c = tyre.mf
     fz0 = tyre.nominal_load_N
     r0 = tyre.crown_radius_m

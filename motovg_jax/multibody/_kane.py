@@ -9,7 +9,7 @@ A model supplies
   bodies (the main frame's) and each body's rotation relative to it (nb, 3, 3), with
   ``R = R_base @ R_rel``. The result is the same (tested); the angular velocities are then
   formed as ``w_base + R_base vee(R_rel_dot R_rel^T)`` without differentiating the products
-  ``R_base @ R_rel`` (in session 7 the time difference was within the measurement noise);
+  ``R_base @ R_rel``;
 - ``qdot(q, nu) -> q_dot``: the map from generalised speeds ``nu`` (n,) to coordinate rates
   (linear in ``nu``; it lets a model use yaw-frame velocities as speeds);
 - masses (nb,) and body-frame inertia tensors (nb, 3, 3) about the centres of mass.
@@ -31,12 +31,8 @@ import jax.numpy as jnp
 
 def mm(a, b):
     """Product of small matrices, batched over leading axes (broadcast explicitly, as the
-    tests run with ``jax_numpy_rank_promotion='raise'``).
-
-    Measured alternative (docs/model.md, Performance): a broadcast multiply and sum instead
-    of XLA ``dot`` kernels made one vector-field evaluation 1.5x faster (28 vs 43 us in a
-    compiled loop) but its Jacobian 1.7x slower (1.5 vs 0.89 ms) and vmapped batches 1.6x
-    slower per state, so ``dot`` is kept."""
+    tests run with ``jax_numpy_rank_promotion='raise'``). XLA ``dot`` kernels rather than a
+    broadcast multiply and sum: the trade-off is measured in docs/model.md, Performance."""
     lead = jnp.broadcast_shapes(a.shape[:-2], b.shape[:-2])
     a = jnp.broadcast_to(a, lead + a.shape[-2:])
     b = jnp.broadcast_to(b, lead + b.shape[-2:])

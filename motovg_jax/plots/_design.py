@@ -1,4 +1,4 @@
-"""Design-optimisation figures (issue 6)."""
+"""Design-optimisation figures (docs/design.md)."""
 
 import numpy as np
 

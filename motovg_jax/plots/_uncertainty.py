@@ -1,4 +1,4 @@
-"""Uncertainty figures (issue 19): Fig. 9-style root locus with 5-95 % bands over speed,
+"""Uncertainty figures: Fig. 9-style root locus with 5-95 % bands over speed,
 and histograms at the operating point."""
 
 import numpy as np
