@@ -21,7 +21,7 @@ def timed(f, *a, n=3):
 
 def report(res, path=None):
     """Print ``res`` as JSON and write it to ``path`` when given."""
-    from motovg_jax._io import dumps, write_json
+    from motovg_jax.app.io import dumps, write_json
 
     print(dumps(res, indent=1))  # strict JSON, written atomically
     if path:

@@ -1,4 +1,4 @@
-"""Compile-time benchmark of every user-facing program (issue 17).
+"""Compile-time benchmark of every user-facing program.
 
 For each program (a CLI subcommand run in-process, or the public API call a study or a
 notebook makes) two fresh interpreters run it, one after the other, with the same empty
@@ -54,7 +54,7 @@ def _cli(*argv):
         import contextlib
         import io
 
-        from motovg_jax.cli import main
+        from motovg_jax.app.cli import main
 
         with contextlib.redirect_stdout(io.StringIO()):
             rc = main(list(argv))

@@ -1,4 +1,4 @@
-"""Benchmark of the design objective (issue 6): cost of one gradient of the grid objective
+"""Benchmark of the design objective: cost of one gradient of the grid objective
 as a multiple of one objective evaluation (the value-only program), on the 21-point
 optimisation grid of the studies, measured in the same process: forward mode (per-point
 outputs + their Jacobian, chain rule through the penalised loss) for the compensator

@@ -1,4 +1,4 @@
-"""Benchmark of the road-forced simulation (issue 5): one controlled forced run at 75 m/s,
+"""Benchmark of the road-forced simulation: one controlled forced run at 75 m/s,
 15 deg, and the gradient of a forced-response objective (integral of the squared yaw-rate
 deviation after the forcing) w.r.t. (kc, zeta, omega, da0) by forward mode
 (diffrax.ForwardMode + jax.jacfwd), measured in the same process, as a ratio.

@@ -1,4 +1,4 @@
-"""Benchmark of the speed x roll grid (issue 4): trim + linearise + eigenvalues, nominal and
+"""Benchmark of the speed x roll grid: trim + linearise + eigenvalues, nominal and
 controlled, on the 3 x 69 grid of Figs 9-11 (7 -> 75 m/s at 15, 30, 45 deg), against the
 baseline a user would write without JAX transforms, measured in the same process:
 
@@ -22,12 +22,13 @@ import scipy.optimize
 
 jax.config.update("jax_enable_x64", True)
 
-from motovg_jax.analysis import closed_loop_matrix, sweep_grid  # noqa: E402
-from motovg_jax.analysis._trim import (  # noqa: E402
-    EXCLUDED,
-    _unknown_names,
+from motovg_jax.analysis import (  # noqa: E402
+    DISTANCE_STATES,
+    closed_loop_matrix,
     feedforward_drive_torque,
-    trim_continuation,  # noqa: E402
+    sweep_grid,
+    trim_continuation,
+    trim_unknowns,
 )
 from motovg_jax.control import CompensatorParams  # noqa: E402
 from motovg_jax.models import Inputs, SELModel  # noqa: E402
@@ -38,9 +39,9 @@ FREE_LENGTH_M = 0.340388  # the full-trim calibration (docs/parameters.md)
 
 def baseline_line(model, speeds_desc, roll, y_start, comp):
     """scipy root + FD Jacobian + numpy eig per point along one roll line."""
-    names = _unknown_names(model)
+    names = trim_unknowns(model)
     idx = np.array([model.index(n) for n in names])
-    rows = np.array([i for i, n in enumerate(model.state_names) if n not in EXCLUDED])
+    rows = np.array([i for i, n in enumerate(model.state_names) if n not in DISTANCE_STATES])
     # one jitted field for everything (built once: a fresh jit per point would recompile)
     g = jax.jit(lambda y, ts, td, da, dd: model.vector_field(
         0.0, y, Inputs(steer_torque_Nm=ts, drive_torque_Nm=td, da_m=da, da_dot_m_s=dd)))
@@ -147,7 +148,7 @@ def main():
         d = [np.min(np.abs(ej - x)) / max(1.0, abs(x)) for x in eb]
         errs.append(max(d))
     res["baseline_vs_jax_max_rel_eig_diff"] = float(max(errs))
-    from motovg_jax._io import dumps, write_json
+    from motovg_jax.app.io import dumps, write_json
 
     print(dumps(res, indent=1))  # strict JSON, written atomically
     if args.json:

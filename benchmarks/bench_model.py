@@ -1,4 +1,4 @@
-"""Benchmark of the SEL model (issue 3): vector-field evaluation (one jitted call from
+"""Benchmark of the SEL model: vector-field evaluation (one jitted call from
 Python; inside a compiled 1000-evaluation loop, alone and per state of a vmapped batch of
 16), compile times, a 5 s simulation with diffrax (Tsit5 and the Rosenbrock-W ROS34PW2)
 and with the JAX-native variable-order BDF (`solver="bdf"`, at the common tolerances and
@@ -48,7 +48,7 @@ def main():
     ap.add_argument("--speeds", type=float, nargs="+", default=[75.0, 5.0])
     args = ap.parse_args()
     res = {"machine": "2-core CPU (this project's dev/CI machine class)", "float": "float64"}
-    params, _ = mv.calibrate_rear_free_length(mv.default_parameters())
+    params, _ = mv.analysis.calibrate_rear_free_length(mv.default_parameters())
     model = SELModel(params)
     jtrim = eqx.filter_jit(trim)
     T = args.duration

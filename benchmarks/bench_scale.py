@@ -1,4 +1,4 @@
-"""Benchmark of the scale-out (issue 19): throughput of the parameter-set sweep on 1, 2
+"""Benchmark of the scale-out: throughput of the parameter-set sweep on 1, 2
 and 4 devices, as ratios in one process, with the compile time; and the wall time of a
 1000-sample uncertainty run.
 
@@ -9,12 +9,11 @@ On a CPU machine the devices are forced host devices
 the ratios share the process, the machine and the hour. The same script runs unchanged on
 a GPU machine (``--platform gpu``: the devices it has) and records the device kind.
 
-Also measured: the one-device API against the pre-issue code path (the exported program
-called directly, without the padding and routing of ``motovg_jax._shard``), warm, in the
-same process.
+(The one-device route's overhead against the exported program called directly was measured
+once, with private names; its result is in docs/scale.md.)
 
 Usage: python benchmarks/bench_scale.py [--sets 64] [--samples 1000] [--skip-uncertainty]
-       [--overhead-only] [--reps 6] [--platform cpu|gpu]
+       [--platform cpu|gpu]
        [--json benchmarks/results/bench_scale.json]
 """
 
@@ -27,9 +26,6 @@ ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
 ap.add_argument("--sets", type=int, default=64, help="parameter sets in the throughput batch")
 ap.add_argument("--samples", type=int, default=1000, help="samples of the uncertainty run")
 ap.add_argument("--skip-uncertainty", action="store_true")
-ap.add_argument("--reps", type=int, default=6, help="alternating repeats of the overhead")
-ap.add_argument("--overhead-only", action="store_true",
-                help="only the one-device API against the pre-issue path")
 ap.add_argument("--platform", default="cpu", choices=("cpu", "gpu"))
 ap.add_argument("--devices", type=int, default=4, help="forced CPU devices (CPU only)")
 ap.add_argument("--json", default=None)
@@ -71,63 +67,6 @@ def timed_sweep(models, devices, n=2):
     return first, float(np.median(warm)), r
 
 
-def direct_one_device(models):
-    """The pre-issue code path of ``sweep_parameter_sets`` (commit d1cdc83's ``_run`` and
-    ``_continuation``, verbatim but for the program's argument layout and the path, now
-    built by ``_grid._path``): the exported single-device program called segment by
-    segment, no device list, no padding, no routing through ``motovg_jax._shard``; the
-    same grid check and result assembly."""
-    import jax.numpy as jnp
-
-    from motovg_jax._errors import traced_checks
-    from motovg_jax.analysis import _grid
-    from motovg_jax.control import CompensatorParams
-    from motovg_jax.models import Inputs
-
-    speeds, rolls = _grid._check_grid(SPEEDS, ROLL)
-    comp = CompensatorParams()
-    inputs = Inputs(da_m=jnp.asarray(0.015, dtype=jnp.float64))
-    lead = (args.sets,)
-    n, seg = _grid.N_ROLL_STEPS, _grid.SEGMENT
-    path_v, path_f, n_steps, n_seg = _grid._path(speeds)  # the path itself is unchanged
-    y = jnp.zeros(lead + (rolls.size, len(models.state_names)))
-    rolls_j = jnp.asarray(rolls)
-    parts = []
-    with traced_checks("nan"):
-        for k in range(n_seg):
-            sl = slice(k * seg, (k + 1) * seg)
-            y, out = _grid._param_program(
-                (models, y), (rolls_j, jnp.asarray(path_v[sl]), jnp.asarray(path_f[sl]),
-                              jnp.asarray(k == 0), inputs, comp))
-            parts.append(jax.tree.map(np.asarray, out))
-    axis = len(lead) + 1
-    out = jax.tree.map(lambda *a: np.concatenate(a, axis=axis), *parts)
-    keep = np.arange(n - 1, n_steps)[::-1]
-    out = jax.tree.map(lambda a: jnp.asarray(np.take(a, keep, axis=axis)), out)
-    return _grid._result(models, speeds, rolls, out)
-
-
-def overhead(models, dev, reps):
-    """Warm one-device API call over the pre-issue path, median of ``reps`` each, the
-    order within each pair alternating (the second call of a pair ran up to 15 % slower
-    whichever it was: 2026-12-18, 2 cores)."""
-    direct_one_device(models)
-    sweep_parameter_sets(models, SPEEDS, ROLL, devices=[dev])
-    calls = {"api": lambda: sweep_parameter_sets(models, SPEEDS, ROLL, devices=[dev]),
-             "direct": lambda: direct_one_device(models)}
-    t = {"api": [], "direct": []}
-    for i in range(reps):
-        for name in (("direct", "api") if i % 2 == 0 else ("api", "direct")):
-            t0 = time.perf_counter()
-            calls[name]()
-            t[name].append(time.perf_counter() - t0)
-    t_api, t_direct = t["api"], t["direct"]
-    return {"one_device_api_over_direct": float(np.median(t_api) / np.median(t_direct)),
-            "one_device_api_s": float(np.median(t_api)),
-            "one_device_direct_s": float(np.median(t_direct)),
-            "one_device_api_all_s": t_api, "one_device_direct_all_s": t_direct}
-
-
 def main():
     cache = mv.enable_compilation_cache()
     n_cached = len(os.listdir(cache)) if cache else 0
@@ -141,7 +80,7 @@ def main():
            "speeds_m_s": SPEEDS.tolist(), "jax": jax.__version__,
            # first calls are cold compiles only when the cache started empty
            "compilation_cache_entries_at_start": n_cached, "rows": []}
-    counts = [1] if args.overhead_only else [k for k in (1, 2, 4, 8) if k <= len(devs)]
+    counts = [k for k in (1, 2, 4, 8) if k <= len(devs)]
     base = None
     for k in counts:
         first, warm, r = timed_sweep(models, devs[:k])
@@ -154,11 +93,7 @@ def main():
         row["throughput_ratio_vs_1"] = row["sets_per_s"] / base["sets_per_s"]
         out["rows"].append(row)
         print(row, flush=True)
-    # the one-device route against the pre-issue path, same process, warm (the program is
-    # the one the 1-device row compiled)
-    out.update(overhead(models, devs[0], args.reps))
-    print("one device: API / pre-issue path", out["one_device_api_over_direct"], flush=True)
-    if not (args.skip_uncertainty or args.overhead_only):
+    if not args.skip_uncertainty:
         # once, on the device count with the best measured throughput
         k = max(out["rows"], key=lambda r: r["sets_per_s"])["devices"]
         t0 = time.perf_counter()

@@ -1,4 +1,4 @@
-"""Probe of what limits the diffrax step on the issue-3 benchmark workload (straight running
+"""Probe of what limits the diffrax step on the benchmark workload (straight running
 at 75 m/s from the trim with a 5 mm bounce offset, 5 s): the fastest eigenvalues of df/dy
 at the initial state, Tsit5's step counts at two tolerances (a step count that does not
 fall with the tolerance means the step is stability-limited), and optionally implicit
@@ -24,7 +24,7 @@ from motovg_jax.models import Inputs, SELModel  # noqa: E402
 
 
 def main():
-    params, _ = mv.calibrate_rear_free_length(mv.default_parameters())
+    params, _ = mv.analysis.calibrate_rear_free_length(mv.default_parameters())
     model = SELModel(params)
     tr = eqx.filter_jit(trim)(model, jnp.array(75.0), jnp.array(0.0), Inputs(da_m=0.015))
     y0 = tr.y.at[model.index("z")].add(0.005)

@@ -231,7 +231,7 @@ class ExportedProgram:
         exp = jax.export.export(jax.jit(flat))(*specs)
         entry = (_jit_call(exp), out_tree[0])
         try:
-            from ._io import atomic_write
+            from ._atomic import atomic_write
 
             skeleton = jax.tree.unflatten(out_tree[0], list(range(out_tree[0].num_leaves)))
             blob = pickle.dumps({"exported": bytes(exp.serialize()), "out_skeleton": skeleton})
@@ -267,7 +267,7 @@ class ExportedProgram:
     @staticmethod
     def _refuse(path, err):
         try:
-            from ._io import write_text
+            from ._atomic import write_text
 
             write_text(path, f"{type(err).__name__}: {err}"[:2000])
         except OSError:

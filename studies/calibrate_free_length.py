@@ -1,4 +1,4 @@
-"""Calibrate the rear-unit free length against the full steady-cornering trim (issue 4 §1).
+"""Calibrate the rear-unit free length against the full steady-cornering trim .
 
 Protocol: the free length (SEL value not public) is the only fitted parameter; target the
 paper's swing-arm angle theta = 0.0794 rad at the trim at 75 m/s, 15 deg roll, da = 15 mm
@@ -17,9 +17,9 @@ import jax
 
 jax.config.update("jax_enable_x64", True)
 
-from motovg_jax import calibrate_rear_free_length, default_parameters  # noqa: E402
-from motovg_jax._io import dumps, write_text  # noqa: E402
-from motovg_jax.analysis import calibrate_free_length_trim  # noqa: E402
+from motovg_jax import default_parameters  # noqa: E402
+from motovg_jax.analysis import calibrate_free_length_trim, calibrate_rear_free_length  # noqa: E402
+from motovg_jax.app.io import dumps, write_text  # noqa: E402
 from motovg_jax.models import SELModel  # noqa: E402
 from motovg_jax.params import calibration_file  # noqa: E402
 

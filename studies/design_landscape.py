@@ -3,14 +3,14 @@ grid (zeta = 0.5, da0 = 15 mm, shipped geometry) on the 21 optimisation points i
 vmapped call, and along da0 by continuation (docs/design.md).
 
 Usage: python studies/design_landscape.py [--out results/] [--n 15]
-Writes landscape.json and landscape.png through motovg_jax.design.run_landscape.
+Writes landscape.json and landscape.png through motovg_jax.app.run_landscape.
 """
 
 import argparse
 
 import motovg_jax as mv
-from motovg_jax._io import dumps
-from motovg_jax.design import run_landscape
+from motovg_jax.app import run_landscape
+from motovg_jax.app.io import dumps
 
 if __name__ == "__main__":
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])

@@ -1,5 +1,5 @@
 """Identify the genuinely unknown parameters against the paper's nominal design-point modes
-(issue 16; protocol in docs/parameters.md, "Identification").
+.
 
 Protocol (written down before the fit; nothing here is tuned to the result):
 - Targets, nominal (uncontrolled) machine at 75 m/s, 15 deg roll, da = 15 mm, only:
@@ -43,8 +43,7 @@ import numpy as np  # noqa: E402
 
 import motovg_jax as mv  # noqa: E402
 from motovg_jax import analysis as an  # noqa: E402
-from motovg_jax._io import dumps, write_json, write_text  # noqa: E402
-from motovg_jax.analysis._trim import _JIT_TRIM  # noqa: E402
+from motovg_jax.app.io import dumps, write_json, write_text  # noqa: E402
 from motovg_jax.models import Inputs, SELModel  # noqa: E402
 from motovg_jax.params import (  # noqa: E402
     KIND_RELATIVE_UNCERTAINTY,
@@ -53,6 +52,10 @@ from motovg_jax.params import (  # noqa: E402
     parameter_values,
     replace_values,
 )
+
+#: Newton from the previous trim, compiled once
+_RETRIM = eqx.filter_jit(lambda m, v, r, i, g: an.trim(m, v, r, i, y_guess=g,
+                                                       check_result=False))
 
 SPEED, ROLL, DA0 = 75.0, float(np.deg2rad(15.0)), 0.015
 TARGETS = {"weave_freq": 27.5, "wobble_freq": 47.9}
@@ -115,7 +118,7 @@ def refit_free_length(params):
         def theta(Lx):
             m = SELModel(eqx.tree_at(lambda q: q.rear_unit.free_length_m, params,
                                      jnp.asarray(Lx)))
-            t = _JIT_TRIM(m, jnp.asarray(SPEED), jnp.asarray(ROLL), inputs, tr.y)
+            t = _RETRIM(m, jnp.asarray(SPEED), jnp.asarray(ROLL), inputs, tr.y)
             return float(t["swingarm_angle"])
 
         th = theta(L)
@@ -214,7 +217,7 @@ def held_out(params):
     return out
 
 
-TEMPLATE_HEAD = """# Identified values (issue 16): kept apart from the reconstructed set
+TEMPLATE_HEAD = """# Identified values : kept apart from the reconstructed set
 # gsxr1000.toml and applied on top of gsxr1000_calibrated.toml by
 # motovg_jax.calibrated_parameters().
 # Written by studies/identify_parameters.py on {today}; rerun it to regenerate.

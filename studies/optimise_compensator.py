@@ -5,12 +5,12 @@ nonlinear forced simulation at 75 m/s, 15 deg.
 
 Usage: python studies/optimise_compensator.py [--out results/] [--steps 60] [--lr 0.03]
 Writes compensator_{history,summary}.json and _convergence/_root_loci/_forced PNGs through
-motovg_jax.design.run_study (the code path of `motovg optimise` and `motovg reproduce`).
+motovg_jax.app.run_study (the code path of `motovg optimise` and `motovg reproduce`).
 """
 
 import argparse
 
-from motovg_jax.cli import main
+from motovg_jax.app.cli import main
 
 if __name__ == "__main__":
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])

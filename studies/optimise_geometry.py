@@ -9,7 +9,7 @@ Usage: python studies/optimise_geometry.py [--out results/] [--steps 40] [--star
 import argparse
 from pathlib import Path
 
-from motovg_jax.cli import main
+from motovg_jax.app.cli import main
 
 if __name__ == "__main__":
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])

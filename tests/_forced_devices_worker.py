@@ -19,7 +19,7 @@ from _scale_cases import run_all  # noqa: E402
 
 def main():
     import motovg_jax as mv
-    from motovg_jax.cli import main as cli
+    from motovg_jax.app.cli import main as cli
 
     if len(sys.argv) > 3 and sys.argv[3]:
         mv.enable_compilation_cache(sys.argv[3])

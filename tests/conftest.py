@@ -36,7 +36,7 @@ def params():
 
 @pytest.fixture(scope="session")
 def lp(params):
-    return mv.LinkagePoints.from_params(params)
+    return mv.geometry.LinkagePoints.from_params(params)
 
 
 @pytest.fixture(scope="session")

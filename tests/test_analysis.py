@@ -1,4 +1,4 @@
-"""Trim, linearisation, mode tracking, grids, gradients and the analysis CLI (issue 4).
+"""Trim, linearisation, mode tracking, grids, gradients and the analysis CLI.
 
 Compiled programs are shared: every 69-speed single-roll sweep (the tests, `motovg sweep`,
 `motovg modes`, `motovg nyquist`) is the same compiled program.
@@ -26,7 +26,7 @@ from motovg_jax.analysis import (
     trim_continuation,
 )
 from motovg_jax.analysis._trim_sim import compare_trims, trim_by_simulation
-from motovg_jax.cli import main
+from motovg_jax.app.cli import main
 from motovg_jax.forces import ACTUATOR_PATHS
 from motovg_jax.models import DEFAULT_ACTUATOR_PATH, Inputs, SELModel
 
@@ -173,8 +173,8 @@ def test_failed_points_are_flagged_not_raised(model, line15):
     change its neighbour (the 15 deg line is bit for bit the 69-speed line's last five
     points, as in the test below), and every output says so: the loci's JSON (strict: the
     values are null) carries a status per point."""
-    from motovg_jax._io import dumps
     from motovg_jax.analysis import loci_data, root_loci
+    from motovg_jax.app.io import dumps
 
     loci = root_loci(model, SPEEDS[-5:], [ROLL15, np.deg2rad(59.9)])
     good, bad = loci["lines"]
@@ -194,7 +194,7 @@ def test_failed_points_are_flagged_not_raised(model, line15):
 
 def test_every_number_of_speeds_runs_one_program(model, line15):
     """The grid runs one compiled program of SEGMENT continuation steps whatever the number
-    of speeds (issue 17): a 5-speed line after the 69-speed one compiles nothing (no
+    of speeds: a 5-speed line after the 69-speed one compiles nothing (no
     backend compile over 0.5 s), and its trims are the 69-speed line's last five, bit for
     bit (the same path: roll steps at 75 m/s, then down)."""
     from helpers import BackendCompiles
@@ -350,7 +350,7 @@ def test_actuator_path_input_columns(model, line15, line15_other):
                                       ru.free_length_m))
     theta = np.asarray(u["swingarm_angle"][0])
     for j in (0, 34, 68):
-        l = float(mv.spring_length(model.params, theta[j], 0.015))
+        l = float(mv.geometry.spring_length(model.params, theta[j], 0.015))
         tau = c / (k + k * (free - l) / l)
         b_da, b_dd = np.asarray(u.B[0, j, :, i_da]), np.asarray(u.B[0, j, :, i_dd])
         assert np.max(np.abs(b_da)) > 1.0
@@ -409,7 +409,7 @@ def test_cli_modes_sweep_nyquist(capsys, tmp_path, modes15):
     assert (tmp_path / "sw" / "root_loci.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert not list((tmp_path / "sw").glob(".*.tmp"))  # no temporary file left behind
     data = strict_loads((tmp_path / "sw" / "sweep.json").read_text())
-    assert data["status"] == [["converged"] * 69]  # a status per point (issue 18)
+    assert data["status"] == [["converged"] * 69]  # a status per point
     assert np.allclose(data["lines"][0]["nominal"]["weave"]["im"],
                        modes15["nominal"][0]["weave"].imag)
     # the summary's count of speeds where K(s) damps the weave better, recomputed from the

@@ -1,4 +1,4 @@
-"""The bad-input corpus (issue 18): one table of command lines and one of Python calls,
+"""The bad-input corpus: one table of command lines and one of Python calls,
 each with the exact expectation.
 
 A command line case gives the exit status (2: bad input, a usage error; 1: asked for
@@ -18,7 +18,7 @@ import pytest
 import motovg_jax as mv
 from motovg_jax import _limits
 from motovg_jax._errors import ComputationError
-from motovg_jax.cli import main
+from motovg_jax.app.cli import main
 from motovg_jax.design import PAPER_DESIGN
 from motovg_jax.params import ParameterError
 
@@ -152,7 +152,7 @@ CLI = [
      r"`--out` .*not_a_folder\.toml: exists and is not a folder", None),
     ("out-is-a-folder-nyquist", "nyquist --speed 75 --out {folder}", 2,
      r"`--out` .*: is a folder, not a file", None),
-    # motovg uncertainty (issue 19)
+    # motovg uncertainty
     ("uncertainty-samples-0", "uncertainty --speed 75 --roll 15 --samples 0 --out {out}", 2,
      r"`--samples` must lie in \[1, 100000\], got 0", "out"),
     ("uncertainty-scale-0", "uncertainty --speed 75 --scale 0 --out {out}", 2,
@@ -256,7 +256,7 @@ def _replace(**kv):
 
 
 def _linkage(theta, da=0.0):
-    return lambda: mv.spring_length(mv.default_parameters(), theta, da)
+    return lambda: mv.geometry.spring_length(mv.default_parameters(), theta, da)
 
 
 R60 = np.deg2rad(60.0)

@@ -1,4 +1,4 @@
-"""The variable-order BDF integrator (issue 3, performance): step-for-step agreement with
+"""The variable-order BDF integrator: step-for-step agreement with
 scipy's BDF, accuracy against an exact solution, stiff steps, forward-mode derivatives,
 vmap and the failure messages. The SEL-model cross-check against Tsit5 is in
 test_model.py."""

@@ -21,17 +21,17 @@ OMEGAS = jnp.array([0.5, 3.0, 10.0, 27.5, 47.9, 200.0])
 
 
 def test_k_of_s_values(comp):
-    k = mv.compensator_frequency_response(comp, 27.5)
+    k = mv.control.compensator_frequency_response(comp, 27.5)
     assert abs(20 * np.log10(abs(complex(k))) - (-14.278)) < 1e-3
     assert abs(np.mod(np.angle(complex(k), deg=True), 360) - 112.736) < 1e-3
     # closed form at omega_n: kc / (2 zeta omega_n), real
-    kn = complex(mv.compensator_frequency_response(comp, 10.0))
+    kn = complex(mv.control.compensator_frequency_response(comp, 10.0))
     assert abs(kn - (-5.0 / 10.0)) < 1e-15
 
 
 def test_linear_realisation_equals_eq8(comp):
     g = frequency_response(*linear_compensator_ss(comp), OMEGAS)[:, 0, 0]
-    k = mv.compensator_frequency_response(comp, OMEGAS)
+    k = mv.control.compensator_frequency_response(comp, OMEGAS)
     assert float(jnp.max(jnp.abs(g / k - 1))) < 1e-12
 
 
@@ -42,7 +42,7 @@ def test_full_block_small_signal_equals_k_when_limits_are_far(comp):
     wide = mv.CompensatorParams(da_min_m=-10.0, da_max_m=10.0, va_min_m_s=-1e3, va_max_m_s=1e3)
     for r0 in (0.0, 0.3):
         g = frequency_response(*linearise_compensator(wide, r0), OMEGAS)[:, 0, 0]
-        k = mv.compensator_frequency_response(wide, OMEGAS)
+        k = mv.control.compensator_frequency_response(wide, OMEGAS)
         assert float(jnp.max(jnp.abs(g / k - 1))) < 1e-9
 
 
@@ -69,15 +69,15 @@ def test_full_block_small_signal_at_paper_limits_is_explained(comp):
     assert np.allclose(C, C_ref, rtol=1e-12) and float(D[0, 0]) == 0.0
     assert abs(1 - float(sd) - 1.7e-6) < 0.1e-6
     dev = jnp.abs(frequency_response(A, B, C, D, OMEGAS)[:, 0, 0]
-                  / mv.compensator_frequency_response(comp, OMEGAS) - 1)
+                  / mv.control.compensator_frequency_response(comp, OMEGAS) - 1)
     assert 1e-5 < float(jnp.max(dev)) < 3e-3
 
 
 def test_equilibrium(comp):
     for r0 in (0.0, 0.25, -0.4):
         y = compensator_equilibrium(comp, r0)
-        assert float(jnp.max(jnp.abs(mv.compensator_vector_field(comp, y, r0)))) < 1e-12
-        out = mv.compensator_outputs(comp, y, r0)
+        assert float(jnp.max(jnp.abs(mv.control.compensator_vector_field(comp, y, r0)))) < 1e-12
+        out = mv.control.compensator_outputs(comp, y, r0)
         assert abs(float(out.da_m) - 0.015) < 2e-5  # microns off da0 (saturation defect)
 
 
@@ -142,7 +142,7 @@ def test_block_tracks_k_in_time_domain_for_small_input(comp):
     ts = jnp.linspace(0.0, 1.0, 201)
     y_eq = compensator_equilibrium(comp, 0.0)
     _, out = simulate_compensator(comp, _multisine, ts, args, y0=y_eq)
-    da_eq = mv.compensator_outputs(comp, y_eq, 0.0).da_m
+    da_eq = mv.control.compensator_outputs(comp, y_eq, 0.0).da_m
     A, B, C, _ = linear_compensator_ss(comp)
 
     def vf(t, x, a):
@@ -176,7 +176,7 @@ def test_gradients_of_simulated_displacement(comp, name):
 def test_gradients_of_frequency_response(comp, name):
     def f(v):
         c = eqx.tree_at(lambda q: getattr(q, name), comp, jnp.asarray(v, dtype=jnp.float64))
-        return jnp.abs(mv.compensator_frequency_response(c, 27.5))
+        return jnp.abs(mv.control.compensator_frequency_response(c, 27.5))
 
     v0 = float(getattr(comp, name))
     assert rel_err(jax.grad(f)(v0), central_difference(f, v0)) < 1e-7
@@ -185,9 +185,9 @@ def test_gradients_of_frequency_response(comp, name):
 def test_vmap_over_compensator_params(comp):
     kcs = jnp.linspace(-8.0, -2.0, 4)
     batch = jax.vmap(lambda k: eqx.tree_at(lambda q: q.kc, comp, k))(kcs)
-    k = jax.vmap(lambda c: mv.compensator_frequency_response(c, 27.5))(batch)
+    k = jax.vmap(lambda c: mv.control.compensator_frequency_response(c, 27.5))(batch)
     assert np.allclose(np.abs(k), np.abs(kcs) * abs(complex(
-        mv.compensator_frequency_response(comp, 27.5))) / 5.0)
+        mv.control.compensator_frequency_response(comp, 27.5))) / 5.0)
 
 
 @pytest.mark.parametrize(
@@ -208,7 +208,7 @@ def test_parameter_errors(kwargs, msg):
 
 def test_state_shape_error(comp):
     with pytest.raises(ValueError, match="trailing shape"):
-        mv.compensator_vector_field(comp, jnp.zeros(3), 0.0)
+        mv.control.compensator_vector_field(comp, jnp.zeros(3), 0.0)
 
 
 def test_compensator_params_can_be_built_inside_jit():

@@ -1,4 +1,4 @@
-"""Design optimisation (issue 6): gradients (forward-mode output Jacobian and reverse-mode
+"""Design optimisation: gradients (forward-mode output Jacobian and reverse-mode
 loss gradient) vs central differences at three random feasible designs for every design
 variable, the optimiser, the landscape cross-check, errors.
 
@@ -17,6 +17,7 @@ import pytest
 from helpers import strict_loads
 
 import motovg_jax as mv
+from motovg_jax import app as motovg_app
 from motovg_jax import design as D
 from motovg_jax.analysis import linearise
 from motovg_jax.models import SELModel
@@ -52,7 +53,7 @@ def test_gradients_match_central_differences(problem):
     model, spec, cfg, sref = problem
     lo, hi = D.bounds_arrays()
     # three random designs that satisfy every constraint (bounds and g <= 0); up to 60
-    # draws (with the issue-16 parameter set 2 of the first 20 are feasible). A draw whose
+    # draws (with the identified parameter set 2 of the first 20 are feasible). A draw whose
     # trim fails is skipped, but counted: the trims must converge across the design box
     # (measured: 0 of the 24 draws it takes failed; MAX_FAILED_DRAWS)
     designs, failed, drawn = [], [], 0
@@ -157,7 +158,7 @@ def test_reverse_program_loads_from_the_cache(problem):
 @pytest.mark.timeout(1800)
 @pytest.mark.heavy
 def test_one_program_for_every_number_of_points(problem):
-    """The design programs are per-point (issue 17): after the 2-point spec, a 1-point spec
+    """The design programs are per-point: after the 2-point spec, a 1-point spec
     (its second point) compiles no program (no backend compile over 1 s) in forward and
     in reverse mode, and gives the 2-point spec's outputs and Jacobian row, bit for bit."""
     import jax
@@ -292,7 +293,7 @@ def test_optimise_improves_and_records_history(problem, tmp_path):
         assert h["x"]["p13_dx_m"] == 0.0 and h["x"]["p21_dz_m"] == 0.0
     lo, hi = D.bounds_arrays()
     assert np.all(best.x >= lo) and np.all(best.x <= hi)
-    D.history_to_json(hist, tmp_path / "h.json", {"seed": 0})
+    motovg_app.history_to_json(hist, tmp_path / "h.json", {"seed": 0})
     back = strict_loads((tmp_path / "h.json").read_text())
     assert back["history"][2]["x"]["kc_m_rad"] == pytest.approx(hist[2]["x"]["kc_m_rad"])
     # deterministic: a second run gives the same iterates
@@ -328,7 +329,7 @@ def test_structural_errors():
         D.plant_directions(("mass",))
     assert D.plant_directions(D.COMPENSATOR_VARS) == (3,)
     with pytest.raises(ValueError, match="`study`"):
-        D.run_study("everything", "/tmp/unused")
+        motovg_app.run_study("everything", "/tmp/unused")
     with pytest.raises(ValueError, match="omega"):
         D.kc_omega_landscape(np.zeros((1, 2, 2)), np.zeros((1, 2, 8)), np.zeros(1),
                              ("a", "yaw_rate"), mv.analysis.INPUT_NAMES, [-5.0], [-1.0])

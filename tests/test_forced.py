@@ -1,4 +1,4 @@
-"""Road-forced simulation, decay-time estimator, actuator metrics, gradients (issue 5)."""
+"""Road-forced simulation, decay-time estimator, actuator metrics, gradients."""
 
 import diffrax
 import equinox as eqx

@@ -1,4 +1,4 @@
-"""The shared strict-JSON and atomic writer (motovg_jax._io; issue 18)."""
+"""The shared strict-JSON and atomic writer (motovg_jax.app.io)."""
 
 import json
 import math
@@ -6,7 +6,7 @@ import math
 import numpy as np
 import pytest
 
-from motovg_jax import _io
+from motovg_jax.app import io as _io
 
 
 def _strict(text):
@@ -91,7 +91,7 @@ def test_interrupted_npz_and_figure_leave_no_file(tmp_path):
 def test_reproduce_study_files_are_strict_and_atomic(tmp_path):
     """reproduce._write (every figure study's files): NaN becomes null in the JSON, and a
     figure that fails mid-write leaves the JSON and CSV complete and no PNG."""
-    from motovg_jax.reproduce import _write
+    from motovg_jax.app.reproduce import _write
 
     class Fig:
         def savefig(self, fh, **kw):

@@ -15,63 +15,63 @@ THETA = jnp.linspace(0.0, 0.2, 21)
 
 
 def test_closure_residual(lp):
-    res = mv.linkage_closure_residual(lp, THETA)
+    res = mv.geometry.linkage_closure_residual(lp, THETA)
     assert float(jnp.max(res)) < TOL["exact"]
 
 
 def test_nominal_geometry_is_recovered(lp):
-    th0 = mv.swingarm_angle_nominal(lp)
+    th0 = mv.geometry.swingarm_angle_nominal(lp)
     assert abs(float(th0) - 0.1158) < 2e-4  # reference sheet quotes 0.1158 (we get 0.11569)
     pos = linkage_positions(lp, th0)
     for name in ("p20", "p21", "p22"):
         assert np.allclose(np.array(pos[name]), np.asarray(getattr(lp, name)), atol=1e-14)
-    assert abs(float(mv.spring_length_l0(lp, th0)) - 0.3135) < 1e-4  # reference sheet
+    assert abs(float(mv.geometry.spring_length_l0(lp, th0)) - 0.3135) < 1e-4  # reference sheet
 
 
 def test_values_near_trim(lp):
     """Fig. 4 neighbourhood: l in 0.298-0.303 m, dl/dtheta in 0.310-0.320 m/rad."""
-    assert 0.298 < float(mv.spring_length(lp, 0.0794, 0.0)) < 0.303
-    assert 0.310 < float(mv.leverage_ratio(lp, 0.0794, 0.0)) < 0.320
+    assert 0.298 < float(mv.geometry.spring_length(lp, 0.0794, 0.0)) < 0.303
+    assert 0.310 < float(mv.geometry.leverage_ratio(lp, 0.0794, 0.0)) < 0.320
 
 
 def test_linkage_is_progressive(lp):
-    lt = np.asarray(mv.leverage_ratio(lp, THETA, 0.0))
+    lt = np.asarray(mv.geometry.leverage_ratio(lp, THETA, 0.0))
     assert np.all(np.diff(lt) < 0)  # leverage grows towards bump (small theta)
 
 
 @pytest.mark.parametrize("theta", [0.02, 0.0794, 0.15])
 @pytest.mark.parametrize("da", [0.0, 0.015, -0.025])
 def test_leverage_ratio_matches_finite_difference(lp, theta, da):
-    ad = mv.leverage_ratio(lp, theta, da)
-    fd = central_difference(lambda t: mv.spring_length(lp, t, da), theta, scale=0.1)
+    ad = mv.geometry.leverage_ratio(lp, theta, da)
+    fd = central_difference(lambda t: mv.geometry.spring_length(lp, t, da), theta, scale=0.1)
     assert rel_err(ad, fd) < TOL["fd_rel"]
     # eq (3) is (l0/l) dl0/dtheta; also the full autodiff derivative of eq (2)
-    g = jax.grad(lambda t: mv.spring_length(lp, t, da))(jnp.float64(theta))
+    g = jax.grad(lambda t: mv.geometry.spring_length(lp, t, da))(jnp.float64(theta))
     assert rel_err(ad, g) < 1e-13
 
 
 @pytest.mark.parametrize("da", [-0.03, -0.01, 0.0, 0.015, 0.03])
 def test_dl_dda_eq4(lp, da):
     theta = 0.0794
-    g = jax.grad(lambda d: mv.spring_length(lp, theta, d))(jnp.float64(da))
-    fd = central_difference(lambda d: mv.spring_length(lp, theta, d), da, scale=0.01)
+    g = jax.grad(lambda d: mv.geometry.spring_length(lp, theta, d))(jnp.float64(da))
+    fd = central_difference(lambda d: mv.geometry.spring_length(lp, theta, d), da, scale=0.01)
     assert abs(float(g) - fd) < 1e-9
     assert abs(float(g) - float(dl_dda(lp, theta, da))) < 1e-15
 
 
 def test_da_symmetry_and_zero_slope(lp):
     da = jnp.linspace(0.0, 0.03, 7)
-    l_pos = mv.spring_length(lp, 0.0794, da)
-    l_neg = mv.spring_length(lp, 0.0794, -da)
+    l_pos = mv.geometry.spring_length(lp, 0.0794, da)
+    l_neg = mv.geometry.spring_length(lp, 0.0794, -da)
     assert float(jnp.max(jnp.abs(l_pos - l_neg))) == 0.0
     assert float(dl_dda(lp, 0.0794, 0.0)) == 0.0
-    assert float(jax.grad(lambda d: mv.spring_length(lp, 0.0794, d))(0.0)) == 0.0
+    assert float(jax.grad(lambda d: mv.geometry.spring_length(lp, 0.0794, d))(0.0)) == 0.0
 
 
 def test_eq2_exact(lp):
     da = jnp.linspace(-0.03, 0.03, 13)
-    l0 = mv.spring_length_l0(lp, 0.0794)
-    l = mv.spring_length(lp, 0.0794, da)
+    l0 = mv.geometry.spring_length_l0(lp, 0.0794)
+    l = mv.geometry.spring_length(lp, 0.0794, da)
     assert float(jnp.max(jnp.abs(l**2 + da**2 - l0**2))) < 1e-15
 
 
@@ -80,7 +80,8 @@ def test_virtual_work(params, da):
     """M delta theta = Fs delta l for the static spring force (delta l by finite difference)."""
     theta, h = 0.0794, 1e-6
     st_ = rear_suspension(params, theta, da)
-    dl = float(mv.spring_length(params, theta + h, da) - mv.spring_length(params, theta - h, da))
+    sl = mv.geometry.spring_length
+    dl = float(sl(params, theta + h, da) - sl(params, theta - h, da))
     assert rel_err(float(st_.moment_Nm) * 2 * h, float(st_.spring_force_N) * dl) < 1e-8
 
 
@@ -88,10 +89,10 @@ def test_moment_with_rates_eq7(params):
     theta, da, thd, dad = 0.0794, 0.015, 0.7, -0.4
     st_ = rear_suspension(params, theta, da, thd, dad)
     # l_dot from the time derivative of l(theta(t), da(t)) by finite difference along a path
-    f = lambda t: mv.spring_length(params, theta + thd * t, da + dad * t)  # noqa: E731
+    f = lambda t: mv.geometry.spring_length(params, theta + thd * t, da + dad * t)  # noqa: E731
     ldot = central_difference(f, 0.0, scale=1e-2)
     assert abs(float(st_.l_dot_m_s) - ldot) < 1e-9
-    fs = mv.rear_unit_force(params, st_.l_m, ldot)
+    fs = mv.forces.rear_unit_force(params, st_.l_m, ldot)
     assert rel_err(st_.moment_Nm, fs * st_.dl_dtheta_m_per_rad) < 1e-7
     assert rel_err(st_.actuator_power_W, st_.actuator_force_N * dad) < 1e-14
 
@@ -106,11 +107,11 @@ def test_actuator_path_damper_coupling(params, kappa):
     ru = params.rear_unit
     k, c, free = (float(x) for x in (ru.stiffness_N_per_m, ru.damping_Ns_per_m,
                                       ru.free_length_m))
-    l0 = float(mv.spring_length_l0(params, theta))
+    l0 = float(mv.geometry.spring_length_l0(params, theta))
     l = np.sqrt(l0**2 - da**2)  # eq (2)
     h = 1e-6
-    dl0 = float(mv.spring_length_l0(params, theta + h) - mv.spring_length_l0(params, theta - h)
-                ) / (2 * h)
+    sl0 = mv.geometry.spring_length_l0
+    dl0 = float(sl0(params, theta + h) - sl0(params, theta - h)) / (2 * h)
     lt, ld = l0 / l * dl0, -da / l  # eqs (3), (4)
     rate = lt * thd + kappa * ld * dad
     f_spring, f_damper = k * (free - l), -c * rate
@@ -125,7 +126,7 @@ def test_actuator_path_damper_coupling(params, kappa):
     assert abs(float(st_.actuator_force_N) - fa) < 1e-8 * scale * da / l / lt
     assert abs(float(st_.actuator_power_W) - fa * dad) < 1e-8 * scale * da / l / lt * abs(dad)
     if kappa == 1.0:  # eq (7) as written: M = f(l, l_dot) dl/dtheta
-        assert rel_err(st_.moment_Nm, mv.rear_unit_force(params, l, lt * thd + ld * dad) * lt
+        assert rel_err(st_.moment_Nm, mv.forces.rear_unit_force(params, l, lt * thd + ld * dad) * lt
                        ) < 1e-8
     if kappa == 0.0:  # the damper does not see the actuator: M independent of da_dot
         assert float(st_.moment_Nm) == float(rear_suspension(params, theta, da, thd, 0.0,
@@ -156,8 +157,8 @@ def test_actuator_force_eq5_against_force_balance(params, da):
     (Fb, Fa) and compare with eq (5) Fa = Fs da/l and with eq (6) Fb = Fs l0/l.
     """
     theta = 0.0794
-    l0 = float(mv.spring_length_l0(params, theta))
-    l = float(mv.spring_length(params, theta, da))
+    l0 = float(mv.geometry.spring_length_l0(params, theta))
+    l = float(mv.geometry.spring_length(params, theta, da))
     fs = 2000.0
     pos = linkage_positions(params, theta)
     p13 = np.asarray(params.points.p13)
@@ -173,14 +174,14 @@ def test_actuator_force_eq5_against_force_balance(params, da):
     assert abs(np.dot(p21p - p21, e_s)) < 1e-14
     sol = np.linalg.solve(np.column_stack([e_b, -e_a]), fs * e_s)
     fb, fa = sol
-    assert rel_err(abs(fa), abs(float(mv.actuator_force_static(fs, l, da)))) < 1e-12
+    assert rel_err(abs(fa), abs(float(mv.forces.actuator_force_static(fs, l, da)))) < 1e-12
     assert rel_err(fb, fs * l0 / l) < 1e-12
 
 
 def test_gradient_wrt_point_coordinates(params):
     """d(leverage ratio)/d(point coordinates) against central finite differences."""
     def f(p):
-        return mv.leverage_ratio(p, 0.0794, 0.015)
+        return mv.geometry.leverage_ratio(p, 0.0794, 0.015)
 
     g = jax.grad(f)(params)
     for name in ("p13", "p19", "p20", "p21", "p22", "p11", "p7"):
@@ -196,7 +197,7 @@ def test_gradient_wrt_point_coordinates(params):
 def test_gradient_of_moment_wrt_rear_unit(params):
     def f(k):
         p = eqx.tree_at(lambda q: q.rear_unit.stiffness_N_per_m, params, k)
-        return mv.suspension_moment(p, 0.0794, 0.015, 0.3, 0.1)
+        return mv.forces.suspension_moment(p, 0.0794, 0.015, 0.3, 0.1)
 
     k0 = float(params.rear_unit.stiffness_N_per_m)
     assert rel_err(jax.grad(f)(k0), central_difference(f, k0)) < 1e-6
@@ -205,15 +206,15 @@ def test_gradient_of_moment_wrt_rear_unit(params):
 def test_errors_outside_assembly_range(lp):
     for bad in (0.6, 2.5, -0.3):
         with pytest.raises(ValueError, match="cannot assemble"):
-            mv.spring_length_l0(lp, bad)
+            mv.geometry.spring_length_l0(lp, bad)
     with pytest.raises(ValueError, match=r"\|da\| < l0"):
-        mv.spring_length(lp, 0.0794, 0.4)
+        mv.geometry.spring_length(lp, 0.0794, 0.4)
     with pytest.raises(ValueError, match="cannot assemble"):
-        mv.spring_length_l0(lp, jnp.array([0.1, 0.7]))
+        mv.geometry.spring_length_l0(lp, jnp.array([0.1, 0.7]))
 
 
 def test_errors_under_jit(lp):
-    f = eqx.filter_jit(mv.spring_length)
+    f = eqx.filter_jit(mv.geometry.spring_length)
     assert np.isfinite(float(f(lp, 0.0794, 0.015)))
     with pytest.raises(Exception, match="cannot assemble"):
         f(lp, 2.5, 0.0).block_until_ready()
@@ -233,11 +234,11 @@ def test_assembly_range_is_connected(lp):
 @settings(max_examples=60, deadline=None)
 @given(theta=st.floats(0.0, 0.2), da=st.floats(-0.03, 0.03))
 def test_property_linkage(lp, theta, da):
-    assert float(mv.linkage_closure_residual(lp, theta)) < TOL["exact"]
-    l0 = float(mv.spring_length_l0(lp, theta))
-    l = float(mv.spring_length(lp, theta, da))
-    assert l <= l0 and l == float(mv.spring_length(lp, theta, -da))
-    assert 0.28 < float(mv.leverage_ratio(lp, theta, da)) < 0.34
+    assert float(mv.geometry.linkage_closure_residual(lp, theta)) < TOL["exact"]
+    l0 = float(mv.geometry.spring_length_l0(lp, theta))
+    l = float(mv.geometry.spring_length(lp, theta, da))
+    assert l <= l0 and l == float(mv.geometry.spring_length(lp, theta, -da))
+    assert 0.28 < float(mv.geometry.leverage_ratio(lp, theta, da)) < 0.34
     assert float(dl0_dtheta(lp, theta)) > 0
 
 
@@ -313,4 +314,4 @@ def test_spring_length_by_construction(lp, theta):
         assert abs(np.linalg.norm(p21p - centre) - radius) < 1e-15
         assert abs(np.dot(p21p - q21, p21p - p13)) < 1e-15
         l = np.linalg.norm(p21p - p13)
-        assert abs(float(mv.spring_length(lp, theta, da)) - l) < 1e-14, (theta, da, l)
+        assert abs(float(mv.geometry.spring_length(lp, theta, da)) - l) < 1e-14, (theta, da, l)

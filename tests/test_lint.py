@@ -48,3 +48,50 @@ def test_every_cited_document_exists():
                 if not (ROOT / m.rstrip(".")).exists():
                     missing.append(f"{p.relative_to(ROOT)}:{i}: {m}")
     assert not missing, "\n".join(missing)
+
+
+#: a private name of the package: a module or attribute starting with "_"
+PRIVATE = re.compile(r"motovg_jax(?:\.[A-Za-z0-9_]+)*\._[A-Za-z]|from motovg_jax(?:\.\w+)* "
+                     r"import [^\n]*\b_[a-z]|\b(?:mv|an|D|A|plots)\._[a-z]")
+
+
+def test_studies_benchmarks_notebooks_use_public_names_only():
+    """Notebooks, studies and benchmarks use the public API (docs/api.md): no module or
+    name starting with an underscore."""
+    hits = []
+    for p in _py_files("studies", "benchmarks", "notebooks/_build"):
+        for i, line in enumerate(p.read_text().splitlines(), 1):
+            if PRIVATE.search(line) and "noqa: private" not in line:
+                hits.append(f"{p.relative_to(ROOT)}:{i}: {line.strip()}")
+    assert not hits, "\n".join(hits)
+
+
+def test_the_library_neither_plots_nor_writes_files():
+    """Only motovg_jax/app imports matplotlib, the figures or the file writers."""
+    bad = re.compile(r"matplotlib|from \.+app\b|from \.+app\.|motovg_jax\.app|\.plots\b")
+    hits = []
+    for p in _py_files("motovg_jax"):
+        rel = p.relative_to(PACKAGE)
+        if rel.parts[0] == "app":
+            continue
+        for i, line in enumerate(p.read_text().splitlines(), 1):
+            code = line.split("#")[0].strip()
+            if code.startswith(("import ", "from ")) and bad.search(code):
+                hits.append(f"{p.relative_to(ROOT)}:{i}: {line.strip()}")
+    assert not hits, "\n".join(hits)
+
+
+def test_api_doc_names_exist():
+    """Every ``mv.<name>`` docs/api.md uses is a public name of the package."""
+    import motovg_jax as mv
+
+    text = (ROOT / "docs" / "api.md").read_text()
+    missing = []
+    for path in sorted(set(re.findall(r"\bmv\.([A-Za-z_][\w.]*)", text))):
+        obj = mv
+        for part in path.rstrip(".").split("."):
+            if not hasattr(obj, part):
+                missing.append(path)
+                break
+            obj = getattr(obj, part)
+    assert not missing, missing

@@ -1,4 +1,4 @@
-"""Validation of the multibody engine and the SEL model (issue 3)."""
+"""Validation of the multibody engine and the SEL model."""
 
 import equinox as eqx
 import jax
@@ -21,7 +21,7 @@ def _state(model, values):
 
 @pytest.fixture(scope="module")
 def calibrated(params):
-    return mv.calibrate_rear_free_length(params)[0]
+    return mv.analysis.calibrate_rear_free_length(params)[0]
 
 
 @pytest.fixture(scope="module")
@@ -310,7 +310,7 @@ import equinox as eqx, numpy as np
 import motovg_jax as mv
 from motovg_jax.analysis import calibrate_free_length_trim, trim_continuation
 from motovg_jax.models import Inputs, SELModel
-sel = SELModel(mv.calibrate_rear_free_length(mv.default_parameters())[0])
+sel = SELModel(mv.analysis.calibrate_rear_free_length(mv.default_parameters())[0])
 cal, info = calibrate_free_length_trim(sel)
 roll, h = np.deg2rad(15.0), 1e-5
 th = []

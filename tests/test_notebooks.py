@@ -23,9 +23,9 @@ CHECKS = {
     # linkage eqs (1)-(3), the calibration, the compensator and eq (9), paper §II-B and §III
     "01_": f"""
 # Fig. 4 neighbourhood at theta = 0.0794 rad, da = 15 mm; the solved linkage closes
-_l = float(mv.spring_length(params, theta, da))
-assert 0.298 < _l < 0.303 and 0.310 < float(mv.leverage_ratio(params, theta, da)) < 0.320
-assert float(mv.linkage_closure_residual(params, theta)) < 1e-12
+_l = float(mv.geometry.spring_length(params, theta, da))
+assert 0.298 < _l < 0.303 and 0.310 < float(mv.geometry.leverage_ratio(params, theta, da)) < 0.320
+assert float(mv.geometry.linkage_closure_residual(params, theta)) < 1e-12
 # jax.grad of the leverage ratio w.r.t. x of p21 against the central difference shown
 assert abs(float(g.points.p21[0]) - float(fd)) < 1e-7 * abs(float(fd)), (g.points.p21, fd)
 # the provisional calibration's numbers (docs/parameters.md): rear load 1351.4 N, unit
@@ -33,8 +33,8 @@ assert abs(float(g.points.p21[0]) - float(fd)) < 1e-7 * abs(float(fd)), (g.point
 assert info['theta_rad'] == 0.0794 and abs(info['free_length_m'] - 0.33648) < 5e-6
 assert abs(info['rear_load_N'] - 1351.4) < 0.05 and abs(info['spring_force_N'] - 2022.2) < 0.05
 # the swing-arm moment is Fs times dl/dtheta, here by a central difference of eq (2)
-_dl = (float(mv.spring_length(cal, theta + 1e-6, da))
-       - float(mv.spring_length(cal, theta - 1e-6, da))) / 2e-6
+_dl = (float(mv.geometry.spring_length(cal, theta + 1e-6, da))
+       - float(mv.geometry.spring_length(cal, theta - 1e-6, da))) / 2e-6
 assert abs(float(st.moment_Nm) - float(st.spring_force_N) * _dl) < 1e-6 * float(st.moment_Nm)
 # Fig. 7 / §III: |K(j 27.5)| = -14.3 dB, phase 112.7 deg (the paper's numbers)
 assert abs(float(mag) - (-14.3)) < 0.05 and abs(float(ph) - 112.7) < 0.05, (mag, ph)
@@ -103,7 +103,7 @@ print('jacobian vs fd', _np.abs(_g / fd - 1).max(), 'loss', _loss,
       'worst zeta', _zw, 'landscape best', land['worst'].max())
 print({DONE!r})
 """,
-    # uncertainty bands and scale-out (issue 19); rules: docs/uncertainty.md, docs/scale.md
+    # uncertainty bands and scale-out; rules: docs/uncertainty.md, docs/scale.md
     "04_": f"""
 import numpy as _np
 # the sampling: seeded, rejections counted by bound, the front unsprung inertia first

@@ -48,7 +48,7 @@ def test_overrides_from_python(params):
 
 def test_grad_and_vmap_pass_through_points(params):
     def f(p):
-        return mv.leverage_ratio(p, 0.0794, 0.015) + p.rear_unit.stiffness_N_per_m * 0.0
+        return mv.geometry.leverage_ratio(p, 0.0794, 0.015) + p.rear_unit.stiffness_N_per_m * 0.0
 
     g = jax.grad(f)(params)
     assert np.all(np.isfinite(np.asarray(g.points.p21)))
@@ -57,7 +57,7 @@ def test_grad_and_vmap_pass_through_points(params):
     batch = jax.vmap(
         lambda x: eqx.tree_at(lambda p: p.points.p21, params, jnp.stack([x, params.points.p21[1]]))
     )(xs)
-    out = jax.vmap(lambda p: mv.spring_length(p, 0.0794, 0.0))(batch)
+    out = jax.vmap(lambda p: mv.geometry.spring_length(p, 0.0794, 0.0))(batch)
     assert out.shape == (3,) and len(set(np.round(np.asarray(out), 12))) == 3
 
 

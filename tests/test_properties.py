@@ -1,4 +1,4 @@
-"""Property-based tests (hypothesis) where a law exists (issue 18): the mirror symmetry of
+"""Property-based tests (hypothesis) where a law exists: the mirror symmetry of
 the machine, the compensator's K(-jw) = conj K(jw) and its state-space form, the parameter
 file round trip and its rejections, the decay-time estimator on random signals, and energy
 conservation from random initial states.
@@ -21,10 +21,10 @@ from hypothesis import strategies as st
 
 import motovg_jax as mv
 from motovg_jax.analysis import decay_time, linearise, simulate, trim_continuation
+from motovg_jax.app.io import save_parameters
 from motovg_jax.control import CompensatorParams, linear_compensator_ss
 from motovg_jax.models import Inputs, SELModel
-from motovg_jax.params import ParameterError, parameter_values, save_parameters
-from motovg_jax.params._load import _SCHEMA
+from motovg_jax.params import SCHEMA, ParameterError, parameter_values
 
 #: the model properties do not shrink a failure (each example costs seconds; the failing
 #: example is printed as drawn)
@@ -106,8 +106,8 @@ _comp = st.builds(CompensatorParams, kc=st.floats(-20.0, -0.1), zeta=st.floats(0
 def test_compensator_conjugate_symmetry_and_state_space(comp, w):
     """K(-jw) = conj K(jw) (a real system), and the state-space form C (jw I - A)^-1 B + D
     equals eq (8), K(s) = kc s / (s^2 + 2 zeta omega s + omega^2), written out here."""
-    k = complex(mv.compensator_frequency_response(comp, jnp.array(w)))
-    km = complex(mv.compensator_frequency_response(comp, jnp.array(-w)))
+    k = complex(mv.control.compensator_frequency_response(comp, jnp.array(w)))
+    km = complex(mv.control.compensator_frequency_response(comp, jnp.array(-w)))
     assert abs(km - k.conjugate()) <= 1e-14 * abs(k)
     s = 1j * w
     kc, z, wn = float(comp.kc), float(comp.zeta), float(comp.omega_rad_s)
@@ -119,7 +119,7 @@ def test_compensator_conjugate_symmetry_and_state_space(comp, w):
 
 
 #: scalar keys whose only rule is "> 0" (masses, stiffnesses, dampings, ...)
-_POSITIVE = [k for k, (_, rule, shape) in _SCHEMA.items() if rule == "pos" and shape == ()
+_POSITIVE = [k for k, s in SCHEMA.items() if s.constraint == "pos" and s.shape == ()
              and k.split(".")[-1] in ("mass", "stiffness", "damping")]
 
 

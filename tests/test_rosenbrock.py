@@ -1,4 +1,4 @@
-"""The Rosenbrock-W solver ROS34PW2 (issue 3, performance): order, stiff stability,
+"""The Rosenbrock-W solver ROS34PW2: order, stiff stability,
 vmap, argument checks. The SEL-model cross-check against Tsit5 is in test_model.py."""
 
 import diffrax

@@ -1,4 +1,4 @@
-"""Scale-out (issue 19): batches split over several devices and processes give the
+"""Scale-out: batches split over several devices and processes give the
 one-device numbers.
 
 The references are computed here, on this process's one device (the exported programs the

@@ -1,4 +1,4 @@
-"""Mode sensitivities w.r.t. every value of the parameter file (issue 16): the adjoint
+"""Mode sensitivities w.r.t. every value of the parameter file: the adjoint
 eigenvalue derivative against central differences of re-solved trims, the provenance
 ranking, errors, and ``motovg sensitivity``. One compiled sensitivity program (two modes
 per call) serves every test here and the CLI call."""
@@ -13,7 +13,7 @@ from helpers import strict_loads
 import motovg_jax as mv
 from motovg_jax import analysis as an
 from motovg_jax.analysis._trim import _JIT_TRIM
-from motovg_jax.cli import main
+from motovg_jax.app.cli import main
 from motovg_jax.models import SELModel
 from motovg_jax.params import KIND_RELATIVE_UNCERTAINTY, PARAMETER_KEYS, parameter_values
 

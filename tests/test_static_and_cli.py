@@ -7,7 +7,7 @@ import pytest
 from helpers import strict_loads
 
 import motovg_jax as mv
-from motovg_jax.cli import main
+from motovg_jax.app.cli import main
 
 # Each body's centre-of-mass point, as the notes of the parameter file's [points] table
 # name them (written here, not taken from motovg_jax.params.BODY_COM_POINT)
@@ -50,7 +50,7 @@ def test_static_loads_sum_to_weight(params):
         note = raw["points"][p]["note"]
         assert "centre of mass" in note or "wheel centre" in note, (b, p, note)
     for n in (1.0, 1.0 / np.cos(np.deg2rad(30.0))):
-        f, r = (float(v) for v in mv.static_wheel_loads(params, n))
+        f, r = (float(v) for v in mv.analysis.static_wheel_loads(params, n))
         f_ref, r_ref, w = _loads_by_moments(raw, n)
         assert abs(f_ref + r_ref - w) < 1e-12 * w  # the two balances close
         assert abs(f - f_ref) < 1e-12 * w, (n, f, f_ref)
@@ -74,7 +74,7 @@ def test_calibrated_free_length_puts_swing_arm_at_trim_angle(params):
     tests/test_linkage.py). The minimum is found by bisection on central differences of U
     and must be the target 0.0794 rad: measured 4.0e-11 rad off, the O(h^2) truncation of
     the differences (slope -2.6e-7 N m/rad there at h = 1e-5, against U'' = 6.4e3 N m)."""
-    cal, info = mv.calibrate_rear_free_length(params, 0.0794, 0.015)
+    cal, info = mv.analysis.calibrate_rear_free_length(params, 0.0794, 0.015)
     assert 0.31 < info["free_length_m"] < 0.36
     n = 1.0 / np.cos(np.deg2rad(15.0))
     assert abs(info["load_factor"] - n) < 1e-15
@@ -92,7 +92,7 @@ def test_calibrated_free_length_puts_swing_arm_at_trim_angle(params):
         return pts["p11"][1] + s * d[0] + c * d[1]
 
     def energy(theta):
-        l = float(mv.spring_length(cal, theta, 0.015))
+        l = float(mv.geometry.spring_length(cal, theta, 0.015))
         z7 = z("p7", theta)
         return 0.5 * k * (free - l) ** 2 + g * (m_rw * z7 + m_sa * z("p14", theta)) - n_rear * z7
 
@@ -122,7 +122,7 @@ def test_cli_linkage_json(capsys):
     rc, out = _run(capsys, "linkage", "--theta", "0.0794", "--da", "0.02", "--json")
     d2 = strict_loads(out)
     # --da reaches eq (2) (which tests/test_linkage.py checks by construction)
-    assert d2["l_m"] == float(mv.spring_length(mv.default_parameters(), 0.0794, 0.02))
+    assert d2["l_m"] == float(mv.geometry.spring_length(mv.default_parameters(), 0.0794, 0.02))
 
 
 def test_cli_compensator_json(capsys):
@@ -185,8 +185,8 @@ def test_every_model_command_takes_the_actuator_path():
     """``--actuator-path`` on every subcommand that builds the model (absent: the models'
     default, decided in docs/compensator.md); the subcommands that do not build one
     (compensator) are the only ones without it."""
-    from motovg_jax._cli_analysis import actuator_path_from_args
-    from motovg_jax.cli import build_parser
+    from motovg_jax.app.cli import build_parser
+    from motovg_jax.app.cli._common import actuator_path_from_args
     from motovg_jax.models import DEFAULT_ACTUATOR_PATH
 
     parser = build_parser()
@@ -277,7 +277,7 @@ def test_reproduce_writes_figures_and_summary(tmp_path, capsys):
               "dl/dtheta at theta=0.0794, da=0", "dl/dtheta at theta=0.0794, da=30 mm"):
         assert rows[q]["verdict"] == "holds", rows[q]
     assert abs(rows["l at theta=0.0794, da=0"]["ours"]
-               - float(mv.spring_length(mv.default_parameters(), 0.0794, 0.0))) < 1e-12
+               - float(mv.geometry.spring_length(mv.default_parameters(), 0.0794, 0.0))) < 1e-12
     # the verdict column is the tolerance applied to the difference, for every row with one
     for r in d["summary"]:
         if r.get("tolerance_pct") is not None and r["rel_diff_pct"] is not None:

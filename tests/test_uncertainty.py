@@ -1,4 +1,4 @@
-"""Uncertainty bands from the provenance (issue 19): the sampling rules, the Monte Carlo
+"""Uncertainty bands from the provenance: the sampling rules, the Monte Carlo
 pipeline, and its first-order cross-check."""
 
 import numpy as np
@@ -147,7 +147,7 @@ def test_cli_uncertainty(tmp_path, capsys):
     """``motovg uncertainty`` end to end on a few samples: strict JSON on stdout and in
     the file, every sample accounted for (found + failed = samples), quantiles ordered,
     probabilities in [0, 1], the bands over the line, the plots and the npz."""
-    from motovg_jax.cli import main
+    from motovg_jax.app.cli import main
 
     rc = main(["uncertainty", "--speed", "75", "--roll", "15", "--samples", "18", "--seed",
                "2", "--n-speeds", "6", "--controlled", "--out", str(tmp_path), "--json"])

@@ -33,10 +33,9 @@ from .._shard import local_batch
 from ..control import CompensatorParams
 from ..models import Inputs
 from ._linearise import linearise
-from ._loci import closed_loop_matrix
-from ._trim import initial_guess, trim
+from ._loop import closed_loop_matrix
+from ._trim import EXCLUDED, TRIM_TOL, initial_guess, trim
 
-TRIM_TOL = 1e-7  # max |f| (state-derivative units) accepted as a converged trim
 N_ROLL_STEPS = 20  # roll continuation at the top speed: <= 0.053 rad per step up to 60 deg
 BATCH = 16
 
@@ -224,8 +223,7 @@ def _run(kind, model, speeds_m_s, rolls_rad, da0_m, comp, lead=(), devices=None)
 
 
 def _result(model, speeds, rolls, out, n_devices=1):
-    lin_names = tuple(s for s in model.state_names
-                      if s not in ("rear_distance", "front_distance"))
+    lin_names = tuple(s for s in model.state_names if s not in EXCLUDED)
     from ._linearise import INPUT_NAMES
 
     return GridResult(
@@ -357,7 +355,7 @@ def loci_data(loci):
     """JSON-able dict of a :func:`root_loci` result.
 
     ``status`` (rolls x speeds) says for every point "converged" or "not converged" (the
-    trim's Newton residual stayed >= 1e-7, or was NaN): the values of a point that did not
+    trim's Newton residual stayed >= TRIM_TOL, or was NaN): the values of a point that did not
     converge are NaN in the arrays and null in the JSON (``motovg_jax._io``)."""
     status = [["converged" if c else "not converged" for c in row]
               for row in np.asarray(loci["converged"]).tolist()]

@@ -13,7 +13,8 @@ import equinox as eqx
 import jax
 import jax.numpy as jnp
 
-EXCLUDED = ("rear_distance", "front_distance")
+from ..models import ROAD_STATES as EXCLUDED  # the travelled distances: never linearised
+
 INPUT_NAMES = ("steer_torque_Nm", "drive_torque_Nm", "da_m", "da_dot_m_s",
                "rear_road_m", "front_road_m", "rear_road_slope", "front_road_slope")
 DEFAULT_OUTPUTS = ("yaw_rate", "roll", "steer", "swingarm_angle", "roll_rate", "steer_rate")

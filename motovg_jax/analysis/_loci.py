@@ -5,49 +5,15 @@ The speed x roll grid program is in ``_grid.py``; mode naming and tracking in ``
 """
 
 import equinox as eqx
-import jax.numpy as jnp
 import numpy as np
 
 from .._errors import ComputationError
 from ..control import YAW_RATE_SIGN, CompensatorParams
 from ._linearise import linearise
+from ._loop import da_to_yaw_rate
+from ._pipeline import damping_ratio
 
 _JIT_LIN = eqx.filter_jit(linearise)
-
-
-def closed_loop_matrix(lin, comp: CompensatorParams):
-    """State matrix of the plant with the linear compensator da = da0 + K(s) psi_dot.
-
-    Paper convention (positive feedback, §III): the actuator displacement is K(s) times the
-    paper's yaw rate psi_dot = YAW_RATE_SIGN * yaw_rate (SEL's z-down axes; our z is up),
-    with no further sign change. The compensator states ``[w, x = da - da0]`` follow
-    ``linear_compensator_ss``; the plant sees da through ``B[:, da]`` and da_dot = w + kc psi_dot
-    through ``B[:, da_dot]``. Returns A_cl with states (plant..., w, x). Pure jnp: jit,
-    vmap and differentiable in the compensator parameters and in ``lin``.
-    """
-    A, B = jnp.asarray(lin.A), jnp.asarray(lin.B)
-    n = A.shape[0]
-    r = lin.state_names.index("yaw_rate")
-    b_da = B[:, lin.input_names.index("da_m")]
-    b_dd = B[:, lin.input_names.index("da_dot_m_s")]
-    kc, tz, w2 = comp.kc, 2 * comp.zeta * comp.omega_rad_s, comp.omega_rad_s**2
-    er = jnp.zeros(n).at[r].set(YAW_RATE_SIGN)  # psi_dot = er . x
-    top = jnp.concatenate([A + kc * jnp.outer(b_dd, er), b_dd[:, None], b_da[:, None]], axis=1)
-    row_w = jnp.concatenate([-tz * kc * er, jnp.stack([-tz, -w2])])
-    row_x = jnp.concatenate([kc * er, jnp.stack([jnp.ones_like(kc), jnp.zeros_like(kc)])])
-    return jnp.concatenate([top, row_w[None], row_x[None]], axis=0)
-
-
-def da_to_yaw_rate(lin, omega_rad_s):
-    """G(j omega): actuator displacement (m) -> the paper's yaw rate psi_dot (rad/s, SEL
-    axes: YAW_RATE_SIGN * yaw_rate), with da_dot = j omega da."""
-    A, B = np.asarray(lin.A), np.asarray(lin.B)
-    r = lin.state_names.index("yaw_rate")
-    b_da = B[:, lin.input_names.index("da_m")]
-    b_dd = B[:, lin.input_names.index("da_dot_m_s")]
-    eye = np.eye(A.shape[0])
-    return np.array([YAW_RATE_SIGN * np.linalg.solve(1j * w * eye - A, b_da + 1j * w * b_dd)[r]
-                     for w in np.atleast_1d(omega_rad_s)])
 
 
 def phase_needed_at_mode(lin, lam, vec_right, comp_output="yaw_rate"):
@@ -80,7 +46,7 @@ def nyquist_frequencies(A, omega_min_rad_s=1.0, omega_max_rad_s=200.0, n_base=60
     lo, hi = float(omega_min_rad_s), float(omega_max_rad_s)
     w = [np.logspace(np.log10(lo), np.log10(hi), n_base)]
     for lam in np.linalg.eigvals(np.asarray(A)):
-        if lam.imag > 0 and lo <= lam.imag <= hi and -lam.real / abs(lam) < zeta_max:
+        if lam.imag > 0 and lo <= lam.imag <= hi and damping_ratio(lam) < zeta_max:
             th = np.linspace(-1.5, 1.5, n_per_mode)
             w.append(lam.imag + abs(lam.real) * np.tan(th))
     return np.unique(np.clip(np.concatenate(w), lo, hi))  # the log-spaced ends exactly

@@ -29,6 +29,7 @@ import numpy as np
 from scipy.optimize import linear_sum_assignment
 
 from .._errors import ComputationError
+from ._pipeline import damping_ratio
 
 COORDS = ("x", "y", "z", "yaw", "roll", "pitch", "lean", "swingarm_angle", "twist", "steer",
           "fork", "rear_spin", "front_spin", "rear_Fy", "rear_Mz", "front_Fy", "front_Mz")
@@ -236,7 +237,7 @@ def mode_summary(lam):
     """Eigenvalue -> dict(eigenvalue, frequency rad/s and Hz, damping ratio)."""
     lam = complex(lam)
     w = abs(lam.imag)
-    zeta = -lam.real / abs(lam) if abs(lam) > 0 else float("nan")
+    zeta = float(damping_ratio(lam)) if abs(lam) > 0 else float("nan")
     return {"real_1_s": lam.real, "imag_rad_s": lam.imag, "frequency_rad_s": w,
             "frequency_hz": w / (2 * np.pi), "damping_ratio": zeta,
             "natural_frequency_rad_s": abs(lam)}
@@ -287,7 +288,7 @@ def control_effect(loci, high_speed_m_s=50.0, low_speed_m_s=30.0):
     speeds = np.asarray(loci["speeds_m_s"])
 
     def zeta(lam):
-        return -lam.real / np.abs(lam)
+        return damping_ratio(lam)
 
     def extreme(f, x, where):
         return float(f(x[where])) if where.any() else float("nan")

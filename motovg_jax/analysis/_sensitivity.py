@@ -1,22 +1,20 @@
 """Sensitivities of the named modes to every parameter of the file (docs/analysis.md).
 
 At a trim x* (the trim unknowns: states and the steering/drive torques) the eigenvalue
-lambda of a simple mode of A(x*, p), with right and left eigenvectors v, w (w^H v = 1),
+lambda of a simple mode of A(x*, p), with right and left eigenvectors v, w (w^T v = 1),
 moves by first-order perturbation theory as
 
-    d lambda = w^H dA v,   dA = (dA/dp) dp + (dA/dx) dx*,   dx* = -F_x^{-1} F_p dp,
+    d lambda = w^T dA v,   dA = (dA/dp) dp + (dA/dx) dx*,   dx* = -F_x^{-1} F_p dp,
 
-with F(x, p) = 0 the trim equations. With h(x, p) = w^H A(x, p) v (w, v held) this is
-``d lambda / dp = h_p - mu^T F_p`` with the adjoint ``F_x^T mu = h_x^T``. ``A v`` is a
-Jacobian-vector product of the vector field, so h costs a few field evaluations. Two
-forms, the same numbers (:data:`CORES`):
+with F(x, p) = 0 the trim equations: the derivative rule of
+:func:`~motovg_jax.analysis.modes_at_trim`, the one every eigenvalue derivative of the
+package uses. Two ways to apply it, the same numbers (:data:`CORES`):
 
-- ``"forward"`` (default): jacfwd of h and F w.r.t. (x, every value): one batched JVP
-  program over the 23 + 224 directions (forward over forward for h): compiles about
-  3x faster;
-- ``"reverse"``: one reverse pass of h (reverse over a JVP of the field) and one VJP of F
-  per mode and part (real, imaginary), whatever the number of parameters: about 3x
-  faster once compiled (benchmarks/bench_sensitivity.py; figures in docs/analysis.md).
+- ``"forward"`` (default): ``jax.jacfwd`` over every value of the file (one batched JVP
+  program over the ~250 directions): compiles faster;
+- ``"reverse"``: ``jax.jacrev`` (the rule transposed), one pass per mode and part (real,
+  imaginary), whatever the number of parameters: runs faster once compiled
+  (benchmarks/bench_sensitivity.py; figures in docs/analysis.md).
 
 Parameters are the file's values (:data:`motovg_jax.params.PARAMETER_KEYS`) mapped to the
 model by :func:`motovg_jax.params.assemble_parameters`, so derivatives are w.r.t. exactly
@@ -37,8 +35,8 @@ from .._errors import ComputationError, traced_checks
 from .._programs import exported_program
 from ..models import Inputs
 from ..params import PARAMETER_KEYS, assemble_parameters, parameter_provenance, parameter_values
-from ._linearise import input_vector, kept_indices, linearise, state_input_field
-from ._trim import EXCLUDED, _unknown_names, unknowns_unpacker
+from ._pipeline import damping_ratio, modes_at_trim
+from ._trim import TRIM_TOL
 
 #: Modes per compiled call (requests are padded to a multiple of it: one program).
 MODE_CHUNK = 2
@@ -46,53 +44,14 @@ MODE_CHUNK = 2
 QUANTITIES = ("real_1_s", "frequency_rad_s", "damping_ratio")
 
 
-def _layout(model):
-    names = _unknown_names(model)
-    idx = jnp.array([model.index(n) for n in names])
-    rows = jnp.array([i for i, n in enumerate(model.state_names) if n not in EXCLUDED])
-    return idx, rows
-
-
 def _with_values(model, values):
     return eqx.tree_at(lambda m: m.params, model, assemble_parameters(values))
 
 
-def _pieces(model, values, y, inputs, lam_refs):
-    """Shared set-up: the trim unknowns x0, the trim equations F(x, vals), the selected
-    eigenvalues and h(x, vals) = [Re, Im of w_m^H A(x, vals) v_m]."""
-    idx, rows = _layout(model)
-    keep = jnp.array(kept_indices(model))
-    x0 = jnp.concatenate([y[idx], jnp.stack([inputs.steer_torque_Nm * 1.0,
-                                             inputs.drive_torque_Nm * 1.0])])
-
-    unpack = unknowns_unpacker(y, idx, inputs)
-
-    def trim_equations(x, vals):
-        yy, inp = unpack(x)
-        return _with_values(model, vals).vector_field(0.0, yy, inp)[rows]
-
-    A = linearise(_with_values(model, values), y, inputs).A
-    ev, V = jnp.linalg.eig(A)
-    W = jnp.linalg.inv(V)  # rows: left eigenvectors with w_k^H v_k = 1
-    k = jnp.argmin(jnp.abs(ev[None, :] - lam_refs[:, None]), axis=1)
-    lam, vr, wl = ev[k], V[:, k].T, W[k, :]  # (M,), (M, n), (M, n)
-
-    def h(x, vals):
-        yy, inp = unpack(x)
-        m = _with_values(model, vals)
-        u0 = input_vector(inp)
-
-        def field(z):
-            return state_input_field(m, yy, inp, z, u0)
-
-        def av(d):
-            return jax.jvp(field, (yy[keep],), (d,))[1]
-
-        avs = jax.vmap(lambda d: av(jnp.real(d)) + 1j * av(jnp.imag(d)))(vr)  # (M, n)
-        hm = jnp.sum(wl * avs, axis=1)
-        return jnp.stack([jnp.real(hm), jnp.imag(hm)], axis=1).reshape(-1)
-
-    return x0, trim_equations, lam, h
+def _eigenvalues(model, values, y, inputs, lam_refs):
+    """The open-loop eigenvalues nearest ``lam_refs`` at the trim, as functions of the
+    file's values."""
+    return modes_at_trim(_with_values(model, values), None, y, inputs, lam_refs).eigenvalues
 
 
 def _to_complex(total):
@@ -103,29 +62,24 @@ def _to_complex(total):
 
 @exported_program
 def _sensitivity_core_reverse(model, values, y, inputs, lam_refs):
-    """Adjoint form: one reverse pass of h (w.r.t. x and every value) and one VJP of F
-    (w.r.t. every value) per mode and part; F_x by forward mode."""
-    x0, F, lam, h = _pieces(model, values, y, inputs, lam_refs)
-    eye = jnp.eye(2 * lam.shape[0])
-    _, h_vjp = jax.vjp(h, x0, values)
-    hx, hv = jax.vmap(h_vjp)(eye)  # (2M, nx), {key: (2M, ...)}
-    Fx = jax.jacfwd(F)(x0, values)
-    mu = jnp.linalg.solve(Fx.T, hx.T)  # (nx, 2M)
-    _, f_vjp = jax.vjp(lambda vals: F(x0, vals), values)
-    (fv,) = jax.vmap(f_vjp)(mu.T)
-    return lam, _to_complex(jax.tree.map(lambda a, b: a - b, hv, fv))
+    """``jax.jacrev`` of the eigenvalues' real and imaginary parts (the rule transposed)."""
+    def parts(vals):
+        lam = _eigenvalues(model, vals, y, inputs, lam_refs)
+        return jnp.stack([jnp.real(lam), jnp.imag(lam)], axis=1).reshape(-1), lam
+
+    d, lam = jax.jacrev(parts, has_aux=True)(values)
+    return lam, _to_complex(d)
 
 
 @exported_program
 def _sensitivity_core_forward(model, values, y, inputs, lam_refs):
-    """Forward form: jacfwd of h and F w.r.t. (x, every value) — one batched JVP program
-    over all ~250 directions, no reverse pass (compiles faster)."""
-    x0, F, lam, h = _pieces(model, values, y, inputs, lam_refs)
-    hx, hv = jax.jacfwd(h, argnums=(0, 1))(x0, values)  # (2M, nx), {key: (2M, ...)}
-    Fx, Fv = jax.jacfwd(F, argnums=(0, 1))(x0, values)  # (nx, nx), {key: (nx, ...)}
-    mu = jnp.linalg.solve(Fx.T, hx.T)  # (nx, 2M)
-    fv = jax.tree.map(lambda t: jnp.tensordot(mu.T, t, axes=1), Fv)  # (2M, ...)
-    return lam, _to_complex(jax.tree.map(lambda a, b: a - b, hv, fv))
+    """``jax.jacfwd`` of the eigenvalues over every value (one batched JVP program)."""
+    def f(vals):
+        lam = _eigenvalues(model, vals, y, inputs, lam_refs)
+        return lam, lam
+
+    d, lam = jax.jacfwd(f, has_aux=True)(values)
+    return lam, d
 
 
 CORES = {"forward": _sensitivity_core_forward, "reverse": _sensitivity_core_reverse}
@@ -170,7 +124,7 @@ class ModeSensitivities:
     def value_of(self, mode, quantity="real_1_s"):
         lam = complex(self.eigenvalues[mode])
         return {"real_1_s": lam.real, "frequency_rad_s": abs(lam.imag),
-                "damping_ratio": -lam.real / abs(lam)}[quantity]
+                "damping_ratio": float(damping_ratio(lam))}[quantity]
 
 
 def _flatten(tree_or_values):
@@ -193,7 +147,8 @@ def mode_sensitivities(model, trim, lam_refs: dict, da0_m=None, mode="forward"):
 
     Args:
         model: an ``SELModel`` (its parameters are the point of expansion).
-        trim: a converged :class:`motovg_jax.analysis.Trim` of ``model`` (residual < 1e-7).
+        trim: a converged :class:`motovg_jax.analysis.Trim` of ``model`` (residual <
+            TRIM_TOL).
         lam_refs: ``{mode name: eigenvalue}`` (e.g. from :func:`named_modes_at`); each
             selects the nearest eigenvalue of the linearisation.
         mode: ``"forward"`` (default: batched JVPs over all values; compiles 3x faster) or
@@ -210,9 +165,10 @@ def mode_sensitivities(model, trim, lam_refs: dict, da0_m=None, mode="forward"):
         raise ValueError(f"`mode` must be one of {sorted(CORES)}, got {mode!r}")
     if not lam_refs:
         raise ValueError("`lam_refs` must name at least one mode, e.g. {'weave': lam}")
-    if not float(trim.residual) < 1e-7:
+    if not float(trim.residual) < TRIM_TOL:
         raise ValueError(f"`trim` is not converged (residual {float(trim.residual):.3g} >= "
-                         "1e-7): re-solve it (trim_continuation) before differentiating")
+                         f"{TRIM_TOL:g}): re-solve it (trim_continuation) before "
+                         "differentiating")
     values = {k: jnp.asarray(v) for k, v in parameter_values(model.params).items()}
     names = tuple(lam_refs)
     refs = jnp.asarray([complex(lam_refs[n]) for n in names])

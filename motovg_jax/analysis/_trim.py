@@ -8,10 +8,15 @@ import optimistix as optx
 from .._errors import ComputationError, check, is_concrete, traced_checks
 from .._limits import SPEED_MAX_M_S, check_range, check_roll_rad, check_speed
 from .._programs import exported_program
-from ..models import Inputs
+from ..models import ROAD_STATES, Inputs
 
+#: max |f| (the scaled residual, see :func:`trim`) accepted as a converged trim
+TRIM_TOL = 1e-7
+#: the states a trim holds (with the distances); the others and the steering and drive
+#: torques are its unknowns
 GIVEN = ("u", "roll")
-EXCLUDED = ("rear_distance", "front_distance")
+#: the travelled distances (cyclic on a flat road): neither held nor solved for
+EXCLUDED = ROAD_STATES
 
 
 class Trim(eqx.Module):
@@ -27,7 +32,8 @@ class Trim(eqx.Module):
         return self.y[self.state_names.index(name)]
 
 
-def _unknown_names(model):
+def trim_unknowns(model):
+    """Names of the trim's unknown states (all but :data:`GIVEN` and the distances)."""
     return tuple(s for s in model.state_names if s not in GIVEN + EXCLUDED)
 
 
@@ -150,7 +156,7 @@ def trim(model, speed, roll=0.0, inputs=None, y_guess=None, rtol=1e-10, atol=1e-
         check_range("speed", speed, 0.0, SPEED_MAX_M_S, "m/s")
         check_roll_rad(roll)
     inputs = Inputs() if inputs is None else inputs
-    names = _unknown_names(model)
+    names = trim_unknowns(model)
     idx = jnp.array([model.index(n) for n in names])
     rows = jnp.array([i for i, n in enumerate(model.state_names) if n not in EXCLUDED])
     if y_guess is None:
@@ -180,16 +186,16 @@ def trim(model, speed, roll=0.0, inputs=None, y_guess=None, rtol=1e-10, atol=1e-
     res = _scaled_residual(model, y, residual(sol.value, None), rows)
     if not check_result:
         return Trim(y=y, inputs=inp, residual=res, state_names=model.state_names)
-    if is_concrete(res) and not float(res) < 1e-7:
+    if is_concrete(res) and not float(res) < TRIM_TOL:
         raise ComputationError(
             f"trim did not converge at speed {float(speed)} m/s, roll {float(roll)} rad "
-            f"(max |residual| {float(res):.3g} >= 1e-7 after Newton); try a closer `y_guess` "
-            "(continuation from a neighbouring trim: trim_continuation) or check that the "
-            "speed and roll angle can be held by the tyres")
+            f"(max |residual| {float(res):.3g} >= {TRIM_TOL:g} after Newton); try a closer "
+            "`y_guess` (continuation from a neighbouring trim: trim_continuation) or check "
+            "that the speed and roll angle can be held by the tyres")
     y = check(
         y,
-        ~(res < 1e-7),
-        "trim did not converge (max |residual| >= 1e-7 after Newton); try a closer "
+        ~(res < TRIM_TOL),
+        f"trim did not converge (max |residual| >= {TRIM_TOL:g} after Newton); try a closer "
         "`y_guess` (continuation from a neighbouring trim) or check that the speed and "
         "roll angle can be held by the tyres",
     )
@@ -216,13 +222,13 @@ def trim_continuation(model, speed, roll, inputs=None, n_steps=None, check_resul
         tr = jt(model, jnp.asarray(speed, dtype=jnp.float64), jnp.array(0.0), inputs,
                 initial_guess(model, speed, 0.0))
         for k in range(1, n + 1):
-            if check_result and not float(tr.residual) < 1e-7:
+            if check_result and not float(tr.residual) < TRIM_TOL:
                 break  # a failed step: the continuation cannot go on from it
             at = float(roll) * k / n
             tr = jt(model, jnp.asarray(speed, dtype=jnp.float64), jnp.asarray(at), inputs,
                     tr.y)
     res = float(tr.residual)
-    if check_result and not res < 1e-7:
+    if check_result and not res < TRIM_TOL:
         why = ("a model check failed inside Newton (NaN residual)" if np.isnan(res)
                else f"final residual {res:.3g}")
         where = ("" if at == float(roll) else

@@ -1,47 +1,33 @@
 """Uncertainty bands from the parameter file's provenance (docs/uncertainty.md).
 
-Every value of the parameter file carries a provenance kind, and each kind a stated
-relative (1 sigma) uncertainty (:data:`motovg_jax.params.KIND_RELATIVE_UNCERTAINTY`:
-measured 5 %, derived 10 %, estimate 30 %; the same statement that
-:func:`rank_sensitivities` ranks by). :func:`sample_parameters` draws parameter sets from it
-and :func:`uncertainty` runs each through trim -> linearise -> eig along a speed line (the
+:func:`~motovg_jax.params.sample_parameters` draws parameter sets from the provenance
+(the rules live with the parameters: :mod:`motovg_jax.params._sampling`), and
+:func:`uncertainty` runs each through trim -> linearise -> eig along a speed line (the
 parameter-set sweep, split over every device: ``motovg_jax._shard``), names the modes and
 reduces them to quantiles, stability probabilities and, with K(s), the probability that
-the compensator improves the weave damping. docs/uncertainty.md has the derivation.
-
-Sampling, per scalar value x0 (a point's x and z separately), sigma = scale x rel(kind):
-
-- ``pos`` / ``nonneg`` values (masses, inertias, stiffnesses, dampings, lengths, ...):
-  log-normal, x = x0 exp(sigma z): positive, median x0, first-order s.d. sigma |x0|;
-- values bounded to an open interval (lo, hi) (caster, tilts of inertia axes, the rear
-  unit's bump/rebound angles): logit-normal on (lo, hi) with first-order s.d.
-  sigma |x0|;
-- the others (point coordinates, offsets, the tyre coefficients): normal, s.d. sigma |x0|;
-- the identified values (``gsxr1000_identified.toml``) keep their kind's sigma and are
-  bounded to the identification's physical range;
-- a draw that breaks a physical bound the kinds cannot express is rejected and redrawn,
-  and counted (``rejected``): a body's inertia tensor must be positive definite with
-  principal moments that satisfy the triangle inequality, and theta_bump < theta_rebound;
-- held at their value (:data:`DEFAULT_FIXED`): gravity, and the rear unit's free length,
-  which the ride-height calibration fixes (its 30 % "estimate" would move the static
-  swing-arm angle by 3.1 rad/m x 0.1 m = 0.3 rad).
+the compensator improves the weave damping.
 
 With z ~ N(0, 1) independent, the first-order variance of an output q is
 sum_i (dq/dx_i)^2 sigma_i^2 x0_i^2 (:func:`first_order_variance`), to be compared with the
 Monte Carlo variance for small ``scale``.
 """
 
-import math
 
 import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
 
-from .._limits import check_range, check_roll_rad, check_speed
+from .._limits import check_roll_rad, check_speed
+from ..params._sampling import (
+    DEFAULT_FIXED,
+    ParameterSamples,
+    sample_parameters,
+    sampling_rules,
+)
+from ._pipeline import damping_ratio
 
 #: Values not sampled by default (see the module docstring).
-DEFAULT_FIXED = ("environment.gravity", "rear_unit.free_length")
 #: Parameter sets per device per compiled call (the last call is padded): one program
 #: serves every number of samples.
 SET_CHUNK = 16
@@ -51,174 +37,6 @@ BAND_TOP_M_S = 75.0
 #: Modes reported.
 MODES = ("weave", "wobble")
 QUANTILES = (0.05, 0.5, 0.95)
-
-
-def _sampling_rules(fixed, relative_uncertainty, parameter_file=None):
-    """``{key: (rel, rule, lo, hi)}`` for every sampled key: the kinds of
-    ``parameter_file`` (default the shipped file), the identification's ranges only for
-    the shipped file (they bound the values fitted to it)."""
-    from ..params import (
-        KIND_RELATIVE_UNCERTAINTY,
-        identification_file,
-        parameter_provenance,
-        parameter_schema,
-        read_calibration,
-    )
-
-    rel_kind = KIND_RELATIVE_UNCERTAINTY if relative_uncertainty is None else relative_uncertainty
-    prov = parameter_provenance(parameter_file)
-    schema = parameter_schema()
-    ranges = {}
-    if parameter_file is None and identification_file().exists():
-        for k, e in read_calibration(identification_file()).items():
-            if "range" in e:
-                ranges[k] = tuple(float(v) for v in e["range"])
-    rules = {}
-    for k, (_unit, constraint, _shape) in schema.items():
-        if k in fixed:
-            continue
-        rel = float(rel_kind[prov[k]["kind"]])
-        lo, hi = ranges.get(k, (-math.inf, math.inf))
-        if constraint in ("pos", "nonneg"):
-            rule = "lognormal"
-            lo = max(lo, 0.0)
-        elif isinstance(constraint, tuple) and constraint[0] == "range":
-            rule, lo, hi = "logit", max(lo, constraint[1]), min(hi, constraint[2])
-        else:
-            rule = "normal"
-        rules[k] = (rel, rule, lo, hi)
-    return rules
-
-
-def _draw(x0, rel, rule, lo, hi, z):
-    s = rel * np.abs(x0)
-    if rule == "lognormal":
-        return x0 * np.exp(rel * z)
-    if rule == "logit":
-        t0 = (x0 - lo) / (hi - lo)
-        u = np.log(t0 / (1 - t0)) + z * s / ((hi - lo) * t0 * (1 - t0))
-        return lo + (hi - lo) / (1 + np.exp(-u))
-    return x0 + s * z
-
-
-def _violation(draw, x0, rules):
-    """The first physical bound ``draw`` breaks (a short name), or None."""
-    from ..params._records import BODY_NAMES
-
-    for k, (_rel, _rule, lo, hi) in rules.items():
-        if not (np.all((draw[k] > lo) & (draw[k] < hi)) or np.all(draw[k] == x0[k])):
-            return f"range of {k}"
-    for b in BODY_NAMES:
-        g = f"bodies.{b}."
-        t = np.array([[draw[g + "I_roll"], 0, draw[g + "I_roll_yaw"]],
-                      [0, draw[g + "I_pitch"], 0],
-                      [draw[g + "I_roll_yaw"], 0, draw[g + "I_yaw"]]], dtype=float)
-        ev = np.linalg.eigvalsh(t)
-        if ev[0] <= 0:
-            return f"{b} inertia not positive definite"
-        if ev[2] > ev[0] + ev[1]:
-            return f"{b} inertia triangle inequality"
-    if not draw["rear_unit.theta_bump"] < draw["rear_unit.theta_rebound"]:
-        return "theta_bump < theta_rebound"
-    return None
-
-
-class ParameterSamples(eqx.Module):
-    """Parameter sets drawn by :func:`sample_parameters`.
-
-    ``values``: ``{dotted key: (N, ...) array}`` (every key of the file; fixed keys
-    repeated); ``sampled``: the keys that were drawn (not the fixed ones, nor those whose
-    value is zero: a relative uncertainty of zero is zero); ``rejected``: draws redrawn because
-    they broke a physical bound, ``rejected_by``: ``((bound, count), ...)``; ``seed``,
-    ``scale``."""
-
-    values: dict
-    sampled: tuple = eqx.field(static=True)
-    rejected: int = eqx.field(static=True)
-    rejected_by: tuple = eqx.field(static=True)
-    seed: int = eqx.field(static=True)
-    scale: float = eqx.field(static=True)
-
-    @property
-    def n(self):
-        return int(next(iter(self.values.values())).shape[0])
-
-
-def _check_inside(x0, rules):
-    """Every sampled value must lie inside the interval its draws are bounded to (else
-    every draw would be rejected)."""
-    for k, (_rel, rule, lo, hi) in rules.items():
-        v = x0[k]
-        if np.all(v == 0) and rule != "logit":
-            continue  # a zero has no spread
-        if not np.all((v > lo) & (v < hi)):
-            raise ValueError(f"`params`: {k} = {np.round(v, 6).tolist()} lies outside "
-                             f"({lo:g}, {hi:g}), the interval its draws are bounded to "
-                             f"(its physical range, or the identification's range for the "
-                             f"shipped file); hold it with `fixed` (CLI: --fix {k})")
-
-
-def sample_parameters(params, n_samples, seed=0, scale=1.0, fixed=DEFAULT_FIXED,
-                      relative_uncertainty=None, parameter_file=None):
-    """Draw ``n_samples`` parameter sets around ``params`` from the provenance
-    uncertainties (rules: module docstring), seeded (``numpy.random.default_rng(seed)``).
-
-    Args:
-        params: ``MotorcycleParams``, the point the draws are centred on.
-        n_samples: number of sets (>= 1).
-        seed: integer seed; the same seed gives the same sets.
-        scale: multiplies every relative uncertainty (> 0; e.g. 0.1 for the first-order
-            cross-check).
-        fixed: keys held at their value.
-        relative_uncertainty: ``{kind: rel}`` instead of the file's statement.
-        parameter_file: the parameter file whose provenance kinds set each value's
-            sigma (default: the shipped file; the identification's ranges bound only
-            its draws). ``params`` need not be that file's values.
-
-    Returns:
-        :class:`ParameterSamples`.
-    """
-    from ..params import PARAMETER_KEYS, parameter_values
-
-    if isinstance(n_samples, bool) or not isinstance(n_samples, (int, np.integer)) \
-            or n_samples < 1:
-        raise ValueError(f"`n_samples` must be an integer >= 1, got {n_samples!r}")
-    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
-        raise ValueError(f"`seed` must be an integer >= 0, got {seed!r}")
-    check_range("scale", scale, 0.0, 10.0, "", lo_open=True)
-    unknown = sorted(set(fixed) - set(PARAMETER_KEYS))
-    if unknown:
-        raise ValueError(f"`fixed`: unknown parameter key(s) {unknown}")
-    rules = _sampling_rules(tuple(fixed), relative_uncertainty, parameter_file)
-    x0 = {k: np.asarray(v, dtype=float) for k, v in parameter_values(params).items()}
-    _check_inside(x0, rules)
-    rng = np.random.default_rng(int(seed))
-    out = {k: np.empty((n_samples,) + v.shape) for k, v in x0.items()}
-    rejected, i, why = 0, 0, {}
-    while i < n_samples:
-        draw = {}
-        for k, v in x0.items():
-            if k in rules:
-                rel, rule, lo, hi = rules[k]
-                draw[k] = _draw(v, rel * scale, rule, lo, hi, rng.standard_normal(v.shape))
-            else:
-                draw[k] = v
-        bad = _violation(draw, x0, rules)
-        if bad is None:
-            for k, v in draw.items():
-                out[k][i] = v
-            i += 1
-        else:
-            rejected += 1
-            why[bad] = why.get(bad, 0) + 1
-            if rejected > 20 * n_samples + 100:
-                raise ValueError(f"sample_parameters: {rejected} draws broke a physical "
-                                 f"bound for {i} accepted: lower `scale` (now {scale:g})")
-    # a zero has no spread (relative statements): listed as sampled only what varies
-    varied = tuple(k for k in rules if np.any(x0[k] != 0))
-    return ParameterSamples(values=out, sampled=varied, rejected=rejected,
-                            rejected_by=tuple(sorted(why.items(), key=lambda kv: -kv[1])),
-                            seed=int(seed), scale=float(scale))
 
 
 def sampled_models(model, samples):
@@ -251,7 +69,7 @@ def _quantities(lam):
     lam = np.asarray(lam)
     with np.errstate(invalid="ignore", divide="ignore"):
         return {"real_1_s": lam.real, "frequency_rad_s": np.abs(lam.imag),
-                "damping_ratio": -lam.real / np.abs(lam)}
+                "damping_ratio": damping_ratio(lam)}
 
 
 def uncertainty(model, speed_m_s=75.0, roll_rad=float(np.deg2rad(15.0)), n_samples=1000,
@@ -391,7 +209,7 @@ def first_order_variance(sens, mode, quantity="real_1_s", scale=1.0, fixed=DEFAU
     """First-order (linearised) variance of ``quantity`` of ``mode`` under the sampling of
     :func:`sample_parameters`: sum_i (dq/dx_i)^2 (scale rel_i x0_i)^2 over the sampled
     values, from a :class:`ModeSensitivities` at the same point."""
-    rules = _sampling_rules(tuple(fixed), relative_uncertainty, parameter_file)
+    rules = sampling_rules(tuple(fixed), relative_uncertainty, parameter_file)
     d = sens.derivative(mode, quantity)
     var = 0.0
     for i, key in enumerate(sens.keys):

@@ -165,7 +165,7 @@ def linear_compensator_ss(params: CompensatorParams):
     A = jnp.stack([jnp.stack([-tz, -w2]), jnp.stack([one, zero])])
     B = jnp.stack([jnp.stack([-tz * params.kc]), jnp.stack([params.kc * one])])
     C = jnp.stack([jnp.stack([zero, one])])
-    D = jnp.zeros((1, 1))
+    D = np.zeros((1, 1))  # a constant: strictly proper (checked by analysis.feedback)
     return A, B, C, D
 
 

@@ -1,26 +1,26 @@
 """The landscape the optimiser walks on: worst-case weave damping over a kc x omega grid in
 one batched (vmapped) call, and along da0 by continuation (docs/design.md)."""
 
-import types
-
 import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ..analysis._loci import closed_loop_matrix
-from ._objective import soft_min
+from ..analysis._loop import PlantMatrices, closed_loop_matrix
+from ..analysis._pipeline import damping_ratio
+from ..control import CompensatorParams
+from ._loss import soft_min
+from ._variables import index_of
 
 
 def _point_weave(A, B, ref, kc, zeta, omega, state_names, input_names):
-    lin = types.SimpleNamespace(A=A, B=B, state_names=state_names, input_names=input_names)
-    comp = types.SimpleNamespace(kc=kc, zeta=zeta, omega_rad_s=omega)
+    lin = PlantMatrices(A=A, B=B, state_names=state_names, input_names=input_names)
+    comp = CompensatorParams(kc=kc, zeta=zeta, omega_rad_s=omega)
     ev = jnp.linalg.eigvals(closed_loop_matrix(lin, comp))
     d = jnp.abs(ev - ref)
     k = jnp.argmin(d)
     d2 = jnp.min(jnp.where(jnp.arange(ev.size) == k, jnp.inf, d))
-    lam = ev[k]
-    return -jnp.real(lam) / jnp.abs(lam), d[k] / d2
+    return damping_ratio(ev[k]), d[k] / d2
 
 
 def _landscape_core(kcs, replicated):
@@ -84,18 +84,19 @@ def da0_line(model, spec, cfg, swingarm_ref, x_base, da0_values, forcing=None,
     ``x_base``: the compiled design program at each value, references and trims continued
     from the previous value (the values are visited from the one nearest ``x_base``'s
     da0 outwards). Returns ``{"da0_m", "worst", "outputs" (D, P, 8)}``."""
-    from ._objective import ForcingSpec
+    from ..analysis import ForcingSpec
     from ._optimise import evaluate_design
 
     forcing = ForcingSpec() if forcing is None else forcing
     vals = np.asarray(da0_values, dtype=float)
-    start = int(np.argmin(np.abs(vals - x_base[3])))
+    i_da0 = index_of("da0_m")[0]
+    start = int(np.argmin(np.abs(vals - x_base[i_da0])))
     outs = [None] * vals.size
     for order in (range(start, vals.size), range(start - 1, -1, -1)):
         sp = spec
         for i in order:
             x = np.array(x_base, dtype=float)
-            x[3] = vals[i]
+            x[i_da0] = vals[i]
             ev = evaluate_design(x, model, sp, cfg, swingarm_ref, forcing, free=free)
             outs[i] = ev.outputs
             sp = eqx.tree_at(lambda s: (s.refs, s.y), sp,
@@ -108,7 +109,7 @@ def continue_spec(model, spec, cfg, swingarm_ref, x_from, x_to, n_steps=8, forci
                   free=("kc_m_rad", "zeta", "omega_rad_s", "da0_m")):
     """Move a spec's references and trim guesses from design ``x_from`` to ``x_to`` along
     the straight line in ``n_steps`` evaluations (mode following by continuation)."""
-    from ._objective import ForcingSpec
+    from ..analysis import ForcingSpec
     from ._optimise import evaluate_design
 
     forcing = ForcingSpec() if forcing is None else forcing

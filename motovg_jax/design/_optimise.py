@@ -15,21 +15,12 @@ import equinox as eqx
 import jax.numpy as jnp
 import numpy as np
 
+from ..analysis import TRIM_TOL, ForcingSpec
 from ..control import CompensatorParams
-from ._objective import (
-    DESIGN_VARS,
-    OUTPUT_NAMES,
-    ForcingSpec,
-    LossConfig,
-    bounds_arrays,
-    check_design,
-    constraint_values,
-    design_vector,
-    grid_loss_and_gradient,
-    grid_outputs_and_jacobian,
-    loss_and_grads,
-    soft_min,
-)
+from ._drivers import grid_loss_and_gradient, grid_outputs_and_jacobian
+from ._loss import LossConfig, constraint_values, loss_and_grads, soft_min
+from ._point import OUTPUT_NAMES
+from ._variables import DESIGN_VARS, bounds_arrays, check_design, design_vector
 
 
 def _loss_value_and_grad(outputs, jac, x, spec, cfg, swingarm_ref):
@@ -96,8 +87,8 @@ def evaluate_design(x, model, spec, cfg, swingarm_ref, forcing=ForcingSpec(), co
     if not bool(jnp.all(jnp.isfinite(out))):
         bad = np.flatnonzero(~np.all(np.isfinite(np.asarray(out)), axis=1))
         raise ValueError(f"design outputs not finite at grid point(s) {bad.tolist()} for "
-                         f"design {np.asarray(x).tolist()}: the trim failed (residual > "
-                         "1e-7) or a model check failed (e.g. the linkage outside its "
+                         f"design {np.asarray(x).tolist()}: the trim failed (residual >= "
+                         f"{TRIM_TOL:g}) or a model check failed (e.g. the linkage outside its "
                          "assembly range); shrink the step or the bounds")
     if mode == "forward":
         loss, grad = _loss_value_and_grad(out, jac, x, spec, cfg, swingarm_ref)
@@ -213,10 +204,3 @@ def optimise(model, spec, cfg, swingarm_ref, x0=None, free=DESIGN_VARS, steps=40
             continue
         u, state, spec, ev = u_new, new_state, spec_new, ev_new
     return (ev0 if best is None else best), hist
-
-
-def history_to_json(hist, path, extra=None):
-    """Write the optimiser history as strict JSON (a non-finite value is null), atomically."""
-    from .._io import write_json
-
-    write_json(path, {"history": hist, **(extra or {})}, indent=1)

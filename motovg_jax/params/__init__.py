@@ -1,7 +1,7 @@
-"""Parameters: typed records, the shipped GSX-R1000 file, loading, validation, provenance."""
+"""Parameters: typed records, the schema, the shipped GSX-R1000 file, loading, validation,
+provenance, saving and the sampling rules."""
 
 from ._load import KIND_RELATIVE_UNCERTAINTY as KIND_RELATIVE_UNCERTAINTY
-from ._load import PARAMETER_KEYS as PARAMETER_KEYS
 from ._load import ParameterError as ParameterError
 from ._load import assemble_parameters as assemble_parameters
 from ._load import build_parameters as build_parameters
@@ -15,11 +15,11 @@ from ._load import parameter_provenance as parameter_provenance
 from ._load import parameter_schema as parameter_schema
 from ._load import parameter_set_description as parameter_set_description
 from ._load import parameter_values as parameter_values
+from ._load import parameters_toml as parameters_toml
 from ._load import parse_assignments as parse_assignments
 from ._load import read_calibration as read_calibration
 from ._load import read_parameter_file as read_parameter_file
 from ._load import replace_values as replace_values
-from ._load import save_parameters as save_parameters
 from ._records import BODY_COM_POINT as BODY_COM_POINT
 from ._records import BODY_NAMES as BODY_NAMES
 from ._records import MF_NAMES as MF_NAMES
@@ -35,3 +35,13 @@ from ._records import RearUnitParams as RearUnitParams
 from ._records import RigidBody as RigidBody
 from ._records import SteeringDamperParams as SteeringDamperParams
 from ._records import TyreParams as TyreParams
+from ._records import inertia_tensor as inertia_tensor
+from ._sampling import DEFAULT_FIXED as DEFAULT_FIXED
+from ._sampling import ParameterSamples as ParameterSamples
+from ._sampling import sample_parameters as sample_parameters
+from ._sampling import sampling_rules as sampling_rules
+from ._schema import PARAMETER_KEYS as PARAMETER_KEYS
+from ._schema import SCHEMA as SCHEMA
+from ._schema import ParameterSpec as ParameterSpec
+from ._schema import assemble as assemble
+from ._schema import values_of as values_of

@@ -1,7 +1,6 @@
 """Loading, validating and overriding the parameter file (TOML, every value with unit and
 provenance)."""
 
-import math
 import tomllib
 from importlib import resources
 from pathlib import Path
@@ -9,86 +8,19 @@ from pathlib import Path
 import jax.numpy as jnp
 import numpy as np
 
-from ._records import (
-    BODY_NAMES,
-    MF_NAMES,
-    POINT_NAMES,
-    AeroParams,
-    Bodies,
-    ForkParams,
-    Geometry,
-    JointParams,
-    MotorcycleParams,
-    Points,
-    RearUnitParams,
-    RigidBody,
-    SteeringDamperParams,
-    TyreParams,
-    inertia_tensor,
-)
+from ._records import BODY_NAMES, MotorcycleParams, inertia_tensor
+from ._schema import PARAMETER_KEYS, SCHEMA, assemble, values_of
 
 KINDS = ("measured", "derived", "estimate")
 #: Relative (1 sigma) uncertainty stated for each provenance kind: the single statement of
 #: it, used to rank parameters by |d lambda / d p| x sigma (docs/parameters.md, "Audit").
 KIND_RELATIVE_UNCERTAINTY = {"measured": 0.05, "derived": 0.10, "estimate": 0.30}
 
-# constraint codes: "pos" > 0, "nonneg" >= 0, "any" finite, ("range", lo, hi) open interval
-_SCHEMA: dict[str, tuple[str, object, tuple]] = {}
-
-
-def _add(key, unit, constraint="any", shape=()):
-    _SCHEMA[key] = (unit, constraint, shape)
-
-
-for _p in POINT_NAMES:
-    _add(f"points.{_p}", "m", "any", (2,))
-_add("geometry.caster", "rad", ("range", 0.0, math.pi / 2))
-_add("geometry.fork_offset", "m")
-for _b in BODY_NAMES:
-    _add(f"bodies.{_b}.mass", "kg", "pos")
-    for _c in ("I_roll", "I_pitch", "I_yaw"):
-        _add(f"bodies.{_b}.{_c}", "kg m^2", "pos")
-    _add(f"bodies.{_b}.I_roll_yaw", "kg m^2")
-    _add(f"bodies.{_b}.inertia_axes_tilt", "rad", ("range", -math.pi / 2, math.pi / 2))
-_add("rear_unit.stiffness", "N/m", "pos")
-_add("rear_unit.damping", "N s/m", "nonneg")
-_add("rear_unit.free_length", "m", "pos")
-_add("rear_unit.theta_bump", "rad", ("range", -math.pi / 2, math.pi / 2))
-_add("rear_unit.theta_rebound", "rad", ("range", -math.pi / 2, math.pi / 2))
-_add("fork.stiffness", "N/m", "pos")
-_add("fork.preload", "N", "nonneg")
-_add("fork.damping", "N s/m", "nonneg")
-_add("steering_damper.damping", "N m s/rad", "nonneg")
-for _j in ("twist", "lean"):
-    _add(f"{_j}.stiffness", "N m/rad", "pos")
-    _add(f"{_j}.damping", "N m s/rad", "nonneg")
-_add("aero.drag_area", "m^2", "nonneg")
-_add("aero.lift_area", "m^2")
-_add("aero.pitch_area", "m^3")
-_add("aero.air_density", "kg/m^3", "pos")
-_add("environment.gravity", "m/s^2", "nonneg")
-for _t in ("front", "rear"):
-    _add(f"tyres.{_t}.rim_radius", "m", "pos")
-    _add(f"tyres.{_t}.crown_radius", "m", "nonneg")
-    _add(f"tyres.{_t}.radial_stiffness", "N/m", "pos")
-    _add(f"tyres.{_t}.radial_damping", "N s/m", "nonneg")
-    _add(f"tyres.{_t}.nominal_load", "N", "pos")
-    _add(f"tyres.{_t}.relax_c1", "m/N")
-    _add(f"tyres.{_t}.relax_c2", "s/N")
-    _add(f"tyres.{_t}.relax_c3", "s^2/(N m)")
-    _add(f"tyres.{_t}.rolling_c0", "1", "nonneg")
-    _add(f"tyres.{_t}.rolling_c2", "s^2/m^2", "nonneg")
-    for _m in MF_NAMES:
-        _add(f"tyres.{_t}.mf.{_m}", "1")
-
-PARAMETER_KEYS = tuple(_SCHEMA)
-
-
 def parameter_schema() -> dict:
-    """``{dotted key: (unit, constraint, shape)}`` of every value of the file; constraint
-    ``"pos"`` (> 0), ``"nonneg"`` (>= 0), ``"any"`` (finite) or ``("range", lo, hi)``
-    (the open interval)."""
-    return dict(_SCHEMA)
+    """``{dotted key: (unit, constraint, shape)}`` of every value of the file (the schema,
+    :data:`SCHEMA`, without the fields); constraint ``"pos"`` (> 0), ``"nonneg"`` (>= 0),
+    ``"any"`` (finite) or ``("range", lo, hi)`` (the open interval)."""
+    return {k: (s.unit, s.constraint, s.shape) for k, s in SCHEMA.items()}
 
 
 class ParameterError(ValueError):
@@ -140,14 +72,14 @@ def read_parameter_file(path=None) -> tuple[dict, dict]:
     raw.pop("meta", None)
     sources = raw.pop("sources", {})
     entries = dict(_flatten_file(raw))
-    unknown = sorted(set(entries) - set(_SCHEMA))
-    missing = sorted(set(_SCHEMA) - set(entries))
+    unknown = sorted(set(entries) - set(SCHEMA))
+    missing = sorted(set(SCHEMA) - set(entries))
     if unknown:
         raise ParameterError(f"{path}: unknown parameter key(s) {unknown}")
     if missing:
         raise ParameterError(f"{path}: missing parameter key(s) {missing}")
     for key, e in entries.items():
-        unit = _SCHEMA[key][0]
+        unit = SCHEMA[key].unit
         if e.get("unit") != unit:
             raise ParameterError(
                 f"parameter {key!r}: unit must be {unit!r}, got {e.get('unit')!r}"
@@ -165,7 +97,8 @@ def read_parameter_file(path=None) -> tuple[dict, dict]:
 
 
 def _check_value(key, value):
-    unit, constraint, shape = _SCHEMA[key]
+    spec = SCHEMA[key]
+    unit, constraint, shape = spec.unit, spec.constraint, spec.shape
     try:
         if isinstance(value, (str, bytes, bool)) or (
                 isinstance(value, (list, tuple)) and any(isinstance(x, (str, bytes, bool))
@@ -201,8 +134,8 @@ def build_parameters(values: dict) -> MotorcycleParams:
     inertia tensor that is not positive definite, or linkage points that cannot assemble
     over the swing-arm travel.
     """
-    unknown = sorted(set(values) - set(_SCHEMA))
-    missing = sorted(set(_SCHEMA) - set(values))
+    unknown = sorted(set(values) - set(SCHEMA))
+    missing = sorted(set(SCHEMA) - set(values))
     if unknown:
         raise ParameterError(f"unknown parameter key(s) {unknown}; allowed: see PARAMETER_KEYS")
     if missing:
@@ -229,66 +162,12 @@ def build_parameters(values: dict) -> MotorcycleParams:
 
 
 def assemble_parameters(values: dict) -> MotorcycleParams:
-    """``{dotted key: value}`` -> :class:`MotorcycleParams` without any check: traceable, so
+    """``{dotted key: value}`` -> :class:`MotorcycleParams` without any check (each value
+    to its schema field, :func:`motovg_jax.params.assemble`): traceable, so
     ``jax.grad``/``jax.jacfwd`` of a result w.r.t. the file's values (every key of
     :data:`PARAMETER_KEYS`, e.g. for :func:`motovg_jax.analysis.mode_sensitivities`) pass
     through it. Use :func:`build_parameters` for concrete, validated sets."""
-
-    def f(key):
-        return jnp.asarray(values[key], dtype=jnp.float64)
-
-    bodies = {}
-    for b in BODY_NAMES:
-        tensor = inertia_tensor(*(f(f"bodies.{b}.{c}") for c in
-                                  ("I_roll", "I_pitch", "I_yaw", "I_roll_yaw")))
-        bodies[b] = RigidBody(mass_kg=f(f"bodies.{b}.mass"), inertia_kgm2=tensor,
-                              inertia_axes_tilt_rad=f(f"bodies.{b}.inertia_axes_tilt"))
-
-    def tyre(t):
-        g = f"tyres.{t}."
-        return TyreParams(
-            rim_radius_m=f(g + "rim_radius"),
-            crown_radius_m=f(g + "crown_radius"),
-            radial_stiffness_N_per_m=f(g + "radial_stiffness"),
-            radial_damping_Ns_per_m=f(g + "radial_damping"),
-            nominal_load_N=f(g + "nominal_load"),
-            relax_c1=f(g + "relax_c1"),
-            relax_c2=f(g + "relax_c2"),
-            relax_c3=f(g + "relax_c3"),
-            rolling_c0=f(g + "rolling_c0"),
-            rolling_c2=f(g + "rolling_c2"),
-            mf={m: f(g + "mf." + m) for m in MF_NAMES},
-        )
-
-    return MotorcycleParams(
-        points=Points(**{p: f(f"points.{p}") for p in POINT_NAMES}),
-        bodies=Bodies(**bodies),
-        geometry=Geometry(caster_rad=f("geometry.caster"), fork_offset_m=f("geometry.fork_offset")),
-        rear_unit=RearUnitParams(
-            stiffness_N_per_m=f("rear_unit.stiffness"),
-            damping_Ns_per_m=f("rear_unit.damping"),
-            free_length_m=f("rear_unit.free_length"),
-            theta_bump_rad=f("rear_unit.theta_bump"),
-            theta_rebound_rad=f("rear_unit.theta_rebound"),
-        ),
-        fork=ForkParams(
-            stiffness_N_per_m=f("fork.stiffness"),
-            preload_N=f("fork.preload"),
-            damping_Ns_per_m=f("fork.damping"),
-        ),
-        steering_damper=SteeringDamperParams(damping_Nms_per_rad=f("steering_damper.damping")),
-        twist=JointParams(f("twist.stiffness"), f("twist.damping")),
-        lean=JointParams(f("lean.stiffness"), f("lean.damping")),
-        aero=AeroParams(
-            drag_area_m2=f("aero.drag_area"),
-            lift_area_m2=f("aero.lift_area"),
-            pitch_area_m3=f("aero.pitch_area"),
-            air_density_kg_m3=f("aero.air_density"),
-        ),
-        front_tyre=tyre("front"),
-        rear_tyre=tyre("rear"),
-        gravity_m_s2=f("environment.gravity"),
-    )
+    return assemble(values)
 
 
 def _check_linkage(params: MotorcycleParams):
@@ -321,49 +200,9 @@ def _check_linkage(params: MotorcycleParams):
 
 
 def parameter_values(params: MotorcycleParams) -> dict:
-    """Inverse of :func:`build_parameters`: ``{dotted key: numpy value}``."""
-    out = {}
-    for p in POINT_NAMES:
-        out[f"points.{p}"] = np.asarray(getattr(params.points, p))
-    out["geometry.caster"] = np.asarray(params.geometry.caster_rad)
-    out["geometry.fork_offset"] = np.asarray(params.geometry.fork_offset_m)
-    for b in BODY_NAMES:
-        body = getattr(params.bodies, b)
-        t = np.asarray(body.inertia_kgm2)
-        out[f"bodies.{b}.mass"] = np.asarray(body.mass_kg)
-        out[f"bodies.{b}.I_roll"], out[f"bodies.{b}.I_pitch"] = t[0, 0], t[1, 1]
-        out[f"bodies.{b}.I_yaw"], out[f"bodies.{b}.I_roll_yaw"] = t[2, 2], t[0, 2]
-        out[f"bodies.{b}.inertia_axes_tilt"] = np.asarray(body.inertia_axes_tilt_rad)
-    ru = params.rear_unit
-    out.update({
-        "rear_unit.stiffness": ru.stiffness_N_per_m, "rear_unit.damping": ru.damping_Ns_per_m,
-        "rear_unit.free_length": ru.free_length_m, "rear_unit.theta_bump": ru.theta_bump_rad,
-        "rear_unit.theta_rebound": ru.theta_rebound_rad,
-        "fork.stiffness": params.fork.stiffness_N_per_m, "fork.preload": params.fork.preload_N,
-        "fork.damping": params.fork.damping_Ns_per_m,
-        "steering_damper.damping": params.steering_damper.damping_Nms_per_rad,
-        "twist.stiffness": params.twist.stiffness_Nm_per_rad,
-        "twist.damping": params.twist.damping_Nms_per_rad,
-        "lean.stiffness": params.lean.stiffness_Nm_per_rad,
-        "lean.damping": params.lean.damping_Nms_per_rad,
-        "aero.drag_area": params.aero.drag_area_m2, "aero.lift_area": params.aero.lift_area_m2,
-        "aero.pitch_area": params.aero.pitch_area_m3,
-        "aero.air_density": params.aero.air_density_kg_m3,
-        "environment.gravity": params.gravity_m_s2,
-    })  # fmt: skip
-    for t, tp in (("front", params.front_tyre), ("rear", params.rear_tyre)):
-        g = f"tyres.{t}."
-        out.update({
-            g + "rim_radius": tp.rim_radius_m, g + "crown_radius": tp.crown_radius_m,
-            g + "radial_stiffness": tp.radial_stiffness_N_per_m,
-            g + "radial_damping": tp.radial_damping_Ns_per_m,
-            g + "nominal_load": tp.nominal_load_N, g + "relax_c1": tp.relax_c1,
-            g + "relax_c2": tp.relax_c2, g + "relax_c3": tp.relax_c3,
-            g + "rolling_c0": tp.rolling_c0, g + "rolling_c2": tp.rolling_c2,
-        })  # fmt: skip
-        for m in MF_NAMES:
-            out[g + "mf." + m] = tp.mf[m]
-    return {k: np.asarray(x) for k, x in out.items()}
+    """Inverse of :func:`build_parameters`: ``{dotted key: numpy value}`` (each value read
+    from its schema field)."""
+    return values_of(params)
 
 
 def _toml_value(x):
@@ -377,17 +216,15 @@ def _toml_value(x):
     return repr(float(a))  # shortest repr: reads back bit for bit
 
 
-def save_parameters(params: MotorcycleParams, path, source="motovg", note=None,
+def parameters_toml(params: MotorcycleParams, source="motovg", note=None,
                     provenance_from=None):
-    """Write ``params`` as a parameter file that :func:`load_parameters` reads back bit for
-    bit (atomically: ``motovg_jax._io``).
+    """The text of a parameter file for ``params`` that :func:`load_parameters` reads back
+    bit for bit (``motovg_jax.app.save_parameters`` writes it).
 
     Every key keeps the unit, source, kind and note of ``provenance_from`` (default: the
     shipped file); a value that differs from that file's is marked with ``source`` (a key
     of its ``[sources]`` table, default "motovg") and kind "estimate", with ``note`` (default
     "changed from <file>") — so a saved set never claims a measurement it does not hold."""
-    from .._io import write_text
-
     entries, sources = read_parameter_file(provenance_from)
     if source not in sources:
         raise ParameterError(f"`source` must be a key of the [sources] table "
@@ -395,7 +232,7 @@ def save_parameters(params: MotorcycleParams, path, source="motovg", note=None,
     base = build_parameters({k: e["value"] for k, e in entries.items()})
     old, new = parameter_values(base), parameter_values(params)
     src_file = Path(provenance_from) if provenance_from else default_parameter_file()
-    lines = ["# Parameter file written by motovg_jax.params.save_parameters; format and",
+    lines = ["# Parameter file written by motovg_jax.app.save_parameters; format and",
              f"# provenance as in {src_file.name}.", "", "[sources]"]
     lines += [f"{k} = {_toml_value(v)}" for k, v in sources.items()]
     lines.append("")
@@ -405,8 +242,7 @@ def save_parameters(params: MotorcycleParams, path, source="motovg", note=None,
     for head, keys in tables.items():
         lines += ["", f"[{head}]"]
         lines += [_entry_line(key, entries, old, new, source, note, src_file) for key in keys]
-    write_text(path, "\n".join(lines) + "\n")
-    return Path(path)
+    return "\n".join(lines) + "\n"
 
 
 def _entry_line(key, entries, old, new, source, note, src_file):
@@ -433,7 +269,7 @@ def load_parameters(path=None, overrides: dict | None = None) -> MotorcycleParam
     entries, _ = read_parameter_file(path)
     values = {k: e["value"] for k, e in entries.items()}
     if overrides:
-        unknown = sorted(set(overrides) - set(_SCHEMA))
+        unknown = sorted(set(overrides) - set(SCHEMA))
         if unknown:
             raise ParameterError(f"`overrides`: unknown parameter key(s) {unknown}")
         values.update(overrides)
@@ -454,11 +290,11 @@ def parse_assignments(assignments) -> dict:
         key, text = key.strip(), text.strip()
         if not sep or not key:
             raise ParameterError(f"`--set {a}`: expected KEY=VALUE, e.g. twist.stiffness=1e5")
-        if key not in _SCHEMA:
-            close = [k for k in _SCHEMA if k.endswith("." + key.rsplit(".", 1)[-1])]
+        if key not in SCHEMA:
+            close = [k for k in SCHEMA if k.endswith("." + key.rsplit(".", 1)[-1])]
             hint = f"; did you mean {close[0]!r}?" if close else " (see PARAMETER_KEYS)"
             raise ParameterError(f"`--set {a}`: unknown parameter key {key!r}{hint}")
-        unit, _, shape = _SCHEMA[key]
+        unit, shape = SCHEMA[key].unit, SCHEMA[key].shape
         parts = [t for t in text.strip("[]()").replace(" ", ",").split(",") if t]
         try:
             nums = [float(t) for t in parts]
@@ -478,7 +314,7 @@ def replace_values(params: MotorcycleParams, overrides: dict) -> MotorcycleParam
     Concrete values only (it validates); to put traced values into a parameter set under
     ``jit``/``grad``, use ``equinox.tree_at`` on the pytree directly.
     """
-    unknown = sorted(set(overrides) - set(_SCHEMA))
+    unknown = sorted(set(overrides) - set(SCHEMA))
     if unknown:
         raise ParameterError(f"`overrides`: unknown parameter key(s) {unknown}")
     values = parameter_values(params)
@@ -517,15 +353,15 @@ def read_calibration(path=None) -> dict:
     if not isinstance(out, dict) or not out:
         raise ParameterError(f"calibration file {path}: no [calibrated] table of entries "
                              "(expected [calibrated.\"<dotted key>\"] tables with value, unit)")
-    unknown = sorted(set(out) - set(_SCHEMA))
+    unknown = sorted(set(out) - set(SCHEMA))
     if unknown:
         raise ParameterError(f"calibration file {path}: unknown parameter key(s) {unknown}")
     for k, e in out.items():
         if not isinstance(e, dict) or "value" not in e:
             raise ParameterError(f"calibration file {path}: entry {k!r} has no `value`")
-        if "unit" in e and e["unit"] != _SCHEMA[k][0]:
+        if "unit" in e and e["unit"] != SCHEMA[k].unit:
             raise ParameterError(f"calibration file {path}: entry {k!r} has unit "
-                                 f"{e['unit']!r}, the parameter's unit is {_SCHEMA[k][0]!r}")
+                                 f"{e['unit']!r}, the parameter's unit is {SCHEMA[k].unit!r}")
         _check_value(k, e["value"])
     return out
 

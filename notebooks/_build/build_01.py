@@ -23,29 +23,29 @@ cells = [
     md("## Evaluate the linkage\n`theta` is the absolute swing-arm angle (line p11→p7 below "
        "the main-frame x-axis, rad); `da` the actuator displacement (m)."),
     code("theta, da = 0.0794, 0.015\n"
-         "print('nominal theta      ', float(mv.swingarm_angle_nominal(params)), 'rad')\n"
-         "print('l0(theta)          ', float(mv.spring_length_l0(params, theta)), 'm   eq (1)')\n"
-         "print('l(theta, da)       ', float(mv.spring_length(params, theta, da)), 'm   eq (2)')\n"
-         "print('dl/dtheta          ', float(mv.leverage_ratio(params, theta, da)), 'm/rad eq (3)')\n"
-         "print('closure residual   ', float(mv.linkage_closure_residual(params, theta)), 'm')"),
+         "print('nominal theta      ', float(mv.geometry.swingarm_angle_nominal(params)), 'rad')\n"
+         "print('l0(theta)          ', float(mv.geometry.spring_length_l0(params, theta)), 'm   eq (1)')\n"
+         "print('l(theta, da)       ', float(mv.geometry.spring_length(params, theta, da)), 'm   eq (2)')\n"
+         "print('dl/dtheta          ', float(mv.geometry.leverage_ratio(params, theta, da)), 'm/rad eq (3)')\n"
+         "print('closure residual   ', float(mv.geometry.linkage_closure_residual(params, theta)), 'm')"),
     md("## Differentiate the leverage ratio with respect to a point coordinate\n"
        "Moving the rocker/spring joint p21 changes the leverage ratio; `jax.grad` gives the "
        "sensitivity of eq (3) to every point at once. We check one component against a "
        "central finite difference."),
-    code("g = jax.grad(lambda p: mv.leverage_ratio(p, theta, da))(params)\n"
+    code("g = jax.grad(lambda p: mv.geometry.leverage_ratio(p, theta, da))(params)\n"
          "print('d(dl/dtheta)/d p21 =', g.points.p21, '(per m of x, z)')\n\n"
          "h = 1e-6\n"
          "def with_x21(x):\n"
          "    return eqx.tree_at(lambda p: p.points.p21, params, params.points.p21.at[0].set(x))\n"
          "x0 = params.points.p21[0]\n"
-         "up = mv.leverage_ratio(with_x21(x0 + h), theta, da)\n"
-         "down = mv.leverage_ratio(with_x21(x0 - h), theta, da)\n"
+         "up = mv.geometry.leverage_ratio(with_x21(x0 + h), theta, da)\n"
+         "down = mv.geometry.leverage_ratio(with_x21(x0 - h), theta, da)\n"
          "fd = (up - down) / (2 * h)\n"
          "print('finite difference  =', float(fd))"),
     md("## Spring force, swing-arm moment and actuator force\nThe rear-unit free length "
        "is not public; `calibrate_rear_free_length` sets it provisionally from a static planar "
        "balance so that the loaded swing arm sits at θ = 0.0794 rad with da = 15 mm."),
-    code("cal, info = mv.calibrate_rear_free_length(params)\n"
+    code("cal, info = mv.analysis.calibrate_rear_free_length(params)\n"
          "print({k: round(v, 5) for k, v in info.items()})\n"
          "st = mv.forces.rear_suspension(cal, theta, da)\n"
          "print(f'Fs = {float(st.spring_force_N):.1f} N, M = {float(st.moment_Nm):.1f} N m, '\n"
@@ -57,7 +57,7 @@ cells = [
          "fig, (a1, a2) = plt.subplots(2, 1, sharex=True, figsize=(6, 4.5))\n"
          "a1.semilogx(w, mag_db)\na1.set_ylabel('Magnitude (dB)')\n"
          "a2.semilogx(w, jnp.mod(phase, 360))\na2.set_ylabel('Phase (deg)')\na2.set_xlabel('rad/s')\n"
-         "k = mv.compensator_frequency_response(comp, 27.5)\n"
+         "k = mv.control.compensator_frequency_response(comp, 27.5)\n"
          "mag, ph = 20 * jnp.log10(jnp.abs(k)), jnp.mod(jnp.angle(k, deg=True), 360)\n"
          "print(f'|K(j27.5)| = {mag:.2f} dB, phase = {ph:.1f} deg')"),
     md("## The anti-windup block in the time domain\nA large yaw-rate oscillation drives the "

@@ -14,7 +14,7 @@ cells = [
     code("%matplotlib inline\nimport time\n\nimport jax\nimport jax.numpy as jnp\n"
          "import numpy as np\nfrom IPython.display import display\n\n"
          "import motovg_jax as mv\nfrom motovg_jax import analysis as an\n"
-         "from motovg_jax import plots\nfrom motovg_jax.models import Inputs, SELModel\n\n"
+         "from motovg_jax.app import plots\nfrom motovg_jax.models import Inputs, SELModel\n\n"
          "mv.enable_compilation_cache()"),
     md("## The model and its fitted values\nThe default set is the reconstructed file plus "
        "two files of fitted values: `gsxr1000_calibrated.toml` (the rear unit's free length, so "

@@ -16,7 +16,7 @@ cells = [
        "float64 throughout."),
     code("%matplotlib inline\nimport time\n\nimport numpy as np\nfrom IPython.display import display\n\n"
          "import motovg_jax as mv\n"
-         "from motovg_jax import design as D\nfrom motovg_jax import plots\n"
+         "from motovg_jax import design as D\nfrom motovg_jax.app import plots\n"
          "from motovg_jax.models import SELModel\n\n"
          "mv.enable_compilation_cache()\nmodel = SELModel(mv.calibrated_parameters())\n"
          "for k in D.DESIGN_VARS:\n"
@@ -72,7 +72,7 @@ cells = [
        "At fixed da0 and geometry the plant does not depend on the compensator, so the "
        "trims and A, B are computed once and the closed loops of every (kc, ω) pair are "
        "batched."),
-    code("from motovg_jax.analysis import linearise\nfrom motovg_jax.analysis._trim import trim\n"
+    code("from motovg_jax.analysis import linearise, trim\n"
          "from motovg_jax.models import Inputs\n\nAs, Bs = [], []\n"
          "for i, (v, r) in enumerate(points):\n"
          "    tr = trim(model, v, r, Inputs(da_m=0.015), y_guess=ev.trim_y[i])\n"

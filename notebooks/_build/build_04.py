@@ -20,7 +20,7 @@ cells = [
     code("%matplotlib inline\nimport time\n\nimport jax\nimport numpy as np\n"
          "from IPython.display import display\n\n"
          "import motovg_jax as mv\nfrom motovg_jax import analysis as A\n"
-         "from motovg_jax import plots\nfrom motovg_jax.models import SELModel\n\n"
+         "from motovg_jax.app import plots\nfrom motovg_jax.models import SELModel\n\n"
          "mv.enable_compilation_cache()\nmodel = SELModel(mv.calibrated_parameters())\n"
          "print('devices:', jax.devices())"),
     md("## The sampling\nLog-normal for positive values, logit-normal inside the open "

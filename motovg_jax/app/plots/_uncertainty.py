@@ -3,6 +3,8 @@ and histograms at the operating point."""
 
 import numpy as np
 
+from ...analysis import damping_ratio
+
 _COLORS = {"weave": "C0", "wobble": "C3"}
 
 
@@ -72,7 +74,7 @@ def plot_uncertainty_histograms(res, title=""):
                 continue
             lab = "nominal" if case == "nominal" else "with K(s)"
             axs[0, j].hist(lam.real, bins=30, alpha=alpha, label=lab)
-            axs[1, j].hist(-lam.real / np.abs(lam), bins=30, alpha=alpha, label=lab)
+            axs[1, j].hist(damping_ratio(lam), bins=30, alpha=alpha, label=lab)
         axs[0, j].axvline(0, color="k", lw=0.8)
         axs[1, j].axvline(0, color="k", lw=0.8)
         p = res["nominal"][m]["p_stable"]

@@ -12,7 +12,6 @@
   :func:`save_figure` and :func:`save_npz` use it.
 """
 
-import contextlib
 import csv
 import json
 import math
@@ -21,6 +20,8 @@ import tempfile
 from pathlib import Path
 
 import numpy as np
+
+from .._atomic import atomic_write, write_text  # noqa: F401  (re-exported)
 
 
 def jsonable(obj):
@@ -52,42 +53,6 @@ def jsonable(obj):
 def dumps(obj, **kw) -> str:
     """Strict JSON text of ``obj`` (:func:`jsonable`, ``allow_nan=False``)."""
     return json.dumps(jsonable(obj), allow_nan=False, **kw)
-
-
-@contextlib.contextmanager
-def atomic_write(path, mode="w", **open_kw):
-    """Open a temporary file beside ``path``; on a clean exit it replaces ``path``, on an
-    exception it is removed and ``path`` is left as it was."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    os.close(fd)
-    try:
-        # mkstemp makes the file owner-only: give it the mode a plain open() would (the
-        # existing file's, else 0o666 less the umask)
-        try:
-            perm = path.stat().st_mode & 0o7777
-        except FileNotFoundError:
-            perm = 0o666 & ~_umask()
-        os.chmod(tmp, perm)
-        with open(tmp, mode, **open_kw) as fh:
-            yield fh
-        os.replace(tmp, path)
-    except BaseException:
-        with contextlib.suppress(FileNotFoundError):
-            os.remove(tmp)
-        raise
-
-
-def _umask():
-    mask = os.umask(0)
-    os.umask(mask)
-    return mask
-
-
-def write_text(path, text: str):
-    with atomic_write(path, encoding="utf-8") as fh:
-        fh.write(text)
 
 
 def write_json(path, obj, **kw):
@@ -139,3 +104,13 @@ def check_writable(path, name="--out", kind="dir"):
         raise ValueError(f"`{name}` {path}: cannot be written ({q}: "
                          f"{e.strerror or e})") from None
     return p
+
+
+def save_parameters(params, path, source="motovg", note=None, provenance_from=None):
+    """Write ``params`` as a parameter file (:func:`motovg_jax.params.parameters_toml`)
+    that :func:`motovg_jax.params.load_parameters` reads back bit for bit, atomically.
+    Returns the path."""
+    from ..params import parameters_toml
+
+    write_text(path, parameters_toml(params, source, note, provenance_from))
+    return Path(path)

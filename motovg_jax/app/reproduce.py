@@ -12,16 +12,16 @@ from pathlib import Path
 import jax.numpy as jnp
 import numpy as np
 
-from ._io import write_json, write_text
-from .analysis import (  # noqa: I001
+from ..analysis import (  # noqa: I001
     calibrate_rear_free_length,
     compensator_bode,
     forced_pair,  # noqa: F401  (reproduce.forced_pair: kept for callers)
     suspension_grid,
 )
-from .control import CompensatorParams, compensator_frequency_response
-from .geometry import leverage_ratio, spring_length, swingarm_angle_nominal
-from .params import default_parameters
+from ..control import CompensatorParams, compensator_frequency_response
+from ..geometry import leverage_ratio, spring_length, swingarm_angle_nominal
+from ..params import default_parameters
+from .io import write_json, write_text
 
 THETA_TRIM_RAD = 0.0794  # the paper's '+' point (Figs 3, 5): swing-arm angle at trim
 DA_TRIM_M = 0.015  # da0
@@ -48,7 +48,7 @@ PAPER = {
 def _write(out_dir: Path, name: str, data: dict, columns: dict | None = None, fig=None):
     """``<name>.json`` (strict JSON: non-finite numbers null), ``<name>.csv`` and
     ``<name>.png``, each written atomically (``motovg_jax._io``)."""
-    from ._io import save_figure, write_csv, write_json
+    from .io import save_figure, write_csv, write_json
 
     write_json(out_dir / f"{name}.json", data, indent=1)
     if columns:
@@ -160,7 +160,7 @@ def run_fig7(out_dir, comp=None):
 
 def run_benchmark_bicycle(out_dir):
     """The benchmark bicycle on the SEL engine: eigenvalue errors vs Meijaard et al. 2007."""
-    from .analysis import benchmark_bicycle_errors, benchmark_table
+    from ..analysis import benchmark_bicycle_errors, benchmark_table
 
     rows = benchmark_bicycle_errors()
     table = benchmark_table(rows)
@@ -175,8 +175,8 @@ def run_benchmark_bicycle(out_dir):
 
 def _paths(actuator_path):
     """(the path the figures are drawn on, the other path)."""
-    from .forces import ACTUATOR_PATHS, damper_coupling_of
-    from .models import DEFAULT_ACTUATOR_PATH
+    from ..forces import ACTUATOR_PATHS, damper_coupling_of
+    from ..models import DEFAULT_ACTUATOR_PATH
 
     main = DEFAULT_ACTUATOR_PATH if actuator_path is None else actuator_path
     damper_coupling_of(main)  # a one-line error for an unknown path
@@ -186,7 +186,7 @@ def _paths(actuator_path):
 def _loci_figures(out, loci, speeds, rolls_deg, params, n_speeds, path, tag=""):
     """Figs 9-11 and Fig. 6 of one actuator path into ``out``; the numbers of its
     controlled-machine statements (docs/compensator.md, "The actuator path")."""
-    from .analysis import control_effect, loci_data, nyquist_data
+    from ..analysis import control_effect, loci_data, nyquist_data
     from .plots import plot_nyquist, plot_root_loci
 
     res = {}
@@ -242,9 +242,9 @@ def run_root_loci(out_dir, params=None, n_speeds=69, actuator_path=None):
     On ``actuator_path`` (default the models' default) into ``out_dir``, and on the other
     path into ``out_dir/actuator_path_<other>/``; the other path's numbers are under
     ``"other"`` in the result. The nominal machine (K = 0, da held) is the same on both."""
-    from .analysis import root_loci
-    from .models import SELModel
-    from .params import (
+    from ..analysis import root_loci
+    from ..models import SELModel
+    from ..params import (
         calibrated_parameters,
         identification_file,
         parameter_set_description,
@@ -292,8 +292,8 @@ def run_forced(out_dir, params=None, actuator_path=None):
     15 deg, torques held at trim; uncontrolled (da = da0) vs the Fig. 8 compensator, on
     ``actuator_path`` (figures in ``out_dir``) and on the other path (figures in
     ``out_dir/actuator_path_<other>/``, metrics under ``"forced_other"``)."""
-    from .models import SELModel
-    from .params import calibrated_parameters
+    from ..models import SELModel
+    from ..params import calibrated_parameters
     from .plots import plot_forced
 
     main, other = _paths(actuator_path)
@@ -332,7 +332,8 @@ def run_design(out_dir, params=None, steps_compensator=60, steps_geometry=40, qu
     away); verify both on the 207-point grid and in the forced simulation; the kc x omega
     landscape (docs/design.md). ``quick``: the small grids and step counts of :data:`QUICK`.
     ``actuator_path``: the model's (default the models' default)."""
-    from .design import DEFAULT_GRID, QUICK_GRID, continuation_of, run_landscape, run_study
+    from ..design import DEFAULT_GRID, QUICK_GRID, continuation_of
+    from .studies import run_landscape, run_study
 
     out = Path(out_dir)
     grid, n_land, da0s = DEFAULT_GRID, 15, None
@@ -343,7 +344,7 @@ def run_design(out_dir, params=None, steps_compensator=60, steps_geometry=40, qu
     sc = run_study("compensator", out, steps=steps_compensator, params=params, grid=grid,
                    actuator_path=actuator_path)
     lp, fp = sc.pop("_loci_paper"), sc.pop("_forced_paper")
-    from .design import DESIGN_VARS
+    from ..design import DESIGN_VARS
 
     x_c = [sc["optimised"]["x"][k] for k in DESIGN_VARS]
     sg = run_study("geometry", out, steps=steps_geometry, params=params, loci_paper=lp,

@@ -1,0 +1,137 @@
+"""What the subcommands share: the one way of choosing the parameter set and building the
+model, the options that select them, the input checks, and the one output function."""
+
+
+from pathlib import Path  # noqa: F401
+
+import numpy as np  # noqa: F401
+
+
+def model_from_args(args):
+    """SEL model from ``--params`` (as is) or the calibrated shipped set (default) or the
+    uncalibrated shipped set (``--no-calibration``), then every ``--set KEY=VALUE``, on the
+    actuator path of ``--actuator-path``.
+
+    Returns ``(model, description)``; the description names the set and the overrides
+    (every output records it, and the model's ``actuator_path`` beside it)."""
+    from ...models import SELModel
+
+    path = actuator_path_from_args(args)
+    params, src = params_from_args(args)
+    return SELModel(params, actuator_path=path), src
+
+
+def actuator_path_from_args(args):
+    """``--actuator-path`` checked (a one-line error naming the allowed paths), or the
+    models' default when it is not given."""
+    from ...forces import ACTUATOR_PATHS
+    from ...models import DEFAULT_ACTUATOR_PATH
+
+    path = getattr(args, "actuator_path", None)
+    if path is None:
+        return DEFAULT_ACTUATOR_PATH
+    if path not in ACTUATOR_PATHS:
+        raise ValueError(f"`--actuator-path` must be one of {sorted(ACTUATOR_PATHS)}, got "
+                         f"{path!r}")
+    return path
+
+
+def add_actuator_path_option(p):
+    """``--actuator-path {unit,spring}`` (docs/compensator.md, "The actuator path")."""
+    from ...models import DEFAULT_ACTUATOR_PATH
+
+    p.add_argument("--actuator-path", default=None, metavar="{unit,spring}",
+                   help="how the actuator acts on the rear unit: 'unit' (eq 7 as written: "
+                        "it moves the whole spring/damper unit, the damper sees its rate) "
+                        "or 'spring' (it moves the spring's seat only; the damper sees the "
+                        f"swing arm alone); default {DEFAULT_ACTUATOR_PATH!r} "
+                        "(docs/compensator.md)")
+
+
+def params_from_args(args):
+    """The parameter set the CLI flags select (see :func:`model_from_args`)."""
+    from ...params import (
+        calibrated_parameters,
+        default_parameters,
+        load_parameters,
+        parameter_set_description,
+        parse_assignments,
+        replace_values,
+    )
+
+    sets = parse_assignments(getattr(args, "set", None))
+    if getattr(args, "params", None):
+        params, src = load_parameters(args.params), f"parameter file {args.params}"
+    elif getattr(args, "no_calibration", False):
+        params, src = default_parameters(), "shipped set, uncalibrated"
+    else:
+        params, src = calibrated_parameters(), parameter_set_description()
+    if sets:
+        params = replace_values(params, sets)
+        src += " with --set " + ", ".join(f"{k}={v}" for k, v in sets.items())
+    return params, src
+
+
+def add_set_option(p):
+    """The repeatable ``--set KEY=VALUE`` option of every analysis subcommand."""
+    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                   help="override a parameter by its dotted key in the parameter file, "
+                        "e.g. --set twist.stiffness=1e5 --set points.p13=0.49,0.49 "
+                        "(repeatable; applied after --params / the calibration)")
+
+
+def check_speed_roll(speed, roll_deg, da0=None):
+    """The supported operating range (``motovg_jax._limits``, the same bounds as the API)."""
+    from ..._limits import DA0_MAX_M, check_range, check_roll_deg, check_speed
+
+    check_speed(speed, "--speed")
+    check_roll_deg(roll_deg, "--roll")
+    if da0 is not None:
+        check_range("--da0", da0, -DA0_MAX_M, DA0_MAX_M, "m")  # the actuator's travel
+
+
+def check_out(args, kind="dir"):
+    """Fail before any computation when ``--out`` (a folder, or with ``kind="file"`` a
+    file) cannot be written (creates nothing)."""
+    from ..io import check_writable
+
+    if getattr(args, "out", None) is not None:
+        check_writable(args.out, "--out", kind)
+
+
+def check_reason(err):
+    """The message of an ``equinox`` runtime check, without the stack it carries."""
+    lines = [ln.strip() for ln in str(err).splitlines() if ln.strip()]
+    last = lines[-1] if lines else type(err).__name__
+    return last.split("EquinoxRuntimeError: ", 1)[-1]
+
+
+def emit(args, obj, text):
+    from ..io import dumps
+
+    print(dumps(obj) if args.json else text)  # strict JSON: a non-finite number is null
+
+
+def enable_compilation_cache():
+    """Persistent XLA compilation cache: ``$MOTOVG_CACHE_DIR`` or ``~/.cache/motovg_jax/xla``."""
+    from ..._cache import enable_compilation_cache
+
+    enable_compilation_cache()
+
+
+def add_model_options(p, speed=True):
+    """The options every subcommand that builds the model shares: the operating point,
+    the actuator offset, the parameter set (one way of choosing it: :func:`params_from_args`),
+    ``--set``, ``--actuator-path`` and ``--json``."""
+    if speed:
+        p.add_argument("--speed", type=float, required=True, help="forward speed, m/s")
+        p.add_argument("--roll", type=float, default=0.0, help="roll angle, deg")
+    p.add_argument("--da0", type=float, default=0.015, help="actuator offset, m")
+    p.add_argument("--params", type=Path, default=None, help="parameter TOML file")
+    p.add_argument("--no-calibration", action="store_true",
+                   help="the reconstructed set as shipped: without the calibrated free "
+                        "length and the identified values")
+    add_set_option(p)
+    add_actuator_path_option(p)
+    p.add_argument("--json", action="store_true")
+

@@ -1,0 +1,103 @@
+"""Gradient-based design: ``optimise``."""
+
+
+import json  # noqa: F401
+import sys  # noqa: F401
+from pathlib import Path  # noqa: F401
+
+import numpy as np  # noqa: F401
+
+from ._common import (  # noqa: F401
+    actuator_path_from_args,
+    add_actuator_path_option,
+    add_model_options,
+    add_set_option,
+    check_out,
+    check_reason,
+    check_speed_roll,
+    emit,
+    model_from_args,
+    params_from_args,
+)
+
+
+def cmd_optimise(args):
+    from ..studies import run_landscape, run_study
+
+    if not 1 <= args.steps <= 10_000:
+        raise ValueError(f"`--steps` must lie in [1, 10000], got {args.steps}")
+    if not 0 < args.lr <= 0.5:
+        raise ValueError(f"`--lr` must lie in (0, 0.5] (fraction of each bound range per "
+                         f"step), got {args.lr}")
+    check_out(args)
+    model, src = model_from_args(args)
+    x0 = cont = None
+    if args.start is not None:
+        from ...design import DESIGN_VARS, check_design, continuation_of
+
+        try:
+            prev = json.loads(Path(args.start).read_text())
+            xs = prev["optimised"]["x"]
+            try:
+                x0 = check_design([xs[k] for k in DESIGN_VARS])
+            except ValueError as e:
+                raise ValueError(f"`--start` {args.start}: its optimum is not a valid design "
+                                 f"({e})") from None
+            cont = continuation_of(prev) if "continuation" in prev else None
+            # a summary without the field predates the choice: eq (7) as printed
+            was = prev.get("actuator_path", "unit")
+            if was != model.actuator_path:
+                raise ValueError(f"`--start` {args.start} was optimised on actuator path "
+                                 f"{was!r}, this run is on {model.actuator_path!r} (its mode "
+                                 f"references differ): pass --actuator-path {was} or start "
+                                 "from the paper's design")
+        except (OSError, KeyError, TypeError, UnicodeDecodeError, json.JSONDecodeError) as e:
+            why = e.strerror if isinstance(e, OSError) else f"{type(e).__name__}: {e}"
+            raise ValueError(f"`--start` must be a *_summary.json written by `motovg "
+                             f"optimise` (with optimised.x), got {args.start} ({why})"
+                             ) from None
+    s = run_study(args.study, args.out, steps=args.steps, params=model.params,
+                  learning_rate=args.lr, forced=not args.no_forced, progress=not args.json,
+                  x0=x0, continuation=cont, actuator_path=model.actuator_path)
+    lp = s.pop("_loci_paper")
+    s.pop("_forced_paper")
+    s.pop("continuation", None)
+    if args.landscape:
+        s["landscape"] = run_landscape(args.out, params=model.params, loci_paper=lp,
+                                       progress=not args.json,
+                                       actuator_path=model.actuator_path)
+    rows = []
+    for tag in ("paper", "optimised"):
+        v = s[tag]
+        ver = v["verification"]
+        rows.append(f"{tag:10s} worst weave zeta {ver['worst_weave_zeta']:.4f} "
+                    f"(opt grid {v['opt_grid_worst_weave_zeta']:.4f}), wobble margin "
+                    f"{ver['wobble_margin_min']:+.4f}, max violation "
+                    f"{v['opt_grid_max_violation']:+.2f}; "
+                    + ", ".join(f"{k}={x:.4g}" for k, x in v["x"].items()))
+    text = (f"study {args.study} ({src}; actuator path {model.actuator_path}), "
+            f"{args.steps} steps, optimise {s['optimise_s']:.1f} s, setup "
+            f"{s['setup_s']:.1f} s\n" + "\n".join(rows) + f"\nwritten to {args.out}")
+    for tag in ("paper", "optimised"):
+        s[tag]["verification"].pop("zeta_weave", None)
+        s[tag]["verification"].pop("zeta_wobble", None)
+    emit(args, s, text)
+
+
+def add_parsers(sub):
+    p = sub.add_parser("optimise", help="gradient-based design optimisation (optax)")
+    add_model_options(p, speed=False)
+    p.add_argument("--study", choices=("compensator", "geometry"), required=True,
+                   help="compensator: kc, zeta, omega, da0; geometry: those + p13, p21")
+    p.add_argument("--out", type=Path, required=True, help="output directory")
+    p.add_argument("--steps", type=int, default=60, help="Adam iterations")
+    p.add_argument("--start", type=Path, default=None,
+                   help="start from the optimum in this *_summary.json (default: paper)")
+    p.add_argument("--lr", type=float, default=0.03,
+                   help="Adam step, fraction of each variable's bound range")
+    p.add_argument("--no-forced", action="store_true",
+                   help="skip the nonlinear forced runs of both designs")
+    p.add_argument("--landscape", action="store_true",
+                   help="also the kc x omega heat map and the da0 line")
+    p.set_defaults(fn=cmd_optimise)
+

@@ -1,0 +1,86 @@
+"""The penalised design objective and its constraints: cheap jnp functions of the
+per-point outputs (docs/design.md)."""
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+
+
+class LossConfig(eqx.Module):
+    """Weights and limits of :func:`design_loss` (docs/design.md).
+
+    tau: soft-min temperature (damping ratio units): the smooth worst case is within
+    tau ln(N) below the true minimum. wobble_margin: allowed drop of the wobble damping
+    ratio below the uncontrolled machine's, at every point. zeta_comp_min: least damping of
+    the compensator's own closed-loop mode. ride_tol_rad: allowed change of the trimmed
+    swing-arm angle from the starting design's. Actuator demands at the forced condition
+    (grid point ``forcing_index``, 75 m/s and 15 deg in the studies) are limited relative
+    to the paper design's linear proxies (``*_ref``, set by :func:`make_config`):
+    da_ratio, va_ratio, force_ratio, power_ratio (1.0: ask no more of the actuator than the
+    paper's design does). penalty: weight of the squared, softplus-smoothed normalised
+    violations.
+    """
+
+    tau: float = 0.003
+    wobble_margin: float = 0.03
+    zeta_comp_min: float = 0.2
+    ride_tol_rad: float = 0.01
+    da_ratio: float = 1.0
+    va_ratio: float = 1.0
+    force_ratio: float = 1.0
+    power_ratio: float = 1.0
+    da_ref_m: float = 1.0
+    va_ref_m_s: float = 1.0
+    force_ref_N: float = 1.0
+    power_ref_W: float = 1.0
+    forcing_index: int = eqx.field(static=True, default=-1)
+    penalty: float = 0.1
+
+
+def soft_min(z, tau):
+    """Smooth worst case -tau log(mean exp(-z / tau)) (between min z and min z + tau ln N)."""
+    z = jnp.asarray(z)
+    return -tau * (jax.nn.logsumexp(-z / tau) - jnp.log(z.size))
+
+
+def weighted_mean(z, weights=None):
+    z = jnp.asarray(z)
+    w = jnp.ones_like(z) if weights is None else jnp.asarray(weights)
+    return jnp.sum(w * z) / jnp.sum(w)
+
+
+def constraint_values(outputs, x, spec, cfg, swingarm_ref):
+    """Normalised constraints g <= 0, as a dict of arrays (see :class:`LossConfig`)."""
+    o = outputs
+    k = cfg.forcing_index
+
+    def rel(j, ratio, ref):
+        return jnp.atleast_1d(o[k, j] / (ratio * ref) - 1.0) / 0.05
+
+    return {
+        "wobble": (spec.zeta_wobble_nominal - cfg.wobble_margin - o[:, 1]) / 0.01,
+        "compensator_mode": (cfg.zeta_comp_min - o[:, 2]) / 0.05,
+        "ride_height": ((o[:, 3] - swingarm_ref) ** 2 - cfg.ride_tol_rad**2)
+        / cfg.ride_tol_rad**2,
+        "actuator_travel": rel(4, cfg.da_ratio, cfg.da_ref_m),
+        "actuator_speed": rel(5, cfg.va_ratio, cfg.va_ref_m_s),
+        "actuator_force": rel(6, cfg.force_ratio, cfg.force_ref_N),
+        "actuator_power": rel(7, cfg.power_ratio, cfg.power_ref_W),
+    }
+
+
+def design_loss(outputs, x, spec, cfg, swingarm_ref):
+    """Penalised objective to minimise: -softmin(weave damping) + penalty * sum of
+    (softplus-smoothed violations)^2. Pure jnp in ``outputs`` and ``x``."""
+    g = constraint_values(outputs, x, spec, cfg, swingarm_ref)
+    s = 0.1
+    pen = sum(jnp.sum((s * jax.nn.softplus(v / s)) ** 2) for v in g.values())
+    return -soft_min(outputs[:, 0], cfg.tau) + cfg.penalty * pen
+
+
+@eqx.filter_jit
+def loss_and_grads(outputs, x, spec, cfg, swingarm_ref):
+    """:func:`design_loss` and its gradients w.r.t. the outputs and (directly) ``x``."""
+    loss, (g_out, g_x) = jax.value_and_grad(design_loss, argnums=(0, 1))(
+        outputs, x, spec, cfg, swingarm_ref)
+    return loss, g_out, g_x

@@ -1,0 +1,126 @@
+"""The design studies' grids, set-up and verification metrics (protocol in
+docs/design.md): what ``motovg optimise`` and ``motovg reproduce`` run, without the file
+writing (:mod:`motovg_jax.app.studies`).
+
+Protocol: the paper's machine (calibrated parameter set) and design (kc = -5 m/rad,
+zeta = 0.5, omega = 10 rad/s, da0 = 15 mm, shipped linkage) are swept on the verification
+grid (15, 30, 45 deg x 69 speeds 20-75 m/s; modes named and tracked). The optimisation grid
+is 7 of those speeds per roll line (21 points); the forced condition (75 m/s, 15 deg) is one
+of them. After the optimisation, both designs are re-evaluated from scratch on the full
+verification grid (held-out speeds; fresh trims, mode naming by templates) and in the
+nonlinear road-forced run at 75 m/s, 15 deg with the saturating Fig. 8 compensator.
+"""
+
+import dataclasses
+
+import numpy as np
+
+from ..analysis import damping_ratio
+from ..control import CompensatorParams
+from ._optimise import make_config
+from ._spec import spec_from_grid
+from ._variables import COMPENSATOR_VARS, DESIGN_VARS, DesignVariables, apply_design
+
+VERIFY_SPEEDS_M_S = np.linspace(20.0, 75.0, 69)
+
+
+ROLLS_DEG = (15.0, 30.0, 45.0)
+
+
+OPT_SPEED_INDEX = (0, 12, 24, 36, 48, 56, 68)
+
+
+STUDIES = {"compensator": COMPENSATOR_VARS, "geometry": DESIGN_VARS}
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class StudyGrid:
+    """The verification grid (``speeds_m_s`` x ``ROLLS_DEG``) and the optimisation grid
+    (the speeds at ``opt_speed_index`` on each roll line; the last index must be the
+    75 m/s end, the forced condition)."""
+
+    speeds_m_s: np.ndarray
+    opt_speed_index: tuple
+
+    def __post_init__(self):
+        idx = tuple(int(i) for i in self.opt_speed_index)
+        n = len(self.speeds_m_s)
+        if not (len(idx) >= 2 and list(idx) == sorted(set(idx)) and idx[0] >= 0
+                and idx[-1] == n - 1):
+            raise ValueError("`opt_speed_index` must be increasing indices into `speeds_m_s`"
+                             f" ending at its last ({n - 1}), got {idx}")
+
+
+#: the studies' grid (207 verification points, 21 optimisation points)
+DEFAULT_GRID = StudyGrid(VERIFY_SPEEDS_M_S, OPT_SPEED_INDEX)
+
+
+#: ``motovg reproduce --quick``: 12 speeds per line (36 verification points), 4 of them
+#: optimised (12 points)
+QUICK_GRID = StudyGrid(np.linspace(20.0, 75.0, 12), (0, 4, 8, 11))
+
+
+def design_loci(model, x, progress=False, grid=DEFAULT_GRID):
+    """Root loci of design ``x`` on the verification grid (:func:`root_loci`)."""
+    from ..analysis import root_loci
+
+    m, c = apply_design(model, CompensatorParams(), x)
+    da0 = float(DesignVariables.from_vector(x).da0_m)
+    return root_loci(m, grid.speeds_m_s, np.deg2rad(ROLLS_DEG), da0, c, progress=progress)
+
+
+def loci_metrics(loci, loci_nominal, grid=DEFAULT_GRID):
+    """Worst controlled weave damping over the grid, and the least wobble damping margin
+    (controlled minus the paper machine's uncontrolled) — both over converged points."""
+    zw = np.stack([damping_ratio(t["weave"]) for t in loci["controlled"]])
+    zwob = np.stack([damping_ratio(t["wobble"]) for t in loci["controlled"]])
+    zwob_n = np.stack([damping_ratio(t["wobble"]) for t in loci_nominal["nominal"]])
+    zw_n = np.stack([damping_ratio(t["weave"]) for t in loci_nominal["nominal"]])
+    ok = np.isfinite(zw) & np.isfinite(zwob) & np.isfinite(zwob_n)
+    k = np.unravel_index(np.argmin(np.where(ok, zw, np.inf)), zw.shape)
+    return {"worst_weave_zeta": float(np.min(zw[ok])),
+            "worst_weave_at": {"roll_deg": ROLLS_DEG[k[0]],
+                               "speed_m_s": float(grid.speeds_m_s[k[1]])},
+            "mean_weave_zeta": float(np.mean(zw[ok])),
+            "worst_weave_zeta_uncontrolled": float(np.nanmin(zw_n)),
+            "wobble_margin_min": float(np.min((zwob - zwob_n)[ok])),
+            "points": int(ok.sum()), "of": int(ok.size),
+            "zeta_weave": zw.tolist(), "zeta_wobble": zwob.tolist()}
+
+
+def forced_metrics(model, x):
+    """The §IV-B forced pair (analysis.forced_pair) for design ``x``; returns (metrics,
+    uncontrolled run, controlled run)."""
+    from ..analysis import forced_pair
+
+    m, c = apply_design(model, CompensatorParams(), x)
+    return forced_pair(m, comp=c)
+
+
+def forced_window_peaks(f, x):
+    """Peaks of |da - da0| and |va| while the road forcing lasts (the linear proxies'
+    correspondence: docs/design.md)."""
+    res, _, ctl = f
+    t = np.asarray(ctl["t_s"])
+    w = t <= res["t_force_end_s"]
+    return {"da_dev_peak_m": float(np.max(np.abs(np.asarray(ctl["da_m"])[w]
+                                                 - float(DesignVariables.from_vector(x).da0_m)))),
+            "va_peak_m_s": float(np.max(np.abs(np.asarray(ctl["va_m_s"])[w])))}
+
+
+def setup_problem(model, loci_paper, free=COMPENSATOR_VARS, mode="forward", grid=DEFAULT_GRID,
+                  **cfg_kw):
+    """(spec, cfg, swingarm_ref) for the studies from the paper design's root loci (``free``
+    and ``mode`` select the compiled program the configuration is evaluated with)."""
+    idx = grid.opt_speed_index
+    spec = spec_from_grid(loci_paper["lines"], model.params, idx)
+    forcing_index = ROLLS_DEG.index(15.0) * len(idx) + len(idx) - 1  # 75 m/s, 15 deg
+    cfg, sref = make_config(model, spec, forcing_index, free=free, mode=mode, **cfg_kw)
+    return spec, cfg, sref
+
+
+def continuation_of(summary):
+    """``{"refs", "y"}`` for :func:`run_study` from a study summary (dict or JSON)."""
+    c = summary["continuation"]
+    return {"refs": np.asarray(c["refs_re"]) + 1j * np.asarray(c["refs_im"]),
+            "y": np.asarray(c["y"])}

@@ -1,0 +1,139 @@
+"""The design variables: names, units, bounds, the paper's design, and how a design
+vector is applied to the model and the compensator (docs/design.md).
+
+A design is a flat float64 vector in the order :data:`DESIGN_VARS` (what the optimiser
+steps on); :class:`DesignVariables` is the same design with a name per value, and
+:func:`apply_design` reads the vector through it, never by position.
+"""
+
+import equinox as eqx
+import jax.numpy as jnp
+import numpy as np
+from jax.flatten_util import ravel_pytree
+
+#: Design variables, units, physical bounds (lo, hi) and the paper's design.
+#: p13 is the spring/actuator top mount on the main frame (the actuator of eq (2) acts
+#: there); p21 is the spring's lower attachment on the rocker. Neither enters the four-bar
+#: closure (p11-p22-p20-p19), so moving them cannot break the linkage's assembly; they
+#: change l0(theta), dl/dtheta and dl/dda, i.e. the spring's installation ratio and the
+#: actuator's leverage. Offsets (m) from the shipped points, in the main-frame x-z plane.
+DESIGN_VARS = ("kc_m_rad", "zeta", "omega_rad_s", "da0_m",
+               "p13_dx_m", "p13_dz_m", "p21_dx_m", "p21_dz_m")
+BOUNDS = {
+    "kc_m_rad": (-12.0, -0.5),
+    "zeta": (0.1, 1.5),
+    "omega_rad_s": (2.0, 40.0),
+    "da0_m": (-0.015, 0.015),  # leaves >= 10 mm of the +-25 mm travel for control
+    "p13_dx_m": (-0.02, 0.02),
+    "p13_dz_m": (-0.02, 0.02),
+    "p21_dx_m": (-0.015, 0.015),
+    "p21_dz_m": (-0.015, 0.015),
+}
+PAPER_DESIGN = {"kc_m_rad": -5.0, "zeta": 0.5, "omega_rad_s": 10.0, "da0_m": 0.015,
+                "p13_dx_m": 0.0, "p13_dz_m": 0.0, "p21_dx_m": 0.0, "p21_dz_m": 0.0}
+COMPENSATOR_VARS = ("kc_m_rad", "zeta", "omega_rad_s", "da0_m")
+GEOMETRY_VARS = ("p13_dx_m", "p13_dz_m", "p21_dx_m", "p21_dz_m")
+
+
+class DesignVariables(eqx.Module):
+    """One design, a field per variable of :data:`DESIGN_VARS` (same order, same units):
+    the compensator's gain (m/rad), damping ratio and natural frequency (rad/s), the
+    actuator offset (m), and the p13 / p21 offsets (m) in the main-frame x-z plane.
+    ``ravel_pytree`` flattens it into the design vector and back."""
+
+    kc_m_rad: jnp.ndarray
+    zeta: jnp.ndarray
+    omega_rad_s: jnp.ndarray
+    da0_m: jnp.ndarray
+    p13_dx_m: jnp.ndarray
+    p13_dz_m: jnp.ndarray
+    p21_dx_m: jnp.ndarray
+    p21_dz_m: jnp.ndarray
+
+    @staticmethod
+    def from_vector(x):
+        """The named design of a vector ``x`` (order :data:`DESIGN_VARS`); traceable."""
+        x = jnp.asarray(x, dtype=jnp.float64)
+        if x.shape != (len(DESIGN_VARS),):
+            raise ValueError(f"`x` must have shape ({len(DESIGN_VARS)},) in the order "
+                             f"{DESIGN_VARS}, got {x.shape}")
+        return _UNRAVEL(x)
+
+    def vector(self):
+        """The design vector (order :data:`DESIGN_VARS`)."""
+        return ravel_pytree(self)[0]
+
+    @property
+    def p13_offset_m(self):
+        return jnp.stack([self.p13_dx_m, self.p13_dz_m])
+
+    @property
+    def p21_offset_m(self):
+        return jnp.stack([self.p21_dx_m, self.p21_dz_m])
+
+
+_UNRAVEL = ravel_pytree(DesignVariables(*(jnp.zeros(()) for _ in DESIGN_VARS)))[1]
+assert tuple(f for f in DesignVariables.__dataclass_fields__) == DESIGN_VARS
+
+#: the variables the plant stage depends on (they move the trim and A, B); the others
+#: (kc, zeta, omega) enter only the closed loop
+PLANT_VARS = ("da0_m",) + GEOMETRY_VARS
+LOOP_VARS = tuple(v for v in COMPENSATOR_VARS if v not in PLANT_VARS)
+
+
+def index_of(*names):
+    """Positions of the named variables in the design vector."""
+    bad = [n for n in names if n not in DESIGN_VARS]
+    if bad:
+        raise ValueError(f"unknown design variable(s) {bad}; choose from {DESIGN_VARS}")
+    return tuple(DESIGN_VARS.index(n) for n in names)
+
+def design_vector(values=None, **kw):
+    """Flat design vector (float64, order :data:`DESIGN_VARS`) from the paper's design
+    updated with ``values`` / keyword arguments; unknown names raise ``ValueError``."""
+    d = dict(PAPER_DESIGN)
+    upd = dict(values or {}, **kw)
+    bad = [k for k in upd if k not in DESIGN_VARS]
+    if bad:
+        raise ValueError(f"unknown design variable(s) {bad}; choose from {DESIGN_VARS}")
+    d.update({k: float(v) for k, v in upd.items()})
+    return np.array([d[k] for k in DESIGN_VARS], dtype=float)
+
+
+def design_dict(x):
+    """``{name: float}`` of a design vector."""
+    x = np.asarray(x, dtype=float)
+    return {k: float(v) for k, v in zip(DESIGN_VARS, x, strict=True)}
+
+
+def bounds_arrays():
+    lo = np.array([BOUNDS[k][0] for k in DESIGN_VARS])
+    hi = np.array([BOUNDS[k][1] for k in DESIGN_VARS])
+    return lo, hi
+
+
+def check_design(x):
+    """Raise ``ValueError`` naming each variable outside :data:`BOUNDS` (concrete ``x``)."""
+    x = np.asarray(x, dtype=float)
+    if x.shape != (len(DESIGN_VARS),):
+        raise ValueError(f"`x` must have shape ({len(DESIGN_VARS)},) in the order "
+                         f"{DESIGN_VARS}, got {x.shape}")
+    lo, hi = bounds_arrays()
+    bad = [f"{k}={v:g} not in [{a:g}, {b:g}]" for k, v, a, b in zip(DESIGN_VARS, x, lo, hi,
+                                                                     strict=True)
+           if not (a - 1e-12 <= v <= b + 1e-12)]
+    if bad:
+        raise ValueError("design outside its bounds: " + "; ".join(bad))
+    return x
+
+
+def apply_design(model, comp, x):
+    """(model, comp) with the design ``x`` applied: kc, zeta, omega, da0 into ``comp``;
+    the p13 and p21 offsets added to the model's linkage points. Traceable in ``x``."""
+    d = DesignVariables.from_vector(x)
+    comp = eqx.tree_at(lambda c: (c.kc, c.zeta, c.omega_rad_s, c.da0_m), comp,
+                       (d.kc_m_rad, d.zeta, d.omega_rad_s, d.da0_m))
+    pts = model.params.points
+    params = eqx.tree_at(lambda p: (p.points.p13, p.points.p21), model.params,
+                         (pts.p13 + d.p13_offset_m, pts.p21 + d.p21_offset_m))
+    return eqx.tree_at(lambda m: m.params, model, params), comp
