@@ -11,7 +11,7 @@ Usage: python studies/benchmark_bicycle.py [--out results/]
 
 import argparse
 
-from motovg_jax.app.reproduce import run_benchmark_bicycle
+from motovg_jax.app.figure_studies import run_benchmark_bicycle
 
 if __name__ == "__main__":
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])

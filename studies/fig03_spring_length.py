@@ -1,14 +1,14 @@
 """Fig. 3: spring unit length and leverage ratio vs swing-arm angle (paper §II-B).
 
 Usage: python studies/fig03_spring_length.py [--out results/]
-Writes PNG + JSON + CSV through motovg_jax.app.reproduce.run_fig3 (the same code path as
+Writes PNG + JSON + CSV through motovg_jax.app.figure_studies.run_fig3 (the same code path as
 `motovg reproduce`).
 """
 
 import argparse
 
+from motovg_jax.app.figure_studies import run_fig3
 from motovg_jax.app.io import dumps
-from motovg_jax.app.reproduce import run_fig3
 
 if __name__ == "__main__":
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])

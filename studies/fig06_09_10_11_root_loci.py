@@ -2,14 +2,14 @@
 named and tracked) and Fig. 6 (da -> yaw-rate Nyquist at 75 m/s, 15 deg) (paper §IV-A).
 
 Usage: python studies/fig06_09_10_11_root_loci.py [--out results/] [--n 69]
-Writes PNG + JSON + CSV through motovg_jax.app.reproduce.run_root_loci (the same code path as
+Writes PNG + JSON + CSV through motovg_jax.app.figure_studies.run_root_loci (the same code path as
 `motovg reproduce`).
 """
 
 import argparse
 
+from motovg_jax.app.figure_studies import run_root_loci
 from motovg_jax.app.io import dumps
-from motovg_jax.app.reproduce import run_root_loci
 
 if __name__ == "__main__":
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])

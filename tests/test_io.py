@@ -91,7 +91,7 @@ def test_interrupted_npz_and_figure_leave_no_file(tmp_path):
 def test_reproduce_study_files_are_strict_and_atomic(tmp_path):
     """reproduce._write (every figure study's files): NaN becomes null in the JSON, and a
     figure that fails mid-write leaves the JSON and CSV complete and no PNG."""
-    from motovg_jax.app.reproduce import _write
+    from motovg_jax.app.figure_studies import _write
 
     class Fig:
         def savefig(self, fh, **kw):

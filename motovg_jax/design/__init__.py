@@ -15,6 +15,7 @@ from ._optimise import (
     evaluate_design,
     make_config,
     optimise,
+    project_to_box,
     random_designs,
 )
 from ._point import OUTPUT_NAMES, point_outputs
@@ -56,7 +57,8 @@ __all__ = [
     "constraint_values", "continuation_of", "continue_spec", "da0_line", "design_dict",
     "design_loci", "design_loss", "design_vector", "evaluate_design", "grid_loss_and_gradient",
     "grid_outputs", "grid_outputs_and_jacobian", "kc_omega_landscape",
-    "loci_metrics", "make_config", "optimise", "plant_directions", "point_outputs",
+    "loci_metrics", "make_config", "optimise", "project_to_box", "plant_directions",
+    "point_outputs",
     "random_designs", "setup_problem", "forced_metrics", "forced_window_peaks", "soft_min",
     "spec_at_points", "spec_from_grid", "weighted_mean",
 ]

@@ -2,10 +2,11 @@
 
 Each iteration: one compiled pass gives the per-point outputs and their forward-mode
 Jacobian (:func:`grid_outputs_and_jacobian`); the loss and its gradient follow by the chain
-rule; Adam steps in normalised variables u = (x - lo) / (hi - lo), which are clipped to
-[0, 1] (projection onto the bounds); the mode references and trim guesses are then moved to
-the new design's eigenvalues and trims (continuation in design space, so a mode is followed
-rather than re-found). Deterministic for a given start; ``seed`` draws a random start.
+rule; Adam steps in normalised variables u = (x - lo) / (hi - lo), chained with the
+projection onto [0, 1] (:func:`project_to_box`, an optax transform); the mode references
+and trim guesses are then moved to the new design's eigenvalues and trims (continuation in
+design space, so a mode is followed rather than re-found). Deterministic for a given start;
+``seed`` draws a random start.
 """
 
 import dataclasses
@@ -62,6 +63,27 @@ class DesignEvaluation:
 
 
 GRADIENT_MODES = ("forward", "reverse")
+
+
+def project_to_box(lower=0.0, upper=1.0):
+    """An optax transform that turns the incoming step into the one that lands the
+    parameters on their projection onto the box [lower, upper] (chain it after the
+    optimiser: ``optax.chain(optax.adam(lr), project_to_box())``; ``update`` needs the
+    parameters)."""
+    import jax
+    import optax
+
+    def init(params):
+        del params
+        return optax.EmptyState()
+
+    def update(updates, state, params=None):
+        if params is None:
+            raise ValueError("project_to_box needs the parameters: opt.update(g, s, params)")
+        step = jax.tree.map(lambda p, u: jnp.clip(p + u, lower, upper) - p, params, updates)
+        return step, state
+
+    return optax.GradientTransformation(init, update)
 
 
 def evaluate_design(x, model, spec, cfg, swingarm_ref, forcing=ForcingSpec(), comp=None,
@@ -166,8 +188,10 @@ def optimise(model, spec, cfg, swingarm_ref, x0=None, free=DESIGN_VARS, steps=40
     mask = np.array([v in free for v in DESIGN_VARS], dtype=float)
     x = check_design(design_vector() if x0 is None else x0)
     u = (x - lo) / scale
-    opt = optax.inject_hyperparams(optax.adam)(learning_rate=learning_rate)
+    opt = optax.chain(optax.inject_hyperparams(optax.adam)(learning_rate=learning_rate),
+                      project_to_box(0.0, 1.0))
     state = opt.init(jnp.asarray(u))
+    hyper = state[0].hyperparams
     hist, best = [], None
     t0 = time.perf_counter()
     ev = ev0 = evaluate_design(x, model, spec, cfg, swingarm_ref, forcing, free=jfree,
@@ -179,7 +203,7 @@ def optimise(model, spec, cfg, swingarm_ref, x0=None, free=DESIGN_VARS, steps=40
                "max_violation": ev.max_violation,
                "violations": {g: float(np.max(v)) for g, v in ev.constraints.items()},
                "x": {n: float(v) for n, v in zip(DESIGN_VARS, ev.x, strict=True)},
-               "learning_rate": float(state.hyperparams["learning_rate"]),
+               "learning_rate": float(hyper["learning_rate"]),
                "wall_s": time.perf_counter() - t0}
         hist.append(row)
         if callback is not None:
@@ -190,8 +214,8 @@ def optimise(model, spec, cfg, swingarm_ref, x0=None, free=DESIGN_VARS, steps=40
         if k == steps:
             break
         g_u = jnp.asarray(ev.grad * scale * mask)
-        upd, new_state = opt.update(g_u, state)
-        u_new = np.clip(u + np.asarray(upd), 0.0, 1.0)
+        upd, new_state = opt.update(g_u, state, jnp.asarray(u))
+        u_new = np.asarray(optax.apply_updates(jnp.asarray(u), upd))
         x_new = lo + u_new * scale
         # continuation: follow the modes and trims of the current design
         spec_new = eqx.tree_at(lambda s: (s.refs, s.y), spec,
@@ -200,7 +224,8 @@ def optimise(model, spec, cfg, swingarm_ref, x0=None, free=DESIGN_VARS, steps=40
             ev_new = evaluate_design(x_new, model, spec_new, cfg, swingarm_ref, forcing,
                                      free=jfree, mode=mode)
         except ValueError:
-            state.hyperparams["learning_rate"] = state.hyperparams["learning_rate"] * 0.5
+            hyper["learning_rate"] = hyper["learning_rate"] * 0.5
             continue
         u, state, spec, ev = u_new, new_state, spec_new, ev_new
+        hyper = state[0].hyperparams
     return (ev0 if best is None else best), hist

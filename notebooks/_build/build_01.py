@@ -10,7 +10,7 @@ cells = [
        "monoshock linkage with the variable-geometry actuator (§II-B, eqs 1–7) and the yaw-rate "
        "compensator K(s) with anti-windup (§III, eqs 8–9). Everything is computed in float64 "
        "(importing `motovg_jax` enables `jax_enable_x64`)."),
-    code("import jax\nimport jax.numpy as jnp\nimport equinox as eqx\nimport matplotlib.pyplot as plt\n\n"
+    code("import equinox as eqx\nimport jax\nimport jax.numpy as jnp\nimport matplotlib.pyplot as plt\n\n"
          "import motovg_jax as mv"),
     md("## Load the GSX-R1000 parameters\nEvery value in the shipped TOML file carries a unit "
        "and its provenance. The loaded set is a pytree of float64 arrays."),

@@ -2,9 +2,7 @@
 model, the options that select them, the input checks, and the one output function."""
 
 
-from pathlib import Path  # noqa: F401
-
-import numpy as np  # noqa: F401
+from pathlib import Path
 
 
 def model_from_args(args):
@@ -119,14 +117,15 @@ def enable_compilation_cache():
     enable_compilation_cache()
 
 
-def add_model_options(p, speed=True):
-    """The options every subcommand that builds the model shares: the operating point,
-    the actuator offset, the parameter set (one way of choosing it: :func:`params_from_args`),
-    ``--set``, ``--actuator-path`` and ``--json``."""
+def add_model_options(p, speed=True, da0=True):
+    """The options every subcommand that builds the model shares: the operating point
+    (``speed``), the actuator offset (``da0``), the parameter set (one way of choosing it:
+    :func:`params_from_args`), ``--set``, ``--actuator-path`` and ``--json``."""
     if speed:
         p.add_argument("--speed", type=float, required=True, help="forward speed, m/s")
         p.add_argument("--roll", type=float, default=0.0, help="roll angle, deg")
-    p.add_argument("--da0", type=float, default=0.015, help="actuator offset, m")
+    if da0:
+        p.add_argument("--da0", type=float, default=0.015, help="actuator offset, m")
     p.add_argument("--params", type=Path, default=None, help="parameter TOML file")
     p.add_argument("--no-calibration", action="store_true",
                    help="the reconstructed set as shipped: without the calibrated free "

@@ -1,24 +1,10 @@
 """The rear linkage and the compensator on their own (eqs 1-9): ``linkage``, ``compensator``."""
 
 
-import json  # noqa: F401
-import sys  # noqa: F401
-from pathlib import Path  # noqa: F401
 
-import numpy as np  # noqa: F401
+import numpy as np
 
-from ._common import (  # noqa: F401
-    actuator_path_from_args,
-    add_actuator_path_option,
-    add_model_options,
-    add_set_option,
-    check_out,
-    check_reason,
-    check_speed_roll,
-    emit,
-    model_from_args,
-    params_from_args,
-)
+from ._common import actuator_path_from_args, add_model_options, emit, params_from_args
 
 
 def cmd_linkage(args):
@@ -116,13 +102,7 @@ def add_parsers(sub):
     p.add_argument("--da", type=float, default=0.0, help="actuator displacement, m")
     p.add_argument("--theta-dot", type=float, default=0.0, help="swing-arm rate, rad/s")
     p.add_argument("--da-dot", type=float, default=0.0, help="actuator rate, m/s")
-    p.add_argument("--params", type=Path, default=None, help="parameter TOML file")
-    p.add_argument("--no-calibration", action="store_true",
-                   help="the reconstructed set as shipped: without the calibrated free "
-                        "length and the identified values")
-    add_set_option(p)
-    add_actuator_path_option(p)
-    p.add_argument("--json", action="store_true")
+    add_model_options(p, speed=False, da0=False)
     p.set_defaults(fn=cmd_linkage)
     p = sub.add_parser("compensator", help="frequency response of K(s) (eq 8)")
     p.add_argument("--freq", type=float, nargs="+", required=True, help="rad/s")

@@ -1,23 +1,16 @@
 """The linearised machine: ``trim``, ``modes``, ``sweep``, ``nyquist``."""
 
 
-import json  # noqa: F401
-import sys  # noqa: F401
-from pathlib import Path  # noqa: F401
+from pathlib import Path
 
-import numpy as np  # noqa: F401
+import numpy as np
 
-from ._common import (  # noqa: F401
-    actuator_path_from_args,
-    add_actuator_path_option,
+from ._common import (
     add_model_options,
-    add_set_option,
     check_out,
-    check_reason,
     check_speed_roll,
     emit,
     model_from_args,
-    params_from_args,
 )
 
 

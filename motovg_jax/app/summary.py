@@ -1,0 +1,382 @@
+"""The comparison table of ``motovg reproduce``: our numbers beside the paper's, each row
+with its tolerance or its criterion (fixed before the numbers, docs/compensator.md) and its
+verdict, on both actuator paths for the controlled-machine rows; ``summary.md/json``."""
+
+from pathlib import Path
+
+import numpy as np
+
+from ..geometry import swingarm_angle_nominal
+from ..params import default_parameters
+from ._criteria import (
+    DA_BUILD_UP_S,
+    DA_LAST_WINDOW_S,
+    FIG6_WINDOW,
+    HIGH_SPEED_M_S,
+    LOW_SPEED_M_S,
+    PAPER,
+    PHASE_WINDOW_DEG,
+    REDUCTION_WINDOW_PCT,
+    WOBBLE_SLIGHT_REL,
+    WOBBLE_UNAFFECTED_REL,
+)
+from .figure_studies import QUICK
+from .io import write_json, write_text
+
+
+def _row(name, ours, paper_key, unit, tol_rel=None, note=""):
+    ref, source = PAPER[paper_key]
+    diff = ours - ref
+    rel = diff / abs(ref)
+    verdict = ""
+    if tol_rel is not None:
+        verdict = "holds" if abs(rel) <= tol_rel else "does not hold"
+    return {"quantity": name, "ours": ours, "paper": ref, "unit": unit, "diff": diff,
+            "rel_diff_pct": 100 * rel, "tolerance_pct": None if tol_rel is None else 100 * tol_rel,
+            "verdict": verdict, "paper_source": source, "note": note}
+
+
+def summary_rows(res: dict, params=None) -> list[dict]:
+    params = default_parameters() if params is None else params
+    th0 = float(swingarm_angle_nominal(params))
+    rows = [
+        _row("l at theta=0.0794, da=0", res["l_da0_m"], "l_da0_m", "m", 0.005),
+        _row("l at theta=0.0794, da=30 mm", res["l_da30_m"], "l_da30_m", "m", 0.005),
+        _row("dl/dtheta at theta=0.0794, da=0", res["dl_dtheta_da0"], "dl_dtheta_da0",
+             "m/rad", 0.01),
+        _row("dl/dtheta at theta=0.0794, da=30 mm", res["dl_dtheta_da30"], "dl_dtheta_da30",
+             "m/rad", 0.01),
+        _row("abs K(j27.5)", res["K_db_27_5"], "K_db_27_5", "dB", 0.001),
+        _row("phase K(j27.5)", res["K_phase_27_5"], "K_phase_27_5", "deg", 0.001),
+        _row("peak abs K (omega_n)", res["K_peak_db"], "K_peak_db", "dB", 0.001),
+        _row("rear unit free length (static calibration, provisional)", res["free_length_m"],
+             "free_length_tum_m", "m", None,
+             "not a paper number: TUM's value for comparison; fitted so theta=0.0794 at "
+             "da=15 mm under the static 15 deg load, see docs/parameters.md"),
+        _row("max abs Fa static, theta 0..0.2, abs da <= 30 mm", res["fa_max_abs_N"], "fa_range_N",
+             "N", None, "Fig. 5's axis limit, only an order-of-magnitude check"),
+    ]
+    if "benchmark_worst_rel_err" in res:
+        w = res["benchmark_worst_rel_err"]
+        rows.append({"quantity": "benchmark bicycle eigenvalues 1-10 m/s, worst rel. error "
+                     "(C = 1e5)", "ours": w, "paper": 0.0, "unit": "1", "diff": w,
+                     "rel_diff_pct": None, "tolerance_pct": 0.5,
+                     "verdict": "holds" if w < 5e-3 else "does not hold",
+                     "paper_source": "Meijaard et al. 2007 Table 2 (engine validation)",
+                     "note": "benchmark_bicycle.md"})
+    if "weave_75" in res:
+        rows += _loci_rows(res)
+    if "forced" in res:
+        rows += _forced_rows(res["forced"], res.get("forced_other"))
+    if "design" in res:
+        rows += _design_rows(res["design"])
+    rows.append({"quantity": "nominal swing-arm angle (p11->p7 below x)", "ours": th0,
+                 "paper": None, "unit": "rad", "diff": None, "rel_diff_pct": None,
+                 "verdict": "", "paper_source": "reference sheet: 0.1158", "note": ""})
+    rows.append({"quantity": "l(da) = l(-da) at theta=0.0794 (max abs difference)",
+                 "ours": res["symmetry_max_abs_m"], "paper": 0.0, "unit": "m",
+                 "diff": res["symmetry_max_abs_m"], "rel_diff_pct": None,
+                 "verdict": "holds" if res["symmetry_max_abs_m"] < 1e-12 else "does not hold",
+                 "paper_source": "text below eq (7)", "note": ""})
+    return rows
+
+
+def _claim(name, ours, paper, holds, source, note=""):
+    return {"quantity": name, "ours": ours, "paper": paper, "unit": "-", "diff": None,
+            "rel_diff_pct": None, "tolerance_pct": None,
+            "verdict": "holds" if holds else "does not hold", "paper_source": source,
+            "note": note}
+
+
+def _loci_rows(res):
+    """Rows for §IV-A (Figs 6, 9-11). Held out: everything except theta at trim (fitted)."""
+    identified = bool(res.get("identification"))
+    if identified:
+        held = ("held out (fitted: the free length to theta at trim; "
+                + ", ".join(k for k in res["identification"] if k != "rear_unit.free_length")
+                + " to the 75 m/s, 15 deg weave and wobble frequencies and a stable wobble)")
+        fitted = "FITTED (an identification target, docs/parameters.md), not a check"
+    else:
+        held = "held out (only the rear free length is fitted, to theta at trim)"
+        fitted = held
+    wv, wb = res["weave_75"], res["wobble_75"]
+    rows = [
+        _row("weave frequency, 75 m/s 15 deg", abs(wv.imag), "weave_75", "rad/s", 0.05,
+             f"real part {wv.real:+.2f} 1/s; {fitted}"),
+        _row("wobble frequency, 75 m/s 15 deg", abs(wb.imag), "wobble_75", "rad/s", 0.05,
+             f"real part {wb.real:+.2f} 1/s ({'UNSTABLE' if wb.real > 0 else 'stable'}); "
+             f"{fitted}"),
+        _row("theta at trim, 75 m/s 15 deg, da0 = 15 mm", res["theta_trim_75_15"],
+             "theta_trim", "rad", 1e-6, "FITTED (the calibration target), not a check"),
+    ]
+    lo, hi = res["weave_range"]
+    rows.append(_claim("weave frequency range 7-75 m/s, 15 deg (rad/s)", f"{lo:.1f}-{hi:.1f}",
+                       "9-27.5", abs(lo - 9) <= 0.45 and abs(hi - 27.5) <= 1.4,
+                       "§IV-A, Fig. 9", f"5 % tolerance on each end; {held}"))
+    lo, hi = res["wobble_range"]
+    rows.append(_claim("wobble frequency range 7-75 m/s, 15 deg (rad/s)", f"{lo:.1f}-{hi:.1f}",
+                       "48-56", abs(lo - 48) <= 2.4 and abs(hi - 56) <= 2.8, "§IV-A, Fig. 9",
+                       f"5 % tolerance on each end; {held}"))
+    return rows + _controlled_loci_rows(res)
+
+
+#: The criteria of docs/compensator.md ("The actuator path"), fixed before the numbers.
+
+
+
+
+
+
+
+
+
+
+
+
+
+
+
+
+def _ctl_row(number, name, paper, source, main, other, note=""):
+    """A controlled-machine row: ``main`` and ``other`` are (path, text, holds); ``number``
+    the protocol's criterion (None: a row outside it)."""
+    return {"quantity": name if number is None else f"{number}: {name}", "ours": main[1],
+            "paper": paper, "unit": "-", "diff": None, "rel_diff_pct": None, "tolerance_pct": None,
+            "verdict": "holds" if main[2] else "does not hold", "paper_source": source,
+            "note": note, "actuator_path": main[0], "other_path": other[0],
+            "other_ours": other[1],
+            "other_verdict": "holds" if other[2] else "does not hold"}
+
+
+def _loci_criteria(d):
+    """C1-C8 of one actuator path: {number: (text, holds)}."""
+    ph, g = d["phase_needed"], d["G_at_weave"]
+    (r0, r1), (i0, i1) = FIG6_WINDOW
+    out = {
+        "C1": (f"{ph:.1f} deg (K(s) has {d['K_phase_at_weave']:.1f})",
+               PHASE_WINDOW_DEG[0] <= ph <= PHASE_WINDOW_DEG[1]),
+        "C2": (f"G = {g.real:+.2f} {g.imag:+.2f}j (|G| {abs(g):.2f})",
+               r0 <= g.real <= r1 and i0 <= g.imag <= i1),
+    }
+    for c, r in (("C3", 15), ("C5", 30)):
+        nb, nt = d[f"weave_better_{r}"]
+        out[c] = (f"{nb} of {nt} speeds", nb == nt and nt > 0)
+    for c, r in (("C4", 15), ("C6", 30)):
+        ch = d[f"wobble_max_rel_change_{r}"]
+        out[c] = (f"max |d zeta|/zeta {100 * ch:.1f} %", ch <= WOBBLE_UNAFFECTED_REL)
+    nb, nt = d["weave_better_high_45"]
+    out["C7"] = (f"{nb} of {nt} speeds >= {HIGH_SPEED_M_S:g} m/s", nb == nt and nt > 0)
+    lo, rest = d["wobble_low_min_rel_45"], d["wobble_rest_max_rel_45"]
+    out["C8"] = (f"<= {LOW_SPEED_M_S:g} m/s: largest decrease {-100 * lo:.1f} % "
+                 f"({'stable' if d['wobble_low_ctl_stable_45'] else 'UNSTABLE'}); above: "
+                 f"max |change| {100 * rest:.1f} %",
+                 lo < 0 and -lo <= WOBBLE_SLIGHT_REL and d["wobble_low_ctl_stable_45"]
+                 and rest <= WOBBLE_UNAFFECTED_REL)
+    return out
+
+
+def _controlled_loci_rows(res):
+    """C1-C8 (docs/compensator.md, "The actuator path") on both actuator paths."""
+    if "other" not in res:
+        return []
+    a, b = _loci_criteria(res), _loci_criteria(res["other"])
+    pa, pb = res["actuator_path"], res["other"]["actuator_path"]
+    lo, hi = PHASE_WINDOW_DEG
+    spec = [
+        ("C1", "phase the compensator must add at the weave, 75 m/s 15 deg", "about +130 deg",
+         "§III, Fig. 6", f"holds in [{lo:g}, {hi:g}] deg; first-order residue"),
+        ("C2", "G(j omega_weave) inside Fig. 6's axes", "real -1..2, imag -1..1",
+         "§III, Fig. 6", "rad/s of yaw rate per m of da"),
+        ("C3", "controlled weave better damped (zeta) at all speeds, 15 deg", "all",
+         "§IV-A, Fig. 9", ""),
+        ("C4", "wobble essentially unaffected, 15 deg", "unaffected", "§IV-A, Fig. 9",
+         f"holds if |d zeta|/zeta <= {100 * WOBBLE_UNAFFECTED_REL:g} % at every speed"),
+        ("C5", "controlled weave better damped at all speeds, 30 deg", "all",
+         "§IV-A, Fig. 10", ""),
+        ("C6", "wobble retains its behaviour, 30 deg", "unaffected", "§IV-A, Fig. 10",
+         "as C4"),
+        ("C7", "controlled weave better damped at high speed (>= 50 m/s), 45 deg",
+         "all high speeds", "§IV-A, Fig. 11", ""),
+        ("C8", "wobble slightly destabilised at low speed, unaffected elsewhere, 45 deg",
+         "slightly less damped at low speed", "§IV-A, Fig. 11",
+         f"holds if some decrease at <= {LOW_SPEED_M_S:g} m/s, none beyond "
+         f"{100 * WOBBLE_SLIGHT_REL:g} %, stable, and C4's bound above"),
+    ]
+    return [_ctl_row(c, name, paper, src, (pa, *a[c]), (pb, *b[c]), note)
+            for c, name, paper, src, note in spec]
+
+
+def _forced_criteria(f):
+    """C9-C11 of one actuator path's forced pair, and the controlled half time."""
+    tu, tc = f.get("unc_half_time_s", float("nan")), f.get("ctl_half_time_s", float("nan"))
+    red = 100 * (1 - tc / tu) if np.isfinite(tu) and np.isfinite(tc) and tu > 0 else None
+    a = f["actuator"]
+    lo, hi = REDUCTION_WINDOW_PCT
+    t_lo, t_hi = DA_LAST_WINDOW_S
+    first, last = a["first_time_at_da_limit_s"], a["last_time_at_da_limit_s"]
+    return {
+        "half": (f"{tc:.3g}", np.isfinite(tc) and abs(tc - 0.47) <= 0.047),
+        "C9": ("-" if red is None else f"{red:.0f} % ({tu:.3g} -> {tc:.3g} s)",
+               red is not None and lo <= red <= hi),
+        "C10": (f"first at the da limit {first:.2f} s, last {last:.2f} s "
+                f"({a['time_at_da_limit_s']:.2f} s there in all)",
+                first <= DA_BUILD_UP_S and t_lo <= last <= t_hi),
+        "C11": (f"peak {a['va_peak_m_s']:.3f} m/s",
+                0.99 * a["va_limit_m_s"] <= a["va_peak_m_s"] <= a["va_limit_m_s"] + 1e-9),
+    }
+
+
+def _forced_rows(f, f_other=None):
+    """Rows for §IV-B (Figs 12, 13): the uncontrolled half time (the same machine on both
+    actuator paths) and C9-C11 on both paths."""
+    src = "§IV-B, Figs 12-13"
+    note = ("75 m/s, 15 deg, 5 mm at 27.7 rad/s for 2.75 cycles; the run does not decay "
+            "(a growing mode dominates it)" if not (
+                f["unc_finite"] and f["unc_sigma_1_s"] > 0) else
+            "75 m/s, 15 deg, 5 mm at 27.7 rad/s for 2.75 cycles")
+    tu = f.get("unc_half_time_s", float("nan"))
+    a = f["actuator"]
+    rows = [
+        _claim("weave half-amplitude decay time, uncontrolled (s)", f"{tu:.3g}", "0.74",
+               np.isfinite(tu) and abs(tu - 0.74) <= 0.074, src,
+               note + "; the nominal machine, the same on both actuator paths"),
+        _claim("actuator displacement within +-25 mm", f"peak {1e3 * a['da_peak_m']:.2f} mm",
+               "clipped at 25 mm", a["da_peak_m"] <= 0.025 + 1e-9, src,
+               "the saturation's bound (both paths)"),
+    ]
+    if f_other is None:
+        return rows
+    a, b = _forced_criteria(f), _forced_criteria(f_other)
+    pa, pb = f["actuator_path"], f_other["actuator_path"]
+    lo, hi = REDUCTION_WINDOW_PCT
+    t_lo, t_hi = DA_LAST_WINDOW_S
+    spec = [
+        ("half", "weave half-amplitude decay time, controlled (s)", "0.47", src,
+         "10 % tolerance"),
+        ("C9", "decay-time reduction by control", "about 36 % (0.74 -> 0.47 s)", src,
+         f"holds in [{lo:g}, {hi:g}] %"),
+        ("C10", "da builds up in 0.2 s, clipped at +-25 mm until about 2 s", "~0.2 s, ~2 s",
+         src, f"holds if at the limit (within 1 %) by {DA_BUILD_UP_S:g} s and last there in "
+              f"[{t_lo:g}, {t_hi:g}] s"),
+        ("C11", "actuator velocity confined to +-1.15 m/s", "reaches, never exceeds", src,
+         "holds if the peak is within 1 % below the limit"),
+    ]
+    out = []
+    for c, name, paper, source, nt in spec:
+        out.append(_ctl_row(None if c == "half" else c, name, paper, source, (pa, *a[c]),
+                            (pb, *b[c]), nt))
+    return rows + out
+
+
+def _design_rows(d):
+    """Design-study rows: the paper's design vs the optimised designs, all in our model, on
+    the actuator path of the studies."""
+    sc, sg = d["compensator"], d["geometry"]
+    p = sc["paper"]
+    src = (f"design study (beyond the paper; our model for both designs, actuator path "
+           f"{sc.get('actuator_path', '-')})")
+    rows = []
+    wp = p["verification"]["worst_weave_zeta"]
+    wc = sc["optimised"]["verification"]["worst_weave_zeta"]
+    wg = sg["optimised"]["verification"]["worst_weave_zeta"]
+    n = p["verification"]["of"]
+    rows.append(_claim(f"worst-case weave damping ratio, 15-45 deg x 20-75 m/s ({n} points)",
+                       f"compensator-opt {wc:.4f}, +geometry {wg:.4f}",
+                       f"paper design {wp:.4f}", min(wc, wg) > wp, src,
+                       "optimised on 21 of the points, verified on all with fresh trims"))
+    m = sc["config"]["wobble_margin"]
+    mp = p["verification"]["wobble_margin_min"]
+    mc = sc["optimised"]["verification"]["wobble_margin_min"]
+    mg = sg["optimised"]["verification"]["wobble_margin_min"]
+    rows.append(_claim(f"wobble damping not below the uncontrolled machine's by more than "
+                       f"{m:g} (min margin over the grid)",
+                       f"compensator-opt {mc:+.4f}, +geometry {mg:+.4f}",
+                       f"paper design {mp:+.4f}", min(mc, mg) >= -m - 1e-9, src))
+    for key, lab, sc_ in (("da_amp_m", "da amplitude (mm)", 1e3),
+                          ("va_amp_m_s", "da_dot amplitude (m/s)", 1.0),
+                          ("force_peak_N", "actuator force peak (N)", 1.0),
+                          ("power_peak_W", "actuator power bound (W)", 1.0)):
+        vp = p["proxies_75_15"][key] * sc_
+        vc = sc["optimised"]["proxies_75_15"][key] * sc_
+        vg = sg["optimised"]["proxies_75_15"][key] * sc_
+        rows.append(_claim(f"linear actuator proxy at 75 m/s 15 deg: {lab}, <= paper design",
+                           f"compensator-opt {vc:.3g}, +geometry {vg:.3g}",
+                           f"paper design {vp:.3g}", max(vc, vg) <= vp * (1 + 1e-6), src,
+                           "steady state of the 5 mm / 27.7 rad/s road, linear loop"))
+    if "forced" in sc["optimised"]:
+        fa = [s_["optimised"]["forced"]["actuator"] for s_ in (sc, sg)]
+        fpa = p["forced"]["actuator"]
+        ok = all(a["da_peak_m"] <= 0.025 + 1e-9 and a["va_peak_m_s"] <= 1.15 + 1e-9
+                 for a in fa)
+        rows.append(_claim("nonlinear forced run 75 m/s 15 deg: actuator within +-25 mm and "
+                           "+-1.15 m/s",
+                           "; ".join(f"{t} {1e3 * a['da_peak_m']:.2f} mm, "
+                                     f"{a['va_peak_m_s']:.3f} m/s, "
+                                     f"{a['time_at_da_limit_s']:.2f} s at the da limit"
+                                     for t, a in zip(("compensator-opt", "+geometry"), fa,
+                                                     strict=True)),
+                           f"paper design {1e3 * fpa['da_peak_m']:.2f} mm, "
+                           f"{fpa['va_peak_m_s']:.3f} m/s, "
+                           f"{fpa['time_at_da_limit_s']:.2f} s at the da limit", ok, src,
+                           "saturating Fig. 8 compensator"))
+        sig = [s_["optimised"]["forced"]["ctl_sigma_1_s"] for s_ in (sc, sg)]
+        rows.append(_claim("nonlinear forced run: yaw-rate envelope decay rate after the "
+                           "forcing (1/s, > 0 decays)",
+                           f"compensator-opt {sig[0]:+.3f}, +geometry {sig[1]:+.3f}",
+                           f"paper design {p['forced']['ctl_sigma_1_s']:+.3f}",
+                           min(sig) > p["forced"]["ctl_sigma_1_s"], src))
+    for r in rows:  # the design studies run on one actuator path only
+        r["other_ours"], r["other_verdict"] = "not computed", ""
+    xs = lambda x: ", ".join(f"{k}={v:.4g}" for k, v in x.items())  # noqa: E731
+    rows.append({"quantity": "optimised designs", "ours": f"compensator-opt: "
+                 f"{xs(sc['optimised']['x'])}; +geometry: {xs(sg['optimised']['x'])}",
+                 "paper": xs(p["x"]), "unit": "-", "diff": None, "rel_diff_pct": None,
+                 "tolerance_pct": None, "verdict": "", "paper_source": src,
+                 "note": "docs/design.md", "other_ours": "not computed", "other_verdict": ""})
+    return rows
+
+
+def _fmt(x, unit):
+    if x is None:
+        return "-"
+    if isinstance(x, float):
+        return f"{x:.5g}"
+    return str(x)
+
+
+def write_summary(out_dir, rows, quick=False):
+    out_dir = Path(out_dir)
+    write_json(out_dir / "summary.json", rows, indent=1)
+    lines = ["# motovg_jax reproduction summary (Evangelou, IEEE CCA 2010)", ""]
+    if quick:
+        lines += [f"**Quick run** (`--quick`: {QUICK}): small grids and few optimiser steps;",
+                  "the root-locus ranges and the design rows are those of the small grids,",
+                  "not the paper's. Run `motovg reproduce` without `--quick` for the record.",
+                  ""]
+    paths = sorted({(r["actuator_path"], r["other_path"]) for r in rows
+                    if "other_path" in r})
+    main, other = paths[0] if paths else ("-", "-")
+    lines += [
+        "Verdicts: 'holds' when |diff| is within the stated tolerance, chosen as the",
+        "reading resolution of the printed figure (0.5 % on lengths, 1 % on slopes) or",
+        "0.1 % for numbers computed from a stated formula. Rows C1-C11 are the",
+        "controlled-machine statements of the paper with the criteria fixed before the",
+        "numbers (docs/compensator.md, \"The actuator path\"); they are computed on both",
+        f"actuator paths: 'ours' on `{main}` (the figures), the last two columns on",
+        f"`{other}` (figures in actuator_path_{other}/). Other rows do not depend on the path.",
+        "",
+        "| quantity | ours | paper | unit | diff % | tol % | verdict | paper source / note "
+        f"| ours, `{other}` | verdict, `{other}` |",
+        "|---|---|---|---|---|---|---|---|---|---|"]
+    for r in rows:
+        pct = "-" if r["rel_diff_pct"] is None else f"{r['rel_diff_pct']:+.2f}"
+        tol = "-" if r.get("tolerance_pct") is None else f"{r['tolerance_pct']:.2g}"
+        src = r["paper_source"] + (f"; {r['note']}" if r["note"] else "")
+        cells = [r["quantity"], _fmt(r["ours"], r["unit"]), _fmt(r["paper"], r["unit"]),
+                 r["unit"], pct, tol, r["verdict"], src,
+                 _fmt(r["other_ours"], "") if "other_ours" in r else "same",
+                 r.get("other_verdict", "")]
+        lines.append("| " + " | ".join(str(c).replace("|", "\\|") for c in cells) + " |")
+    text = "\n".join(lines) + "\n"
+    write_text(out_dir / "summary.md", text)
+    return text
