@@ -16,8 +16,9 @@
   gradient at the paper design on the 2-point spec of the design tests.
 
 ``--compare`` prints, per array, the largest relative difference (|a - b| / max(|a|, 1e-300)
-elementwise; eigenvalues matched to their nearest counterpart first) and exits 1 when one
-exceeds ``--rtol`` (default 1e-12). ``--compare-summary`` does the same for every number
+elementwise; eigenvalues matched to their nearest counterpart first) and the normwise one
+(||a - b|| / ||a||), and exits 1 when an elementwise one exceeds ``--rtol`` (default
+1e-12). ``--compare-summary`` does the same for every number
 of two ``motovg reproduce`` summaries (wall times excluded).
 """
 
@@ -141,7 +142,10 @@ def compare(base, new, rtol):
             y = _match(x, y)
         r = 0.0 if same else _rel(x, y)
         worst = max(worst, r)
-        print(f"{k:28s} {str(x.shape):16s} {'bit for bit' if same else f'max rel {r:.3g}'}")
+        nw = 0.0 if same else float(np.linalg.norm(np.nan_to_num(x - y).ravel())
+                                    / max(np.linalg.norm(np.nan_to_num(x).ravel()), 1e-300))
+        print(f"{k:28s} {str(x.shape):16s} "
+              + ("bit for bit" if same else f"max rel {r:.3g}, normwise {nw:.3g}"))
     print(f"worst relative difference {worst:.3g} (rtol {rtol:g})")
     return worst <= rtol
 

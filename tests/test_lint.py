@@ -67,12 +67,13 @@ def test_studies_benchmarks_notebooks_use_public_names_only():
 
 
 def test_the_library_neither_plots_nor_writes_files():
-    """Only motovg_jax/app imports matplotlib, the figures or the file writers."""
+    """Only motovg_jax/app (and ``python -m motovg_jax``, its entry point) imports
+    matplotlib, the figures or the file writers."""
     bad = re.compile(r"matplotlib|from \.+app\b|from \.+app\.|motovg_jax\.app|\.plots\b")
     hits = []
     for p in _py_files("motovg_jax"):
         rel = p.relative_to(PACKAGE)
-        if rel.parts[0] == "app":
+        if rel.parts[0] in ("app", "__main__.py"):  # the application and its entry point
             continue
         for i, line in enumerate(p.read_text().splitlines(), 1):
             code = line.split("#")[0].strip()

@@ -26,6 +26,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from ..models import Inputs
+from ._freq import frequency_response
 from ._linearise import input_vector, kept_indices, linearise, state_input_field
 from ._loop import ACTUATOR_INPUTS, feedback
 from ._trim import EXCLUDED as DISTANCE_STATES
@@ -101,7 +102,7 @@ def _differentiated(tree, tangent):
 def _primal(model, comp, y, inputs, refs, forcing, tangents):
     """The pipeline after the trim. With ``tangents`` the eigenvectors and the LU factors
     the derivative rule needs are formed too (``eig`` with vectors, ``lu_factor``); without,
-    the eigenvalues alone (``eigvals``) and one ``solve``."""
+    the eigenvalues alone (``eigvals``) and the road response by ``frequency_response``."""
     lin = linearise(model, y, inputs)
     loop = feedback(lin, comp) if comp is not None else None
     A_cl = lin.A if loop is None else loop.A
@@ -114,13 +115,15 @@ def _primal(model, comp, y, inputs, refs, forcing, tangents):
     X = U = lu = ur = None
     if forcing is not None:
         ur = road_input(model, y, forcing)
-        M = 1j * forcing.freq_rad_s * jnp.eye(A_cl.shape[0]) - A_cl
+        M = 1j * forcing.freq_rad_s * jnp.eye(A_cl.shape[0]) - A_cl  # for the factors
         B_cl = lin.B if loop is None else loop.B
-        if tangents:
+        if tangents:  # the factors serve the tangents' solves too
             lu = jax.scipy.linalg.lu_factor(M)
             X = jax.scipy.linalg.lu_solve(lu, B_cl @ ur)
         else:
-            X = jnp.linalg.solve(M, B_cl @ ur)
+            n_all, m = B_cl.shape
+            X = frequency_response(A_cl, B_cl, jnp.eye(n_all), jnp.zeros((n_all, m)),
+                                   forcing.freq_rad_s) @ ur
         U = None if loop is None else loop.C_u @ X
     return lin, loop, ev, V, ks, X, U, lu, ur
 
@@ -145,8 +148,10 @@ def modes_at_trim(model, comp, y, inputs, refs, forcing=None):
 
 @modes_at_trim.def_jvp
 def _modes_at_trim_jvp(primals, tangents):
-    m, c, y, inp, rf, forcing = primals
-    tm, tc, _, tinp, _, tf = tangents
+    m, c, y, inp, rf, *rest = primals  # the forcing may be left at its default
+    tm, tc, _, tinp, _, *trest = tangents
+    forcing = rest[0] if rest else None
+    tf = trest[0] if trest else None
     if jax.tree_util.tree_leaves(tf):
         raise NotImplementedError("modes_at_trim is differentiable in the model, the "
                                   "compensator and the actuator offset, not in the forcing")

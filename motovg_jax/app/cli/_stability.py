@@ -15,7 +15,7 @@ from ._common import (
 
 
 def cmd_trim(args):
-    from ...analysis import trim_continuation
+    from ...analysis import DISTANCE_STATES, trim_continuation
     from ...models import Inputs
 
     check_speed_roll(args.speed, args.roll, args.da0)
@@ -23,7 +23,7 @@ def cmd_trim(args):
     # raises ComputationError (exit 1) naming the speed, the roll and the residual
     tr = trim_continuation(model, args.speed, np.deg2rad(args.roll), Inputs(da_m=args.da0))
     res = float(tr.residual)
-    names = [n for n in model.state_names if n not in ("rear_distance", "front_distance")]
+    names = [n for n in model.state_names if n not in DISTANCE_STATES]
     out = {"speed_m_s": args.speed, "roll_deg": args.roll, "da0_m": args.da0,
            "parameters": src,
            "actuator_path": model.actuator_path, "residual": res,
