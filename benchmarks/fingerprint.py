@@ -3,6 +3,7 @@
     python benchmarks/fingerprint.py --out fp.npz [--part grid sens design]
     python benchmarks/fingerprint.py --compare base.npz new.npz
     python benchmarks/fingerprint.py --compare-summary base/summary.json new/summary.json
+    python benchmarks/fingerprint.py --gradient-floor fp.npz [--save-forward g.npy]
 
 ``--out`` computes, with the public API only, and saves:
 
@@ -19,7 +20,10 @@
 elementwise; eigenvalues matched to their nearest counterpart first) and the normwise one
 (||a - b|| / ||a||), and exits 1 when an elementwise one exceeds ``--rtol`` (default
 1e-12). ``--compare-summary`` does the same for every number
-of two ``motovg reproduce`` summaries (wall times excluded).
+of two ``motovg reproduce`` summaries (wall times excluded). ``--gradient-floor`` measures,
+within one record, how far the forward-mode loss gradient (the chain rule through the
+recorded Jacobian) and the recorded reverse-mode gradient disagree: the round-off floor of
+the gradient, below which two orders of the same operations cannot be told apart.
 """
 
 import argparse
@@ -110,6 +114,36 @@ def _design(out):
 PARTS = {"grid": _grid, "sens": _sens, "design": _design}
 
 
+def gradient_floor(record, save=None):
+    """Forward-mode loss gradient from a record's outputs and Jacobian (the configuration
+    rebuilt as ``make_config`` builds it, from the paper design's outputs) against the
+    record's reverse-mode gradient."""
+    import dataclasses
+
+    import jax
+    import jax.numpy as jnp
+
+    import motovg_jax as mv
+    from motovg_jax import design as D
+    from motovg_jax.models import SELModel
+
+    fp = np.load(record)
+    out, jac, g_rev = fp["design_outputs"], fp["design_jacobian"], fp["design_grad"]
+    model = SELModel(mv.calibrated_parameters())
+    spec = D.spec_at_points(model, [(75.0, np.deg2rad(15.0)), (65.0, np.deg2rad(30.0))])
+    cfg = dataclasses.replace(D.LossConfig(forcing_index=0), da_ref_m=float(out[0, 4]),
+                              va_ref_m_s=float(out[0, 5]), force_ref_N=float(out[0, 6]),
+                              power_ref_W=float(out[0, 7]))
+    g_out, g_x = jax.grad(D.design_loss, argnums=(0, 1))(
+        jnp.asarray(out), jnp.asarray(D.design_vector()), spec, cfg, jnp.asarray(out[:, 3]))
+    g_fwd = np.einsum("po,pov->v", np.asarray(g_out), jac) + np.asarray(g_x)
+    r = float(np.max(np.abs(g_fwd - g_rev) / np.abs(g_rev)))
+    print(f"forward (chain rule) vs reverse gradient within {record}: max rel {r:.3g}")
+    if save:
+        np.save(save, g_fwd)
+    return r
+
+
 def _match(a, b):
     """``b`` reordered along its last axis to the nearest counterpart of each ``a``."""
     a2, b2 = a.reshape(-1, a.shape[-1]), b.reshape(-1, b.shape[-1])
@@ -195,10 +229,15 @@ def main(argv=None):
     ap.add_argument("--part", nargs="*", choices=sorted(PARTS), default=sorted(PARTS))
     ap.add_argument("--compare", nargs=2, metavar=("BASE", "NEW"))
     ap.add_argument("--compare-summary", nargs=2, metavar=("BASE", "NEW"))
+    ap.add_argument("--gradient-floor", metavar="RECORD")
+    ap.add_argument("--save-forward", metavar="NPY")
     ap.add_argument("--rtol", type=float, default=1e-12)
     a = ap.parse_args(argv)
     if a.compare:
         return 0 if compare(*a.compare, a.rtol) else 1
+    if a.gradient_floor:
+        gradient_floor(a.gradient_floor, a.save_forward)
+        return 0
     if a.compare_summary:
         return 0 if compare_summary(*a.compare_summary, a.rtol) else 1
     if not a.out:
