@@ -356,7 +356,7 @@ def loci_data(loci):
 
     ``status`` (rolls x speeds) says for every point "converged" or "not converged" (the
     trim's Newton residual stayed >= TRIM_TOL, or was NaN): the values of a point that did not
-    converge are NaN in the arrays and null in the JSON (``motovg_jax._io``)."""
+    converge are NaN in the arrays and null in the JSON (``motovg_jax.app.io``)."""
     status = [["converged" if c else "not converged" for c in row]
               for row in np.asarray(loci["converged"]).tolist()]
     out = {"speeds_m_s": loci["speeds_m_s"].tolist(),

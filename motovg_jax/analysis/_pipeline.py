@@ -147,10 +147,10 @@ def modes_at_trim(model, comp, y, inputs, refs, forcing=None):
 
 
 @modes_at_trim.def_jvp
-def _modes_at_trim_jvp(primals, tangents):
-    m, c, y, inp, rf, *rest = primals  # the forcing may be left at its default
+def _modes_at_trim_jvp(primals, tangents, **kwargs):
+    m, c, y, inp, rf, *rest = primals  # the forcing: by position, by keyword or its default
     tm, tc, _, tinp, _, *trest = tangents
-    forcing = rest[0] if rest else None
+    forcing = rest[0] if rest else kwargs.get("forcing")
     tf = trest[0] if trest else None
     if jax.tree_util.tree_leaves(tf):
         raise NotImplementedError("modes_at_trim is differentiable in the model, the "

@@ -25,7 +25,7 @@ DA_TRIM_M = 0.015  # da0
 
 def _write(out_dir: Path, name: str, data: dict, columns: dict | None = None, fig=None):
     """``<name>.json`` (strict JSON: non-finite numbers null), ``<name>.csv`` and
-    ``<name>.png``, each written atomically (``motovg_jax._io``)."""
+    ``<name>.png``, each written atomically (``motovg_jax.app.io``)."""
     from .io import save_figure, write_csv
 
     write_json(out_dir / f"{name}.json", data, indent=1)
