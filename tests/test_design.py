@@ -350,7 +350,9 @@ def test_study_grids():
 
 def test_public_names_resolve():
     assert all(hasattr(D, n) for n in D.__all__)
-    assert {"grid_outputs", "continuation_of", "run_study", "optimise"} <= set(D.__all__)
+    assert {"grid_outputs", "continuation_of", "optimise", "DesignVariables"} <= set(D.__all__)
+    # the studies that write files belong to the application
+    assert callable(motovg_app.run_study) and callable(motovg_app.run_landscape)
 
 
 @pytest.mark.full
