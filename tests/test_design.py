@@ -32,7 +32,11 @@ MAX_FAILED_DRAWS = 0
 def problem():
     model = SELModel(mv.calibrated_parameters())
     spec = D.spec_at_points(model, POINTS)
-    cfg, sref = D.make_config(model, spec, forcing_index=0)
+    # the actuator limits relative to the paper design's proxies, so that the paper design
+    # and the random designs around it are feasible starts (with the absolute limits the
+    # paper design exceeds the travel); the outputs and their derivatives do not depend
+    # on the choice, the absolute terms of the loss are checked in test_absolute_limits
+    cfg, sref = D.make_config(model, spec, forcing_index=0, actuator_limits="relative")
     return model, spec, cfg, sref
 
 
@@ -313,8 +317,11 @@ def test_soft_min_bounds():
 
 
 def test_structural_errors():
-    with pytest.raises(ValueError, match="kc_m_rad=1"):
-        D.check_design(D.design_vector(kc_m_rad=1.0))
+    with pytest.raises(ValueError, match="kc_m_rad=13"):
+        D.check_design(D.design_vector(kc_m_rad=13.0))
+    D.check_design(D.design_vector(kc_m_rad=4.0))  # either sign of the gain
+    with pytest.raises(ValueError, match="`actuator_limits`"):
+        D.LossConfig(actuator_limits="soft")
     with pytest.raises(ValueError, match="unknown design variable"):
         D.design_vector(kc=1.0)
     with pytest.raises(ValueError, match="shape"):
@@ -333,6 +340,93 @@ def test_structural_errors():
     with pytest.raises(ValueError, match="omega"):
         D.kc_omega_landscape(np.zeros((1, 2, 2)), np.zeros((1, 2, 8)), np.zeros(1),
                              ("a", "yaw_rate"), mv.analysis.INPUT_NAMES, [-5.0], [-1.0])
+
+
+def test_absolute_limits():
+    """The absolute actuator constraints: travel |da0| + |da - da0| against 25 mm and the
+    rate against 1.15 m/s at the forced point, normalised by 5 %; the loss's gradient in
+    the outputs and in x (da0 enters the travel) against central differences."""
+    import jax.numpy as jnp
+
+    cfg = D.LossConfig(forcing_index=1, force_ref_N=100.0, power_ref_W=50.0)
+    assert cfg.actuator_limits == "absolute"
+    spec = D.GridSpec(speeds_m_s=jnp.array([60.0, 75.0]), rolls_rad=jnp.array([0.3, 0.3]),
+                      y=jnp.zeros((2, 3)), refs=jnp.zeros((2, 3), complex),
+                      zeta_wobble_nominal=jnp.array([0.05, 0.05]))
+    out = np.array([[0.03, 0.06, 0.4, 0.08, 0.0, 0.0, 0.0, 0.0],
+                    [0.04, 0.06, 0.4, 0.08, 0.012, 0.5, 90.0, 40.0]])
+    for da0, travel in ((0.015, 0.027), (-0.005, 0.017)):
+        x = D.design_vector(da0_m=da0)
+        g = D.constraint_values(jnp.asarray(out), jnp.asarray(x), spec, cfg, jnp.full(2, 0.08))
+        assert float(g["actuator_travel"][0]) == pytest.approx((travel / 0.025 - 1) / 0.05,
+                                                               rel=1e-6)
+        assert float(g["actuator_speed"][0]) == pytest.approx((0.5 / 1.15 - 1) / 0.05)
+        assert float(g["actuator_force"][0]) == pytest.approx((0.9 - 1) / 0.05)
+    rel = D.LossConfig(forcing_index=1, actuator_limits="relative", da_ref_m=0.024,
+                       va_ref_m_s=1.0, force_ref_N=100.0, power_ref_W=50.0)
+    g = D.constraint_values(jnp.asarray(out), jnp.asarray(x), spec, rel, jnp.full(2, 0.08))
+    assert float(g["actuator_travel"][0]) == pytest.approx((0.5 - 1) / 0.05)
+    # the loss's gradients (pure jnp) against central differences
+    x = D.design_vector(da0_m=0.012)
+    loss, g_out, g_x = D._loss.loss_and_grads(jnp.asarray(out), jnp.asarray(x), spec, cfg,
+                                              jnp.full(2, 0.08))
+    f = lambda o, xx: float(D.design_loss(jnp.asarray(o), jnp.asarray(xx), spec, cfg,  # noqa: E731
+                                          jnp.full(2, 0.08)))
+    h = 1e-6  # m: the travel term is steep (800 per m before the softplus)
+    e = np.zeros_like(x)
+    e[3] = h
+    assert float(g_x[3]) == pytest.approx((f(out, x + e) - f(out, x - e)) / (2 * h), rel=1e-4)
+    assert float(g_x[3]) > 0  # more offset, less travel left: a worse loss
+    eo = np.zeros_like(out)
+    eo[1, 4] = h
+    assert float(g_out[1, 4]) == pytest.approx((f(out + eo, x) - f(out - eo, x)) / (2 * h),
+                                               rel=1e-4)
+
+
+def test_stop_rule_and_starts():
+    """The stationarity test's two conditions and the step budget; the projected gradient
+    at the box's faces; the multi-start's starts; the choice of the best start."""
+    from motovg_jax.design._optimise import _stop_reason
+
+    rule = D.StopRule(gtol=1e-4, ftol=1e-4, window=3)
+    assert _stop_reason(rule, 5e-5, [0.02], 0, 50) == "projected_gradient"
+    merit = [-np.inf, -np.inf, 0.02100, 0.02101, 0.02105, 0.02106]
+    assert [_stop_reason(rule, 1.0, merit, k, 50) for k in range(6)] == [
+        None, None, None, None, None, "worst_case_stalled"]  # +6e-5 over 3 steps at k = 5
+    assert _stop_reason(rule, 1.0, [0.0] * 8, 7, 7) == "worst_case_stalled"
+    assert _stop_reason(None, 0.0, [0.0] * 8, 7, 7) == "max_steps"
+    assert _stop_reason(None, 0.0, [0.0] * 8, 6, 7) is None
+    with pytest.raises(ValueError, match="StopRule"):
+        D.StopRule(window=0)
+    # at a face the outward component is no step: only the inward/interior ones count
+    u = np.array([0.0, 1.0, 0.5])
+    assert D.projected_gradient_norm(u, [1e-3, -1e-3, 2e-5]) == pytest.approx(2e-5)
+    assert D.projected_gradient_norm(u, [-1e-3, 0.0, 0.0]) == pytest.approx(1e-3)
+    st = D.start_designs(D.COMPENSATOR_VARS, n_random=3, seed=1)
+    assert list(st) == ["paper", "no_control", "random_0", "random_1", "random_2"]
+    assert st["no_control"][0] == 0.0
+    np.testing.assert_array_equal(st["paper"], D.design_vector())
+    lo, hi = D.bounds_arrays()
+    for k in ("random_0", "random_1", "random_2"):
+        assert np.all(st[k] >= lo) and np.all(st[k] <= hi)
+        np.testing.assert_array_equal(st[k][4:], 0.0)  # the geometry is not free
+        assert not np.array_equal(st[k][:4], st["paper"][:4])
+    again = D.start_designs(D.COMPENSATOR_VARS, n_random=3, seed=1)
+    assert all(np.array_equal(st[k], again[k]) for k in st)
+    assert np.sign(st["random_0"][0]) != np.sign(st["random_2"][0]) or any(
+        np.sign(st[k][0]) > 0 for k in st)  # both signs of kc are drawn
+
+    class Ev:
+        def __init__(self, z, ok):
+            self.worst_weave_zeta, self.feasible = z, ok
+
+    rs = [D.StartResult("a", st["paper"], Ev(0.05, False), []),
+          D.StartResult("b", st["paper"], Ev(0.03, True), []),
+          D.StartResult("c", st["paper"], None, None, "trim failed"),
+          D.StartResult("d", st["paper"], Ev(0.04, True), [])]
+    assert D.best_start(rs).name == "d"
+    with pytest.raises(ValueError, match="no start reached a feasible design"):
+        D.best_start(rs[:1] + rs[2:3])
 
 
 def test_study_grids():

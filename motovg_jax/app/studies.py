@@ -11,11 +11,15 @@ import jax.numpy as jnp
 import numpy as np
 
 from ..design import (
+    BOUNDS,
     DEFAULT_GRID,
     DESIGN_VARS,
     OUTPUT_NAMES,
     ROLLS_DEG,
     STUDIES,
+    StartResult,
+    best_start,
+    convergence,
     design_dict,
     design_loci,
     design_vector,
@@ -24,14 +28,17 @@ from ..design import (
     forced_window_peaks,
     loci_metrics,
     optimise,
+    optimise_starts,
     setup_problem,
+    start_designs,
 )
 from .io import save_figure, save_npz, write_json
 
 
 def run_study(study, out_dir, steps=60, params=None, learning_rate=0.03, forced=True,
               progress=True, loci_paper=None, forced_paper=None, x0=None, continuation=None,
-              grid=DEFAULT_GRID, actuator_path=None):
+              grid=DEFAULT_GRID, actuator_path=None, starts=None, stop=None, seed=0,
+              loss_options=None):
     """Optimise ``study`` ("compensator": kc, zeta, omega, da0; "geometry": those and the
     p13, p21 offsets) from ``x0`` (the paper's design if None; the geometry study in
     ``motovg reproduce`` starts from the compensator study's optimum); write
@@ -46,7 +53,17 @@ def run_study(study, out_dir, steps=60, params=None, learning_rate=0.03, forced=
     the compensator mode with the rider-lean mode where the two are close). ``grid``: the
     verification and optimisation grids (:data:`DEFAULT_GRID`; :data:`QUICK_GRID` for a
     first look). ``actuator_path``: the model's (``SELModel``; None: its default), recorded
-    in the summary."""
+    in the summary.
+
+    ``starts``: None optimises from the one start above; an integer n runs the multi-start
+    study instead: from the paper's design, from no control (K = 0) and from n random
+    designs (:func:`~motovg_jax.design.start_designs`, reproducible from ``seed``), every
+    start's result in the summary's ``starts``, the best feasible one verified (``x0`` and
+    ``continuation`` must then be None). ``stop``: a
+    :class:`~motovg_jax.design.StopRule` (``steps`` is then each start's budget); the
+    summary's ``convergence`` says whether the verified optimum met it, and in how many
+    steps. ``loss_options``: keyword arguments of :class:`~motovg_jax.design.LossConfig`
+    (e.g. ``{"actuator_limits": "relative"}``)."""
     from ..models import DEFAULT_ACTUATOR_PATH, SELModel
     from ..params import calibrated_parameters
     from .plots import plot_design_convergence, plot_design_forced, plot_design_loci
@@ -55,6 +72,12 @@ def run_study(study, out_dir, steps=60, params=None, learning_rate=0.03, forced=
         raise ValueError(f"`study` must be one of {sorted(STUDIES)}, got {study!r}")
     if steps < 1:
         raise ValueError(f"`steps` must be >= 1, got {steps}")
+    if starts is not None and (x0 is not None or continuation is not None):
+        raise ValueError("`starts` (the multi-start study) takes its own starts: leave `x0` "
+                         "and `continuation` None")
+    if starts is not None and not 0 <= int(starts) <= 64:
+        raise ValueError(f"`starts` (random starts beside the paper's design and no "
+                         f"control) must lie in [0, 64], got {starts}")
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     model = SELModel(calibrated_parameters() if params is None else params,
@@ -64,7 +87,8 @@ def run_study(study, out_dir, steps=60, params=None, learning_rate=0.03, forced=
     if loci_paper is None:
         loci_paper = design_loci(model, xp, progress, grid)
     free = STUDIES[study]
-    spec, cfg, sref = setup_problem(model, loci_paper, free, grid=grid)
+    spec, cfg, sref = setup_problem(model, loci_paper, free, grid=grid,
+                                    **(loss_options or {}))
     t_setup = time.perf_counter() - t0
     t1 = time.perf_counter()
     x_start = xp if x0 is None else np.asarray(x0, dtype=float)
@@ -76,8 +100,17 @@ def run_study(study, out_dir, steps=60, params=None, learning_rate=0.03, forced=
         from ..design import continue_spec
 
         spec = continue_spec(model, spec, cfg, sref, xp, x_start, free=free)
-    best, hist = optimise(model, spec, cfg, sref, x0=x_start, free=free,
-                          steps=steps, learning_rate=learning_rate, progress=progress)
+    opt_kw = dict(free=free, steps=steps, learning_rate=learning_rate, progress=progress,
+                  stop=stop)
+    if starts is None:
+        best, hist = optimise(model, spec, cfg, sref, x0=x_start, **opt_kw)
+        results = [StartResult("start", x_start, best, hist)]
+        win = results[0]
+    else:
+        results = optimise_starts(model, spec, cfg, sref,
+                                  start_designs(free, int(starts), seed), **opt_kw)
+        win = best_start(results)
+        best, hist = win.best, win.history
     t_opt = time.perf_counter() - t1
     ev_p = evaluate_design(xp, model, spec, cfg, sref, free=free)
     x_opt = best.x
@@ -94,7 +127,10 @@ def run_study(study, out_dir, steps=60, params=None, learning_rate=0.03, forced=
                 "tau", "wobble_margin", "zeta_comp_min", "ride_tol_rad", "da_ratio",
                 "va_ratio", "force_ratio", "power_ratio", "da_ref_m", "va_ref_m_s",
                 "force_ref_N", "power_ref_W", "penalty")},
-            "start": design_dict(x_start),
+            "start": design_dict(win.x0), "best_start": win.name,
+            "starts": [r.summary for r in results], "convergence": convergence(hist),
+            "actuator_limits": {"mode": cfg.actuator_limits, "da_limit_m": cfg.da_limit_m,
+                                "va_limit_m_s": cfg.va_limit_m_s},
             "paper": {"x": design_dict(xp)}, "optimised": {"x": design_dict(x_opt)}}
     for tag, ev, lo in (("paper", ev_p, loci_paper), ("optimised", best, loci_opt)):
         k = cfg.forcing_index
@@ -120,12 +156,15 @@ def run_study(study, out_dir, steps=60, params=None, learning_rate=0.03, forced=
         fig = plot_design_forced(forced_paper[2], fo[2], forced_paper[1],
                                  forced_paper[0]["t_force_end_s"])
         save_figure(fig, out / f"{study}_forced.png", dpi=120)
-    save_figure(plot_design_convergence(hist, title=f"{study} study"),
+    hists = {r.name: r.history for r in results if r.history is not None}
+    save_figure(plot_design_convergence(hists if starts is not None else hist,
+                                        title=f"{study} study"),
                 out / f"{study}_convergence.png", dpi=120)
     save_figure(plot_design_loci(loci_paper, loci_opt), out / f"{study}_root_loci.png",
                 dpi=120)
     write_json(out / f"{study}_history.json",
-               {"study": study, "design_vars": list(DESIGN_VARS), "history": hist}, indent=1)
+               {"study": study, "design_vars": list(DESIGN_VARS), "best_start": win.name,
+                "history": hist, "starts": hists}, indent=1)
     summ["continuation"] = {"refs_re": best.eigenvalues.real.tolist(),
                             "refs_im": best.eigenvalues.imag.tolist(),
                             "y": best.trim_y.tolist()}
@@ -163,8 +202,9 @@ def run_landscape(out_dir, params=None, loci_paper=None, n_kc=15, n_omega=15,
     B = np.concatenate([np.asarray(ln.B[0])[idx] for ln in lines])
     t0 = time.perf_counter()
     land = kc_omega_landscape(A, B, np.asarray(spec.refs)[:, 0], lines[0].lin_state_names,
-                              lines[0].input_names, np.linspace(-12.0, -0.5, n_kc),
-                              np.geomspace(2.0, 40.0, n_omega))
+                              lines[0].input_names, np.linspace(*BOUNDS["kc_m_rad"], n_kc),
+                              np.geomspace(*BOUNDS["omega_rad_s"], n_omega),
+                              groups=np.repeat(np.arange(len(lines)), len(idx)))
     t_land = time.perf_counter() - t0
     da0s = np.linspace(-0.015, 0.015, 7) if da0_values_m is None else da0_values_m
     line = da0_line(model, spec, cfg, sref, xp, da0s)
@@ -173,7 +213,8 @@ def run_landscape(out_dir, params=None, loci_paper=None, n_kc=15, n_omega=15,
            "kc_omega_s": t_land, "n_points": int(A.shape[0]),
            "da0": {"da0_m": line["da0_m"].tolist(), "worst": line["worst"].tolist()}}
     write_json(out / "landscape.json", res, indent=1)
-    save_figure(plot_landscape(land, line), out / "landscape.png", dpi=120)
+    save_figure(plot_landscape(land, line, [f"roll {r:g} deg" for r in ROLLS_DEG]),
+                out / "landscape.png", dpi=120)
     import matplotlib.pyplot as plt
 
     plt.close("all")

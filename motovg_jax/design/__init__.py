@@ -9,14 +9,29 @@ from ._drivers import (
     plant_directions,
 )
 from ._landscape import continue_spec, da0_line, kc_omega_landscape
-from ._loss import LossConfig, constraint_values, design_loss, soft_min, weighted_mean
+from ._loss import (
+    ACTUATOR_LIMITS,
+    LossConfig,
+    constraint_values,
+    design_loss,
+    soft_min,
+    weighted_mean,
+)
 from ._optimise import (
+    STOP_REASONS,
     DesignEvaluation,
+    StartResult,
+    StopRule,
+    best_start,
+    convergence,
     evaluate_design,
     make_config,
     optimise,
+    optimise_starts,
     project_to_box,
+    projected_gradient_norm,
     random_designs,
+    start_designs,
 )
 from ._point import OUTPUT_NAMES, point_outputs
 from ._spec import GridSpec, spec_at_points, spec_from_grid
@@ -40,6 +55,7 @@ from ._variables import (
     COMPENSATOR_VARS,
     DESIGN_VARS,
     GEOMETRY_VARS,
+    NO_CONTROL_DESIGN,
     PAPER_DESIGN,
     DesignVariables,
     apply_design,
@@ -50,6 +66,9 @@ from ._variables import (
 )
 
 __all__ = [
+    "ACTUATOR_LIMITS", "NO_CONTROL_DESIGN", "STOP_REASONS", "StartResult", "StopRule",
+    "best_start", "convergence", "optimise_starts", "projected_gradient_norm",
+    "start_designs",
     "BOUNDS", "COMPENSATOR_VARS", "DEFAULT_GRID", "DESIGN_VARS", "GEOMETRY_VARS",
     "OPT_SPEED_INDEX", "OUTPUT_NAMES", "PAPER_DESIGN", "QUICK_GRID", "ROLLS_DEG", "STUDIES",
     "VERIFY_SPEEDS_M_S", "DesignEvaluation", "DesignVariables", "ForcingSpec", "GridSpec",

@@ -40,7 +40,7 @@ _landscape_program = eqx.filter_jit(_landscape_core)
 
 
 def kc_omega_landscape(A, B, refs_weave, state_names, input_names, kc_values, omega_values,
-                       zeta=0.5, tau=0.003, devices=None):
+                       zeta=0.5, tau=0.003, devices=None, groups=None):
     """Weave damping ratio with K(s) = kc s / (s^2 + 2 zeta omega s + omega^2) for every
     (kc, omega) pair at every operating point, in one vmapped call (no trim: the plant's
     A, B at fixed da0 and geometry do not depend on the compensator).
@@ -53,6 +53,9 @@ def kc_omega_landscape(A, B, refs_weave, state_names, input_names, kc_values, om
         kc_values (m/rad), omega_values (rad/s): 1-D arrays.
         devices: the devices the kc values are split over (default every device,
             ``jax.devices()``; ``motovg_jax._shard``).
+        groups: optional (P,) integer label per point (e.g. its roll line): adds
+            ``worst_by_group`` (G, K, W), the minimum over each group's points (labels
+            0..G-1).
 
     Returns dict: ``zeta`` (K, W, P), ``worst`` (K, W) true minimum over points,
     ``soft_worst`` (K, W), ``ambiguity`` (K, W) = the largest ratio over points of the
@@ -73,9 +76,16 @@ def kc_omega_landscape(A, B, refs_weave, state_names, input_names, kc_values, om
                                        jnp.asarray(kcs), rep, devs))
     z, soft, amb = z[:n_kc], soft[:n_kc], amb[:n_kc]
     z = np.asarray(z)
-    return {"kc_m_rad": kc_values, "omega_rad_s": omega_values, "zeta": z,
-            "worst": z.min(axis=-1), "soft_worst": np.asarray(soft),
-            "ambiguity": np.asarray(amb).max(axis=-1)}
+    out = {"kc_m_rad": kc_values, "omega_rad_s": omega_values, "zeta": z,
+           "worst": z.min(axis=-1), "soft_worst": np.asarray(soft),
+           "ambiguity": np.asarray(amb).max(axis=-1)}
+    if groups is not None:
+        g = np.asarray(groups, dtype=int)
+        if g.shape != (z.shape[-1],) or g.min() < 0:
+            raise ValueError(f"`groups` must be ({z.shape[-1]},) labels >= 0, got {g.shape}")
+        out["worst_by_group"] = np.stack([z[..., g == i].min(axis=-1)
+                                          for i in range(g.max() + 1)])
+    return out
 
 
 def da0_line(model, spec, cfg, swingarm_ref, x_base, da0_values, forcing=None,

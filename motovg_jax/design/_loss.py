@@ -5,6 +5,8 @@ import equinox as eqx
 import jax
 import jax.numpy as jnp
 
+from ._variables import DESIGN_VARS
+
 
 class LossConfig(eqx.Module):
     """Weights and limits of :func:`design_loss` (docs/design.md).
@@ -14,11 +16,14 @@ class LossConfig(eqx.Module):
     ratio below the uncontrolled machine's, at every point. zeta_comp_min: least damping of
     the compensator's own closed-loop mode. ride_tol_rad: allowed change of the trimmed
     swing-arm angle from the starting design's. Actuator demands at the forced condition
-    (grid point ``forcing_index``, 75 m/s and 15 deg in the studies) are limited relative
-    to the paper design's linear proxies (``*_ref``, set by :func:`make_config`):
-    da_ratio, va_ratio, force_ratio, power_ratio (1.0: ask no more of the actuator than the
-    paper's design does). penalty: weight of the squared, softplus-smoothed normalised
-    violations.
+    (grid point ``forcing_index``, 75 m/s and 15 deg in the studies), from the linear
+    steady-state proxies: with ``actuator_limits="absolute"`` (default) the travel
+    |da0| + |da - da0| <= ``da_limit_m`` and the rate |da_dot| <= ``va_limit_m_s`` (the
+    actuator's stroke and speed, Fig. 8's saturations), and the force and power at most
+    ``force_ratio`` / ``power_ratio`` times the paper design's (``*_ref``, set by
+    :func:`make_config`: the paper states no force or power rating); with ``"relative"``
+    all four relative to the paper design's proxies (da_ratio, va_ratio too). penalty:
+    weight of the squared, softplus-smoothed normalised violations.
     """
 
     tau: float = 0.003
@@ -35,6 +40,18 @@ class LossConfig(eqx.Module):
     power_ref_W: float = 1.0
     forcing_index: int = eqx.field(static=True, default=-1)
     penalty: float = 0.1
+    actuator_limits: str = eqx.field(static=True, default="absolute")
+    da_limit_m: float = 0.025
+    va_limit_m_s: float = 1.15
+
+    def __check_init__(self):
+        if self.actuator_limits not in ACTUATOR_LIMITS:
+            raise ValueError(f"`actuator_limits` must be one of {ACTUATOR_LIMITS}, got "
+                             f"{self.actuator_limits!r}")
+
+
+#: how the actuator's travel and rate are limited (:class:`LossConfig`)
+ACTUATOR_LIMITS = ("absolute", "relative")
 
 
 def soft_min(z, tau):
@@ -57,13 +74,19 @@ def constraint_values(outputs, x, spec, cfg, swingarm_ref):
     def rel(j, ratio, ref):
         return jnp.atleast_1d(o[k, j] / (ratio * ref) - 1.0) / 0.05
 
+    if cfg.actuator_limits == "absolute":
+        da0 = jnp.sqrt(x[DESIGN_VARS.index("da0_m")] ** 2 + 1e-12)  # smooth |da0|, m
+        travel = jnp.atleast_1d((da0 + o[k, 4]) / cfg.da_limit_m - 1.0) / 0.05
+        speed = rel(5, 1.0, cfg.va_limit_m_s)
+    else:
+        travel, speed = rel(4, cfg.da_ratio, cfg.da_ref_m), rel(5, cfg.va_ratio, cfg.va_ref_m_s)
     return {
         "wobble": (spec.zeta_wobble_nominal - cfg.wobble_margin - o[:, 1]) / 0.01,
         "compensator_mode": (cfg.zeta_comp_min - o[:, 2]) / 0.05,
         "ride_height": ((o[:, 3] - swingarm_ref) ** 2 - cfg.ride_tol_rad**2)
         / cfg.ride_tol_rad**2,
-        "actuator_travel": rel(4, cfg.da_ratio, cfg.da_ref_m),
-        "actuator_speed": rel(5, cfg.va_ratio, cfg.va_ref_m_s),
+        "actuator_travel": travel,
+        "actuator_speed": speed,
         "actuator_force": rel(6, cfg.force_ratio, cfg.force_ref_N),
         "actuator_power": rel(7, cfg.power_ratio, cfg.power_ref_W),
     }

@@ -21,7 +21,14 @@ from ..control import CompensatorParams
 from ._drivers import grid_loss_and_gradient, grid_outputs_and_jacobian
 from ._loss import LossConfig, constraint_values, loss_and_grads, soft_min
 from ._point import OUTPUT_NAMES
-from ._variables import DESIGN_VARS, bounds_arrays, check_design, design_vector
+from ._variables import (
+    COMPENSATOR_VARS,
+    DESIGN_VARS,
+    NO_CONTROL_DESIGN,
+    bounds_arrays,
+    check_design,
+    design_vector,
+)
 
 
 def _loss_value_and_grad(outputs, jac, x, spec, cfg, swingarm_ref):
@@ -63,6 +70,45 @@ class DesignEvaluation:
 
 
 GRADIENT_MODES = ("forward", "reverse")
+
+
+@dataclasses.dataclass(frozen=True)
+class StopRule:
+    """When :func:`optimise` stops before its step budget: the projected gradient of the
+    loss in the normalised variables u = (x - lo) / (hi - lo) (the step that projection
+    onto the box leaves, ``u - clip(u - grad_u, 0, 1)``) has an infinity-norm below
+    ``gtol``; or the best feasible worst-case weave damping ratio has improved by less
+    than ``ftol`` over the last ``window`` steps (counted once a feasible iterate exists).
+    Reaching the step budget first is reported as not converged."""
+
+    gtol: float = 1e-4
+    ftol: float = 1e-4
+    window: int = 10
+
+    def __post_init__(self):
+        if not (self.gtol >= 0 and self.ftol >= 0 and self.window >= 1):
+            raise ValueError(f"StopRule needs gtol >= 0, ftol >= 0 and window >= 1, got "
+                             f"{self}")
+
+
+#: why :func:`optimise` stopped (the last history row's ``stop_reason``)
+STOP_REASONS = ("projected_gradient", "worst_case_stalled", "max_steps")
+
+
+def projected_gradient_norm(u, g_u):
+    """Infinity-norm of the projected gradient ``u - clip(u - g_u, 0, 1)`` (normalised
+    variables; 0 at a stationary point of the box-constrained problem)."""
+    u, g_u = np.asarray(u, dtype=float), np.asarray(g_u, dtype=float)
+    return float(np.max(np.abs(u - np.clip(u - g_u, 0.0, 1.0))))
+
+
+def convergence(history):
+    """``{"converged", "stop_reason", "steps", "projected_gradient_norm"}`` of an
+    :func:`optimise` history (its last row)."""
+    last = history[-1]
+    return {"converged": last["stop_reason"] in STOP_REASONS[:2],
+            "stop_reason": last["stop_reason"], "steps": last["iteration"],
+            "projected_gradient_norm": last["projected_gradient_norm"]}
 
 
 def project_to_box(lower=0.0, upper=1.0):
@@ -157,7 +203,7 @@ def random_designs(n, seed=0, free=DESIGN_VARS, spread=0.25):
 
 def optimise(model, spec, cfg, swingarm_ref, x0=None, free=DESIGN_VARS, steps=40,
              learning_rate=0.03, forcing=ForcingSpec(), progress=True, callback=None,
-             jacobian_free=None, mode="forward"):
+             jacobian_free=None, mode="forward", stop=None):
     """Projected Adam on :func:`design_loss` over the design variables in ``free`` (the
     others stay at ``x0``). Returns ``(best, history)``: the best *feasible* iterate by worst
     weave damping (the starting design if none was feasible) as a :class:`DesignEvaluation`,
@@ -171,6 +217,9 @@ def optimise(model, spec, cfg, swingarm_ref, x0=None, free=DESIGN_VARS, steps=40
     ``mode``: ``"forward"`` (per-output Jacobian in the ``jacobian_free`` directions) or
     ``"reverse"`` (one backward pass for the loss gradient, all variables; the cheaper one
     when several da0 / geometry variables are free, docs/design.md "Cost").
+    ``stop``: a :class:`StopRule` to stop on stationarity before ``steps`` (the budget);
+    None runs all ``steps``. Every row records ``projected_gradient_norm``; the last row
+    ``stop_reason`` (:data:`STOP_REASONS`; :func:`convergence` summarises it).
     """
     import optax
     from tqdm.auto import tqdm
@@ -192,29 +241,35 @@ def optimise(model, spec, cfg, swingarm_ref, x0=None, free=DESIGN_VARS, steps=40
                       project_to_box(0.0, 1.0))
     state = opt.init(jnp.asarray(u))
     hyper = state[0].hyperparams
-    hist, best = [], None
+    if stop is not None and not isinstance(stop, StopRule):
+        raise ValueError(f"`stop` must be a StopRule or None, got {type(stop).__name__}")
+    hist, best, merit = [], None, []
     t0 = time.perf_counter()
     ev = ev0 = evaluate_design(x, model, spec, cfg, swingarm_ref, forcing, free=jfree,
                                mode=mode)
     it = tqdm(range(steps + 1), desc="optimise", disable=not progress)
     for k in it:
+        g_u = ev.grad * scale * mask
+        pgn = projected_gradient_norm(u, g_u)
+        if ev.feasible and (best is None or ev.worst_weave_zeta > best.worst_weave_zeta):
+            best = ev
+        merit.append(-np.inf if best is None else best.worst_weave_zeta)
+        reason = _stop_reason(stop, pgn, merit, k, steps)
         row = {"iteration": k, "loss": ev.loss, "worst_weave_zeta": ev.worst_weave_zeta,
                "soft_worst_weave_zeta": ev.soft_worst_weave_zeta,
                "max_violation": ev.max_violation,
                "violations": {g: float(np.max(v)) for g, v in ev.constraints.items()},
                "x": {n: float(v) for n, v in zip(DESIGN_VARS, ev.x, strict=True)},
                "learning_rate": float(hyper["learning_rate"]),
+               "projected_gradient_norm": pgn, "stop_reason": reason,
                "wall_s": time.perf_counter() - t0}
         hist.append(row)
         if callback is not None:
             callback(row)
-        if ev.feasible and (best is None or ev.worst_weave_zeta > best.worst_weave_zeta):
-            best = ev
         it.set_postfix(zeta=f"{ev.worst_weave_zeta:.4f}", viol=f"{ev.max_violation:.2f}")
-        if k == steps:
+        if reason is not None:
             break
-        g_u = jnp.asarray(ev.grad * scale * mask)
-        upd, new_state = opt.update(g_u, state, jnp.asarray(u))
+        upd, new_state = opt.update(jnp.asarray(g_u), state, jnp.asarray(u))
         u_new = np.asarray(optax.apply_updates(jnp.asarray(u), upd))
         x_new = lo + u_new * scale
         # continuation: follow the modes and trims of the current design
@@ -229,3 +284,99 @@ def optimise(model, spec, cfg, swingarm_ref, x0=None, free=DESIGN_VARS, steps=40
         u, state, spec, ev = u_new, new_state, spec_new, ev_new
         hyper = state[0].hyperparams
     return (ev0 if best is None else best), hist
+
+
+def _stop_reason(stop, pgn, merit, k, steps):
+    """Why to stop after iteration ``k`` (None: go on); see :class:`StopRule`."""
+    if stop is not None:
+        if pgn < stop.gtol:
+            return "projected_gradient"
+        w = stop.window
+        if k >= w and np.isfinite(merit[k - w]) and merit[k] - merit[k - w] < stop.ftol:
+            return "worst_case_stalled"
+    return "max_steps" if k == steps else None
+
+
+def start_designs(free=COMPENSATOR_VARS, n_random=2, seed=0):
+    """The starts of a multi-start study, ``{name: design vector}``: ``"paper"`` (the
+    paper's design), ``"no_control"`` (K = 0: kc = 0, the rest the paper's) and
+    ``"random_<i>"`` for i < ``n_random``, each variable of ``free`` drawn uniformly over
+    its whole bound range (the others at the paper's values), reproducible from ``seed``."""
+    bad = [v for v in free if v not in DESIGN_VARS]
+    if bad or not free:
+        raise ValueError(f"`free` must be a non-empty subset of {DESIGN_VARS}, got {free}")
+    if n_random < 0:
+        raise ValueError(f"`n_random` must be >= 0, got {n_random}")
+    rng = np.random.default_rng(seed)
+    lo, hi = bounds_arrays()
+    mask = np.array([v in free for v in DESIGN_VARS])
+    x0 = design_vector()
+    out = {"paper": x0, "no_control": design_vector(NO_CONTROL_DESIGN)}
+    for i in range(n_random):
+        out[f"random_{i}"] = np.where(mask, rng.uniform(lo, hi), x0)
+    return out
+
+
+@dataclasses.dataclass
+class StartResult:
+    """One start of :func:`optimise_starts`: its ``name`` and design ``x0``, the best
+    feasible iterate ``best`` (:class:`DesignEvaluation`; the start itself if none was
+    feasible), the ``history`` and, where the start could not be optimised, ``error``
+    (then ``best`` and ``history`` are None)."""
+
+    name: str
+    x0: np.ndarray
+    best: DesignEvaluation | None
+    history: list | None
+    error: str | None = None
+
+    @property
+    def summary(self):
+        """Strict-JSON summary: the start, the result, feasibility and convergence."""
+        out = {"name": self.name,
+               "start": {n: float(v) for n, v in zip(DESIGN_VARS, self.x0, strict=True)},
+               "error": self.error}
+        if self.best is not None:
+            out.update(x={n: float(v) for n, v in zip(DESIGN_VARS, self.best.x, strict=True)},
+                       opt_grid_worst_weave_zeta=self.best.worst_weave_zeta,
+                       feasible=self.best.feasible, max_violation=self.best.max_violation,
+                       start_worst_weave_zeta=self.history[0]["worst_weave_zeta"],
+                       **convergence(self.history))
+        return out
+
+
+def optimise_starts(model, spec, cfg, swingarm_ref, starts, x_ref=None, free=DESIGN_VARS,
+                    **kw):
+    """:func:`optimise` from every start of ``starts`` (``{name: x}``, e.g.
+    :func:`start_designs`). The references and trim guesses of ``spec``, valid at
+    ``x_ref`` (default the paper's design), are first continued onto each start
+    (:func:`continue_spec`), so each start follows its own modes. ``kw`` go to
+    :func:`optimise`. Returns a list of :class:`StartResult` in the order of ``starts``; a
+    start whose continuation or first evaluation fails (a trim that does not converge) is
+    kept with its error. :func:`best_start` picks the winner."""
+    from ._landscape import continue_spec
+
+    x_ref = design_vector() if x_ref is None else check_design(x_ref)
+    res = []
+    for name, x0 in starts.items():
+        x0 = check_design(x0)
+        try:
+            sp = spec if np.array_equal(x0, x_ref) else continue_spec(
+                model, spec, cfg, swingarm_ref, x_ref, x0, free=kw.get("jacobian_free")
+                or free)
+            best, hist = optimise(model, sp, cfg, swingarm_ref, x0=x0, free=free, **kw)
+        except ValueError as e:
+            res.append(StartResult(name, x0, None, None, str(e).splitlines()[0]))
+            continue
+        res.append(StartResult(name, x0, best, hist))
+    return res
+
+
+def best_start(results):
+    """The :class:`StartResult` whose best iterate is feasible with the largest worst-case
+    weave damping ratio on the optimisation grid; ``ValueError`` if none is feasible."""
+    ok = [r for r in results if r.best is not None and r.best.feasible]
+    if not ok:
+        raise ValueError("no start reached a feasible design: widen the bounds, relax the "
+                         "constraints (LossConfig) or add starts")
+    return max(ok, key=lambda r: r.best.worst_weave_zeta)

@@ -83,6 +83,7 @@ def loci_metrics(loci, loci_nominal, grid=DEFAULT_GRID):
                                "speed_m_s": float(grid.speeds_m_s[k[1]])},
             "mean_weave_zeta": float(np.mean(zw[ok])),
             "worst_weave_zeta_uncontrolled": float(np.nanmin(zw_n)),
+            "mean_weave_zeta_uncontrolled": float(np.nanmean(zw_n)),
             "wobble_margin_min": float(np.min((zwob - zwob_n)[ok])),
             "points": int(ok.sum()), "of": int(ok.size),
             "zeta_weave": zw.tolist(), "zeta_wobble": zwob.tolist()}

@@ -20,7 +20,7 @@ from jax.flatten_util import ravel_pytree
 DESIGN_VARS = ("kc_m_rad", "zeta", "omega_rad_s", "da0_m",
                "p13_dx_m", "p13_dz_m", "p21_dx_m", "p21_dz_m")
 BOUNDS = {
-    "kc_m_rad": (-12.0, -0.5),
+    "kc_m_rad": (-12.0, 12.0),  # either sign: the sign sets K's phase (docs/design.md)
     "zeta": (0.1, 1.5),
     "omega_rad_s": (2.0, 40.0),
     "da0_m": (-0.015, 0.015),  # leaves >= 10 mm of the +-25 mm travel for control
@@ -31,6 +31,8 @@ BOUNDS = {
 }
 PAPER_DESIGN = {"kc_m_rad": -5.0, "zeta": 0.5, "omega_rad_s": 10.0, "da0_m": 0.015,
                 "p13_dx_m": 0.0, "p13_dz_m": 0.0, "p21_dx_m": 0.0, "p21_dz_m": 0.0}
+#: no control: K = 0 (kc = 0), the actuator held at the paper's offset, shipped linkage
+NO_CONTROL_DESIGN = dict(PAPER_DESIGN, kc_m_rad=0.0)
 COMPENSATOR_VARS = ("kc_m_rad", "zeta", "omega_rad_s", "da0_m")
 GEOMETRY_VARS = ("p13_dx_m", "p13_dz_m", "p21_dx_m", "p21_dz_m")
 

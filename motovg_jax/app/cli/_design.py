@@ -21,6 +21,10 @@ def cmd_optimise(args):
         raise ValueError(f"`--lr` must lie in (0, 0.5] (fraction of each bound range per "
                          f"step), got {args.lr}")
     check_out(args)
+    if args.starts is not None and args.start is not None:
+        raise ValueError("`--starts` (the multi-start study) and `--start` exclude each other")
+    if args.starts is not None and not 0 <= args.starts <= 64:
+        raise ValueError(f"`--starts` must lie in [0, 64], got {args.starts}")
     model, src = model_from_args(args)
     x0 = cont = None
     if args.start is not None:
@@ -47,9 +51,14 @@ def cmd_optimise(args):
             raise ValueError(f"`--start` must be a *_summary.json written by `motovg "
                              f"optimise` (with optimised.x), got {args.start} ({why})"
                              ) from None
+    from ...design import StopRule
+
     s = run_study(args.study, args.out, steps=args.steps, params=model.params,
                   learning_rate=args.lr, forced=not args.no_forced, progress=not args.json,
-                  x0=x0, continuation=cont, actuator_path=model.actuator_path)
+                  x0=x0, continuation=cont, actuator_path=model.actuator_path,
+                  starts=args.starts, seed=args.seed,
+                  stop=None if args.no_stop else StopRule(),
+                  loss_options={"actuator_limits": args.actuator_limits})
     lp = s.pop("_loci_paper")
     s.pop("_forced_paper")
     s.pop("continuation", None)
@@ -66,9 +75,19 @@ def cmd_optimise(args):
                     f"{ver['wobble_margin_min']:+.4f}, max violation "
                     f"{v['opt_grid_max_violation']:+.2f}; "
                     + ", ".join(f"{k}={x:.4g}" for k, x in v["x"].items()))
+    cv = s["convergence"]
+    starts = "\n".join(
+        f"start {r['name']:10s} " + (f"error: {r['error']}" if r["error"] else
+                                     f"worst weave zeta {r['start_worst_weave_zeta']:.4f} -> "
+                                     f"{r['opt_grid_worst_weave_zeta']:.4f} (opt grid), "
+                                     f"{'feasible' if r['feasible'] else 'infeasible'}, "
+                                     f"{r['stop_reason']} after {r['steps']} steps")
+        for r in s["starts"])
     text = (f"study {args.study} ({src}; actuator path {model.actuator_path}), "
-            f"{args.steps} steps, optimise {s['optimise_s']:.1f} s, setup "
-            f"{s['setup_s']:.1f} s\n" + "\n".join(rows) + f"\nwritten to {args.out}")
+            f"budget {args.steps} steps, optimise {s['optimise_s']:.1f} s, setup "
+            f"{s['setup_s']:.1f} s\n{starts}\nbest start {s['best_start']}: "
+            f"{cv['stop_reason']} after {cv['steps']} steps\n" + "\n".join(rows)
+            + f"\nwritten to {args.out}")
     for tag in ("paper", "optimised"):
         s[tag]["verification"].pop("zeta_weave", None)
         s[tag]["verification"].pop("zeta_wobble", None)
@@ -81,7 +100,21 @@ def add_parsers(sub):
     p.add_argument("--study", choices=("compensator", "geometry"), required=True,
                    help="compensator: kc, zeta, omega, da0; geometry: those + p13, p21")
     p.add_argument("--out", type=Path, required=True, help="output directory")
-    p.add_argument("--steps", type=int, default=60, help="Adam iterations")
+    p.add_argument("--steps", type=int, default=200,
+                   help="Adam iterations per start at most (the budget; see --no-stop)")
+    p.add_argument("--starts", type=int, default=None, metavar="N",
+                   help="multi-start study: the paper's design, no control (K = 0) and N "
+                        "random starts (seeded by --seed); default: one start")
+    p.add_argument("--seed", type=int, default=0, help="seed of the random starts")
+    p.add_argument("--no-stop", action="store_true",
+                   help="run every step instead of stopping on the stationarity test "
+                        "(projected gradient < 1e-4, or the worst case gaining < 1e-4 "
+                        "over 10 steps)")
+    p.add_argument("--actuator-limits", choices=("absolute", "relative"),
+                   default="absolute",
+                   help="absolute: travel |da0| + |da - da0| <= 25 mm and rate <= 1.15 m/s "
+                        "(linear proxies at 75 m/s, 15 deg), force and power <= the paper "
+                        "design's; relative: all four <= the paper design's")
     p.add_argument("--start", type=Path, default=None,
                    help="start from the optimum in this *_summary.json (default: paper)")
     p.add_argument("--lr", type=float, default=0.03,

@@ -14,21 +14,38 @@ def _plt():
 
 def plot_design_convergence(hist, title=""):
     """Loss, worst-case weave damping and the largest normalised constraint violation per
-    iteration (``hist``: the history list of :func:`motovg_jax.design.optimise`)."""
+    iteration (``hist``: the history list of :func:`motovg_jax.design.optimise`, or a dict
+    ``{start name: history}`` of a multi-start study, one line per start; a start's
+    stopping iteration is marked)."""
     plt = _plt()
-    it = [h["iteration"] for h in hist]
+    hists = hist if isinstance(hist, dict) else {"": hist}
+    multi = len(hists) > 1
     fig, axs = plt.subplots(3, 1, figsize=(6.5, 7), sharex=True)
-    axs[0].plot(it, [h["loss"] for h in hist])
+    for j, (name, h) in enumerate(hists.items()):
+        it = [r["iteration"] for r in h]
+        c = f"C{j % 10}" if multi else None
+        lab = f"{name} " if name else ""
+        axs[0].plot(it, [r["loss"] for r in h], color=c, label=name or None)
+        axs[1].plot(it, [r["worst_weave_zeta"] for r in h], color=c,
+                    label=f"{lab}worst (true min)")
+        if not multi:
+            axs[1].plot(it, [r["soft_worst_weave_zeta"] for r in h], "--", label="soft-min")
+        if h[-1].get("stop_reason") in ("projected_gradient", "worst_case_stalled"):
+            axs[1].plot(it[-1], h[-1]["worst_weave_zeta"], "*", ms=9, color=c or "C0")
+        if multi:
+            axs[2].plot(it, [r["max_violation"] for r in h], color=c, label=name)
+        else:
+            for g in h[0]["violations"]:
+                axs[2].plot(it, [r["violations"][g] for r in h], label=g)
     axs[0].set_ylabel("penalised loss")
-    axs[1].plot(it, [h["worst_weave_zeta"] for h in hist], label="worst (true min)")
-    axs[1].plot(it, [h["soft_worst_weave_zeta"] for h in hist], "--", label="soft-min")
+    if multi:
+        axs[0].legend(fontsize=7)
     axs[1].set_ylabel("weave damping ratio")
-    axs[1].legend(fontsize=8)
-    for g in hist[0]["violations"]:
-        axs[2].plot(it, [h["violations"][g] for h in hist], label=g)
+    axs[1].legend(fontsize=7)
     axs[2].axhline(0, color="k", lw=0.6)
-    axs[2].set_ylabel("violation (normalised, <= 0 ok)")
-    axs[2].set_xlabel("iteration")
+    axs[2].set_ylabel("largest violation (<= 0 ok)" if multi
+                      else "violation (normalised, <= 0 ok)")
+    axs[2].set_xlabel("iteration (*: stationarity test met)")
     axs[2].legend(fontsize=6, ncol=2)
     for ax in axs:
         ax.grid(alpha=0.3)
@@ -77,12 +94,21 @@ def plot_design_forced(ctl_paper, ctl_opt, unc=None, t_force_end_s=None):
     return fig
 
 
-def plot_landscape(land, da0_line=None):
+def plot_landscape(land, da0_line=None, group_labels=None):
     """Heat map of the worst-case weave damping over kc x omega (``kc_omega_landscape``),
-    ambiguous selections hatched, the paper's design marked; and the da0 line."""
+    ambiguous selections hatched, the paper's design marked; and the da0 line. With the
+    landscape's ``worst_by_group`` (e.g. per roll line), a second row with one map per
+    group, its best cell marked (``group_labels`` name the groups)."""
     plt = _plt()
+    from matplotlib.ticker import NullFormatter, ScalarFormatter
+
+    by = land.get("worst_by_group")
     n = 2 if da0_line is not None else 1
-    fig, axs = plt.subplots(1, n, figsize=(6 * n, 4.8), squeeze=False)
+    ncol = max(n, 0 if by is None else len(by))
+    nrow = 1 if by is None else 2
+    fig, axs = plt.subplots(nrow, ncol, figsize=(6 * ncol, 4.8 * nrow), squeeze=False)
+    for a in axs[0, n:]:
+        a.set_visible(False)
     ax = axs[0, 0]
     kc, om, w = land["kc_m_rad"], land["omega_rad_s"], land["worst"]
     pc = ax.pcolormesh(om, kc, w, shading="nearest", cmap="viridis")
@@ -93,8 +119,6 @@ def plot_landscape(land, da0_line=None):
                     hatches=["///"])
     ax.plot([10.0], [-5.0], "r*", ms=12, label="paper (kc -5, omega 10)")
     ax.set_xscale("log")
-    from matplotlib.ticker import NullFormatter, ScalarFormatter
-
     ax.set_xticks([2, 5, 10, 20, 40])
     ax.xaxis.set_major_formatter(ScalarFormatter())
     ax.xaxis.set_minor_formatter(NullFormatter())
@@ -109,5 +133,23 @@ def plot_landscape(land, da0_line=None):
         ax2.set_ylabel("worst-case weave damping ratio")
         ax2.set_title("paper compensator, da0 varied")
         ax2.grid(alpha=0.3)
+    for g, axg in enumerate(axs[1] if by is not None else []):
+        if g >= len(by):
+            axg.set_visible(False)
+            continue
+        wg = np.asarray(by[g])
+        pcg = axg.pcolormesh(om, kc, wg, shading="nearest", cmap="viridis")
+        fig.colorbar(pcg, ax=axg, label="worst weave damping ratio on this line")
+        b = np.unravel_index(np.argmax(wg), wg.shape)
+        axg.plot([om[b[1]]], [kc[b[0]]], "w^", ms=9, label=f"best cell {wg[b]:.4f}")
+        axg.plot([10.0], [-5.0], "r*", ms=12)
+        axg.set_xscale("log")
+        axg.set_xticks([2, 5, 10, 20, 40])
+        axg.xaxis.set_major_formatter(ScalarFormatter())
+        axg.xaxis.set_minor_formatter(NullFormatter())
+        axg.set_xlabel("omega (rad/s)")
+        axg.set_ylabel("kc (m/rad)")
+        axg.set_title(f"{group_labels[g] if group_labels else g}: worst over its points")
+        axg.legend(fontsize=8)
     fig.tight_layout()
     return fig
