@@ -94,14 +94,27 @@ def plot_design_forced(ctl_paper, ctl_opt, unc=None, t_force_end_s=None):
     return fig
 
 
+def _kc_omega_map(fig, ax, om, kc, w, label):
+    """A kc x omega heat map (log omega axis) with the paper's design marked."""
+    from matplotlib.ticker import NullFormatter, ScalarFormatter
+
+    pc = ax.pcolormesh(om, kc, w, shading="nearest", cmap="viridis")
+    fig.colorbar(pc, ax=ax, label=label)
+    ax.plot([10.0], [-5.0], "r*", ms=12, label="paper (kc -5, omega 10)")
+    ax.set_xscale("log")
+    ax.set_xticks([2, 5, 10, 20, 40])
+    ax.xaxis.set_major_formatter(ScalarFormatter())
+    ax.xaxis.set_minor_formatter(NullFormatter())
+    ax.set_xlabel("omega (rad/s)")
+    ax.set_ylabel("kc (m/rad)")
+
+
 def plot_landscape(land, da0_line=None, group_labels=None):
     """Heat map of the worst-case weave damping over kc x omega (``kc_omega_landscape``),
     ambiguous selections hatched, the paper's design marked; and the da0 line. With the
     landscape's ``worst_by_group`` (e.g. per roll line), a second row with one map per
     group, its best cell marked (``group_labels`` name the groups)."""
     plt = _plt()
-    from matplotlib.ticker import NullFormatter, ScalarFormatter
-
     by = land.get("worst_by_group")
     n = 2 if da0_line is not None else 1
     ncol = max(n, 0 if by is None else len(by))
@@ -111,19 +124,11 @@ def plot_landscape(land, da0_line=None, group_labels=None):
         a.set_visible(False)
     ax = axs[0, 0]
     kc, om, w = land["kc_m_rad"], land["omega_rad_s"], land["worst"]
-    pc = ax.pcolormesh(om, kc, w, shading="nearest", cmap="viridis")
-    fig.colorbar(pc, ax=ax, label="worst-case weave damping ratio")
+    _kc_omega_map(fig, ax, om, kc, w, "worst-case weave damping ratio")
     amb = np.asarray(land["ambiguity"]) > 0.5
     if amb.any():
         ax.contourf(om, kc, amb.astype(float), levels=[0.5, 1.5], colors="none",
                     hatches=["///"])
-    ax.plot([10.0], [-5.0], "r*", ms=12, label="paper (kc -5, omega 10)")
-    ax.set_xscale("log")
-    ax.set_xticks([2, 5, 10, 20, 40])
-    ax.xaxis.set_major_formatter(ScalarFormatter())
-    ax.xaxis.set_minor_formatter(NullFormatter())
-    ax.set_xlabel("omega (rad/s)")
-    ax.set_ylabel("kc (m/rad)")
     ax.set_title("zeta = 0.5, da0 = 15 mm (hatched: weave selection ambiguous)")
     ax.legend(fontsize=8)
     if da0_line is not None:
@@ -138,17 +143,9 @@ def plot_landscape(land, da0_line=None, group_labels=None):
             axg.set_visible(False)
             continue
         wg = np.asarray(by[g])
-        pcg = axg.pcolormesh(om, kc, wg, shading="nearest", cmap="viridis")
-        fig.colorbar(pcg, ax=axg, label="worst weave damping ratio on this line")
+        _kc_omega_map(fig, axg, om, kc, wg, "worst weave damping ratio on this line")
         b = np.unravel_index(np.argmax(wg), wg.shape)
         axg.plot([om[b[1]]], [kc[b[0]]], "w^", ms=9, label=f"best cell {wg[b]:.4f}")
-        axg.plot([10.0], [-5.0], "r*", ms=12)
-        axg.set_xscale("log")
-        axg.set_xticks([2, 5, 10, 20, 40])
-        axg.xaxis.set_major_formatter(ScalarFormatter())
-        axg.xaxis.set_minor_formatter(NullFormatter())
-        axg.set_xlabel("omega (rad/s)")
-        axg.set_ylabel("kc (m/rad)")
         axg.set_title(f"{group_labels[g] if group_labels else g}: worst over its points")
         axg.legend(fontsize=8)
     fig.tight_layout()
