@@ -79,6 +79,40 @@ def test_any_strictly_proper_compensator_satisfies_the_characteristic_equation()
         assert abs(1.0 - (K @ G)[0]) < 1e-8 * (1 + abs(K @ G)[0])
 
 
+def test_blended_compensator_is_k1_times_the_gains():
+    """The blended compensator: each channel's transfer function is g_i s / (s^2 +
+    2 zeta omega s + omega^2) (evaluated from its state space against the formula); with
+    gains (kc, 0, 0) its closed loop is the paper's K(s) loop bit for bit; its closed loop
+    on a random plant solves det(I - K(s) G(s)) = 0 with the measurement signs; a gain
+    vector of the wrong length is refused."""
+    from motovg_jax.control import BlendedCompensator
+
+    base = mv.CompensatorParams(kc=-5.0, zeta=0.4, omega_rad_s=12.0)
+    g = np.array([-3.0, 1.5, -0.7])
+    comp = BlendedCompensator(gains=jnp.asarray(g), base=base)
+    Ak, Bk, Ck, Dk = (np.asarray(m) for m in comp.state_space())
+    assert np.all(Dk == 0) and comp.measured == ("yaw_rate", "roll_rate", "steer_rate")
+    for s in (0.3j, 7.0 + 20.0j, 25.0j):
+        K = Ck @ np.linalg.solve(s * np.eye(2) - Ak, Bk)
+        np.testing.assert_allclose(K[0], g * s / (s * s + 2 * 0.4 * 12.0 * s + 144.0),
+                                   rtol=1e-12)
+    lin = _plant(5)
+    paper = BlendedCompensator(gains=jnp.array([-5.0, 0.0, 0.0]), base=base)
+    np.testing.assert_array_equal(np.asarray(feedback(lin, paper).A),
+                                  np.asarray(feedback(lin, base).A))
+    A, B = np.asarray(lin.A), np.asarray(lin.B)
+    b = B[:, [INPUT_NAMES.index("da_m"), INPUT_NAMES.index("da_dot_m_s")]]
+    C = np.zeros((3, len(NAMES)))
+    for i, m in enumerate(comp.measured):
+        C[i, NAMES.index(m)] = YAW_RATE_SIGN if m == "yaw_rate" else 1.0
+    for s in np.linalg.eigvals(np.asarray(feedback(lin, comp).A)):
+        G = C @ np.linalg.solve(s * np.eye(len(NAMES)) - A, b[:, 0] + s * b[:, 1])
+        K = Ck @ np.linalg.solve(s * np.eye(2) - Ak, Bk)
+        assert abs(1.0 - (K @ G)[0]) < 1e-8 * (1 + abs(K @ G)[0])
+    with pytest.raises(ValueError, match="`gains` must have shape \\(3,\\)"):
+        BlendedCompensator(gains=jnp.zeros(2), base=base)
+
+
 def test_feed_through_and_mismatched_matrices_are_refused():
     lin = _plant()
     Ak, Bk, Ck = -np.eye(2), np.ones((2, 1)), np.ones((1, 2))

@@ -28,7 +28,7 @@ import numpy as np
 from .._errors import traced_checks
 from .._programs import exported_program
 from ..control import (
-    YAW_RATE_SIGN,
+    compensator_drive,
     compensator_equilibrium,
     compensator_outputs,
     compensator_vector_field,
@@ -49,16 +49,23 @@ def sine_road(distance_m, args):
 
 
 class _CompensatorLoop(eqx.Module):
-    comp: object
-    i_r: int = eqx.field(static=True)
+    """The Fig. 8 block ``block`` fed with ``weights @ y[idx]`` (control.compensator_drive:
+    the paper's yaw rate for K(s), a blend of rates for the blended compensator)."""
+
+    block: object
+    weights: jnp.ndarray
+    idx: tuple = eqx.field(static=True)
+
+    def signal(self, y):
+        return jnp.dot(self.weights, y[jnp.array(self.idx)])
 
     def __call__(self, t, y, c, inputs):
-        r = YAW_RATE_SIGN * y[self.i_r]  # the paper's yaw rate (SEL axes)
-        out = compensator_outputs(self.comp, c, r)
+        r = self.signal(y)
+        out = compensator_outputs(self.block, c, r)
         inp = eqx.tree_at(lambda i: (i.da_m, i.da_dot_m_s), inputs,
                           (out.da_m * jnp.ones_like(inputs.da_m),
                            out.da_dot_m_s * jnp.ones_like(inputs.da_dot_m_s)))
-        return inp, compensator_vector_field(self.comp, c, r)
+        return inp, compensator_vector_field(self.block, c, r)
 
 
 def wheelbase_on_ground(model, y):
@@ -78,8 +85,10 @@ def forced_simulation(model, trim, comp=None, amplitude_m=0.005, freq_rad_s=27.7
     (pass ``adjoint=diffrax.ForwardMode()`` for forward mode; ``constant_step_s`` for fixed
     steps, e.g. for finite-difference checks).
 
-    The compensator's input is the paper's yaw rate (``YAW_RATE_SIGN * yaw_rate``, SEL's
-    z-down axes); the plant sees the actuator position da and its true rate da_dot (eq 7's
+    ``comp``: :class:`~motovg_jax.control.CompensatorParams` (K(s), fed with the paper's
+    yaw rate ``YAW_RATE_SIGN * yaw_rate``, SEL's z-down axes) or
+    :class:`~motovg_jax.control.BlendedCompensator` (the same block fed with its blend of
+    rates); the plant sees the actuator position da and its true rate da_dot (eq 7's
     damper term), not the saturated velocity command va (they differ at the displacement
     limits; docs/compensator.md).
 
@@ -99,12 +108,12 @@ def forced_simulation(model, trim, comp=None, amplitude_m=0.005, freq_rad_s=27.7
     y0 = trim.y.at[model.index("rear_distance")].set(-wheelbase_on_ground(model, trim.y))
     y0 = y0.at[model.index("front_distance")].set(0.0)
     ts = jnp.linspace(0.0, t1_s, n_save)
-    i_r = model.index("yaw_rate")
     if comp is None:
         ctl, c0 = None, None
     else:
-        ctl = _CompensatorLoop(comp=comp, i_r=i_r)
-        c0 = compensator_equilibrium(comp, YAW_RATE_SIGN * trim["yaw_rate"])
+        block, idx, w = compensator_drive(comp, model.state_names)
+        ctl = _CompensatorLoop(block=block, weights=w, idx=idx)
+        c0 = compensator_equilibrium(block, ctl.signal(trim.y))
         trim_inputs = eqx.tree_at(lambda i: i.da_m, trim.inputs, comp.da0_m)
     inputs = trim.inputs if comp is None else trim_inputs
     sim = simulate(forced, y0, t1_s, ts, inputs=inputs, controller=ctl, controller_state0=c0,
@@ -118,8 +127,7 @@ def forced_simulation(model, trim, comp=None, amplitude_m=0.005, freq_rad_s=27.7
         da = jnp.full_like(sim.ts, trim.inputs.da_m)
         va = dd = jnp.zeros_like(sim.ts)
     else:
-        co = jax.vmap(lambda y: compensator_outputs(comp, y[n:], YAW_RATE_SIGN * y[i_r]))(
-            sim.ys)
+        co = jax.vmap(lambda y: compensator_outputs(ctl.block, y[n:], ctl.signal(y)))(sim.ys)
         da, va, dd = co.da_m, co.va_m_s, co.da_dot_m_s
     st = rear_suspension(model.params, out["swingarm_angle"], da, out["swingarm_rate"], dd,
                          model.damper_coupling)

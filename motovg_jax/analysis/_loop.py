@@ -16,7 +16,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from .._errors import is_concrete
-from ..control import YAW_RATE_SIGN, linear_compensator_ss
+from ..control import linear_compensator_ss, measurement_sign
 from ._freq import frequency_response
 
 #: the plant's actuator inputs the loop drives
@@ -64,7 +64,7 @@ def measurement_matrix(state_names, measured=("yaw_rate",)):
         raise ValueError(f"`measured`: unknown state(s) {bad}; choose from {state_names}")
     C = np.zeros((len(measured), len(state_names)))
     for i, m in enumerate(measured):
-        C[i, state_names.index(m)] = YAW_RATE_SIGN if m == "yaw_rate" else 1.0
+        C[i, state_names.index(m)] = measurement_sign(m)
     return jnp.asarray(C)
 
 

@@ -1,5 +1,10 @@
-"""Control: the displacement compensator K(s) with anti-windup (eqs 8-9, Fig. 8)."""
+"""Control: the displacement compensator K(s) with anti-windup (eqs 8-9, Fig. 8), and the
+same structure fed by a blend of measured rates."""
 
+from ._blended import BLEND_MEASURED as BLEND_MEASURED
+from ._blended import BlendedCompensator as BlendedCompensator
+from ._blended import compensator_drive as compensator_drive
+from ._blended import measurement_sign as measurement_sign
 from ._compensator import COMPENSATOR_STATE_NAMES as COMPENSATOR_STATE_NAMES
 from ._compensator import YAW_RATE_SIGN as YAW_RATE_SIGN
 from ._compensator import CompensatorOutputs as CompensatorOutputs

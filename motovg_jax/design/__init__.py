@@ -20,6 +20,8 @@ from ._loss import (
 from ._optimise import (
     STOP_REASONS,
     DesignEvaluation,
+    ProblemSet,
+    RobustEvaluation,
     StartResult,
     StopRule,
     best_start,
@@ -34,6 +36,13 @@ from ._optimise import (
     start_designs,
 )
 from ._point import OUTPUT_NAMES, point_outputs
+from ._robust import (
+    RobustReport,
+    continue_to_model,
+    robust_report,
+    robust_sets,
+    sample_models,
+)
 from ._spec import GridSpec, spec_at_points, spec_from_grid
 from ._studies import (
     DEFAULT_GRID,
@@ -51,6 +60,7 @@ from ._studies import (
     setup_problem,
 )
 from ._variables import (
+    BLEND_VARS,
     BOUNDS,
     COMPENSATOR_VARS,
     DESIGN_VARS,
@@ -61,11 +71,14 @@ from ._variables import (
     apply_design,
     bounds_arrays,
     check_design,
+    design_compensator,
     design_dict,
     design_vector,
 )
 
 __all__ = [
+    "BLEND_VARS", "design_compensator", "ProblemSet", "RobustEvaluation", "RobustReport",
+    "continue_to_model", "robust_report", "robust_sets", "sample_models",
     "ACTUATOR_LIMITS", "NO_CONTROL_DESIGN", "STOP_REASONS", "StartResult", "StopRule",
     "best_start", "convergence", "optimise_starts", "projected_gradient_norm",
     "start_designs",

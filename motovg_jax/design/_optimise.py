@@ -72,6 +72,77 @@ class DesignEvaluation:
 GRADIENT_MODES = ("forward", "reverse")
 
 
+@dataclasses.dataclass
+class RobustEvaluation:
+    """One design on several parameter sets (:class:`ProblemSet` each): ``sets`` the
+    per-set :class:`DesignEvaluation`; the loss, its gradient, the worst and soft-worst
+    weave damping are the **means** over the sets (the robust objective maximises the
+    mean worst case); a constraint's value is its largest over the sets, so the design is
+    feasible only where it is feasible on every set."""
+
+    x: np.ndarray
+    sets: list
+
+    @property
+    def loss(self):
+        return float(np.mean([e.loss for e in self.sets]))
+
+    @property
+    def grad(self):
+        return np.mean([e.grad for e in self.sets], axis=0)
+
+    @property
+    def worst_weave_zeta(self):
+        return float(np.mean([e.worst_weave_zeta for e in self.sets]))
+
+    @property
+    def soft_worst_weave_zeta(self):
+        return float(np.mean([e.soft_worst_weave_zeta for e in self.sets]))
+
+    @property
+    def constraints(self):
+        return {g: np.max(np.stack([e.constraints[g] for e in self.sets]), axis=0)
+                for g in self.sets[0].constraints}
+
+    @property
+    def max_violation(self):
+        return float(max(e.max_violation for e in self.sets))
+
+    @property
+    def feasible(self):
+        return self.max_violation <= 0.0
+
+    @property
+    def worst_per_set(self):
+        return np.array([e.worst_weave_zeta for e in self.sets])
+
+
+@dataclasses.dataclass
+class ProblemSet:
+    """One parameter set of a robust objective: its ``model``, ``spec`` (references and
+    trim guesses for that machine), loss configuration ``cfg`` and ride-height reference
+    ``swingarm_ref`` (:func:`robust_sets` builds them)."""
+
+    model: object
+    spec: object
+    cfg: object
+    swingarm_ref: object
+
+
+def _evaluate(sets, x, forcing, free, mode):
+    evs = [evaluate_design(x, p.model, p.spec, p.cfg, p.swingarm_ref, forcing, free=free,
+                           mode=mode) for p in sets]
+    return evs[0] if len(sets) == 1 else RobustEvaluation(x=np.asarray(evs[0].x), sets=evs)
+
+
+def _continued(sets, ev):
+    """The sets with their references and trims moved onto the evaluation ``ev``'s."""
+    evs = [ev] if len(sets) == 1 else ev.sets
+    return [dataclasses.replace(p, spec=eqx.tree_at(
+        lambda s: (s.refs, s.y), p.spec, (jnp.asarray(e.eigenvalues), jnp.asarray(e.trim_y))))
+        for p, e in zip(sets, evs, strict=True)]
+
+
 @dataclasses.dataclass(frozen=True)
 class StopRule:
     """When :func:`optimise` stops before its step budget: the projected gradient of the
@@ -203,7 +274,7 @@ def random_designs(n, seed=0, free=DESIGN_VARS, spread=0.25):
 
 def optimise(model, spec, cfg, swingarm_ref, x0=None, free=DESIGN_VARS, steps=40,
              learning_rate=0.03, forcing=ForcingSpec(), progress=True, callback=None,
-             jacobian_free=None, mode="forward", stop=None):
+             jacobian_free=None, mode="forward", stop=None, robust=None):
     """Projected Adam on :func:`design_loss` over the design variables in ``free`` (the
     others stay at ``x0``). Returns ``(best, history)``: the best *feasible* iterate by worst
     weave damping (the starting design if none was feasible) as a :class:`DesignEvaluation`,
@@ -220,6 +291,10 @@ def optimise(model, spec, cfg, swingarm_ref, x0=None, free=DESIGN_VARS, steps=40
     ``stop``: a :class:`StopRule` to stop on stationarity before ``steps`` (the budget);
     None runs all ``steps``. Every row records ``projected_gradient_norm``; the last row
     ``stop_reason`` (:data:`STOP_REASONS`; :func:`convergence` summarises it).
+    ``robust``: a list of :class:`ProblemSet` (from :func:`robust_sets`) to optimise
+    their mean instead (:class:`RobustEvaluation`; ``model``, ``spec``, ``cfg`` and
+    ``swingarm_ref`` are then not used): the loss, its gradient and the worst case are the
+    means over the sets, and an iterate counts as feasible only if it is on every set.
     """
     import optax
     from tqdm.auto import tqdm
@@ -245,8 +320,10 @@ def optimise(model, spec, cfg, swingarm_ref, x0=None, free=DESIGN_VARS, steps=40
         raise ValueError(f"`stop` must be a StopRule or None, got {type(stop).__name__}")
     hist, best, merit = [], None, []
     t0 = time.perf_counter()
-    ev = ev0 = evaluate_design(x, model, spec, cfg, swingarm_ref, forcing, free=jfree,
-                               mode=mode)
+    sets = [ProblemSet(model, spec, cfg, swingarm_ref)] if robust is None else list(robust)
+    if not sets:
+        raise ValueError("`robust` must hold at least one ProblemSet")
+    ev = ev0 = _evaluate(sets, x, forcing, jfree, mode)
     it = tqdm(range(steps + 1), desc="optimise", disable=not progress)
     for k in it:
         g_u = ev.grad * scale * mask
@@ -263,6 +340,8 @@ def optimise(model, spec, cfg, swingarm_ref, x0=None, free=DESIGN_VARS, steps=40
                "learning_rate": float(hyper["learning_rate"]),
                "projected_gradient_norm": pgn, "stop_reason": reason,
                "wall_s": time.perf_counter() - t0}
+        if isinstance(ev, RobustEvaluation):
+            row["worst_per_set"] = ev.worst_per_set.tolist()
         hist.append(row)
         if callback is not None:
             callback(row)
@@ -273,15 +352,13 @@ def optimise(model, spec, cfg, swingarm_ref, x0=None, free=DESIGN_VARS, steps=40
         u_new = np.asarray(optax.apply_updates(jnp.asarray(u), upd))
         x_new = lo + u_new * scale
         # continuation: follow the modes and trims of the current design
-        spec_new = eqx.tree_at(lambda s: (s.refs, s.y), spec,
-                               (jnp.asarray(ev.eigenvalues), jnp.asarray(ev.trim_y)))
+        sets_new = _continued(sets, ev)
         try:
-            ev_new = evaluate_design(x_new, model, spec_new, cfg, swingarm_ref, forcing,
-                                     free=jfree, mode=mode)
+            ev_new = _evaluate(sets_new, x_new, forcing, jfree, mode)
         except ValueError:
             hyper["learning_rate"] = hyper["learning_rate"] * 0.5
             continue
-        u, state, spec, ev = u_new, new_state, spec_new, ev_new
+        u, state, sets, ev = u_new, new_state, sets_new, ev_new
         hyper = state[0].hyperparams
     return (ev0 if best is None else best), hist
 

@@ -19,7 +19,14 @@ from ..analysis import damping_ratio
 from ..control import CompensatorParams
 from ._optimise import make_config
 from ._spec import spec_from_grid
-from ._variables import COMPENSATOR_VARS, DESIGN_VARS, DesignVariables, apply_design
+from ._variables import (
+    BLEND_VARS,
+    COMPENSATOR_VARS,
+    GEOMETRY_VARS,
+    DesignVariables,
+    apply_design,
+    design_compensator,
+)
 
 VERIFY_SPEEDS_M_S = np.linspace(20.0, 75.0, 69)
 
@@ -30,7 +37,10 @@ ROLLS_DEG = (15.0, 30.0, 45.0)
 OPT_SPEED_INDEX = (0, 12, 24, 36, 48, 56, 68)
 
 
-STUDIES = {"compensator": COMPENSATOR_VARS, "geometry": DESIGN_VARS}
+#: the studies' free variables: the paper's K(s) (kc, zeta, omega, da0); the blended
+#: family (those and the roll- and steer-rate gains); K(s) with the linkage mounts
+STUDIES = {"compensator": COMPENSATOR_VARS, "blended": COMPENSATOR_VARS + BLEND_VARS,
+           "geometry": COMPENSATOR_VARS + GEOMETRY_VARS}
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -64,9 +74,10 @@ def design_loci(model, x, progress=False, grid=DEFAULT_GRID):
     """Root loci of design ``x`` on the verification grid (:func:`root_loci`)."""
     from ..analysis import root_loci
 
-    m, c = apply_design(model, CompensatorParams(), x)
+    m, _ = apply_design(model, CompensatorParams(), x)
     da0 = float(DesignVariables.from_vector(x).da0_m)
-    return root_loci(m, grid.speeds_m_s, np.deg2rad(ROLLS_DEG), da0, c, progress=progress)
+    return root_loci(m, grid.speeds_m_s, np.deg2rad(ROLLS_DEG), da0, design_compensator(x),
+                     progress=progress)
 
 
 def loci_metrics(loci, loci_nominal, grid=DEFAULT_GRID):
@@ -94,8 +105,8 @@ def forced_metrics(model, x):
     uncontrolled run, controlled run)."""
     from ..analysis import forced_pair
 
-    m, c = apply_design(model, CompensatorParams(), x)
-    return forced_pair(m, comp=c)
+    m, _ = apply_design(model, CompensatorParams(), x)
+    return forced_pair(m, comp=design_compensator(x))
 
 
 def forced_window_peaks(f, x):

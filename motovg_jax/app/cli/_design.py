@@ -97,8 +97,10 @@ def cmd_optimise(args):
 def add_parsers(sub):
     p = sub.add_parser("optimise", help="gradient-based design optimisation (optax)")
     add_model_options(p, speed=False)
-    p.add_argument("--study", choices=("compensator", "geometry"), required=True,
-                   help="compensator: kc, zeta, omega, da0; geometry: those + p13, p21")
+    p.add_argument("--study", choices=("compensator", "blended", "geometry"), required=True,
+                   help="compensator: K(s)'s kc, zeta, omega and da0; blended: those + "
+                        "the roll- and steer-rate gains (control.BlendedCompensator); "
+                        "geometry: K(s) + the p13, p21 mounts")
     p.add_argument("--out", type=Path, required=True, help="output directory")
     p.add_argument("--steps", type=int, default=200,
                    help="Adam iterations per start at most (the budget; see --no-stop)")
