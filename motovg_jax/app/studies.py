@@ -3,6 +3,7 @@ histories, summaries, arrays and figures behind ``motovg optimise`` and the desi
 ``motovg reproduce`` (protocol in docs/design.md; the computations in
 :mod:`motovg_jax.design`)."""
 
+import dataclasses
 import time
 from pathlib import Path
 
@@ -224,3 +225,88 @@ def run_landscape(out_dir, params=None, loci_paper=None, n_kc=15, n_omega=15,
 def history_to_json(hist, path, extra=None):
     """Write the optimiser history as strict JSON (a non-finite value is null), atomically."""
     write_json(path, {"history": hist, **(extra or {})}, indent=1)
+
+
+def run_robust_study(out_dir, nominal_summary, params=None, n_train=8, n_test=24, seed=0,
+                     steps=200, learning_rate=0.03, loci_paper=None, progress=True,
+                     grid=DEFAULT_GRID, actuator_path=None, loss_options=None, scale=1.0):
+    """Robust design (docs/design.md, "Robust design"): from the nominal optimum in
+    ``nominal_summary`` (a ``*_summary.json`` dict of :func:`run_study`, its study's free
+    variables), optimise the mean over ``n_train`` parameter sets drawn from the
+    provenance (:func:`~motovg_jax.params.sample_parameters`, ``seed``, ``scale``) of the
+    worst-case weave damping, feasible on every set; then report on ``n_test`` other draws
+    (held out) for no control, the paper's design, the nominal and the robust optimum.
+    Writes ``robust_summary.json``, ``robust_history.json`` and ``robust_heldout.png``;
+    returns the summary dict."""
+    from ..design import (
+        NO_CONTROL_DESIGN,
+        StopRule,
+        continue_spec,
+        robust_report,
+        robust_sets,
+        sample_models,
+    )
+    from ..models import DEFAULT_ACTUATOR_PATH, SELModel
+    from ..params import calibrated_parameters, sample_parameters
+    from .plots import plot_design_convergence, plot_robust_report
+
+    if not (1 <= n_train <= 256 and 1 <= n_test <= 1024):
+        raise ValueError(f"`n_train` must lie in [1, 256] and `n_test` in [1, 1024], got "
+                         f"{n_train}, {n_test}")
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    model = SELModel(calibrated_parameters() if params is None else params,
+                     actuator_path=actuator_path or DEFAULT_ACTUATOR_PATH)
+    if nominal_summary.get("actuator_path") != model.actuator_path:
+        raise ValueError(f"`nominal_summary` is on actuator path "
+                         f"{nominal_summary.get('actuator_path')!r}, this study on "
+                         f"{model.actuator_path!r}")
+    free = tuple(nominal_summary["free"])
+    x_nom = design_vector(nominal_summary["optimised"]["x"])
+    xp = design_vector()
+    t0 = time.perf_counter()
+    if loci_paper is None:
+        loci_paper = design_loci(model, xp, progress, grid)
+    spec, cfg, sref = setup_problem(model, loci_paper, free, grid=grid,
+                                    **(loss_options or {}))
+    samples = sample_parameters(model.params, n_train + n_test, seed=seed, scale=scale)
+    models = sample_models(model, samples)
+    train = robust_sets(model, spec, cfg, sref, models[:n_train], free=free,
+                        progress=progress)
+    test = robust_sets(model, spec, cfg, sref, models[n_train:], free=free,
+                       progress=progress)
+    t_sets = time.perf_counter() - t0
+    # the training sets' references continued from the paper's design to the start
+    start = [dataclasses.replace(p, spec=continue_spec(p.model, p.spec, p.cfg,
+                                                       p.swingarm_ref, xp, x_nom, free=free))
+             for p in train]
+    t1 = time.perf_counter()
+    best, hist = optimise(model, spec, cfg, sref, x0=x_nom, free=free, steps=steps,
+                          learning_rate=learning_rate, progress=progress, stop=StopRule(),
+                          robust=start)
+    t_opt = time.perf_counter() - t1
+    designs = {"no_control": design_vector(dict(NO_CONTROL_DESIGN, da0_m=float(xp[3]))),
+               "paper": xp, "nominal_optimum": x_nom, "robust_optimum": best.x}
+    rep = robust_report(test, designs, free=free, progress=progress)
+    summ = {"actuator_path": model.actuator_path, "free": list(free), "seed": seed,
+            "scale": scale, "n_train": n_train, "n_test": n_test,
+            "sampled_keys": list(samples.sampled), "rejected_draws": samples.rejected,
+            "sets_s": t_sets, "optimise_s": t_opt,
+            "convergence": convergence(hist), "designs": {k: design_dict(v)
+                                                          for k, v in designs.items()},
+            "train": {"mean_worst_weave_zeta": best.worst_weave_zeta,
+                      "worst_per_set": hist[-1].get("worst_per_set"),
+                      "feasible": best.feasible},
+            "held_out": rep.summary(),
+            "held_out_worst": {k: np.asarray(v).tolist() for k, v in rep.worst.items()}}
+    write_json(out / "robust_summary.json", summ, indent=1)
+    write_json(out / "robust_history.json", {"history": hist}, indent=1)
+    save_figure(plot_robust_report(rep.worst, f"held-out sets ({n_test}), actuator path "
+                                               f"{model.actuator_path}"),
+                out / "robust_heldout.png", dpi=120)
+    save_figure(plot_design_convergence(hist, title="robust design"),
+                out / "robust_convergence.png", dpi=120)
+    import matplotlib.pyplot as plt
+
+    plt.close("all")
+    return summ

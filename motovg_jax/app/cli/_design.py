@@ -53,6 +53,8 @@ def cmd_optimise(args):
                              ) from None
     from ...design import StopRule
 
+    if args.robust is not None:
+        return _robust(args, model, src)
     s = run_study(args.study, args.out, steps=args.steps, params=model.params,
                   learning_rate=args.lr, forced=not args.no_forced, progress=not args.json,
                   x0=x0, continuation=cont, actuator_path=model.actuator_path,
@@ -94,6 +96,33 @@ def cmd_optimise(args):
     emit(args, s, text)
 
 
+def _robust(args, model, src):
+    from ..studies import run_robust_study
+
+    if args.start is None:
+        raise ValueError("`--robust` starts from a nominal optimum: pass `--start` with its "
+                         "*_summary.json")
+    if not 1 <= args.robust <= 256 or not 1 <= args.held_out <= 1024:
+        raise ValueError(f"`--robust` must lie in [1, 256] and `--held-out` in [1, 1024], "
+                         f"got {args.robust}, {args.held_out}")
+    nominal = json.loads(Path(args.start).read_text())
+    s = run_robust_study(args.out, nominal, params=model.params, n_train=args.robust,
+                         n_test=args.held_out, seed=args.seed, steps=args.steps,
+                         learning_rate=args.lr, progress=not args.json,
+                         actuator_path=model.actuator_path,
+                         loss_options={"actuator_limits": args.actuator_limits})
+    rows = [f"{k:16s} P(better than no control) {v['p_better_than_no_control']:.2f}, "
+            f"P(stable) {v['p_stable']:.2f}, worst-case zeta 10/50/90 % "
+            + "/".join(f"{q:.4f}" for q in v["quantiles"].values())
+            for k, v in s["held_out"].items()]
+    cv = s["convergence"]
+    text = (f"robust design ({src}; actuator path {model.actuator_path}), {args.robust} "
+            f"training sets, {args.held_out} held out; {cv['stop_reason']} after "
+            f"{cv['steps']} steps\n" + "\n".join(rows) + f"\nwritten to {args.out}")
+    s.pop("held_out_worst")
+    emit(args, s, text)
+
+
 def add_parsers(sub):
     p = sub.add_parser("optimise", help="gradient-based design optimisation (optax)")
     add_model_options(p, speed=False)
@@ -119,6 +148,11 @@ def add_parsers(sub):
                         "design's; relative: all four <= the paper design's")
     p.add_argument("--start", type=Path, default=None,
                    help="start from the optimum in this *_summary.json (default: paper)")
+    p.add_argument("--robust", type=int, default=None, metavar="N",
+                   help="robust design from --start's optimum: the mean worst case over N "
+                        "parameter sets drawn from the provenance (seed --seed)")
+    p.add_argument("--held-out", type=int, default=24, metavar="M",
+                   help="with --robust: the held-out draws the designs are compared on")
     p.add_argument("--lr", type=float, default=0.03,
                    help="Adam step, fraction of each variable's bound range")
     p.add_argument("--no-forced", action="store_true",

@@ -150,3 +150,22 @@ def plot_landscape(land, da0_line=None, group_labels=None):
         axg.legend(fontsize=8)
     fig.tight_layout()
     return fig
+
+
+def plot_robust_report(worst, title=""):
+    """Empirical distribution (ECDF) of the worst-case weave damping ratio over held-out
+    parameter sets, one line per design (``worst``: ``{name: (N,) array}``)."""
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(6.5, 4.5))
+    for name, w in worst.items():
+        w = np.sort(np.asarray(w)[np.isfinite(w)])
+        if w.size:
+            ax.step(w, np.arange(1, w.size + 1) / w.size, where="post", label=name)
+    ax.axvline(0.0, color="k", lw=0.6)
+    ax.set_xlabel("worst-case weave damping ratio on a held-out parameter set")
+    ax.set_ylabel("share of the held-out sets at or below")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    ax.set_title(title or "robust design: held-out parameter sets")
+    fig.tight_layout()
+    return fig
