@@ -20,7 +20,8 @@ def table(folder):
     sums = [json.loads(p.read_text()) for p in sorted(Path(folder).glob("*_summary.json"))]
     if not sums:
         raise SystemExit(f"no *_summary.json in {folder}")
-    s0 = sums[0]
+    sums.sort(key=lambda s: ("compensator", "blended", "geometry", "robust").index(s["study"]))
+    s0 = next(s for s in sums if "paper" in s)
     ver_p, fp = s0["paper"]["verification"], s0["paper"].get("forced", {})
     cols = [("no control", {
         "worst": ver_p["worst_weave_zeta_uncontrolled"],
@@ -43,8 +44,8 @@ def table(folder):
         c = s.get("convergence")
         conv = "–" if c is None else (f"{'met' if c['converged'] else 'not met'} "
                                       f"({c['stop_reason']}, {c['steps']} steps)")
-        cols.append((f"{s['study']} optimum ({s.get('best_start', 'start')})",
-                     col(s["optimised"], conv)))
+        tag = "robust" if s["study"] == "robust" else s.get("best_start", "start")
+        cols.append((f"{s['study']} optimum ({tag})", col(s["optimised"], conv)))
     rows = [("worst weave ζ, 207 points", "worst", "{:.4f}"),
             ("mean weave ζ", "mean", "{:.4f}"),
             ("least wobble margin (ζ − uncontrolled)", "wobble", "{:+.4f}"),
@@ -54,6 +55,7 @@ def table(folder):
             ("forced run: time at the da limit (s)", "at_limit", "{:.2f}"),
             ("forced run: yaw-rate half time (s)", "half", "{:.3f}"),
             ("stationarity test", "conv", "{}")]
+    held = next((s["held_out"] for s in sums if s["study"] == "robust"), None)
     out = [f"actuator path `{s0['actuator_path']}` ({folder})", "",
            "| quantity | " + " | ".join(n for n, _ in cols) + " |",
            "|---|" + "---|" * len(cols)]
@@ -64,6 +66,14 @@ def table(folder):
             vals.append(_fmt(None if v is None else v * 1e3, "{:.2f}") if key == "da"
                         else (v if isinstance(v, str) else _fmt(v, f)))
         out.append(f"| {label} | " + " | ".join(vals) + " |")
+    if held is not None:
+        out += ["", "held-out parameter sets (robust study):", "",
+                "| design | P(better than no control) | P(stable) | worst ζ 10 / 50 / 90 % "
+                "| mean | sets |", "|---|---|---|---|---|---|"]
+        for name, h in held.items():
+            q = " / ".join(f"{v:.4f}" for v in h["quantiles"].values())
+            out.append(f"| {name} | {h['p_better_than_no_control']:.2f} | "
+                       f"{h['p_stable']:.2f} | {q} | {h['mean']:.4f} | {h['n']} |")
     return "\n".join(out)
 
 

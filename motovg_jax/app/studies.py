@@ -288,7 +288,13 @@ def run_robust_study(out_dir, nominal_summary, params=None, n_train=8, n_test=24
     designs = {"no_control": design_vector(dict(NO_CONTROL_DESIGN, da0_m=float(xp[3]))),
                "paper": xp, "nominal_optimum": x_nom, "robust_optimum": best.x}
     rep = robust_report(test, designs, free=free, progress=progress)
-    summ = {"actuator_path": model.actuator_path, "free": list(free), "seed": seed,
+    # the robust optimum on the nominal machine: the verification grid and the forced run
+    loci = design_loci(model, best.x, progress, grid)
+    f = forced_metrics(model, best.x)
+    forced = {k: v for k, v in f[0].items() if k != "decay_error"}
+    forced["forcing_window"] = forced_window_peaks(f, best.x)
+    summ = {"study": "robust", "actuator_path": model.actuator_path, "free": list(free),
+            "seed": seed,
             "scale": scale, "n_train": n_train, "n_test": n_test,
             "sampled_keys": list(samples.sampled), "rejected_draws": samples.rejected,
             "sets_s": t_sets, "optimise_s": t_opt,
@@ -297,6 +303,9 @@ def run_robust_study(out_dir, nominal_summary, params=None, n_train=8, n_test=24
             "train": {"mean_worst_weave_zeta": best.worst_weave_zeta,
                       "worst_per_set": hist[-1].get("worst_per_set"),
                       "feasible": best.feasible},
+            "optimised": {"x": design_dict(best.x),
+                          "verification": loci_metrics(loci, loci_paper, grid),
+                          "forced": forced},
             "held_out": rep.summary(),
             "held_out_worst": {k: np.asarray(v).tolist() for k, v in rep.worst.items()}}
     write_json(out / "robust_summary.json", summ, indent=1)

@@ -51,23 +51,43 @@ cells = [
          "fd = (D.evaluate_design(xp, model, spec, cfg, sref).outputs[:, 0]\n"
          "      - D.evaluate_design(xm, model, spec, cfg, sref).outputs[:, 0]) / (2 * h)\n"
          "print('forward mode', ev.jacobian[:, 0, v])\nprint('central diff', fd)"),
-    md("## A few projected-Adam steps (compensator variables)"),
-    code("best, hist = D.optimise(model, spec, cfg, sref, free=D.COMPENSATOR_VARS, steps=4,\n"
-         "                        jacobian_free=D.DESIGN_VARS)  # reuse the compiled program\n"
-         "for h in hist:\n"
-         "    print(h['iteration'], round(h['loss'], 5), round(h['worst_weave_zeta'], 5),\n"
-         "          {k: round(x, 4) for k, x in h['x'].items() if k in D.COMPENSATOR_VARS})\n"
-         "display(plots.plot_design_convergence(hist, 'notebook: 4 steps, 2 points'))\n"
-         "print('returned (best feasible iterate): worst-case weave zeta',\n"
-         "      round(best.worst_weave_zeta, 5))"),
-    md("On the default actuator path (`spring`) the paper's design sits on this small "
-       "problem's actuator-proxy constraints (their references are the paper design's own "
-       "proxies, so g = 0 there): the first step lowers the loss, the later fixed-size steps "
-       "trade the penalty against the weave and the iterates' worst-case weave damping "
-       "falls; `optimise` returns the best feasible iterate. The full studies, on 21 points "
-       "and 60 + 40 steps, do improve on the paper's design (docs/design.md, \"Results on the "
-       "default `spring` actuator path\"); making the studies converge is the design work "
-       "that follows (docs/roadmap.md)."),
+    md("## Multi-start, to stationarity (K(s) and the blended family)\n"
+       "Four starts — the paper's design, no control (K = 0) and two random designs over the "
+       "whole box, kc of either sign — each run until the stationarity test "
+       "(`StopRule`: projected gradient < 1e-4, or the worst case gaining < 1e-4 over 10 "
+       "steps) or its budget. The actuator limits are absolute (travel |da0| + |da − da0| ≤ "
+       "25 mm, rate ≤ 1.15 m/s in the linear proxies), so the paper's design, whose linear "
+       "steady response needs more than its travel, is an infeasible start here."),
+    code("cfg_abs, sref = D.make_config(model, spec, forcing_index=0)\n"
+         "runs = {}\n"
+         "for study in ('compensator', 'blended'):\n"
+         "    free = D.STUDIES[study]\n"
+         "    res = D.optimise_starts(model, spec, cfg_abs, sref, D.start_designs(free, 2, seed=0),\n"
+         "                            free=free, jacobian_free=D.STUDIES['blended'], steps=40,\n"
+         "                            stop=D.StopRule(), progress=False)\n"
+         "    runs[study] = res\n"
+         "    for r in res:\n"
+         "        s = r.summary\n"
+         "        print(f\"{study:11s} {s['name']:10s} \" + (s['error'] or\n"
+         "              f\"zeta {s['start_worst_weave_zeta']:+.4f} -> {s['opt_grid_worst_weave_zeta']:+.4f} \"\n"
+         "              f\"{'feasible' if s['feasible'] else 'infeasible'}, {s['stop_reason']} after {s['steps']} steps\"))\n"
+         "    display(plots.plot_design_convergence({r.name: r.history for r in res if r.history},\n"
+         "                                          f'{study}: every start'))"),
+    md("## The comparison on this problem"),
+    code("def row(name, x):\n"
+         "    e = D.evaluate_design(x, model, spec, cfg_abs, sref, free=D.STUDIES['blended'])\n"
+         "    return name, e.worst_weave_zeta, float(np.min(e.outputs[:, 1] - spec.zeta_wobble_nominal)), \\\n"
+         "        1e3 * e.output('da_amp_m')[0], e.feasible\n"
+         "table = [row('no control', D.design_vector(D.NO_CONTROL_DESIGN)), row('paper', D.design_vector())]\n"
+         "best = {k: D.best_start(v) for k, v in runs.items()}\n"
+         "table += [row(f'{k} optimum ({b.name})', b.best.x) for k, b in best.items()]\n"
+         "print(f\"{'design':28s} {'worst weave zeta':>17s} {'wobble margin':>14s} {'da amp (mm)':>12s} feasible\")\n"
+         "for name, z, wm, da, ok in table:\n"
+         "    print(f'{name:28s} {z:17.4f} {wm:+14.4f} {da:12.2f} {ok}')\n"
+         "z = {name: zz for name, zz, *_ in table}\n"
+         "ks = z[f\"compensator optimum ({best['compensator'].name})\"]\n"
+         "assert ks > z['no control'] and ks > z['paper'], z  # K(s) beats both on this problem\n"
+         "assert all(ok for name, *_, ok in table if 'optimum' in name)"),
     md("## The landscape: worst-case weave damping over kc × ω in one vmapped call\n"
        "At fixed da0 and geometry the plant does not depend on the compensator, so the "
        "trims and A, B are computed once and the closed loops of every (kc, ω) pair are "
@@ -80,9 +100,15 @@ cells = [
          "    As.append(np.asarray(lin.A))\n    Bs.append(np.asarray(lin.B))\n"
          "land = D.kc_omega_landscape(np.stack(As), np.stack(Bs), ev.eigenvalues[:, 0],\n"
          "                            lin.state_names, lin.input_names,\n"
-         "                            np.linspace(-12, -0.5, 12), np.geomspace(2, 40, 12))\n"
+         "                            np.linspace(-12, 12, 13), np.geomspace(2, 40, 12),\n"
+         "                            groups=[0, 1])\n"
          "print('best cell: worst-case weave zeta', land['worst'].max().round(4))\n"
-         "display(plots.plot_landscape(land))"),
+         "for g, lab in enumerate(('75 m/s, 15 deg', '65 m/s, 30 deg')):\n"
+         "    w = land['worst_by_group'][g]\n"
+         "    a, b = np.unravel_index(np.argmax(w), w.shape)\n"
+         "    print(f'{lab}: best cell kc {land[\"kc_m_rad\"][a]:+.1f} m/rad, omega '\n"
+         "          f'{land[\"omega_rad_s\"][b]:.1f} rad/s, zeta {w[a, b]:.4f}')\n"
+         "display(plots.plot_landscape(land, group_labels=['75 m/s, 15 deg', '65 m/s, 30 deg']))"),
 ]
 
 if __name__ == "__main__":
