@@ -83,24 +83,21 @@ assert abs(ev.outputs[0, _j] - 0.0794) < 1e-6  # the calibration point is point 
 # notebook's `v` is reused by its last cell)
 _g = ev.jacobian[:, 0, D.DESIGN_VARS.index('p13_dz_m')]
 assert _np.allclose(_g, fd, rtol=2e-8, atol=0), (_g, fd)  # measured 8.2e-9
-# projected Adam from the paper's design: the first step lowers the loss; the returned
-# design is the best feasible iterate, so never worse than the (feasible) start. On the
-# default actuator path the iterates' worst weave damping falls after it (measured
-# 0.0412 -> 0.0389; the markdown cell after the steps says why)
-_loss = [h['loss'] for h in hist]
-_zw = [h['worst_weave_zeta'] for h in hist]
-assert len(hist) == 5 and _loss[1] < _loss[0], _loss
-assert abs(_zw[0] - min(ev.outputs[:, 0])) < 1e-12, _zw
-assert best.worst_weave_zeta >= max(z for z, h in zip(_zw, hist) if h['max_violation'] <= 0)
-assert best.worst_weave_zeta >= _zw[0] - 1e-12, (best.worst_weave_zeta, _zw)
-# only the compensator variables moved
-assert all(h['x'][k] == D.PAPER_DESIGN[k] for h in hist for k in D.DESIGN_VARS
-           if k not in D.COMPENSATOR_VARS)
-# the landscape's best (kc, omega) cell has a better worst-case weave damping than the
+# the multi-start: four starts per family (paper, no control, two random), each either
+# stationary or on its budget, never an error; the K(s) optimum beats both no control and
+# the paper's design on this problem and is feasible (the notebook asserts it too)
+assert all(len(r) == 4 and all(x.error is None for x in r) for r in runs.values())
+assert [x.name for x in runs['compensator']] == ['paper', 'no_control', 'random_0', 'random_1']
+assert all(x.history[-1]['stop_reason'] in D.STOP_REASONS for r in runs.values() for x in r)
+assert ks > z['no control'] and ks > z['paper'], z
+# the start at no control begins at the uncontrolled machine's worst weave damping
+_nc = runs['compensator'][1].history[0]['worst_weave_zeta']
+assert abs(_nc - z['no control']) < 1e-9, (_nc, z)
+# the landscape over both signs of kc, per operating point: its best cell better than the
 # paper's design
-assert land['worst'].max() > _zw[0] and _np.all(land['ambiguity'] < 0.5)
-print('jacobian vs fd', _np.abs(_g / fd - 1).max(), 'loss', _loss,
-      'worst zeta', _zw, 'landscape best', land['worst'].max())
+assert land['worst'].max() > z['paper'] and land['worst_by_group'].shape[0] == 2
+print('jacobian vs fd', _np.abs(_g / fd - 1).max(), 'table', z,
+      'landscape best', land['worst'].max())
 print({DONE!r})
 """,
     # uncertainty bands and scale-out; rules: docs/uncertainty.md, docs/scale.md

@@ -1,0 +1,56 @@
+"""The design studies of docs/design.md ("Design that designs", "Robust design") on one
+actuator path, in one process (the paper design's verification loci and forced runs
+computed once and shared): the kc x omega landscape (either sign of kc, per roll line),
+the multi-start K(s) study, the multi-start blended study, and the robust design from the
+better of the two; then the comparison table (studies/design_table.py).
+
+Usage: python studies/design_studies.py --actuator-path spring --out results/design_spring
+       [--random-starts 2] [--steps 200] [--robust 8] [--held-out 24] [--no-robust]
+"""
+
+import argparse
+import json
+import time
+from pathlib import Path
+
+import motovg_jax as mv
+from motovg_jax.app import run_landscape, run_robust_study, run_study
+from motovg_jax.design import StopRule
+
+if __name__ == "__main__":
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--actuator-path", choices=("spring", "unit"), default="spring")
+    ap.add_argument("--out", default="results/design")
+    ap.add_argument("--random-starts", type=int, default=2)
+    ap.add_argument("--steps", type=int, default=200)
+    ap.add_argument("--robust", type=int, default=8)
+    ap.add_argument("--held-out", type=int, default=24)
+    ap.add_argument("--robust-steps", type=int, default=200)
+    ap.add_argument("--no-robust", action="store_true")
+    ap.add_argument("--studies", default="compensator,blended")
+    a = ap.parse_args()
+    mv.enable_compilation_cache()
+    out = Path(a.out)
+    t0 = time.perf_counter()
+    lp = fp = None
+    summ = {}
+    for study in a.studies.split(","):
+        s = run_study(study, out, steps=a.steps, actuator_path=a.actuator_path,
+                      starts=a.random_starts, stop=StopRule(), loci_paper=lp,
+                      forced_paper=fp)
+        lp, fp = s.pop("_loci_paper"), s.pop("_forced_paper")
+        summ[study] = s
+        print(f"{study}: best start {s['best_start']}, verified worst weave zeta "
+              f"{s['optimised']['verification']['worst_weave_zeta']:.4f} "
+              f"({time.perf_counter() - t0:.0f} s)", flush=True)
+    land = run_landscape(out, loci_paper=lp, actuator_path=a.actuator_path)
+    print(f"landscape done ({time.perf_counter() - t0:.0f} s)", flush=True)
+    if not a.no_robust:
+        best = max(summ.values(), key=lambda s: s["optimised"]["verification"]
+                   ["worst_weave_zeta"])
+        nominal = json.loads((out / f"{best['study']}_summary.json").read_text())
+        r = run_robust_study(out, nominal, n_train=a.robust, n_test=a.held_out,
+                             steps=a.robust_steps, loci_paper=lp,
+                             actuator_path=a.actuator_path)
+        print(f"robust done ({time.perf_counter() - t0:.0f} s)", flush=True)
+    print(f"total {time.perf_counter() - t0:.0f} s")
