@@ -61,8 +61,13 @@ def test_gradients_match_central_differences(problem):
     # trim fails is skipped, but counted: the trims must converge across the design box
     # (measured: 0 of the 24 draws it takes failed; MAX_FAILED_DRAWS)
     designs, failed, drawn = [], [], 0
+    blend = [D.DESIGN_VARS.index(k) for k in D.BLEND_VARS]
     for x in D.random_designs(60, seed=0):
         drawn += 1
+        # the blend gains at a tenth of the spread (+-0.6 m/rad, non-zero, so that their
+        # derivatives are checked too): at the full +-6 m/rad few draws keep the actuator
+        # within the paper design's proxies
+        x[blend] *= 0.1
         x = np.clip(x, lo + 2e-4 * (hi - lo), hi - 2e-4 * (hi - lo))  # room for the steps
         try:
             ev, sp = _continued(model, spec, cfg, sref, x)
@@ -119,7 +124,8 @@ def test_gradients_match_central_differences(problem):
             e_rev = abs(er.grad[v] - fd_loss) / max(abs(fd_loss), 1e-6)
             worst_rev = max(worst_rev, e_rev)
             assert e_rev < 1e-5, (D.DESIGN_VARS[v], "reverse", er.grad[v], fd_loss)
-    print(f"worst relative error over 3 designs x 8 variables x 8 outputs: {worst:.2e}; "
+    print(f"worst relative error over 3 designs x {len(D.DESIGN_VARS)} variables x "
+          f"{len(D.OUTPUT_NAMES)} outputs: {worst:.2e}; "
           f"reverse-mode loss gradient: {worst_rev:.2e}; by output: " +
           ", ".join(f"{n} {e:.1e}" for n, e in zip(D.OUTPUT_NAMES, worst_by_output,
                                                    strict=True)))
@@ -246,7 +252,8 @@ def test_compensator_variables_do_not_move_the_trim(problem):
     model, spec, cfg, sref = problem
     ev = D.evaluate_design(D.design_vector(), model, spec, cfg, sref)
     j = D.OUTPUT_NAMES.index("swingarm_angle_rad")
-    assert np.max(np.abs(ev.jacobian[:, j, :3])) < 1e-12  # kc, zeta, omega
+    loop = [D.DESIGN_VARS.index(k) for k in ("kc_m_rad", "zeta", "omega_rad_s") + D.BLEND_VARS]
+    assert np.max(np.abs(ev.jacobian[:, j, loop])) < 1e-12  # the gains, zeta, omega
     assert np.min(np.abs(ev.jacobian[:, j, 3])) > 1e-3  # da0 moves it
 
 
