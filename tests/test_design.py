@@ -403,6 +403,10 @@ def test_stop_rule_and_starts():
     assert _stop_reason(rule, 1.0, [0.0] * 8, 7, 7) == "worst_case_stalled"
     assert _stop_reason(None, 0.0, [0.0] * 8, 7, 7) == "max_steps"
     assert _stop_reason(None, 0.0, [0.0] * 8, 6, 7) is None
+    # the loss still falling (violations being reduced): not stalled
+    assert _stop_reason(rule, 1.0, merit, 5, 50, [0.0, -0.1, -0.2, -0.3, -0.4, -0.5]) is None
+    assert _stop_reason(rule, 1.0, merit, 5, 50, [0.0, -0.1, -0.2, -0.2, -0.2, -0.20005]) \
+        == "worst_case_stalled"
     with pytest.raises(ValueError, match="StopRule"):
         D.StopRule(window=0)
     # at a face the outward component is no step: only the inward/interior ones count

@@ -122,3 +122,30 @@ def test_gradient_of_forced_objective_matches_central_differences(setup):
                 assert err < 1e-7, (k, i, g[i], fd, err)
             else:
                 assert abs(fd - g[i]) < a, (k, i, g[i], fd)
+
+
+@pytest.mark.full
+@pytest.mark.timeout(900)
+def test_blended_compensator_in_the_forced_run(setup):
+    """The blended compensator drives the same saturating block: with gains (kc, 0, 0) its
+    forced run is the paper K(s)'s to round-off; with roll- and steer-rate gains it acts
+    (a different actuator history) and stays inside the limits; at the trim (a steady turn,
+    constant rates) the actuator starts at da0 (the zero at s = 0 in every channel)."""
+    from motovg_jax.analysis._forced import forced_simulation
+    from motovg_jax.control import BlendedCompensator
+
+    model, tr, run = setup
+    base = mv.CompensatorParams()
+    a = run(tr, base)
+    same = BlendedCompensator(gains=jnp.array([-5.0, 0.0, 0.0]), base=base)
+    run_b = eqx.filter_jit(lambda tr, c: forced_simulation(model, tr, c, t1_s=T_SHORT,
+                                                           n_save=501))
+    b = run_b(tr, same)
+    for k in ("yaw_rate", "roll", "da_m", "va_m_s"):
+        np.testing.assert_allclose(np.asarray(b[k]), np.asarray(a[k]), rtol=0, atol=1e-10)
+    other = BlendedCompensator(gains=jnp.array([-1.0, 0.5, -0.3]), base=base)
+    c = run_b(tr, other)
+    m = actuator_metrics(c, other)
+    assert m["da_peak_m"] <= 0.025 + 1e-12 and m["va_peak_m_s"] <= 1.15 + 1e-12
+    assert abs(float(c["da_m"][0]) - 0.015) < 1e-6
+    assert np.max(np.abs(np.asarray(c["da_m"]) - np.asarray(a["da_m"]))) > 1e-3

@@ -62,6 +62,22 @@ class BlendedCompensator(eqx.Module):
     def omega_rad_s(self):
         return self.base.omega_rad_s
 
+    @property
+    def da_min_m(self):
+        return self.base.da_min_m
+
+    @property
+    def da_max_m(self):
+        return self.base.da_max_m
+
+    @property
+    def va_min_m_s(self):
+        return self.base.va_min_m_s
+
+    @property
+    def va_max_m_s(self):
+        return self.base.va_max_m_s
+
     def anti_windup(self):
         """The Fig. 8 block with unit gain, driven by :meth:`blend`'s signal."""
         return eqx.tree_at(lambda c: c.kc, self.base, jnp.ones_like(self.base.kc))

@@ -148,9 +148,11 @@ class StopRule:
     """When :func:`optimise` stops before its step budget: the projected gradient of the
     loss in the normalised variables u = (x - lo) / (hi - lo) (the step that projection
     onto the box leaves, ``u - clip(u - grad_u, 0, 1)``) has an infinity-norm below
-    ``gtol``; or the best feasible worst-case weave damping ratio has improved by less
-    than ``ftol`` over the last ``window`` steps (counted once a feasible iterate exists).
-    Reaching the step budget first is reported as not converged."""
+    ``gtol``; or, over the last ``window`` steps, both the best feasible worst-case weave
+    damping ratio has improved by less than ``ftol`` (counted once a feasible iterate
+    exists) and the least penalised loss has fallen by less than ``ftol`` (so that a run
+    still reducing its violations is not stopped). Reaching the step budget first is
+    reported as not converged."""
 
     gtol: float = 1e-4
     ftol: float = 1e-4
@@ -318,7 +320,7 @@ def optimise(model, spec, cfg, swingarm_ref, x0=None, free=DESIGN_VARS, steps=40
     hyper = state[0].hyperparams
     if stop is not None and not isinstance(stop, StopRule):
         raise ValueError(f"`stop` must be a StopRule or None, got {type(stop).__name__}")
-    hist, best, merit = [], None, []
+    hist, best, merit, least = [], None, [], []
     t0 = time.perf_counter()
     sets = [ProblemSet(model, spec, cfg, swingarm_ref)] if robust is None else list(robust)
     if not sets:
@@ -331,7 +333,8 @@ def optimise(model, spec, cfg, swingarm_ref, x0=None, free=DESIGN_VARS, steps=40
         if ev.feasible and (best is None or ev.worst_weave_zeta > best.worst_weave_zeta):
             best = ev
         merit.append(-np.inf if best is None else best.worst_weave_zeta)
-        reason = _stop_reason(stop, pgn, merit, k, steps)
+        least.append(min(ev.loss, least[-1]) if least else ev.loss)
+        reason = _stop_reason(stop, pgn, merit, k, steps, least)
         row = {"iteration": k, "loss": ev.loss, "worst_weave_zeta": ev.worst_weave_zeta,
                "soft_worst_weave_zeta": ev.soft_worst_weave_zeta,
                "max_violation": ev.max_violation,
@@ -363,13 +366,16 @@ def optimise(model, spec, cfg, swingarm_ref, x0=None, free=DESIGN_VARS, steps=40
     return (ev0 if best is None else best), hist
 
 
-def _stop_reason(stop, pgn, merit, k, steps):
-    """Why to stop after iteration ``k`` (None: go on); see :class:`StopRule`."""
+def _stop_reason(stop, pgn, merit, k, steps, least=None):
+    """Why to stop after iteration ``k`` (None: go on); see :class:`StopRule`.
+    ``merit``: the best feasible worst case after each iteration; ``least``: the least
+    loss (None: not checked)."""
     if stop is not None:
         if pgn < stop.gtol:
             return "projected_gradient"
         w = stop.window
-        if k >= w and np.isfinite(merit[k - w]) and merit[k] - merit[k - w] < stop.ftol:
+        if (k >= w and np.isfinite(merit[k - w]) and merit[k] - merit[k - w] < stop.ftol
+                and (least is None or least[k - w] - least[k] < stop.ftol)):
             return "worst_case_stalled"
     return "max_steps" if k == steps else None
 
