@@ -272,18 +272,29 @@ def run_robust_study(out_dir, nominal_summary, params=None, n_train=8, n_test=24
     samples = sample_parameters(model.params, n_train + n_test, seed=seed, scale=scale)
     models = sample_models(model, samples)
     train = robust_sets(model, spec, cfg, sref, models[:n_train], free=free,
-                        progress=progress)
+                        progress=progress, on_failure="skip")
     test = robust_sets(model, spec, cfg, sref, models[n_train:], free=free,
-                       progress=progress)
+                       progress=progress, on_failure="skip")
+    if not train or not test:
+        raise ValueError(f"every training or every held-out parameter set failed to trim "
+                         f"({len(train)} of {n_train}, {len(test)} of {n_test} kept): "
+                         "lower `scale` or fix the parameters with the widest spread")
     t_sets = time.perf_counter() - t0
     # the training sets' references continued from the paper's design to the start
-    start = [dataclasses.replace(p, spec=continue_spec(p.model, p.spec, p.cfg,
-                                                       p.swingarm_ref, xp, x_nom, free=free))
-             for p in train]
+    start = []
+    for j, p in enumerate(train):
+        try:
+            start.append(dataclasses.replace(p, spec=continue_spec(
+                p.model, p.spec, p.cfg, p.swingarm_ref, xp, x_nom, free=free)))
+        except ValueError as e:  # the nominal optimum does not trim on this machine
+            train.skipped.append((f"kept set {j}", str(e).splitlines()[0][:200]))
+    if not start:
+        raise ValueError("the nominal optimum does not trim on any training set")
     t1 = time.perf_counter()
     best, hist = optimise(model, spec, cfg, sref, x0=x_nom, free=free, steps=steps,
                           learning_rate=learning_rate, progress=progress, stop=StopRule(),
                           robust=start)
+    n_train_used = len(start)
     t_opt = time.perf_counter() - t1
     designs = {"no_control": design_vector(dict(NO_CONTROL_DESIGN, da0_m=float(xp[3]))),
                "paper": xp, "nominal_optimum": x_nom, "robust_optimum": best.x}
@@ -297,6 +308,9 @@ def run_robust_study(out_dir, nominal_summary, params=None, n_train=8, n_test=24
             "seed": seed,
             "scale": scale, "n_train": n_train, "n_test": n_test,
             "sampled_keys": list(samples.sampled), "rejected_draws": samples.rejected,
+            "skipped_sets": {"train": [list(t) for t in train.skipped],
+                             "held_out": [[j + n_train, w] for j, w in test.skipped]},
+            "n_train_kept": n_train_used, "n_test_kept": len(test),
             "sets_s": t_sets, "optimise_s": t_opt,
             "convergence": convergence(hist), "designs": {k: design_dict(v)
                                                           for k, v in designs.items()},

@@ -64,8 +64,9 @@ def continue_to_model(model, spec, cfg, swingarm_ref, target, x, n_steps=4,
     return spec, ev
 
 
-def robust_sets(model, spec, cfg, swingarm_ref, models, x_ref=None, n_steps=4,
-                forcing=ForcingSpec(), free=COMPENSATOR_VARS, progress=False):
+def robust_sets(model, spec, cfg, swingarm_ref, models, x_ref=None, n_steps=8,
+                forcing=ForcingSpec(), free=COMPENSATOR_VARS, progress=False,
+                on_failure="raise"):
     """A :class:`~motovg_jax.design.ProblemSet` per machine of ``models`` (e.g.
     :func:`sample_models`) for a robust objective.
 
@@ -76,16 +77,23 @@ def robust_sets(model, spec, cfg, swingarm_ref, models, x_ref=None, n_steps=4,
     reference; ``x_ref``'s trimmed swing-arm angles on it as the ride-height reference;
     ``cfg`` unchanged. ``free`` selects the compiled program (use the study's).
 
+    ``on_failure``: ``"raise"`` (default) or ``"skip"``: a machine whose continuation
+    fails (a trim that does not converge at some point: the drawn machine cannot hold that
+    speed and roll, or the continuation lost it) is left out; the returned list's
+    ``skipped`` attribute then names them as ``(index, reason)``.
+
     Raises:
-        ValueError: naming the machine whose continuation failed (a trim or a mode lost).
+        ValueError: naming the machine whose continuation failed (``on_failure="raise"``).
     """
+    if on_failure not in ("raise", "skip"):
+        raise ValueError(f"`on_failure` must be 'raise' or 'skip', got {on_failure!r}")
     from tqdm.auto import tqdm
 
     x_ref = design_vector() if x_ref is None else check_design(x_ref)
     x_nc = np.array(x_ref, dtype=float)
     for k in ("kc_m_rad",) + BLEND_VARS:  # no gains: K = 0
         x_nc[index_of(k)[0]] = NO_CONTROL_DESIGN[k]
-    out = []
+    out, skipped = _Sets(), []
     for j, m in enumerate(tqdm(models, desc="robust sets", disable=not progress)):
         try:
             sp, ev = continue_to_model(model, spec, cfg, swingarm_ref, m, x_ref, n_steps,
@@ -94,12 +102,23 @@ def robust_sets(model, spec, cfg, swingarm_ref, models, x_ref=None, n_steps=4,
                                   forcing, free)
             ev_nc = evaluate_design(x_nc, m, sp_nc, cfg, ev.outputs[:, 3], forcing, free=free)
         except ValueError as e:
-            raise ValueError(f"parameter set {j}: {str(e).splitlines()[0]}") from None
+            why = str(e).splitlines()[0]
+            if on_failure == "raise":
+                raise ValueError(f"parameter set {j}: {why}") from None
+            skipped.append((j, why[:200]))
+            continue
         sp = eqx.tree_at(lambda s: s.zeta_wobble_nominal, sp,
                          jnp.asarray(ev_nc.outputs[:, 1]))
         out.append(ProblemSet(model=m, spec=sp, cfg=cfg,
                               swingarm_ref=jnp.asarray(ev.outputs[:, 3])))
+    out.skipped = skipped
     return out
+
+
+class _Sets(list):
+    """A list of :class:`~motovg_jax.design.ProblemSet` with the ``skipped`` machines."""
+
+    skipped = ()
 
 
 @dataclasses.dataclass
