@@ -302,9 +302,11 @@ QUICK = {"n_speeds": 12, "steps_compensator": 3, "steps_geometry": 2, "n_landsca
          "n_da0": 3}
 
 
-def run_design(out_dir, params=None, steps_compensator=60, steps_geometry=40, quick=False,
+def run_design(out_dir, params=None, steps_compensator=200, steps_geometry=40, quick=False,
                actuator_path=None):
-    """The design studies: optimise the compensator (from the paper's design), then
+    """The design studies: optimise the compensator (the multi-start study of
+    docs/design.md: the paper's design, no control and two random starts, each to the
+    stationarity test or ``steps_compensator`` steps), then
     compensator + geometry (from the compensator optimum and its mode references, with a
     smaller step, 0.01, so that Adam's first full-size steps do not throw the warm start
     away); verify both on the 207-point grid and in the forced simulation; the kc x omega
@@ -319,15 +321,18 @@ def run_design(out_dir, params=None, steps_compensator=60, steps_geometry=40, qu
         grid, n_land = QUICK_GRID, QUICK["n_landscape"]
         steps_compensator, steps_geometry = QUICK["steps_compensator"], QUICK["steps_geometry"]
         da0s = np.linspace(-0.015, 0.015, QUICK["n_da0"])
+    from ..design import StopRule
+
     sc = run_study("compensator", out, steps=steps_compensator, params=params, grid=grid,
-                   actuator_path=actuator_path)
+                   actuator_path=actuator_path, starts=2, stop=StopRule())
     lp, fp = sc.pop("_loci_paper"), sc.pop("_forced_paper")
     from ..design import DESIGN_VARS
 
     x_c = [sc["optimised"]["x"][k] for k in DESIGN_VARS]
     sg = run_study("geometry", out, steps=steps_geometry, params=params, loci_paper=lp,
                    forced_paper=fp, x0=x_c, continuation=continuation_of(sc),
-                   learning_rate=0.01, grid=grid, actuator_path=actuator_path)
+                   learning_rate=0.01, grid=grid, actuator_path=actuator_path,
+                   stop=StopRule())
     sg.pop("_loci_paper"), sg.pop("_forced_paper")
     land = run_landscape(out, params=params, loci_paper=lp, n_kc=n_land, n_omega=n_land,
                          da0_values_m=da0s, grid=grid, actuator_path=actuator_path)
