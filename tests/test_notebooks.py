@@ -84,18 +84,18 @@ assert abs(ev.outputs[0, _j] - 0.0794) < 1e-6  # the calibration point is point 
 _g = ev.jacobian[:, 0, D.DESIGN_VARS.index('p13_dz_m')]
 assert _np.allclose(_g, fd, rtol=2e-8, atol=0), (_g, fd)  # measured 8.2e-9
 # the multi-start: four starts per family (paper, no control, two random), each either
-# stationary or on its budget, never an error; the K(s) optimum beats both no control and
-# the paper's design on this problem and is feasible (the notebook asserts it too)
+# stationary or on its budget, never an error; the K(s) optimum beats no control and is
+# feasible, the paper's design is not (the notebook asserts it too)
 assert all(len(r) == 4 and all(x.error is None for x in r) for r in runs.values())
 assert [x.name for x in runs['compensator']] == ['paper', 'no_control', 'random_0', 'random_1']
 assert all(x.history[-1]['stop_reason'] in D.STOP_REASONS for r in runs.values() for x in r)
-assert ks > z['no control'] and ks > z['paper'], z
+assert ks > z['no control'] and not feas['paper'], (z, feas)
 # the start at no control begins at the uncontrolled machine's worst weave damping
 _nc = runs['compensator'][1].history[0]['worst_weave_zeta']
 assert abs(_nc - z['no control']) < 1e-9, (_nc, z)
-# the landscape over both signs of kc, per operating point: its best cell better than the
-# paper's design
-assert land['worst'].max() > z['paper'] and land['worst_by_group'].shape[0] == 2
+# the landscape over both signs of kc (no actuator constraint), per operating point: its
+# best cell better than the K(s) optimum
+assert land['worst'].max() > ks and land['worst_by_group'].shape[0] == 2
 print('jacobian vs fd', _np.abs(_g / fd - 1).max(), 'table', z,
       'landscape best', land['worst'].max())
 print({DONE!r})

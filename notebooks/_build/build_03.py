@@ -89,8 +89,16 @@ cells = [
          "    print(f'{name:28s} {zz:17.4f} {wm:+14.4f} {da:12.2f} {ok}')\n"
          "z = {name: zz for name, zz, *_ in table}\n"
          "ks = z[f\"compensator optimum ({best['compensator'].name})\"]\n"
-         "assert ks > z['no control'] and ks > z['paper'], z  # K(s) beats both on this problem\n"
+         "feas = {name: ok for name, *_, ok in table}\n"
+         "# the optimum beats no control; the paper's design damps the weave more but asks for\n"
+         "# more travel than the actuator has (infeasible), as on the 207-point grid\n"
+         "assert ks > z['no control'] and not feas['paper'], (z, feas)\n"
          "assert all(ok for name, *_, ok in table if 'optimum' in name)"),
+    md("On the default `spring` path the K(s) and blended optima improve on no control but "
+       "not on the paper's design, which needs far more travel than the actuator has in the "
+       "linear steady state (infeasible here; it saturates in the nonlinear run). The same "
+       "holds on the 207-point grid (docs/design.md, \"Results of the multi-start protocol\"): "
+       "the absolute travel limit is what holds the designs back."),
     md("## The landscape: worst-case weave damping over kc × ω in one vmapped call\n"
        "At fixed da0 and geometry the plant does not depend on the compensator, so the "
        "trims and A, B are computed once and the closed loops of every (kc, ω) pair are "
@@ -115,4 +123,4 @@ cells = [
 ]
 
 if __name__ == "__main__":
-    write_executed(cells, "notebooks/03_design_optimisation.ipynb")
+    write_executed(cells, "notebooks/03_design_optimisation.ipynb", timeout=2400)
