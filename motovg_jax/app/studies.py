@@ -36,6 +36,18 @@ from ..design import (
 from .io import save_figure, save_npz, write_json
 
 
+def _study_model(out_dir, params, actuator_path):
+    """The output folder (created) and the studies' model: ``params`` (default the
+    calibrated set) on ``actuator_path`` (default the models' default)."""
+    from ..models import DEFAULT_ACTUATOR_PATH, SELModel
+    from ..params import calibrated_parameters
+
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    return out, SELModel(calibrated_parameters() if params is None else params,
+                         actuator_path=actuator_path or DEFAULT_ACTUATOR_PATH)
+
+
 def run_study(study, out_dir, steps=60, params=None, learning_rate=0.03, forced=True,
               progress=True, loci_paper=None, forced_paper=None, x0=None, continuation=None,
               grid=DEFAULT_GRID, actuator_path=None, starts=None, stop=None, seed=0,
@@ -65,8 +77,6 @@ def run_study(study, out_dir, steps=60, params=None, learning_rate=0.03, forced=
     summary's ``convergence`` says whether the verified optimum met it, and in how many
     steps. ``loss_options``: keyword arguments of :class:`~motovg_jax.design.LossConfig`
     (e.g. ``{"actuator_limits": "relative"}``)."""
-    from ..models import DEFAULT_ACTUATOR_PATH, SELModel
-    from ..params import calibrated_parameters
     from .plots import plot_design_convergence, plot_design_forced, plot_design_loci
 
     if study not in STUDIES:
@@ -79,10 +89,7 @@ def run_study(study, out_dir, steps=60, params=None, learning_rate=0.03, forced=
     if starts is not None and not 0 <= int(starts) <= 64:
         raise ValueError(f"`starts` (random starts beside the paper's design and no "
                          f"control) must lie in [0, 64], got {starts}")
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    model = SELModel(calibrated_parameters() if params is None else params,
-                     actuator_path=actuator_path or DEFAULT_ACTUATOR_PATH)
+    out, model = _study_model(out_dir, params, actuator_path)
     t0 = time.perf_counter()
     xp = design_vector()
     if loci_paper is None:
@@ -185,14 +192,9 @@ def run_landscape(out_dir, params=None, loci_paper=None, n_kc=15, n_omega=15,
     (continuation). Writes ``landscape.json`` and ``landscape.png``. ``actuator_path`` as
     :func:`run_study`."""
     from ..design import da0_line, kc_omega_landscape
-    from ..models import DEFAULT_ACTUATOR_PATH, SELModel
-    from ..params import calibrated_parameters
     from .plots import plot_landscape
 
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    model = SELModel(calibrated_parameters() if params is None else params,
-                     actuator_path=actuator_path or DEFAULT_ACTUATOR_PATH)
+    out, model = _study_model(out_dir, params, actuator_path)
     xp = design_vector()
     if loci_paper is None:
         loci_paper = design_loci(model, xp, progress, grid)
@@ -246,17 +248,13 @@ def run_robust_study(out_dir, nominal_summary, params=None, n_train=8, n_test=24
         robust_sets,
         sample_models,
     )
-    from ..models import DEFAULT_ACTUATOR_PATH, SELModel
-    from ..params import calibrated_parameters, sample_parameters
+    from ..params import sample_parameters
     from .plots import plot_design_convergence, plot_robust_report
 
     if not (1 <= n_train <= 256 and 1 <= n_test <= 1024):
         raise ValueError(f"`n_train` must lie in [1, 256] and `n_test` in [1, 1024], got "
                          f"{n_train}, {n_test}")
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    model = SELModel(calibrated_parameters() if params is None else params,
-                     actuator_path=actuator_path or DEFAULT_ACTUATOR_PATH)
+    out, model = _study_model(out_dir, params, actuator_path)
     if nominal_summary.get("actuator_path") != model.actuator_path:
         raise ValueError(f"`nominal_summary` is on actuator path "
                          f"{nominal_summary.get('actuator_path')!r}, this study on "
