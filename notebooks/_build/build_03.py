@@ -70,7 +70,8 @@ cells = [
          "        s = r.summary\n"
          "        print(f\"{study:11s} {s['name']:10s} \" + (s['error'] or\n"
          "              f\"zeta {s['start_worst_weave_zeta']:+.4f} -> {s['opt_grid_worst_weave_zeta']:+.4f} \"\n"
-         "              f\"{'feasible' if s['feasible'] else 'infeasible'}, {s['stop_reason']} after {s['steps']} steps\"))\n"
+         "              f\"{'feasible' if s['feasible'] else 'infeasible'}, \"\n"
+         "              f\"{s['stop_reason']} after {s['steps']} steps\"))\n"
          "    display(plots.plot_design_convergence({r.name: r.history for r in res if r.history},\n"
          "                                          f'{study}: every start'))"),
     md("## The comparison on this problem"),
@@ -84,7 +85,8 @@ cells = [
          "         row('paper', D.evaluate_design(D.design_vector(), model, spec, cfg_abs, sref, free=blend))]\n"
          "best = {k: D.best_start(v) for k, v in runs.items()}\n"
          "table += [row(f'{k} optimum ({b.name})', b.best) for k, b in best.items()]\n"
-         "print(f\"{'design':28s} {'worst weave zeta':>17s} {'wobble margin':>14s} {'da amp (mm)':>12s} feasible\")\n"
+         "print(f\"{'design':28s} {'worst weave zeta':>17s} {'wobble margin':>14s} \"\n"
+         "      f\"{'da amp (mm)':>12s} feasible\")\n"
          "for name, zz, wm, da, ok in table:\n"
          "    print(f'{name:28s} {zz:17.4f} {wm:+14.4f} {da:12.2f} {ok}')\n"
          "z = {name: zz for name, zz, *_ in table}\n"
