@@ -424,8 +424,9 @@ def test_stop_rule_and_starts():
         assert not np.array_equal(st[k][:4], st["paper"][:4])
     again = D.start_designs(D.COMPENSATOR_VARS, n_random=3, seed=1)
     assert all(np.array_equal(st[k], again[k]) for k in st)
-    assert np.sign(st["random_0"][0]) != np.sign(st["random_2"][0]) or any(
-        np.sign(st[k][0]) > 0 for k in st)  # both signs of kc are drawn
+    kcs = [D.start_designs(D.COMPENSATOR_VARS, 2, seed=s)[f"random_{i}"][0]
+           for s in range(10) for i in range(2)]
+    assert min(kcs) < 0 < max(kcs)  # the random starts draw both signs of kc
 
     class Ev:
         def __init__(self, z, ok):
@@ -438,6 +439,39 @@ def test_stop_rule_and_starts():
     assert D.best_start(rs).name == "d"
     with pytest.raises(ValueError, match="no start reached a feasible design"):
         D.best_start(rs[:1] + rs[2:3])
+
+
+def test_robust_aggregation_and_report():
+    """The robust objective's aggregation (means of loss, gradient and worst case; the
+    largest constraint value over the sets) and the held-out statistics (a failed design
+    counts as not better; a design that failed everywhere reports NaN, not an error)."""
+
+    def ev(z, loss, g, viol):
+        return D.DesignEvaluation(
+            x=np.zeros(10), outputs=None, jacobian=None, eigenvalues=None, trim_y=None,
+            loss=loss, grad=np.asarray(g, dtype=float),
+            constraints={"wobble": np.array([viol, -1.0])}, worst_weave_zeta=z,
+            soft_worst_weave_zeta=z - 0.001)
+
+    r = D.RobustEvaluation(x=np.zeros(10), sets=[ev(0.02, -0.02, [1.0, 0.0], -0.5),
+                                                 ev(0.04, -0.04, [3.0, 2.0], 0.2)])
+    assert r.worst_weave_zeta == pytest.approx(0.03) and r.loss == pytest.approx(-0.03)
+    np.testing.assert_allclose(r.grad, [2.0, 1.0])
+    np.testing.assert_allclose(r.constraints["wobble"], [0.2, -1.0])
+    assert r.max_violation == pytest.approx(0.2) and not r.feasible
+    np.testing.assert_allclose(r.worst_per_set, [0.02, 0.04])
+    rep = D.RobustReport(
+        worst={"no_control": np.array([0.01, 0.02, np.nan, 0.03]),
+               "a": np.array([0.02, np.nan, 0.05, 0.01]),
+               "dead": np.full(4, np.nan)},
+        stable={"no_control": np.array([1, 1, 0, 1], bool), "a": np.array([1, 0, 1, 1], bool),
+                "dead": np.zeros(4, bool)}, reference="no_control")
+    s = rep.summary()
+    # reference finite on 3 sets; "a" better on set 0 only (failed on set 1, worse on 3)
+    assert s["a"]["p_better_than_no_control"] == pytest.approx(1 / 3)
+    assert s["a"]["p_stable"] == 0.75 and s["a"]["n"] == 3
+    assert s["dead"]["n"] == 0 and np.isnan(s["dead"]["mean"])
+    assert s["dead"]["p_better_than_no_control"] == 0.0
 
 
 def test_study_grids():

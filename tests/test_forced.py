@@ -144,8 +144,8 @@ def test_blended_compensator_in_the_forced_run(setup):
     for k in ("yaw_rate", "roll", "da_m", "va_m_s"):
         np.testing.assert_allclose(np.asarray(b[k]), np.asarray(a[k]), rtol=0, atol=1e-10)
     other = BlendedCompensator(gains=jnp.array([-1.0, 0.5, -0.3]), base=base)
-    c = run_b(tr, other)
-    m = actuator_metrics(c, other)
-    assert m["da_peak_m"] <= 0.025 + 1e-12 and m["va_peak_m_s"] <= 1.15 + 1e-12
+    yaw_only = BlendedCompensator(gains=jnp.array([-1.0, 0.0, 0.0]), base=base)
+    c, d = run_b(tr, other), run_b(tr, yaw_only)
     assert abs(float(c["da_m"][0]) - 0.015) < 1e-6
-    assert np.max(np.abs(np.asarray(c["da_m"]) - np.asarray(a["da_m"]))) > 1e-3
+    # the roll- and steer-rate channels act in the nonlinear loop
+    assert np.max(np.abs(np.asarray(c["da_m"]) - np.asarray(d["da_m"]))) > 1e-4

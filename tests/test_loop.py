@@ -111,6 +111,19 @@ def test_blended_compensator_is_k1_times_the_gains():
         assert abs(1.0 - (K @ G)[0]) < 1e-8 * (1 + abs(K @ G)[0])
     with pytest.raises(ValueError, match="`gains` must have shape \\(3,\\)"):
         BlendedCompensator(gains=jnp.zeros(2), base=base)
+    # the nonlinear loop's drive: the same signed blend as the linear loop's measurement
+    from motovg_jax.analysis._loop import measurement_matrix
+    from motovg_jax.control import compensator_drive
+
+    block, idx, w = compensator_drive(comp, NAMES)
+    C = np.asarray(measurement_matrix(NAMES, comp.measured))
+    row = np.zeros(len(NAMES))
+    row[list(idx)] = np.asarray(w)
+    np.testing.assert_array_equal(row, g @ C)
+    assert float(block.kc) == 1.0 and float(block.zeta) == 0.4
+    block, idx, w = compensator_drive(base, NAMES)
+    assert block is base and idx == (NAMES.index("yaw_rate"),)
+    assert float(w[0]) == YAW_RATE_SIGN
 
 
 def test_feed_through_and_mismatched_matrices_are_refused():

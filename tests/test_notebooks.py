@@ -88,7 +88,10 @@ assert _np.allclose(_g, fd, rtol=2e-8, atol=0), (_g, fd)  # measured 8.2e-9
 # feasible, the paper's design is not (the notebook asserts it too)
 assert all(len(r) == 4 and all(x.error is None for x in r) for r in runs.values())
 assert [x.name for x in runs['compensator']] == ['paper', 'no_control', 'random_0', 'random_1']
-assert all(x.history[-1]['stop_reason'] in D.STOP_REASONS for r in runs.values() for x in r)
+# only the last row of a run has a stop reason; the budget's reason only at its last step
+assert all(h['stop_reason'] is None for r in runs.values() for x in r for h in x.history[:-1])
+assert all(x.history[-1]['stop_reason'] != 'max_steps' or x.history[-1]['iteration'] == 40
+           for r in runs.values() for x in r)
 assert ks > z['no control'] and not feas['paper'], (z, feas)
 # the start at no control begins at the uncontrolled machine's worst weave damping
 _nc = runs['compensator'][1].history[0]['worst_weave_zeta']

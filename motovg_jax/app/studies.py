@@ -280,12 +280,13 @@ def run_robust_study(out_dir, nominal_summary, params=None, n_train=8, n_test=24
     t_sets = time.perf_counter() - t0
     # the training sets' references continued from the paper's design to the start
     start = []
-    for j, p in enumerate(train):
+    kept = [j for j in range(n_train) if j not in {i for i, _ in train.skipped}]
+    for j, p in zip(kept, train, strict=True):
         try:
             start.append(dataclasses.replace(p, spec=continue_spec(
                 p.model, p.spec, p.cfg, p.swingarm_ref, xp, x_nom, free=free)))
         except ValueError as e:  # the nominal optimum does not trim on this machine
-            train.skipped.append((f"kept set {j}", str(e).splitlines()[0][:200]))
+            train.skipped.append((j, "the nominal optimum: " + str(e).splitlines()[0][:180]))
     if not start:
         raise ValueError("the nominal optimum does not trim on any training set")
     t1 = time.perf_counter()
@@ -313,7 +314,9 @@ def run_robust_study(out_dir, nominal_summary, params=None, n_train=8, n_test=24
             "convergence": convergence(hist), "designs": {k: design_dict(v)
                                                           for k, v in designs.items()},
             "train": {"mean_worst_weave_zeta": best.worst_weave_zeta,
-                      "worst_per_set": hist[-1].get("worst_per_set"),
+                      "worst_per_set": (best.worst_per_set.tolist()
+                                        if hasattr(best, "worst_per_set")
+                                        else [best.worst_weave_zeta]),
                       "feasible": best.feasible},
             "optimised": {"x": design_dict(best.x),
                           "verification": loci_metrics(loci, loci_paper, grid),

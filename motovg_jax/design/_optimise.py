@@ -164,8 +164,10 @@ class StopRule:
                              f"{self}")
 
 
-#: why :func:`optimise` stopped (the last history row's ``stop_reason``)
-STOP_REASONS = ("projected_gradient", "worst_case_stalled", "max_steps")
+#: why :func:`optimise` stopped (the last history row's ``stop_reason``): the two
+#: conditions of :class:`StopRule`, the budget, or ``window`` failed steps in a row (each
+#: a trim that did not converge, the rate halved each time)
+STOP_REASONS = ("projected_gradient", "worst_case_stalled", "max_steps", "steps_failing")
 
 
 def projected_gradient_norm(u, g_u):
@@ -176,10 +178,13 @@ def projected_gradient_norm(u, g_u):
 
 
 def convergence(history):
-    """``{"converged", "stop_reason", "steps", "projected_gradient_norm"}`` of an
-    :func:`optimise` history (its last row)."""
+    """``{"converged", "stationary", "stop_reason", "steps", "projected_gradient_norm"}``
+    of an :func:`optimise` history (its last row): ``converged`` — a condition of the
+    :class:`StopRule` was met; ``stationary`` — the projected gradient was below its
+    ``gtol`` there (the stall condition can be met away from a stationary point)."""
     last = history[-1]
     return {"converged": last["stop_reason"] in STOP_REASONS[:2],
+            "stationary": bool(last.get("stationary")),
             "stop_reason": last["stop_reason"], "steps": last["iteration"],
             "projected_gradient_norm": last["projected_gradient_norm"]}
 
@@ -292,7 +297,8 @@ def optimise(model, spec, cfg, swingarm_ref, x0=None, free=DESIGN_VARS, steps=40
     when several da0 / geometry variables are free, docs/design.md "Cost").
     ``stop``: a :class:`StopRule` to stop on stationarity before ``steps`` (the budget);
     None runs all ``steps``. Every row records ``projected_gradient_norm``; the last row
-    ``stop_reason`` (:data:`STOP_REASONS`; :func:`convergence` summarises it).
+    ``stop_reason`` (:data:`STOP_REASONS`; :func:`convergence` summarises it); a row that
+    repeats the previous iterate after a failed step says ``step_failed``.
     ``robust``: a list of :class:`ProblemSet` (from :func:`robust_sets`) to optimise
     their mean instead (:class:`RobustEvaluation`; ``model``, ``spec``, ``cfg`` and
     ``swingarm_ref`` are then not used): the loss, its gradient and the worst case are the
@@ -320,7 +326,7 @@ def optimise(model, spec, cfg, swingarm_ref, x0=None, free=DESIGN_VARS, steps=40
     hyper = state[0].hyperparams
     if stop is not None and not isinstance(stop, StopRule):
         raise ValueError(f"`stop` must be a StopRule or None, got {type(stop).__name__}")
-    hist, best, merit, least = [], None, [], []
+    hist, best, merit, least, failed_in_a_row = [], None, [], [], 0
     t0 = time.perf_counter()
     sets = [ProblemSet(model, spec, cfg, swingarm_ref)] if robust is None else list(robust)
     if not sets:
@@ -335,6 +341,8 @@ def optimise(model, spec, cfg, swingarm_ref, x0=None, free=DESIGN_VARS, steps=40
         merit.append(-np.inf if best is None else best.worst_weave_zeta)
         least.append(min(ev.loss, least[-1]) if least else ev.loss)
         reason = _stop_reason(stop, pgn, merit, k, steps, least)
+        if stop is not None and failed_in_a_row >= stop.window:
+            reason = "steps_failing"
         row = {"iteration": k, "loss": ev.loss, "worst_weave_zeta": ev.worst_weave_zeta,
                "soft_worst_weave_zeta": ev.soft_worst_weave_zeta,
                "max_violation": ev.max_violation,
@@ -342,6 +350,8 @@ def optimise(model, spec, cfg, swingarm_ref, x0=None, free=DESIGN_VARS, steps=40
                "x": {n: float(v) for n, v in zip(DESIGN_VARS, ev.x, strict=True)},
                "learning_rate": float(hyper["learning_rate"]),
                "projected_gradient_norm": pgn, "stop_reason": reason,
+               "stationary": None if stop is None else bool(pgn < stop.gtol),
+               "step_failed": failed_in_a_row > 0,
                "wall_s": time.perf_counter() - t0}
         if isinstance(ev, RobustEvaluation):
             row["worst_per_set"] = ev.worst_per_set.tolist()
@@ -360,7 +370,9 @@ def optimise(model, spec, cfg, swingarm_ref, x0=None, free=DESIGN_VARS, steps=40
             ev_new = _evaluate(sets_new, x_new, forcing, jfree, mode)
         except ValueError:
             hyper["learning_rate"] = hyper["learning_rate"] * 0.5
+            failed_in_a_row += 1
             continue
+        failed_in_a_row = 0
         u, state, sets, ev = u_new, new_state, sets_new, ev_new
         hyper = state[0].hyperparams
     return (ev0 if best is None else best), hist
@@ -439,14 +451,18 @@ def optimise_starts(model, spec, cfg, swingarm_ref, starts, x_ref=None, free=DES
     kept with its error. :func:`best_start` picks the winner."""
     from ._landscape import continue_spec
 
+    if "robust" in kw:
+        raise ValueError("optimise_starts optimises one machine: build the robust sets "
+                         "for each start and call optimise(robust=...)")
     x_ref = design_vector() if x_ref is None else check_design(x_ref)
     res = []
     for name, x0 in starts.items():
         x0 = check_design(x0)
         try:
             sp = spec if np.array_equal(x0, x_ref) else continue_spec(
-                model, spec, cfg, swingarm_ref, x_ref, x0, free=kw.get("jacobian_free")
-                or free)
+                model, spec, cfg, swingarm_ref, x_ref, x0,
+                forcing=kw.get("forcing", ForcingSpec()),
+                free=kw.get("jacobian_free") or free)
             best, hist = optimise(model, sp, cfg, swingarm_ref, x0=x0, free=free, **kw)
         except ValueError as e:
             res.append(StartResult(name, x0, None, None, str(e).splitlines()[0]))

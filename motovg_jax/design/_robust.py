@@ -135,15 +135,20 @@ class RobustReport:
         """Per design: P(worst weave damping above the reference design's, set by set),
         P(stable), the quantiles of the worst case, its mean and the number of sets."""
         ref = self.worst[self.reference]
+        has_ref = np.isfinite(ref)
         out = {}
         for name, w in self.worst.items():
-            ok = np.isfinite(w) & np.isfinite(ref)
+            fin = w[np.isfinite(w)]
+            # a design that failed where the reference did not counts as not better
+            better = np.where(np.isfinite(w), w, -np.inf)[has_ref] > ref[has_ref]
             out[name] = {
-                "p_better_than_" + self.reference: float(np.mean(w[ok] > ref[ok])),
+                "p_better_than_" + self.reference:
+                    float(np.mean(better)) if has_ref.any() else float("nan"),
                 "p_stable": float(np.mean(self.stable[name])),
-                "quantiles": {f"{q:g}": float(np.quantile(w[np.isfinite(w)], q))
-                              for q in quantiles},
-                "mean": float(np.mean(w[np.isfinite(w)])), "n": int(np.isfinite(w).sum())}
+                "quantiles": {f"{q:g}": float(np.quantile(fin, q)) if fin.size
+                              else float("nan") for q in quantiles},
+                "mean": float(np.mean(fin)) if fin.size else float("nan"),
+                "n": int(fin.size)}
         return out
 
 

@@ -21,6 +21,16 @@ def cmd_optimise(args):
         raise ValueError(f"`--lr` must lie in (0, 0.5] (fraction of each bound range per "
                          f"step), got {args.lr}")
     check_out(args)
+    if args.robust is not None:
+        if args.start is None:
+            raise ValueError("`--robust` starts from a nominal optimum: pass `--start` with "
+                             "its *_summary.json")
+        if not 1 <= args.robust <= 256 or not 1 <= args.held_out <= 1024:
+            raise ValueError(f"`--robust` must lie in [1, 256] and `--held-out` in "
+                             f"[1, 1024], got {args.robust}, {args.held_out}")
+        if args.starts is not None or args.landscape or args.no_stop:
+            raise ValueError("`--robust` takes neither `--starts`, `--landscape` nor "
+                             "`--no-stop`")
     if args.starts is not None and args.start is not None:
         raise ValueError("`--starts` (the multi-start study) and `--start` exclude each other")
     if args.starts is not None and not 0 <= args.starts <= 64:
@@ -28,13 +38,15 @@ def cmd_optimise(args):
     model, src = model_from_args(args)
     x0 = cont = None
     if args.start is not None:
-        from ...design import DESIGN_VARS, check_design, continuation_of
+        from ...design import DESIGN_VARS, check_design, continuation_of, design_vector
 
         try:
             prev = json.loads(Path(args.start).read_text())
             xs = prev["optimised"]["x"]
             try:
-                x0 = check_design([xs[k] for k in DESIGN_VARS])
+                # a summary from before the blend gains existed: those at the paper's (0)
+                x0 = check_design(design_vector({k: v for k, v in xs.items()
+                                                 if k in DESIGN_VARS}))
             except ValueError as e:
                 raise ValueError(f"`--start` {args.start}: its optimum is not a valid design "
                                  f"({e})") from None
@@ -99,13 +111,15 @@ def cmd_optimise(args):
 def _robust(args, model, src):
     from ..studies import run_robust_study
 
-    if args.start is None:
-        raise ValueError("`--robust` starts from a nominal optimum: pass `--start` with its "
-                         "*_summary.json")
-    if not 1 <= args.robust <= 256 or not 1 <= args.held_out <= 1024:
-        raise ValueError(f"`--robust` must lie in [1, 256] and `--held-out` in [1, 1024], "
-                         f"got {args.robust}, {args.held_out}")
     nominal = json.loads(Path(args.start).read_text())
+    was = nominal.get("actuator_limits", {}).get("mode", "relative")
+    if was != args.actuator_limits:
+        raise ValueError(f"`--start` {args.start} was optimised with --actuator-limits {was}, "
+                         f"this run uses {args.actuator_limits}: pass --actuator-limits {was}")
+    if nominal.get("study") != args.study:
+        raise ValueError(f"`--start` {args.start} is a {nominal.get('study')!r} study; the "
+                         f"robust design keeps its free variables: pass --study "
+                         f"{nominal.get('study')}")
     s = run_robust_study(args.out, nominal, params=model.params, n_train=args.robust,
                          n_test=args.held_out, seed=args.seed, steps=args.steps,
                          learning_rate=args.lr, progress=not args.json,
@@ -139,8 +153,8 @@ def add_parsers(sub):
     p.add_argument("--seed", type=int, default=0, help="seed of the random starts")
     p.add_argument("--no-stop", action="store_true",
                    help="run every step instead of stopping on the stationarity test "
-                        "(projected gradient < 1e-4, or the worst case gaining < 1e-4 "
-                        "over 10 steps)")
+                        "(projected gradient < 1e-4, or over 10 steps both the worst case "
+                        "gaining and the loss falling < 1e-4)")
     p.add_argument("--actuator-limits", choices=("absolute", "relative"),
                    default="absolute",
                    help="absolute: travel |da0| + |da - da0| <= 25 mm and rate <= 1.15 m/s "
