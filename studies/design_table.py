@@ -26,7 +26,8 @@ def table(folder):
     cols = [("no control", {
         "worst": ver_p["worst_weave_zeta_uncontrolled"],
         "mean": ver_p.get("mean_weave_zeta_uncontrolled"), "wobble": 0.0,
-        "da": 0.0, "va": 0.0, "force": None, "half": fp.get("unc_half_time_s"),
+        # da is held at the paper's offset
+        "da": None, "va": 0.0, "force": None, "half": fp.get("unc_half_time_s"),
         "at_limit": 0.0, "conv": "–"})]
 
     def col(v, conv):
