@@ -109,8 +109,7 @@ def da0_line(model, spec, cfg, swingarm_ref, x_base, da0_values, forcing=None,
             x[i_da0] = vals[i]
             ev = evaluate_design(x, model, sp, cfg, swingarm_ref, forcing, free=free)
             outs[i] = ev.outputs
-            sp = eqx.tree_at(lambda s: (s.refs, s.y), sp,
-                             (jnp.asarray(ev.eigenvalues), jnp.asarray(ev.trim_y)))
+            sp = sp.moved_to(ev)
     o = np.stack(outs)
     return {"da0_m": vals, "worst": o[:, :, 0].min(axis=1), "outputs": o}
 
@@ -127,6 +126,5 @@ def continue_spec(model, spec, cfg, swingarm_ref, x_from, x_to, n_steps=8, forci
     for t in np.linspace(0.0, 1.0, n_steps + 1)[1:]:
         ev = evaluate_design(a + t * (b - a), model, spec, cfg, swingarm_ref, forcing,
                              free=free)
-        spec = eqx.tree_at(lambda s: (s.refs, s.y), spec,
-                           (jnp.asarray(ev.eigenvalues), jnp.asarray(ev.trim_y)))
+        spec = spec.moved_to(ev)
     return spec

@@ -12,7 +12,6 @@ design space, so a mode is followed rather than re-found). Deterministic for a g
 import dataclasses
 import time
 
-import equinox as eqx
 import jax.numpy as jnp
 import numpy as np
 
@@ -138,9 +137,8 @@ def _evaluate(sets, x, forcing, free, mode):
 def _continued(sets, ev):
     """The sets with their references and trims moved onto the evaluation ``ev``'s."""
     evs = [ev] if len(sets) == 1 else ev.sets
-    return [dataclasses.replace(p, spec=eqx.tree_at(
-        lambda s: (s.refs, s.y), p.spec, (jnp.asarray(e.eigenvalues), jnp.asarray(e.trim_y))))
-        for p, e in zip(sets, evs, strict=True)]
+    return [dataclasses.replace(p, spec=p.spec.moved_to(e))
+            for p, e in zip(sets, evs, strict=True)]
 
 
 @dataclasses.dataclass(frozen=True)

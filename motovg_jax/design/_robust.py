@@ -46,11 +46,6 @@ def _between(model_a, model_b, t):
     return eqx.combine(jax.tree.map(lambda p, q: p + t * (q - p), a, b), static)
 
 
-def _moved(spec, ev):
-    return eqx.tree_at(lambda s: (s.refs, s.y), spec,
-                       (jnp.asarray(ev.eigenvalues), jnp.asarray(ev.trim_y)))
-
-
 def continue_to_model(model, spec, cfg, swingarm_ref, target, x, n_steps=4,
                       forcing=ForcingSpec(), free=COMPENSATOR_VARS):
     """``(spec, evaluation)`` of design ``x`` on the machine ``target``: the references
@@ -60,7 +55,7 @@ def continue_to_model(model, spec, cfg, swingarm_ref, target, x, n_steps=4,
     for t in np.linspace(0.0, 1.0, n_steps + 1)[1:]:
         ev = evaluate_design(x, _between(model, target, t), spec, cfg, swingarm_ref,
                              forcing, free=free)
-        spec = _moved(spec, ev)
+        spec = spec.moved_to(ev)
     return spec, ev
 
 

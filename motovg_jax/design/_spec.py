@@ -29,6 +29,12 @@ class GridSpec(eqx.Module):
     def n_points(self):
         return int(self.speeds_m_s.shape[0])
 
+    def moved_to(self, ev):
+        """This spec with its references and trim guesses moved onto an evaluation's
+        (``ev.eigenvalues``, ``ev.trim_y``): the continuation step of every study."""
+        return eqx.tree_at(lambda s: (s.refs, s.y), self,
+                           (jnp.asarray(ev.eigenvalues), jnp.asarray(ev.trim_y)))
+
 
 def spec_from_grid(res, params, speed_index=None):
     """A :class:`GridSpec` from :class:`~motovg_jax.analysis.GridResult` (or a list of
