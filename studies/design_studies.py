@@ -6,6 +6,7 @@ better of the two; then the comparison table (studies/design_table.py).
 
 Usage: python studies/design_studies.py --actuator-path spring --out results/design_spring
        [--random-starts 2] [--steps 200] [--robust 8] [--held-out 24] [--no-robust]
+       [--actuator-limits {absolute,relative}]
 """
 
 import argparse
@@ -28,6 +29,8 @@ if __name__ == "__main__":
     ap.add_argument("--robust-steps", type=int, default=200)
     ap.add_argument("--no-robust", action="store_true")
     ap.add_argument("--studies", default="compensator,blended")
+    ap.add_argument("--actuator-limits", choices=mv.design.ACTUATOR_LIMITS,
+                    default="absolute")
     a = ap.parse_args()
     mv.enable_compilation_cache()
     out = Path(a.out)
@@ -37,7 +40,7 @@ if __name__ == "__main__":
     for study in a.studies.split(","):
         s = run_study(study, out, steps=a.steps, actuator_path=a.actuator_path,
                       starts=a.random_starts, stop=StopRule(), loci_paper=lp,
-                      forced_paper=fp)
+                      forced_paper=fp, loss_options={"actuator_limits": a.actuator_limits})
         lp, fp = s.pop("_loci_paper"), s.pop("_forced_paper")
         summ[study] = s
         print(f"{study}: best start {s['best_start']}, verified worst weave zeta "
@@ -51,6 +54,7 @@ if __name__ == "__main__":
         nominal = json.loads((out / f"{best['study']}_summary.json").read_text())
         r = run_robust_study(out, nominal, n_train=a.robust, n_test=a.held_out,
                              steps=a.robust_steps, loci_paper=lp,
-                             actuator_path=a.actuator_path)
+                             actuator_path=a.actuator_path,
+                             loss_options={"actuator_limits": a.actuator_limits})
         print(f"robust done ({time.perf_counter() - t0:.0f} s)", flush=True)
     print(f"total {time.perf_counter() - t0:.0f} s")
