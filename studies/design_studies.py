@@ -6,7 +6,7 @@ better of the two; then the comparison table (studies/design_table.py).
 
 Usage: python studies/design_studies.py --actuator-path spring --out results/design_spring
        [--random-starts 2] [--steps 200] [--robust 8] [--held-out 24] [--no-robust]
-       [--actuator-limits {absolute,relative}]
+       [--actuator-limits {absolute,relative}] [--forced-weave]
 """
 
 import argparse
@@ -31,16 +31,19 @@ if __name__ == "__main__":
     ap.add_argument("--studies", default="compensator,blended")
     ap.add_argument("--actuator-limits", choices=mv.design.ACTUATOR_LIMITS,
                     default="absolute")
+    ap.add_argument("--forced-weave", action="store_true",
+                    help="the weave damping at 75 m/s, 15 deg at least the paper design's")
     a = ap.parse_args()
     mv.enable_compilation_cache()
     out = Path(a.out)
+    opts = {"actuator_limits": a.actuator_limits, "forced_weave": a.forced_weave}
     t0 = time.perf_counter()
     lp = fp = None
     summ = {}
     for study in a.studies.split(","):
         s = run_study(study, out, steps=a.steps, actuator_path=a.actuator_path,
                       starts=a.random_starts, stop=StopRule(), loci_paper=lp,
-                      forced_paper=fp, loss_options={"actuator_limits": a.actuator_limits})
+                      forced_paper=fp, loss_options=opts)
         lp, fp = s.pop("_loci_paper"), s.pop("_forced_paper")
         summ[study] = s
         print(f"{study}: best start {s['best_start']}, verified worst weave zeta "
@@ -55,6 +58,6 @@ if __name__ == "__main__":
         r = run_robust_study(out, nominal, n_train=a.robust, n_test=a.held_out,
                              steps=a.robust_steps, loci_paper=lp,
                              actuator_path=a.actuator_path,
-                             loss_options={"actuator_limits": a.actuator_limits})
+                             loss_options=opts)
         print(f"robust done ({time.perf_counter() - t0:.0f} s)", flush=True)
     print(f"total {time.perf_counter() - t0:.0f} s")

@@ -134,7 +134,8 @@ def run_study(study, out_dir, steps=60, params=None, learning_rate=0.03, forced=
             "config": {k: getattr(cfg, k) for k in (
                 "tau", "wobble_margin", "zeta_comp_min", "ride_tol_rad", "da_ratio",
                 "va_ratio", "force_ratio", "power_ratio", "da_ref_m", "va_ref_m_s",
-                "force_ref_N", "power_ref_W", "penalty")},
+                "force_ref_N", "power_ref_W", "penalty", "forced_weave",
+                "forced_weave_ref")},
             "start": design_dict(win.x0), "best_start": win.name,
             "starts": [r.summary for r in results], "convergence": convergence(hist),
             "actuator_limits": {"mode": cfg.actuator_limits, "da_limit_m": cfg.da_limit_m,

@@ -22,8 +22,11 @@ class LossConfig(eqx.Module):
     actuator's stroke and speed, Fig. 8's saturations), and the force and power at most
     ``force_ratio`` / ``power_ratio`` times the paper design's (``*_ref``, set by
     :func:`make_config`: the paper states no force or power rating); with ``"relative"``
-    all four relative to the paper design's proxies (da_ratio, va_ratio too). penalty:
-    weight of the squared, softplus-smoothed normalised violations.
+    all four relative to the paper design's proxies (da_ratio, va_ratio too). With
+    ``forced_weave=True`` the weave damping ratio at the forced condition must also be at
+    least ``forced_weave_ref`` (the paper design's there, set by :func:`make_config`): the
+    forced run's decay follows it. penalty: weight of the squared, softplus-smoothed
+    normalised violations.
     """
 
     tau: float = 0.003
@@ -43,6 +46,8 @@ class LossConfig(eqx.Module):
     actuator_limits: str = eqx.field(static=True, default="absolute")
     da_limit_m: float = 0.025
     va_limit_m_s: float = 1.15
+    forced_weave: bool = eqx.field(static=True, default=False)
+    forced_weave_ref: float = 0.0
 
     def __check_init__(self):
         if self.actuator_limits not in ACTUATOR_LIMITS:
@@ -80,7 +85,7 @@ def constraint_values(outputs, x, spec, cfg, swingarm_ref):
         speed = rel(5, 1.0, cfg.va_limit_m_s)
     else:
         travel, speed = rel(4, cfg.da_ratio, cfg.da_ref_m), rel(5, cfg.va_ratio, cfg.va_ref_m_s)
-    return {
+    g = {
         "wobble": (spec.zeta_wobble_nominal - cfg.wobble_margin - o[:, 1]) / 0.01,
         "compensator_mode": (cfg.zeta_comp_min - o[:, 2]) / 0.05,
         "ride_height": ((o[:, 3] - swingarm_ref) ** 2 - cfg.ride_tol_rad**2)
@@ -90,6 +95,9 @@ def constraint_values(outputs, x, spec, cfg, swingarm_ref):
         "actuator_force": rel(6, cfg.force_ratio, cfg.force_ref_N),
         "actuator_power": rel(7, cfg.power_ratio, cfg.power_ref_W),
     }
+    if cfg.forced_weave:
+        g["forced_weave"] = jnp.atleast_1d(cfg.forced_weave_ref - o[k, 0]) / 0.01
+    return g
 
 
 def design_loss(outputs, x, spec, cfg, swingarm_ref):

@@ -257,7 +257,8 @@ def make_config(model, spec, forcing_index, x_paper=None, forcing=ForcingSpec(),
                          free=free, mode=mode)
     o = ev.outputs[forcing_index]
     cfg = dataclasses.replace(cfg0, da_ref_m=float(o[4]), va_ref_m_s=float(o[5]),
-                              force_ref_N=float(o[6]), power_ref_W=float(o[7]))
+                              force_ref_N=float(o[6]), power_ref_W=float(o[7]),
+                              forced_weave_ref=float(o[0]))
     return cfg, jnp.asarray(ev.outputs[:, 3])
 
 

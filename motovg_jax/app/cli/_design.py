@@ -72,7 +72,7 @@ def cmd_optimise(args):
                   x0=x0, continuation=cont, actuator_path=model.actuator_path,
                   starts=args.starts, seed=args.seed,
                   stop=None if args.no_stop else StopRule(),
-                  loss_options={"actuator_limits": args.actuator_limits})
+                  loss_options=_loss_options(args))
     lp = s.pop("_loci_paper")
     s.pop("_forced_paper")
     s.pop("continuation", None)
@@ -108,6 +108,10 @@ def cmd_optimise(args):
     emit(args, s, text)
 
 
+def _loss_options(args):
+    return {"actuator_limits": args.actuator_limits, "forced_weave": args.forced_weave}
+
+
 def _robust(args, model, src):
     from ..studies import run_robust_study
 
@@ -124,7 +128,7 @@ def _robust(args, model, src):
                          n_test=args.held_out, seed=args.seed, steps=args.steps,
                          learning_rate=args.lr, progress=not args.json,
                          actuator_path=model.actuator_path,
-                         loss_options={"actuator_limits": args.actuator_limits})
+                         loss_options=_loss_options(args))
     rows = [f"{k:16s} P(better than no control) {v['p_better_than_no_control']:.2f}, "
             f"P(stable) {v['p_stable']:.2f}, worst-case zeta 10/50/90 % "
             + "/".join(f"{q:.4f}" for q in v["quantiles"].values())
@@ -160,6 +164,9 @@ def add_parsers(sub):
                    help="absolute: travel |da0| + |da - da0| <= 25 mm and rate <= 1.15 m/s "
                         "(linear proxies at 75 m/s, 15 deg), force and power <= the paper "
                         "design's; relative: all four <= the paper design's")
+    p.add_argument("--forced-weave", action="store_true",
+                   help="also require the weave damping ratio at 75 m/s, 15 deg (the forced "
+                        "run's condition) to be at least the paper design's there")
     p.add_argument("--start", type=Path, default=None,
                    help="start from the optimum in this *_summary.json (default: paper)")
     p.add_argument("--robust", type=int, default=None, metavar="N",
