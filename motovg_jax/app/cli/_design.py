@@ -120,6 +120,10 @@ def _robust(args, model, src):
     if was != args.actuator_limits:
         raise ValueError(f"`--start` {args.start} was optimised with --actuator-limits {was}, "
                          f"this run uses {args.actuator_limits}: pass --actuator-limits {was}")
+    fw = bool(nominal.get("config", {}).get("forced_weave", False))
+    if fw != args.forced_weave:
+        raise ValueError(f"`--start` {args.start} was optimised "
+                         f"{'with' if fw else 'without'} --forced-weave: pass the same")
     if nominal.get("study") != args.study:
         raise ValueError(f"`--start` {args.start} is a {nominal.get('study')!r} study; the "
                          f"robust design keeps its free variables: pass --study "
