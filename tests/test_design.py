@@ -390,6 +390,37 @@ def test_absolute_limits():
                                                rel=1e-4)
 
 
+def test_forced_weave_constraint():
+    """``forced_weave``: the weave damping at the forced point (and only there) at least the
+    reference, normalised by 0.01; absent unless asked for; the loss gradient in that
+    output against central differences, and it pushes the forced point's damping up."""
+    import dataclasses
+
+    import jax.numpy as jnp
+
+    spec = D.GridSpec(speeds_m_s=jnp.array([60.0, 75.0]), rolls_rad=jnp.array([0.3, 0.3]),
+                      y=jnp.zeros((2, 3)), refs=jnp.zeros((2, 3), complex),
+                      zeta_wobble_nominal=jnp.array([0.05, 0.05]))
+    out = jnp.array([[0.01, 0.06, 0.4, 0.08, 0.002, 0.1, 50.0, 5.0],
+                     [0.03, 0.06, 0.4, 0.08, 0.002, 0.1, 50.0, 5.0]])
+    x, sref = jnp.asarray(D.design_vector(da0_m=0.0)), jnp.full(2, 0.08)
+    base = D.LossConfig(forcing_index=1, force_ref_N=100.0, power_ref_W=50.0)
+    assert "forced_weave" not in D.constraint_values(out, x, spec, base, sref)
+    cfg = dataclasses.replace(base, forced_weave=True, forced_weave_ref=0.035)
+    g = D.constraint_values(out, x, spec, cfg, sref)
+    assert float(g["forced_weave"][0]) == pytest.approx((0.035 - 0.03) / 0.01)
+    # the 60 m/s point's 0.01 is below the reference but is not the forced point
+    assert g["forced_weave"].shape == (1,)
+    _, g_out, _ = D._loss.loss_and_grads(out, x, spec, cfg, sref)
+    _, g_out0, _ = D._loss.loss_and_grads(out, x, spec, base, sref)
+    f = lambda o: float(D.design_loss(jnp.asarray(o), x, spec, cfg, sref))  # noqa: E731
+    h, e = 1e-6, np.zeros(out.shape)
+    e[1, 0] = h
+    assert float(g_out[1, 0]) == pytest.approx((f(out + e) - f(out - e)) / (2 * h), rel=1e-5)
+    assert float(g_out[1, 0]) < float(g_out0[1, 0])  # more damping there lowers the loss more
+    assert float(g_out[0, 0]) == pytest.approx(float(g_out0[0, 0]))
+
+
 def test_stop_rule_and_starts():
     """The stationarity test's two conditions and the step budget; the projected gradient
     at the box's faces; the multi-start's starts; the choice of the best start."""
