@@ -109,7 +109,10 @@ def cmd_optimise(args):
 
 
 def _loss_options(args):
-    return {"actuator_limits": args.actuator_limits, "forced_weave": args.forced_weave}
+    if not args.penalty > 0:
+        raise ValueError(f"`--penalty` must be > 0, got {args.penalty}")
+    return {"actuator_limits": args.actuator_limits, "forced_weave": args.forced_weave,
+            "penalty": args.penalty}
 
 
 def _robust(args, model, src):
@@ -171,6 +174,8 @@ def add_parsers(sub):
     p.add_argument("--forced-weave", action="store_true",
                    help="also require the weave damping ratio at 75 m/s, 15 deg (the forced "
                         "run's condition) to be at least the paper design's there")
+    p.add_argument("--penalty", type=float, default=0.1,
+                   help="weight of the squared constraint violations in the loss (> 0)")
     p.add_argument("--start", type=Path, default=None,
                    help="start from the optimum in this *_summary.json (default: paper)")
     p.add_argument("--robust", type=int, default=None, metavar="N",
