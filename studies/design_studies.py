@@ -6,7 +6,7 @@ better of the two; then the comparison table (studies/design_table.py).
 
 Usage: python studies/design_studies.py --actuator-path spring --out results/design_spring
        [--random-starts 2] [--steps 200] [--robust 8] [--held-out 24] [--no-robust]
-       [--actuator-limits {absolute,relative}] [--forced-weave]
+       [--actuator-limits {absolute,relative}] [--forced-weave] [--method {adam,slsqp}]
 """
 
 import argparse
@@ -31,6 +31,7 @@ if __name__ == "__main__":
     ap.add_argument("--studies", default="compensator,blended")
     ap.add_argument("--actuator-limits", choices=mv.design.ACTUATOR_LIMITS,
                     default="absolute")
+    ap.add_argument("--method", choices=mv.design.OPTIMISE_METHODS, default="adam")
     ap.add_argument("--forced-weave", action="store_true",
                     help="the weave damping at 75 m/s, 15 deg at least the paper design's")
     a = ap.parse_args()
@@ -43,7 +44,7 @@ if __name__ == "__main__":
     for study in a.studies.split(","):
         s = run_study(study, out, steps=a.steps, actuator_path=a.actuator_path,
                       starts=a.random_starts, stop=StopRule(), loci_paper=lp,
-                      forced_paper=fp, loss_options=opts)
+                      forced_paper=fp, loss_options=opts, method=a.method)
         lp, fp = s.pop("_loci_paper"), s.pop("_forced_paper")
         summ[study] = s
         print(f"{study}: best start {s['best_start']}, verified worst weave zeta "

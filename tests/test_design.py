@@ -558,3 +558,86 @@ def test_heavy_design_tests_in_a_fresh_process():
             m = re.search(r"programs loaded from the persistent cache: (\d+)", r.stdout)
             assert m, tail
             assert os.environ.get("MOTOVG_NO_CACHE") or int(m.group(1)) >= 1, tail
+
+
+def _analytic_problem(monkeypatch):
+    """An analytic stand-in for the design pipeline on 2 points, for the minimax driver:
+    zeta_1 = 0.03 + 0.002 (omega - 10), zeta_2 = 0.05 - 0.002 (omega - 10) - 0.001 zeta_s
+    (the worst case peaks where they cross), and the travel proxy 0.002 |kc| against the
+    relative reference 0.01 (|kc| <= 5 active)."""
+    import jax.numpy as jnp
+
+    from motovg_jax.design import _optimise
+
+    spec = D.GridSpec(speeds_m_s=jnp.array([60.0, 75.0]), rolls_rad=jnp.array([0.3, 0.3]),
+                      y=jnp.zeros((2, 3)), refs=jnp.zeros((2, 3), complex),
+                      zeta_wobble_nominal=jnp.array([0.05, 0.05]))
+    cfg = D.LossConfig(forcing_index=1, actuator_limits="relative", da_ref_m=0.01,
+                       va_ref_m_s=1.0, force_ref_N=100.0, power_ref_W=50.0)
+    iw, iz, ik = (D.DESIGN_VARS.index(v) for v in ("omega_rad_s", "zeta", "kc_m_rad"))
+    calls = []
+
+    def fake(x, model, sp, cf, sref, forcing=None, comp=None, free=D.DESIGN_VARS,
+             mode="forward"):
+        x = np.asarray(x, float)
+        calls.append(x.copy())
+        w, z, kc = x[iw], x[iz], x[ik]
+        out = np.zeros((2, 8))
+        out[:, 0] = [0.03 + 0.002 * (w - 10) + 0.0005 * kc,
+                     0.05 - 0.002 * (w - 10) - 0.001 * z + 0.0005 * kc]
+        out[:, 1], out[:, 2], out[:, 3] = 0.06, 0.5, 0.08
+        out[:, 4] = 0.002 * np.sqrt(kc**2 + 1e-12)
+        out[:, 5], out[:, 6], out[:, 7] = 0.1, 10.0, 1.0
+        jac = np.zeros((2, 8, len(D.DESIGN_VARS)))
+        jac[:, 0, iw] = [0.002, -0.002]
+        jac[:, 0, iz] = [0.0, -0.001]
+        jac[:, 0, ik] = 0.0005
+        jac[:, 4, ik] = 0.002 * kc / np.sqrt(kc**2 + 1e-12)
+        g = {k: np.asarray(v) for k, v in D.constraint_values(
+            jnp.asarray(out), jnp.asarray(x), sp, cf, jnp.full(2, 0.08)).items()}
+        return D.DesignEvaluation(
+            x=x, outputs=out, jacobian=jac, eigenvalues=np.zeros((2, 3), complex),
+            trim_y=np.zeros((2, 3)), loss=0.0, grad=np.zeros_like(x), constraints=g,
+            worst_weave_zeta=float(out[:, 0].min()),
+            soft_worst_weave_zeta=float(out[:, 0].min()))
+
+    monkeypatch.setattr(_optimise, "evaluate_design", fake)
+    return spec, cfg, calls
+
+
+def test_minimax_finds_the_constrained_crossing(monkeypatch):
+    """SLSQP on the epigraph: the worst case of two crossing lines, raised by kc up to the
+    travel constraint, ends at the analytic optimum (omega at the crossing, zeta at its
+    lower bound, kc = +5) with the KKT stop, feasible; each row says its trust radius."""
+    import jax.numpy as jnp
+
+    spec, cfg, calls = _analytic_problem(monkeypatch)
+    free = ("kc_m_rad", "zeta", "omega_rad_s")
+    x0 = D.design_vector(kc_m_rad=0.0, zeta=0.5, omega_rad_s=8.0)
+    best, hist = D.optimise(None, spec, cfg, jnp.full(2, 0.08), x0=x0, free=free,
+                            steps=40, method="slsqp", progress=False)
+    z_lo = D.BOUNDS["zeta"][0]
+    # crossing: 0.03 + 0.002 d = 0.05 - 0.002 d - 0.001 z_lo  ->  d = (0.02 - 0.001 z) / 0.004
+    d = (0.02 - 0.001 * z_lo) / 0.004
+    assert best.feasible
+    assert best.x[D.DESIGN_VARS.index("kc_m_rad")] == pytest.approx(5.0, abs=2e-3)
+    assert best.x[D.DESIGN_VARS.index("zeta")] == pytest.approx(z_lo, abs=1e-6)
+    assert best.x[D.DESIGN_VARS.index("omega_rad_s")] == pytest.approx(10 + d, abs=1e-3)
+    assert best.worst_weave_zeta == pytest.approx(0.03 + 0.002 * d + 0.0025, abs=2e-6)
+    conv = D.convergence(hist)
+    assert conv["stop_reason"] == "kkt" and conv["converged"] and conv["stationary"]
+    assert all("learning_rate" in r and r["learning_rate"] > 0 for r in hist)
+    assert len(calls) > 2
+
+
+def test_minimax_refusals(monkeypatch):
+    import jax.numpy as jnp
+
+    spec, cfg, _ = _analytic_problem(monkeypatch)
+    with pytest.raises(ValueError, match="`method` must be one of"):
+        D.optimise(None, spec, cfg, jnp.full(2, 0.08), method="bfgs")
+    with pytest.raises(ValueError, match="needs mode='forward' and no `robust`"):
+        D.optimise(None, spec, cfg, jnp.full(2, 0.08), method="slsqp", mode="reverse")
+    with pytest.raises(ValueError, match="`trust_radius` and `max_radius`"):
+        D.optimise_minimax(None, spec, cfg, jnp.full(2, 0.08), trust_radius=0.5,
+                           max_radius=0.2)

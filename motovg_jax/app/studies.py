@@ -51,7 +51,7 @@ def _study_model(out_dir, params, actuator_path):
 def run_study(study, out_dir, steps=60, params=None, learning_rate=0.03, forced=True,
               progress=True, loci_paper=None, forced_paper=None, x0=None, continuation=None,
               grid=DEFAULT_GRID, actuator_path=None, starts=None, stop=None, seed=0,
-              loss_options=None):
+              loss_options=None, method="adam"):
     """Optimise ``study`` ("compensator": kc, zeta, omega, da0; "geometry": those and the
     p13, p21 offsets) from ``x0`` (the paper's design if None; the geometry study in
     ``motovg reproduce`` starts from the compensator study's optimum); write
@@ -76,7 +76,8 @@ def run_study(study, out_dir, steps=60, params=None, learning_rate=0.03, forced=
     :class:`~motovg_jax.design.StopRule` (``steps`` is then each start's budget); the
     summary's ``convergence`` says whether the verified optimum met it, and in how many
     steps. ``loss_options``: keyword arguments of :class:`~motovg_jax.design.LossConfig`
-    (e.g. ``{"actuator_limits": "relative"}``)."""
+    (e.g. ``{"actuator_limits": "relative"}``). ``method``: "adam" (projected Adam on the
+    penalised loss) or "slsqp" (the minimax by SLSQP, :func:`~motovg_jax.design.optimise`)."""
     from .plots import plot_design_convergence, plot_design_forced, plot_design_loci
 
     if study not in STUDIES:
@@ -109,7 +110,7 @@ def run_study(study, out_dir, steps=60, params=None, learning_rate=0.03, forced=
 
         spec = continue_spec(model, spec, cfg, sref, xp, x_start, free=free)
     opt_kw = dict(free=free, steps=steps, learning_rate=learning_rate, progress=progress,
-                  stop=stop)
+                  stop=stop, method=method)
     if starts is None:
         best, hist = optimise(model, spec, cfg, sref, x0=x_start, **opt_kw)
         results = [StartResult("start", x_start, best, hist)]
@@ -125,7 +126,8 @@ def run_study(study, out_dir, steps=60, params=None, learning_rate=0.03, forced=
     loci_opt = design_loci(model, x_opt, progress, grid)
     summ = {"study": study, "actuator_path": model.actuator_path,
             "free": list(STUDIES[study]), "steps": steps,
-            "learning_rate": learning_rate, "setup_s": t_setup, "optimise_s": t_opt,
+            "learning_rate": learning_rate, "method": method, "setup_s": t_setup,
+            "optimise_s": t_opt,
             "optimisation_grid": {"rolls_deg": list(ROLLS_DEG),
                                   "speeds_m_s": grid.speeds_m_s[list(grid.opt_speed_index)]
                                   .tolist()},

@@ -165,7 +165,13 @@ class StopRule:
 #: why :func:`optimise` stopped (the last history row's ``stop_reason``): the two
 #: conditions of :class:`StopRule`, the budget, or ``window`` failed steps in a row (each
 #: a trim that did not converge, the rate halved each time)
-STOP_REASONS = ("projected_gradient", "worst_case_stalled", "max_steps", "steps_failing")
+STOP_REASONS = ("projected_gradient", "worst_case_stalled", "kkt", "max_steps",
+                "steps_failing", "trust_region_collapsed")
+#: the stop reasons that count as converged (``kkt``: the minimax method's)
+CONVERGED_REASONS = STOP_REASONS[:3]
+#: how :func:`optimise` steps: projected Adam on the penalised loss, or SLSQP on the
+#: minimax epigraph (:func:`optimise_minimax`)
+OPTIMISE_METHODS = ("adam", "slsqp")
 
 
 def projected_gradient_norm(u, g_u):
@@ -181,7 +187,7 @@ def convergence(history):
     :class:`StopRule` was met; ``stationary`` — the projected gradient was below its
     ``gtol`` there (the stall condition can be met away from a stationary point)."""
     last = history[-1]
-    return {"converged": last["stop_reason"] in STOP_REASONS[:2],
+    return {"converged": last["stop_reason"] in CONVERGED_REASONS,
             "stationary": bool(last.get("stationary")),
             "stop_reason": last["stop_reason"], "steps": last["iteration"],
             "projected_gradient_norm": last["projected_gradient_norm"]}
@@ -280,7 +286,7 @@ def random_designs(n, seed=0, free=DESIGN_VARS, spread=0.25):
 
 def optimise(model, spec, cfg, swingarm_ref, x0=None, free=DESIGN_VARS, steps=40,
              learning_rate=0.03, forcing=ForcingSpec(), progress=True, callback=None,
-             jacobian_free=None, mode="forward", stop=None, robust=None):
+             jacobian_free=None, mode="forward", stop=None, robust=None, method="adam"):
     """Projected Adam on :func:`design_loss` over the design variables in ``free`` (the
     others stay at ``x0``). Returns ``(best, history)``: the best *feasible* iterate by worst
     weave damping (the starting design if none was feasible) as a :class:`DesignEvaluation`,
@@ -302,7 +308,20 @@ def optimise(model, spec, cfg, swingarm_ref, x0=None, free=DESIGN_VARS, steps=40
     their mean instead (:class:`RobustEvaluation`; ``model``, ``spec``, ``cfg`` and
     ``swingarm_ref`` are then not used): the loss, its gradient and the worst case are the
     means over the sets, and an iterate counts as feasible only if it is on every set.
+    ``method="slsqp"``: the minimax by SLSQP in trust regions instead
+    (:func:`optimise_minimax`, ``steps`` its trust-region iterations; ``learning_rate``
+    not used; forward mode, not robust).
     """
+    if method not in OPTIMISE_METHODS:
+        raise ValueError(f"`method` must be one of {OPTIMISE_METHODS}, got {method!r}")
+    if method == "slsqp":
+        if robust is not None or mode != "forward":
+            raise ValueError("`method='slsqp'` needs mode='forward' and no `robust` sets")
+        from ._minimax import optimise_minimax
+
+        return optimise_minimax(model, spec, cfg, swingarm_ref, x0=x0, free=free,
+                                steps=steps, forcing=forcing, progress=progress,
+                                callback=callback, jacobian_free=jacobian_free, stop=stop)
     import optax
     from tqdm.auto import tqdm
 

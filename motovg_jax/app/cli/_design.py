@@ -31,6 +31,8 @@ def cmd_optimise(args):
         if args.starts is not None or args.landscape or args.no_stop:
             raise ValueError("`--robust` takes neither `--starts`, `--landscape` nor "
                              "`--no-stop`")
+        if args.method != "adam":
+            raise ValueError("`--robust` optimises by `--method adam` only")
     if args.starts is not None and args.start is not None:
         raise ValueError("`--starts` (the multi-start study) and `--start` exclude each other")
     if args.starts is not None and not 0 <= args.starts <= 64:
@@ -72,7 +74,7 @@ def cmd_optimise(args):
                   x0=x0, continuation=cont, actuator_path=model.actuator_path,
                   starts=args.starts, seed=args.seed,
                   stop=None if args.no_stop else StopRule(),
-                  loss_options=_loss_options(args))
+                  loss_options=_loss_options(args), method=args.method)
     lp = s.pop("_loci_paper")
     s.pop("_forced_paper")
     s.pop("continuation", None)
@@ -174,6 +176,10 @@ def add_parsers(sub):
     p.add_argument("--forced-weave", action="store_true",
                    help="also require the weave damping ratio at 75 m/s, 15 deg (the forced "
                         "run's condition) to be at least the paper design's there")
+    p.add_argument("--method", choices=("adam", "slsqp"), default="adam",
+                   help="adam: projected Adam on the penalised loss; slsqp: the true worst "
+                        "case maximised under the constraints by SLSQP in trust regions "
+                        "(--steps: its trust-region iterations)")
     p.add_argument("--penalty", type=float, default=0.1,
                    help="weight of the squared constraint violations in the loss (> 0)")
     p.add_argument("--start", type=Path, default=None,

@@ -1,0 +1,205 @@
+"""The minimax design by sequential quadratic programming: the true worst-case weave
+damping ratio over the grid maximised subject to the constraints g <= 0, with no penalty
+and no soft minimum (docs/design.md "Minimax by SLSQP").
+
+Epigraph form in the normalised variables u = (x - lo) / (hi - lo) of ``free`` and a
+level s (100 x damping ratio):
+
+    maximise s   subject to   100 zeta_weave_i(x) >= s  (every point i),
+                              g_j(x) <= 0               (every constraint component),
+
+solved by SciPy's SLSQP inside a trust region |u - u_k| <= r around the current design,
+whose mode references and trim guesses stay those of u_k (the continuation of every
+study); the region moves to the new design when it is better (a higher worst case when
+both are feasible, a smaller violation otherwise), widening when the step ended on its
+edge, and shrinks by half when it is not. The
+stop is stationarity when SLSQP's own KKT test is met strictly inside the trust region
+(or on the bound box's faces) at a feasible design.
+"""
+
+import time
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from ..analysis import ForcingSpec
+from ._loss import constraint_values
+from ._variables import DESIGN_VARS, bounds_arrays, check_design, design_vector
+
+
+def _stack(out, x, spec, cfg, sref):
+    g = constraint_values(out, x, spec, cfg, sref)
+    return jnp.concatenate([jnp.ravel(v) for v in g.values()])
+
+
+@eqx.filter_jit
+def _constraints_and_jacobian(out, x, spec, cfg, sref):
+    """Every constraint component (m,) and its Jacobians w.r.t. the outputs (m, P, 8) and
+    ``x`` (m, n)."""
+    g = _stack(out, x, spec, cfg, sref)
+    d_out, d_x = jax.jacobian(_stack, argnums=(0, 1))(out, x, spec, cfg, sref)
+    return g, d_out, d_x
+
+
+#: margin (normalised constraint units) SLSQP keeps inside every constraint
+_MARGIN = 1e-6
+
+
+class _Failed(Exception):
+    """An evaluation inside the trust region failed (a trim, a model check)."""
+
+
+def _merit(ev):
+    """Order of designs: feasible ones by worst case, above infeasible ones by violation."""
+    return (1, ev.worst_weave_zeta) if ev.feasible else (0, -ev.max_violation)
+
+
+def optimise_minimax(model, spec, cfg, swingarm_ref, x0=None, free=DESIGN_VARS, steps=30,
+                     trust_radius=0.05, max_radius=0.2, inner_steps=15,
+                     forcing=ForcingSpec(),
+                     progress=True, callback=None, jacobian_free=None, stop=None):
+    """Maximise the worst-case weave damping ratio on ``spec`` subject to the constraints
+    of ``cfg`` (module docstring) over the variables ``free``.
+
+    At most ``steps`` trust-region iterations of at most ``inner_steps`` SLSQP iterations
+    each. ``trust_radius``: the starting half-width in normalised units, doubled (up to
+    ``max_radius``) after a step the region held, halved after a step that found nothing
+    better. ``stop``: a :class:`StopRule` whose ``ftol`` and ``window`` also stop a run
+    whose best feasible worst case gains less than ``ftol`` over ``window`` iterations
+    (None: only the KKT test, the region's collapse below 1e-3 and the budget stop it).
+
+    Returns ``(best, history)`` as :func:`optimise` does (the best feasible
+    :class:`DesignEvaluation`, else the start). The rows have the same keys
+    (``learning_rate`` holds the trust radius, ``loss`` minus the worst case);
+    ``stop_reason`` is one of "kkt", "worst_case_stalled", "trust_region_collapsed",
+    "max_steps", "steps_failing"."""
+    from scipy.optimize import minimize
+    from tqdm.auto import tqdm
+
+    from ._optimise import evaluate_design, projected_gradient_norm
+
+    bad = [v for v in free if v not in DESIGN_VARS]
+    if bad or not free:
+        raise ValueError(f"`free` must be a non-empty subset of {DESIGN_VARS}, got {free}")
+    if steps < 1 or inner_steps < 1:
+        raise ValueError(f"`steps` and `inner_steps` must be >= 1, got {steps}, "
+                         f"{inner_steps}")
+    if not 0 < trust_radius <= max_radius <= 1:
+        raise ValueError(f"`trust_radius` and `max_radius` must satisfy 0 < trust_radius <= "
+                         f"max_radius <= 1, got {trust_radius}, {max_radius}")
+    jfree = free if jacobian_free is None else jacobian_free
+    lo, hi = bounds_arrays()
+    scale = hi - lo
+    fi = np.array([DESIGN_VARS.index(v) for v in free])
+    x = check_design(design_vector() if x0 is None else x0)
+
+    def evaluate(xx, sp):
+        return evaluate_design(xx, model, sp, cfg, swingarm_ref, forcing, free=jfree)
+
+    def local_problem(ev, sp, r):
+        """SLSQP on the trust region around ``ev``; returns the evaluation it ends on and
+        SciPy's result."""
+        memo = {}
+        u0 = (ev.x - lo) / scale
+
+        def at(w):
+            key = tuple(np.asarray(w[:-1], float).round(14))
+            if key not in memo:
+                xx = ev.x.copy()
+                xx[fi] = lo[fi] + np.clip(w[:-1], 0.0, 1.0) * scale[fi]
+                try:
+                    e = evaluate(xx, sp)
+                except ValueError as err:
+                    raise _Failed(str(err)) from None
+                g, d_out, d_x = _constraints_and_jacobian(
+                    jnp.asarray(e.outputs), jnp.asarray(e.x), sp, cfg, swingarm_ref)
+                jg = (np.einsum("mpo,pov->mv", np.asarray(d_out), e.jacobian)
+                      + np.asarray(d_x))[:, fi] * scale[fi]
+                jz = e.jacobian[:, 0, :][:, fi] * scale[fi]
+                memo[key] = (e, np.asarray(g), jg, jz)
+            return memo[key]
+
+        def cons(w):
+            e, g, _, _ = at(w)
+            # a small margin, so that SLSQP's tolerance lands on the feasible side
+            return np.concatenate([100.0 * e.outputs[:, 0] - w[-1], -g - _MARGIN])
+
+        def cons_jac(w):
+            e, _, jg, jz = at(w)
+            top = np.concatenate([100.0 * jz, -np.ones((jz.shape[0], 1))], axis=1)
+            return np.concatenate([top, np.concatenate([-jg, np.zeros((jg.shape[0], 1))],
+                                                       axis=1)])
+
+        bounds = [(max(0.0, u0[i] - r), min(1.0, u0[i] + r)) for i in fi] + [(None, None)]
+        w0 = np.concatenate([u0[fi], [100.0 * ev.worst_weave_zeta]])
+        res = minimize(lambda w: -w[-1], w0, jac=lambda w: np.eye(w.size)[-1] * -1.0,
+                       bounds=bounds, constraints=[{"type": "ineq", "fun": cons,
+                                                    "jac": cons_jac}],
+                       method="SLSQP", options={"maxiter": inner_steps, "ftol": 1e-8})
+        e = at(res.x)[0]
+        du = np.abs(res.x[:-1] - u0[fi])
+        on_box = (res.x[:-1] <= 1e-9) | (res.x[:-1] >= 1 - 1e-9)
+        interior = bool(np.all((du < 0.99 * r) | on_box))
+        return e, res, interior
+
+    hist, best, failed = [], None, 0
+    t0 = time.perf_counter()
+    ev = ev0 = evaluate(x, spec)
+    r, reason, kkt_here = trust_radius, None, False
+    merit_hist = []
+    it = tqdm(range(steps + 1), desc="minimax", disable=not progress)
+    for k in it:
+        if ev.feasible and (best is None or ev.worst_weave_zeta > best.worst_weave_zeta):
+            best = ev
+        merit_hist.append(-np.inf if best is None else best.worst_weave_zeta)
+        u = (ev.x - lo) / scale
+        mask = np.array([v in free for v in DESIGN_VARS], dtype=float)
+        pgn = projected_gradient_norm(u, ev.grad * scale * mask)
+        if kkt_here and ev.feasible:
+            reason = "kkt"
+        elif stop is not None and failed >= stop.window:
+            reason = "steps_failing"
+        elif r < 1e-3:
+            reason = "trust_region_collapsed"
+        elif (stop is not None and k >= stop.window and np.isfinite(merit_hist[k - stop.window])
+              and merit_hist[k] - merit_hist[k - stop.window] < stop.ftol):
+            reason = "worst_case_stalled"
+        elif k == steps:
+            reason = "max_steps"
+        row = {"iteration": k, "loss": -ev.worst_weave_zeta,
+               "worst_weave_zeta": ev.worst_weave_zeta,
+               "soft_worst_weave_zeta": ev.soft_worst_weave_zeta,
+               "max_violation": ev.max_violation,
+               "violations": {g: float(np.max(v)) for g, v in ev.constraints.items()},
+               "x": {n: float(v) for n, v in zip(DESIGN_VARS, ev.x, strict=True)},
+               "learning_rate": float(r), "projected_gradient_norm": pgn,
+               "stop_reason": reason, "stationary": reason == "kkt",
+               "step_failed": failed > 0, "wall_s": time.perf_counter() - t0}
+        hist.append(row)
+        if callback is not None:
+            callback(row)
+        it.set_postfix(zeta=f"{ev.worst_weave_zeta:.4f}", viol=f"{ev.max_violation:.2f}",
+                       r=f"{r:.3f}")
+        if reason is not None:
+            break
+        try:
+            e, res, interior = local_problem(ev, spec, r)
+        except _Failed:
+            r, failed, kkt_here = r * 0.5, failed + 1, False
+            continue
+        failed = 0
+        if _merit(e) > _merit(ev):
+            spec = spec.moved_to(e)
+            ev = e
+            kkt_here = bool(res.success and interior)
+            if not interior:  # the step was held by the region: widen it
+                r = min(2.0 * r, max_radius)
+        else:
+            # no better design in this region: stationary if SLSQP's KKT test held at
+            # the current design itself, else a smaller region
+            kkt_here = bool(res.success and interior
+                            and np.allclose(e.x, ev.x, rtol=0, atol=1e-6 * scale.max()))
+            r *= 0.5
+    return (ev0 if best is None else best), hist
