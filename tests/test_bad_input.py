@@ -148,6 +148,9 @@ CLI = [
      "optimise --study compensator --start {start_out_of_bounds} --out {out}", 2,
      r"`--start` .*: its optimum is not a valid design \(design outside its bounds: kc_m_rad",
      "out"),
+    ("optimise-robust-slsqp",
+     "optimise --study compensator --robust 2 --start {truncated_start} --method slsqp "
+     "--out {out}", 2, r"`--robust` optimises by `--method adam` only", "out"),
     ("optimise-penalty-0", "optimise --study compensator --penalty 0 --out {out}", 2,
      r"`--penalty` must be > 0, got 0\.0", "out"),
     ("optimise-penalty-nan", "optimise --study compensator --penalty nan --out {out}", 2,
