@@ -2,8 +2,9 @@
 as a multiple of one objective evaluation (the value-only program), on the 21-point
 optimisation grid of the studies, measured in the same process: forward mode (per-point
 outputs + their Jacobian, chain rule through the penalised loss) for the compensator
-study's 4 variables (kc, zeta, omega, da0) and for all 8 (+ p13, p21), and reverse mode
-(one backward pass, all 8); and the wall time of the compensator optimisation.
+study's 4 variables (kc, zeta, omega, da0), the blended study's 6 (+ the roll- and
+steer-rate gains) and all of ``DESIGN_VARS`` (+ the mounts p13, p21), and reverse mode
+(one backward pass, all variables); and the wall time of the compensator optimisation.
 
 Usage: python benchmarks/bench_design.py [--steps 40] [--json out.json] [--reverse-only]
 """
@@ -31,7 +32,7 @@ def main():
     ap.add_argument("--reverse-only", action="store_true",
                     help="only the objective and the reverse-mode gradient (no optimisation)")
     a = ap.parse_args()
-    model = SELModel(mv.calibrated_parameters())
+    model = SELModel(mv.default_parameters())
     t0 = time.perf_counter()
     loci = D.design_loci(model, D.design_vector())
     spec, cfg, sref = D.setup_problem(model, loci,
@@ -54,10 +55,11 @@ def main():
 
     v_first, v_warm = timed(value, n=5)
     r_first, r_warm = timed(reverse, n=5)
-    g_first = g_warm = a_first = a_warm = t_opt = float("nan")
+    g_first = g_warm = a_first = a_warm = b_first = b_warm = t_opt = float("nan")
     zs = None
     if not a.reverse_only:
         g_first, g_warm = timed(gradient, D.COMPENSATOR_VARS, n=5)
+        b_first, b_warm = timed(gradient, D.STUDIES["blended"], n=5)
         a_first, a_warm = timed(gradient, D.DESIGN_VARS, n=5)
         t0 = time.perf_counter()
         best, hist = D.optimise(model, spec, cfg, sref, free=D.COMPENSATOR_VARS,
@@ -69,11 +71,14 @@ def main():
            "objective_first_call_s": v_first, "objective_warm_s": v_warm,
            "gradient_4vars_first_call_s": g_first, "gradient_4vars_warm_s": g_warm,
            "gradient_4vars_over_objective": g_warm / v_warm,
-           "gradient_8vars_first_call_s": a_first, "gradient_8vars_warm_s": a_warm,
-           "gradient_8vars_over_objective": a_warm / v_warm,
-           "reverse_gradient_8vars_first_call_s": r_first,
-           "reverse_gradient_8vars_warm_s": r_warm,
-           "reverse_gradient_8vars_over_objective": r_warm / v_warm,
+           "gradient_blended_vars_first_call_s": b_first,
+           "gradient_blended_vars_warm_s": b_warm,
+           "gradient_blended_vars_over_objective": b_warm / v_warm,
+           "gradient_all_vars_first_call_s": a_first, "gradient_all_vars_warm_s": a_warm,
+           "gradient_all_vars_over_objective": a_warm / v_warm,
+           "reverse_gradient_all_vars_first_call_s": r_first,
+           "reverse_gradient_all_vars_warm_s": r_warm,
+           "reverse_gradient_all_vars_over_objective": r_warm / v_warm,
            "compensator_optimisation_steps": a.steps,
            "compensator_optimisation_s": t_opt,
            "worst_weave_zeta_start_end": zs}
