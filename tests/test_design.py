@@ -641,3 +641,41 @@ def test_minimax_refusals(monkeypatch):
     with pytest.raises(ValueError, match="`trust_radius` and `max_radius`"):
         D.optimise_minimax(None, spec, cfg, jnp.full(2, 0.08), trust_radius=0.5,
                            max_radius=0.2)
+
+
+def test_minimax_constraint_jacobian_against_differences():
+    """The minimax driver's constraint Jacobians (autodiff of the pure-jnp constraints, in
+    the outputs and in x) against central differences, on relative and absolute limits
+    with the design-point constraint."""
+    import jax.numpy as jnp
+
+    from motovg_jax.design._minimax import _constraints_and_jacobian
+
+    spec = D.GridSpec(speeds_m_s=jnp.array([60.0, 75.0]), rolls_rad=jnp.array([0.3, 0.3]),
+                      y=jnp.zeros((2, 3)), refs=jnp.zeros((2, 3), complex),
+                      zeta_wobble_nominal=jnp.array([0.05, 0.05]))
+    rng = np.random.default_rng(3)
+    out = np.abs(rng.normal(0.05, 0.02, (2, 8)))
+    out[:, 4:] = [0.012, 0.5, 90.0, 40.0]
+    x = D.design_vector(da0_m=0.012)
+    sref = jnp.full(2, 0.08)
+    for limits in ("relative", "absolute"):
+        cfg = D.LossConfig(forcing_index=1, actuator_limits=limits, da_ref_m=0.02,
+                           va_ref_m_s=1.0, force_ref_N=100.0, power_ref_W=50.0,
+                           forced_weave=True, forced_weave_ref=0.04)
+        g, d_out, d_x = (np.asarray(a) for a in _constraints_and_jacobian(
+            jnp.asarray(out), jnp.asarray(x), spec, cfg, sref))
+        f = lambda o, xx: np.asarray(_constraints_and_jacobian(  # noqa: E731
+            jnp.asarray(o), jnp.asarray(xx), spec, cfg, sref)[0])
+        h = 1e-7
+        for p, o in ((1, 0), (0, 1), (1, 3), (1, 4), (1, 6)):
+            e = np.zeros_like(out)
+            e[p, o] = h
+            fd = (f(out + e, x) - f(out - e, x)) / (2 * h)
+            np.testing.assert_allclose(d_out[:, p, o], fd, rtol=1e-6, atol=1e-6)
+        e = np.zeros_like(x)
+        e[D.DESIGN_VARS.index("da0_m")] = h
+        fd = (f(out, x + e) - f(out, x - e)) / (2 * h)
+        np.testing.assert_allclose(d_x[:, D.DESIGN_VARS.index("da0_m")], fd, rtol=1e-6,
+                                   atol=1e-6)
+        assert g.shape == (d_out.shape[0],)
