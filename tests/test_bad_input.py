@@ -152,9 +152,11 @@ CLI = [
      "optimise --study compensator --robust 2 --start {truncated_start} --method slsqp "
      "--out {out}", 2, r"`--robust` optimises by `--method adam` only", "out"),
     ("optimise-penalty-0", "optimise --study compensator --penalty 0 --out {out}", 2,
-     r"`--penalty` must be > 0, got 0\.0", "out"),
+     r"`--penalty` must be finite and > 0, got 0\.0", "out"),
     ("optimise-penalty-nan", "optimise --study compensator --penalty nan --out {out}", 2,
-     r"`--penalty` must be > 0, got nan", "out"),
+     r"`--penalty` must be finite and > 0, got nan", "out"),
+    ("optimise-penalty-inf", "optimise --study compensator --penalty inf --out {out}", 2,
+     r"`--penalty` must be finite and > 0, got inf", "out"),
     ("out-is-a-file-sweep", "sweep --out {not_a_folder}", 2,
      r"`--out` .*not_a_folder\.toml: exists and is not a folder", None),
     ("out-is-a-folder-nyquist", "nyquist --speed 75 --out {folder}", 2,

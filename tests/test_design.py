@@ -560,11 +560,12 @@ def test_heavy_design_tests_in_a_fresh_process():
             assert os.environ.get("MOTOVG_NO_CACHE") or int(m.group(1)) >= 1, tail
 
 
-def _analytic_problem(monkeypatch):
+def _analytic_problem(monkeypatch, limits="relative", da0_gain=0.0):
     """An analytic stand-in for the design pipeline on 2 points, for the minimax driver:
     zeta_1 = 0.03 + 0.002 (omega - 10), zeta_2 = 0.05 - 0.002 (omega - 10) - 0.001 zeta_s
-    (the worst case peaks where they cross), and the travel proxy 0.002 |kc| against the
-    relative reference 0.01 (|kc| <= 5 active)."""
+    (the worst case peaks where they cross), both + 0.0005 kc + ``da0_gain`` da0, and the
+    travel proxy 0.002 |kc| against the relative reference 0.01 (|kc| <= 5 active) or, with
+    ``limits="absolute"``, |da0| + 0.002 |kc| against 25 mm."""
     import jax.numpy as jnp
 
     from motovg_jax.design import _optimise
@@ -572,9 +573,10 @@ def _analytic_problem(monkeypatch):
     spec = D.GridSpec(speeds_m_s=jnp.array([60.0, 75.0]), rolls_rad=jnp.array([0.3, 0.3]),
                       y=jnp.zeros((2, 3)), refs=jnp.zeros((2, 3), complex),
                       zeta_wobble_nominal=jnp.array([0.05, 0.05]))
-    cfg = D.LossConfig(forcing_index=1, actuator_limits="relative", da_ref_m=0.01,
+    cfg = D.LossConfig(forcing_index=1, actuator_limits=limits, da_ref_m=0.01,
                        va_ref_m_s=1.0, force_ref_N=100.0, power_ref_W=50.0)
-    iw, iz, ik = (D.DESIGN_VARS.index(v) for v in ("omega_rad_s", "zeta", "kc_m_rad"))
+    iw, iz, ik, i0 = (D.DESIGN_VARS.index(v)
+                      for v in ("omega_rad_s", "zeta", "kc_m_rad", "da0_m"))
     calls = []
 
     def fake(x, model, sp, cf, sref, forcing=None, comp=None, free=D.DESIGN_VARS,
@@ -585,6 +587,7 @@ def _analytic_problem(monkeypatch):
         out = np.zeros((2, 8))
         out[:, 0] = [0.03 + 0.002 * (w - 10) + 0.0005 * kc,
                      0.05 - 0.002 * (w - 10) - 0.001 * z + 0.0005 * kc]
+        out[:, 0] += da0_gain * x[i0]
         out[:, 1], out[:, 2], out[:, 3] = 0.06, 0.5, 0.08
         out[:, 4] = 0.002 * np.sqrt(kc**2 + 1e-12)
         out[:, 5], out[:, 6], out[:, 7] = 0.1, 10.0, 1.0
@@ -592,6 +595,7 @@ def _analytic_problem(monkeypatch):
         jac[:, 0, iw] = [0.002, -0.002]
         jac[:, 0, iz] = [0.0, -0.001]
         jac[:, 0, ik] = 0.0005
+        jac[:, 0, i0] = da0_gain
         jac[:, 4, ik] = 0.002 * kc / np.sqrt(kc**2 + 1e-12)
         g = {k: np.asarray(v) for k, v in D.constraint_values(
             jnp.asarray(out), jnp.asarray(x), sp, cf, jnp.full(2, 0.08)).items()}
@@ -627,7 +631,45 @@ def test_minimax_finds_the_constrained_crossing(monkeypatch):
     conv = D.convergence(hist)
     assert conv["stop_reason"] == "kkt" and conv["converged"] and conv["stationary"]
     assert all("learning_rate" in r and r["learning_rate"] > 0 for r in hist)
+    assert hist[-1]["kkt_residual"] <= 1e-2 < hist[0]["kkt_residual"]
     assert len(calls) > 2
+
+
+def test_minimax_absolute_travel_and_infeasible_start(monkeypatch):
+    """Absolute limits, where the offset da0 enters the travel through x directly (the
+    constraint's d/dx): damping rises with kc (0.0005 per m/rad) and with da0 (0.0667 per
+    m), the travel |da0| + 0.002 |kc| <= 25 mm; per metre of travel kc is worth more (0.25
+    against 0.0667), so the optimum is kc at its bound (12) and da0 = 25 - 24 = 1 mm. From an infeasible start (kc = 12,
+    da0 = 10 mm: 34 mm of travel) the driver first restores feasibility."""
+    import jax.numpy as jnp
+
+    spec, cfg, _ = _analytic_problem(monkeypatch, limits="absolute", da0_gain=0.0667)
+    free = ("kc_m_rad", "da0_m")
+    x0 = D.design_vector(kc_m_rad=12.0, da0_m=0.01, omega_rad_s=15.0)
+    best, hist = D.optimise(None, spec, cfg, jnp.full(2, 0.08), x0=x0, free=free,
+                            steps=40, method="slsqp", progress=False)
+    assert hist[0]["max_violation"] > 0
+    assert best.feasible and D.convergence(hist)["stop_reason"] == "kkt"
+    assert best.x[D.DESIGN_VARS.index("kc_m_rad")] == pytest.approx(12.0, abs=1e-6)
+    assert best.x[D.DESIGN_VARS.index("da0_m")] == pytest.approx(0.001, abs=1e-5)
+
+
+def test_make_config_references(monkeypatch):
+    """``make_config`` takes the actuator references and the design-point weave reference
+    from the paper design's outputs at the forced point (columns 4-7 and 0)."""
+    import jax.numpy as jnp
+
+    spec, _, calls = _analytic_problem(monkeypatch)
+    cfg, sref = D.make_config(None, spec, forcing_index=1, forced_weave=True)
+    xp = D.design_vector()
+    kc, w = xp[D.DESIGN_VARS.index("kc_m_rad")], xp[D.DESIGN_VARS.index("omega_rad_s")]
+    z = xp[D.DESIGN_VARS.index("zeta")]
+    assert cfg.forced_weave and cfg.forced_weave_ref == pytest.approx(
+        0.05 - 0.002 * (w - 10) - 0.001 * z + 0.0005 * kc)
+    assert cfg.da_ref_m == pytest.approx(0.002 * abs(kc))
+    assert (cfg.va_ref_m_s, cfg.force_ref_N, cfg.power_ref_W) == (0.1, 10.0, 1.0)
+    assert np.allclose(np.asarray(sref), 0.08)
+    del jnp, calls
 
 
 def test_minimax_refusals(monkeypatch):
@@ -641,6 +683,9 @@ def test_minimax_refusals(monkeypatch):
     with pytest.raises(ValueError, match="`trust_radius` and `max_radius`"):
         D.optimise_minimax(None, spec, cfg, jnp.full(2, 0.08), trust_radius=0.5,
                            max_radius=0.2)
+    with pytest.raises(ValueError, match="`jacobian_free` must contain every variable"):
+        D.optimise(None, spec, cfg, jnp.full(2, 0.08), free=("kc_m_rad", "da0_m"),
+                   jacobian_free=("kc_m_rad",), method="slsqp")
 
 
 def test_minimax_constraint_jacobian_against_differences():

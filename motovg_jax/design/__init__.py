@@ -17,7 +17,7 @@ from ._loss import (
     soft_min,
     weighted_mean,
 )
-from ._minimax import optimise_minimax
+from ._minimax import design_kkt_residual, optimise_minimax
 from ._optimise import (
     CONVERGED_REASONS,
     OPTIMISE_METHODS,
@@ -83,7 +83,7 @@ __all__ = [
     "BLEND_VARS", "design_compensator", "ProblemSet", "RobustEvaluation", "RobustReport",
     "continue_to_model", "robust_report", "robust_sets", "sample_models",
     "ACTUATOR_LIMITS", "CONVERGED_REASONS", "NO_CONTROL_DESIGN", "OPTIMISE_METHODS",
-    "optimise_minimax", "STOP_REASONS", "StartResult", "StopRule",
+    "design_kkt_residual", "optimise_minimax", "STOP_REASONS", "StartResult", "StopRule",
     "best_start", "convergence", "optimise_starts", "projected_gradient_norm",
     "start_designs",
     "BOUNDS", "COMPENSATOR_VARS", "DEFAULT_GRID", "DESIGN_VARS", "GEOMETRY_VARS",

@@ -12,9 +12,9 @@ solved by SciPy's SLSQP inside a trust region |u - u_k| <= r around the current 
 whose mode references and trim guesses stay those of u_k (the continuation of every
 study); the region moves to the new design when it is better (a higher worst case when
 both are feasible, a smaller violation otherwise), widening when the step ended on its
-edge, and shrinks by half when it is not. The
-stop is stationarity when SLSQP's own KKT test is met strictly inside the trust region
-(or on the bound box's faces) at a feasible design.
+edge, and shrinks by half when it is not. The stop is stationarity: a feasible design
+whose KKT residual (:func:`kkt_residual`, the multipliers by non-negative least squares)
+is below a tolerance, checked on the design itself, not on SLSQP's exit status.
 """
 
 import time
@@ -51,6 +51,59 @@ class _Failed(Exception):
     """An evaluation inside the trust region failed (a trim, a model check)."""
 
 
+def _derivatives(e, spec, cfg, swingarm_ref, fi):
+    """(constraints g (m,), their Jacobian (m, n_free) and the weave damping ratios'
+    (P, n_free)) in the normalised variables ``fi`` (indices into DESIGN_VARS), at the
+    forward-mode evaluation ``e``."""
+    lo, hi = bounds_arrays()
+    scale = hi - lo
+    g, d_out, d_x = _constraints_and_jacobian(
+        jnp.asarray(e.outputs), jnp.asarray(e.x), spec, cfg, swingarm_ref)
+    jg = (np.einsum("mpo,pov->mv", np.asarray(d_out), e.jacobian)
+          + np.asarray(d_x))[:, fi] * scale[fi]
+    return np.asarray(g), jg, e.jacobian[:, 0, :][:, fi] * scale[fi]
+
+
+def design_kkt_residual(ev, spec, cfg, swingarm_ref, free):
+    """The minimax problem's KKT residual (:func:`kkt_residual`) of a forward-mode
+    :class:`DesignEvaluation` ``ev`` (from :func:`evaluate_design` on ``spec`` with
+    ``free``) over the variables ``free``: about 0 where the worst case cannot be raised
+    without breaking a constraint or a bound."""
+    fi = np.array([DESIGN_VARS.index(v) for v in free])
+    if ev.jacobian is None:
+        raise ValueError("`ev` must be a forward-mode evaluation (with its Jacobian)")
+    lo, hi = bounds_arrays()
+    return kkt_residual(ev, *_derivatives(ev, spec, cfg, swingarm_ref, fi),
+                        free_u=(ev.x[fi] - lo[fi]) / (hi - lo)[fi])
+
+
+def kkt_residual(ev, g, jg, jz, free_u, active_zeta=1e-4, active_g=1e-3):
+    """KKT residual of the epigraph problem (module docstring) at the design ``ev``: the
+    least ||grad of the Lagrangian|| over multipliers >= 0 on the active weave points
+    (within ``active_zeta`` of the worst; they sum to 1), the active constraints
+    (g >= -``active_g``) and the bound faces the free variables ``free_u`` (normalised)
+    lie on; by non-negative least squares. ``g`` (m,), ``jg`` (m, n) and ``jz`` (P, n):
+    the constraints and the Jacobians in the normalised free variables. 0 at a KKT point
+    (units: 100 x damping ratio per unit of normalised variable)."""
+    from scipy.optimize import nnls
+
+    z = ev.outputs[:, 0]
+    cols = [np.concatenate([100.0 * jz[i], [1.0]])
+            for i in np.flatnonzero(z <= z.min() + active_zeta)]
+    cols += [np.concatenate([-jg[j], [0.0]]) for j in np.flatnonzero(g >= -active_g)]
+    n = jz.shape[1]
+    for k in range(n):
+        e = np.zeros(n + 1)
+        e[k] = 1.0
+        if free_u[k] <= 1e-9:
+            cols.append(e)
+        if free_u[k] >= 1 - 1e-9:
+            cols.append(-e)
+    b = np.zeros(n + 1)
+    b[-1] = 1.0
+    return float(nnls(np.stack(cols, axis=1), b)[1])
+
+
 def _merit(ev):
     """Order of designs: feasible ones by worst case, above infeasible ones by violation."""
     return (1, ev.worst_weave_zeta) if ev.feasible else (0, -ev.max_violation)
@@ -58,8 +111,8 @@ def _merit(ev):
 
 def optimise_minimax(model, spec, cfg, swingarm_ref, x0=None, free=DESIGN_VARS, steps=30,
                      trust_radius=0.05, max_radius=0.2, inner_steps=15,
-                     forcing=ForcingSpec(),
-                     progress=True, callback=None, jacobian_free=None, stop=None):
+                     kkt_tol=1e-2, forcing=ForcingSpec(), progress=True, callback=None,
+                     jacobian_free=None, stop=None):
     """Maximise the worst-case weave damping ratio on ``spec`` subject to the constraints
     of ``cfg`` (module docstring) over the variables ``free``.
 
@@ -70,26 +123,34 @@ def optimise_minimax(model, spec, cfg, swingarm_ref, x0=None, free=DESIGN_VARS, 
     whose best feasible worst case gains less than ``ftol`` over ``window`` iterations
     (None: only the KKT test, the region's collapse below 1e-3 and the budget stop it).
 
+    Stationary ("kkt"): a feasible design whose :func:`kkt_residual` is at most
+    ``kkt_tol``, checked at the current design after every region.
+
     Returns ``(best, history)`` as :func:`optimise` does (the best feasible
     :class:`DesignEvaluation`, else the start). The rows have the same keys
-    (``learning_rate`` holds the trust radius, ``loss`` minus the worst case);
+    (``learning_rate`` holds the trust radius, ``loss`` minus the worst case,
+    ``projected_gradient_norm`` None) and ``kkt_residual``;
     ``stop_reason`` is one of "kkt", "worst_case_stalled", "trust_region_collapsed",
     "max_steps", "steps_failing"."""
     from scipy.optimize import minimize
     from tqdm.auto import tqdm
 
-    from ._optimise import evaluate_design, projected_gradient_norm
+    from ._optimise import evaluate_design
 
     bad = [v for v in free if v not in DESIGN_VARS]
     if bad or not free:
         raise ValueError(f"`free` must be a non-empty subset of {DESIGN_VARS}, got {free}")
+    jfree = free if jacobian_free is None else jacobian_free
     if steps < 1 or inner_steps < 1:
         raise ValueError(f"`steps` and `inner_steps` must be >= 1, got {steps}, "
                          f"{inner_steps}")
+    if not set(free) <= set(jfree):
+        raise ValueError("`jacobian_free` must contain every variable of `free`")
+    if stop is not None and not hasattr(stop, "window"):
+        raise ValueError(f"`stop` must be a StopRule or None, got {type(stop).__name__}")
     if not 0 < trust_radius <= max_radius <= 1:
         raise ValueError(f"`trust_radius` and `max_radius` must satisfy 0 < trust_radius <= "
                          f"max_radius <= 1, got {trust_radius}, {max_radius}")
-    jfree = free if jacobian_free is None else jacobian_free
     lo, hi = bounds_arrays()
     scale = hi - lo
     fi = np.array([DESIGN_VARS.index(v) for v in free])
@@ -97,6 +158,9 @@ def optimise_minimax(model, spec, cfg, swingarm_ref, x0=None, free=DESIGN_VARS, 
 
     def evaluate(xx, sp):
         return evaluate_design(xx, model, sp, cfg, swingarm_ref, forcing, free=jfree)
+
+    def derivatives(e, sp):
+        return _derivatives(e, sp, cfg, swingarm_ref, fi)
 
     def local_problem(ev, sp, r):
         """SLSQP on the trust region around ``ev``; returns the evaluation it ends on and
@@ -113,12 +177,7 @@ def optimise_minimax(model, spec, cfg, swingarm_ref, x0=None, free=DESIGN_VARS, 
                     e = evaluate(xx, sp)
                 except ValueError as err:
                     raise _Failed(str(err)) from None
-                g, d_out, d_x = _constraints_and_jacobian(
-                    jnp.asarray(e.outputs), jnp.asarray(e.x), sp, cfg, swingarm_ref)
-                jg = (np.einsum("mpo,pov->mv", np.asarray(d_out), e.jacobian)
-                      + np.asarray(d_x))[:, fi] * scale[fi]
-                jz = e.jacobian[:, 0, :][:, fi] * scale[fi]
-                memo[key] = (e, np.asarray(g), jg, jz)
+                memo[key] = (e, *derivatives(e, sp))
             return memo[key]
 
         def cons(w):
@@ -147,17 +206,15 @@ def optimise_minimax(model, spec, cfg, swingarm_ref, x0=None, free=DESIGN_VARS, 
     hist, best, failed = [], None, 0
     t0 = time.perf_counter()
     ev = ev0 = evaluate(x, spec)
-    r, reason, kkt_here = trust_radius, None, False
+    r, reason = trust_radius, None
+    kkt = kkt_residual(ev, *derivatives(ev, spec), free_u=(ev.x[fi] - lo[fi]) / scale[fi])
     merit_hist = []
     it = tqdm(range(steps + 1), desc="minimax", disable=not progress)
     for k in it:
         if ev.feasible and (best is None or ev.worst_weave_zeta > best.worst_weave_zeta):
             best = ev
         merit_hist.append(-np.inf if best is None else best.worst_weave_zeta)
-        u = (ev.x - lo) / scale
-        mask = np.array([v in free for v in DESIGN_VARS], dtype=float)
-        pgn = projected_gradient_norm(u, ev.grad * scale * mask)
-        if kkt_here and ev.feasible:
+        if ev.feasible and kkt <= kkt_tol:
             reason = "kkt"
         elif stop is not None and failed >= stop.window:
             reason = "steps_failing"
@@ -174,7 +231,8 @@ def optimise_minimax(model, spec, cfg, swingarm_ref, x0=None, free=DESIGN_VARS, 
                "max_violation": ev.max_violation,
                "violations": {g: float(np.max(v)) for g, v in ev.constraints.items()},
                "x": {n: float(v) for n, v in zip(DESIGN_VARS, ev.x, strict=True)},
-               "learning_rate": float(r), "projected_gradient_norm": pgn,
+               "learning_rate": float(r), "projected_gradient_norm": None,
+               "kkt_residual": float(kkt),
                "stop_reason": reason, "stationary": reason == "kkt",
                "step_failed": failed > 0, "wall_s": time.perf_counter() - t0}
         hist.append(row)
@@ -187,19 +245,15 @@ def optimise_minimax(model, spec, cfg, swingarm_ref, x0=None, free=DESIGN_VARS, 
         try:
             e, res, interior = local_problem(ev, spec, r)
         except _Failed:
-            r, failed, kkt_here = r * 0.5, failed + 1, False
+            r, failed = r * 0.5, failed + 1
             continue
         failed = 0
         if _merit(e) > _merit(ev):
             spec = spec.moved_to(e)
             ev = e
-            kkt_here = bool(res.success and interior)
             if not interior:  # the step was held by the region: widen it
                 r = min(2.0 * r, max_radius)
-        else:
-            # no better design in this region: stationary if SLSQP's KKT test held at
-            # the current design itself, else a smaller region
-            kkt_here = bool(res.success and interior
-                            and np.allclose(e.x, ev.x, rtol=0, atol=1e-6 * scale.max()))
+        else:  # no better design in this region: a smaller one
             r *= 0.5
+        kkt = kkt_residual(ev, *derivatives(ev, spec), free_u=(ev.x[fi] - lo[fi]) / scale[fi])
     return (ev0 if best is None else best), hist

@@ -187,10 +187,13 @@ def convergence(history):
     :class:`StopRule` was met; ``stationary`` — the projected gradient was below its
     ``gtol`` there (the stall condition can be met away from a stationary point)."""
     last = history[-1]
-    return {"converged": last["stop_reason"] in CONVERGED_REASONS,
-            "stationary": bool(last.get("stationary")),
-            "stop_reason": last["stop_reason"], "steps": last["iteration"],
-            "projected_gradient_norm": last["projected_gradient_norm"]}
+    out = {"converged": last["stop_reason"] in CONVERGED_REASONS,
+           "stationary": bool(last.get("stationary")),
+           "stop_reason": last["stop_reason"], "steps": last["iteration"],
+           "projected_gradient_norm": last["projected_gradient_norm"]}
+    if "kkt_residual" in last:  # the minimax method's stationarity measure
+        out["kkt_residual"] = last["kkt_residual"]
+    return out
 
 
 def project_to_box(lower=0.0, upper=1.0):

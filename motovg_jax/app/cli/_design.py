@@ -2,6 +2,7 @@
 
 
 import json
+import math
 from pathlib import Path
 
 from ._common import (
@@ -111,8 +112,8 @@ def cmd_optimise(args):
 
 
 def _loss_options(args):
-    if not args.penalty > 0:
-        raise ValueError(f"`--penalty` must be > 0, got {args.penalty}")
+    if not (math.isfinite(args.penalty) and args.penalty > 0):
+        raise ValueError(f"`--penalty` must be finite and > 0, got {args.penalty}")
     return {"actuator_limits": args.actuator_limits, "forced_weave": args.forced_weave,
             "penalty": args.penalty}
 
@@ -129,6 +130,10 @@ def _robust(args, model, src):
     if fw != args.forced_weave:
         raise ValueError(f"`--start` {args.start} was optimised "
                          f"{'with' if fw else 'without'} --forced-weave: pass the same")
+    pen = nominal.get("config", {}).get("penalty", 0.1)
+    if pen != args.penalty:
+        raise ValueError(f"`--start` {args.start} was optimised with --penalty {pen}, this "
+                         f"run uses {args.penalty}: pass --penalty {pen}")
     if nominal.get("study") != args.study:
         raise ValueError(f"`--start` {args.start} is a {nominal.get('study')!r} study; the "
                          f"robust design keeps its free variables: pass --study "
