@@ -639,8 +639,9 @@ def test_minimax_absolute_travel_and_infeasible_start(monkeypatch):
     """Absolute limits, where the offset da0 enters the travel through x directly (the
     constraint's d/dx): damping rises with kc (0.0005 per m/rad) and with da0 (0.0667 per
     m), the travel |da0| + 0.002 |kc| <= 25 mm; per metre of travel kc is worth more (0.25
-    against 0.0667), so the optimum is kc at its bound (12) and da0 = 25 - 24 = 1 mm. From an infeasible start (kc = 12,
-    da0 = 10 mm: 34 mm of travel) the driver first restores feasibility."""
+    against 0.0667), so the optimum is kc at its bound (12) and da0 = 25 - 24 = 1 mm.
+    From an infeasible start (kc = 12, da0 = 10 mm: 34 mm of travel) the driver first
+    restores feasibility."""
     import jax.numpy as jnp
 
     spec, cfg, _ = _analytic_problem(monkeypatch, limits="absolute", da0_gain=0.0667)
