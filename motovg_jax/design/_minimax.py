@@ -135,7 +135,7 @@ def optimise_minimax(model, spec, cfg, swingarm_ref, x0=None, free=DESIGN_VARS, 
     from scipy.optimize import minimize
     from tqdm.auto import tqdm
 
-    from ._optimise import evaluate_design
+    from ._optimise import _stop_reason, evaluate_design, history_row
 
     bad = [v for v in free if v not in DESIGN_VARS]
     if bad or not free:
@@ -159,9 +159,6 @@ def optimise_minimax(model, spec, cfg, swingarm_ref, x0=None, free=DESIGN_VARS, 
     def evaluate(xx, sp):
         return evaluate_design(xx, model, sp, cfg, swingarm_ref, forcing, free=jfree)
 
-    def derivatives(e, sp):
-        return _derivatives(e, sp, cfg, swingarm_ref, fi)
-
     def local_problem(ev, sp, r):
         """SLSQP on the trust region around ``ev``; returns the evaluation it ends on and
         SciPy's result."""
@@ -177,7 +174,7 @@ def optimise_minimax(model, spec, cfg, swingarm_ref, x0=None, free=DESIGN_VARS, 
                     e = evaluate(xx, sp)
                 except ValueError as err:
                     raise _Failed(str(err)) from None
-                memo[key] = (e, *derivatives(e, sp))
+                memo[key] = (e, *_derivatives(e, sp, cfg, swingarm_ref, fi))
             return memo[key]
 
         def cons(w):
@@ -207,7 +204,7 @@ def optimise_minimax(model, spec, cfg, swingarm_ref, x0=None, free=DESIGN_VARS, 
     t0 = time.perf_counter()
     ev = ev0 = evaluate(x, spec)
     r, reason = trust_radius, None
-    kkt = kkt_residual(ev, *derivatives(ev, spec), free_u=(ev.x[fi] - lo[fi]) / scale[fi])
+    kkt = design_kkt_residual(ev, spec, cfg, swingarm_ref, free)
     merit_hist = []
     it = tqdm(range(steps + 1), desc="minimax", disable=not progress)
     for k in it:
@@ -220,21 +217,11 @@ def optimise_minimax(model, spec, cfg, swingarm_ref, x0=None, free=DESIGN_VARS, 
             reason = "steps_failing"
         elif r < 1e-3:
             reason = "trust_region_collapsed"
-        elif (stop is not None and k >= stop.window and np.isfinite(merit_hist[k - stop.window])
-              and merit_hist[k] - merit_hist[k - stop.window] < stop.ftol):
-            reason = "worst_case_stalled"
-        elif k == steps:
-            reason = "max_steps"
-        row = {"iteration": k, "loss": -ev.worst_weave_zeta,
-               "worst_weave_zeta": ev.worst_weave_zeta,
-               "soft_worst_weave_zeta": ev.soft_worst_weave_zeta,
-               "max_violation": ev.max_violation,
-               "violations": {g: float(np.max(v)) for g, v in ev.constraints.items()},
-               "x": {n: float(v) for n, v in zip(DESIGN_VARS, ev.x, strict=True)},
-               "learning_rate": float(r), "projected_gradient_norm": None,
-               "kkt_residual": float(kkt),
-               "stop_reason": reason, "stationary": reason == "kkt",
-               "step_failed": failed > 0, "wall_s": time.perf_counter() - t0}
+        else:  # the stall test and the budget, as in optimise (no gradient test here)
+            reason = _stop_reason(stop, np.inf, merit_hist, k, steps)
+        row = history_row(k, ev, -ev.worst_weave_zeta, float(r), None, reason,
+                          reason == "kkt", failed > 0, t0)
+        row["kkt_residual"] = float(kkt)
         hist.append(row)
         if callback is not None:
             callback(row)
@@ -251,9 +238,9 @@ def optimise_minimax(model, spec, cfg, swingarm_ref, x0=None, free=DESIGN_VARS, 
         if _merit(e) > _merit(ev):
             spec = spec.moved_to(e)
             ev = e
+            kkt = design_kkt_residual(ev, spec, cfg, swingarm_ref, free)
             if not interior:  # the step was held by the region: widen it
                 r = min(2.0 * r, max_radius)
-        else:  # no better design in this region: a smaller one
+        else:  # no better design in this region (ev and its residual stay): a smaller one
             r *= 0.5
-        kkt = kkt_residual(ev, *derivatives(ev, spec), free_u=(ev.x[fi] - lo[fi]) / scale[fi])
     return (ev0 if best is None else best), hist

@@ -364,16 +364,9 @@ def optimise(model, spec, cfg, swingarm_ref, x0=None, free=DESIGN_VARS, steps=40
         reason = _stop_reason(stop, pgn, merit, k, steps, least)
         if stop is not None and failed_in_a_row >= stop.window:
             reason = "steps_failing"
-        row = {"iteration": k, "loss": ev.loss, "worst_weave_zeta": ev.worst_weave_zeta,
-               "soft_worst_weave_zeta": ev.soft_worst_weave_zeta,
-               "max_violation": ev.max_violation,
-               "violations": {g: float(np.max(v)) for g, v in ev.constraints.items()},
-               "x": {n: float(v) for n, v in zip(DESIGN_VARS, ev.x, strict=True)},
-               "learning_rate": float(hyper["learning_rate"]),
-               "projected_gradient_norm": pgn, "stop_reason": reason,
-               "stationary": None if stop is None else bool(pgn < stop.gtol),
-               "step_failed": failed_in_a_row > 0,
-               "wall_s": time.perf_counter() - t0}
+        row = history_row(k, ev, ev.loss, float(hyper["learning_rate"]), pgn, reason,
+                          None if stop is None else bool(pgn < stop.gtol),
+                          failed_in_a_row > 0, t0)
         if isinstance(ev, RobustEvaluation):
             row["worst_per_set"] = ev.worst_per_set.tolist()
         hist.append(row)
@@ -397,6 +390,19 @@ def optimise(model, spec, cfg, swingarm_ref, x0=None, free=DESIGN_VARS, steps=40
         u, state, sets, ev = u_new, new_state, sets_new, ev_new
         hyper = state[0].hyperparams
     return (ev0 if best is None else best), hist
+
+
+def history_row(k, ev, loss, learning_rate, pgn, reason, stationary, step_failed, t0):
+    """One row of an optimiser's history (the keys :func:`convergence` and the studies
+    read)."""
+    return {"iteration": k, "loss": loss, "worst_weave_zeta": ev.worst_weave_zeta,
+            "soft_worst_weave_zeta": ev.soft_worst_weave_zeta,
+            "max_violation": ev.max_violation,
+            "violations": {g: float(np.max(v)) for g, v in ev.constraints.items()},
+            "x": {n: float(v) for n, v in zip(DESIGN_VARS, ev.x, strict=True)},
+            "learning_rate": learning_rate, "projected_gradient_norm": pgn,
+            "stop_reason": reason, "stationary": stationary, "step_failed": step_failed,
+            "wall_s": time.perf_counter() - t0}
 
 
 def _stop_reason(stop, pgn, merit, k, steps, least=None):
