@@ -10,9 +10,10 @@ from pathlib import Path
 
 
 @contextlib.contextmanager
-def atomic_write(path, mode="w", **open_kw):
+def atomic_write(path, mode="w", perm=None, **open_kw):
     """Open a temporary file beside ``path``; on a clean exit it replaces ``path``, on an
-    exception it is removed and ``path`` is left as it was."""
+    exception it is removed and ``path`` is left as it was. ``perm``: the new file's mode
+    (default: the existing file's, else 0o666 less the umask, as ``open`` would)."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
@@ -20,10 +21,11 @@ def atomic_write(path, mode="w", **open_kw):
     try:
         # mkstemp makes the file owner-only: give it the mode a plain open() would (the
         # existing file's, else 0o666 less the umask)
-        try:
-            perm = path.stat().st_mode & 0o7777
-        except FileNotFoundError:
-            perm = 0o666 & ~_umask()
+        if perm is None:
+            try:
+                perm = path.stat().st_mode & 0o7777
+            except FileNotFoundError:
+                perm = 0o666 & ~_umask()
         os.chmod(tmp, perm)
         with open(tmp, mode, **open_kw) as fh:
             yield fh

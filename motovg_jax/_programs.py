@@ -28,15 +28,21 @@ printout need not identify them); traced arguments (the program inside a user's 
 on the default device; ``jax.disable_jit`` or a ``jax.default_device``; a program that
 returns non-array values; any failure to export, store or load (a corrupt file is
 replaced; a program that ``jax.export`` refuses is marked ``<key>.refused`` and not traced
-for export again). The files are loaded with ``pickle``: keep the folder as private as
-the compilation cache itself. ``MOTOVG_NO_EXPORT=1`` turns the layer off.
+for export again). ``MOTOVG_NO_EXPORT=1`` turns the layer off.
+
+A file holds a header line, the output's tree structure as JSON (node types by their
+importable names, only from the libraries above, and their auxiliary data in a tagged
+JSON encoding) and the bytes of ``jax.export``'s serialisation: nothing read back is
+unpickled or evaluated. Files are written owner-only (0600), and the folder is used only
+when :func:`motovg_jax._cache.check_private_folder` passes (the compiled executables
+beside it are machine code: a folder another user can write is refused).
 """
 
 import functools
 import hashlib
 import importlib
+import json
 import os
-import pickle
 import sys
 from pathlib import Path
 
@@ -47,7 +53,8 @@ import numpy as np
 _LIBRARIES = ("motovg_jax", "jax", "jaxlib", "numpy", "equinox", "diffrax", "optimistix",
               "lineax", "builtins")
 _SOURCE_HASH = None
-_FORMAT = "3"  # bump when the file layout changes
+_FORMAT = "4"  # bump when the file layout changes
+_MAGIC = b"motovg-exported " + _FORMAT.encode() + b"\n"
 
 
 def _source_hash():
@@ -139,6 +146,116 @@ def _treedef_text(td):
             f"({','.join(_treedef_text(k) for k in kids)})")
 
 
+def _imported(name):
+    """The function or class named ``module.qualname``, imported from one of the libraries
+    in ``_LIBRARIES`` only; :class:`_Unstable` for anything else."""
+    if name == "NoneType":
+        return type(None)
+    mod, _, qual = name.rpartition(":")
+    if not mod or mod.split(".")[0] not in _LIBRARIES:
+        raise _Unstable(name)
+    target = importlib.import_module(mod)
+    for part in qual.split("."):
+        target = getattr(target, part)
+    return target
+
+
+def _named_ref(obj):
+    """``module:qualname`` (``_named`` with the module split off, so that it can be
+    imported back)."""
+    text = _named(obj)
+    return text if text == "NoneType" else f"{obj.__module__}:{obj.__qualname__}"
+
+
+def _encode(obj):
+    """A JSON value for a pytree node's auxiliary data, tagged so that :func:`_decode`
+    gives back an equal object: ``None``, booleans, integers, strings and finite floats as
+    themselves; ``{"tuple": [...]}``, ``{"list": [...]}``, ``{"dict": [[k, v], ...]}``,
+    ``{"dtype": str}``, ``{"ref": "module:qualname"}`` (importable functions and classes
+    of the libraries in ``_LIBRARIES``), ``{"missing": 1}`` (equinox's sentinel), and
+    ``{"float": repr}`` for the others. Anything else is :class:`_Unstable`."""
+    if obj is None or isinstance(obj, (bool, str)):
+        return obj
+    if isinstance(obj, int):
+        return {"int": str(obj)}
+    if isinstance(obj, float):
+        return {"float": repr(obj)}
+    if isinstance(obj, tuple):
+        return {"tuple": [_encode(v) for v in obj]}
+    if isinstance(obj, list):
+        return {"list": [_encode(v) for v in obj]}
+    if isinstance(obj, dict):
+        return {"dict": [[_encode(k), _encode(v)] for k, v in obj.items()]}
+    if isinstance(obj, np.dtype):
+        return {"dtype": obj.str}
+    if type(obj).__qualname__ == "_Missing" and type(obj).__module__.startswith("equinox"):
+        return {"missing": 1}
+    if isinstance(obj, type) or callable(obj) and hasattr(obj, "__qualname__"):
+        return {"ref": _named_ref(obj)}
+    raise _Unstable(f"{type(obj).__name__}: {repr(obj)[:200]}")
+
+
+def _decode(obj):
+    if obj is None or isinstance(obj, (bool, str)):
+        return obj
+    if not isinstance(obj, dict) or len(obj) != 1:
+        raise _Unstable(f"not a tagged value: {str(obj)[:200]}")
+    (tag, val), = obj.items()
+    if tag == "int":
+        return int(val)
+    if tag == "float":
+        return float(val)
+    if tag == "tuple":
+        return tuple(_decode(v) for v in val)
+    if tag == "list":
+        return [_decode(v) for v in val]
+    if tag == "dict":
+        return {_decode(k): _decode(v) for k, v in val}
+    if tag == "dtype":
+        return np.dtype(val)
+    if tag == "missing":
+        from equinox._module._flatten import MISSING
+
+        return MISSING
+    if tag == "ref":
+        return _imported(val)
+    raise _Unstable(f"unknown tag {tag!r}")
+
+
+def _tree_to_json(td):
+    """A pytree structure as JSON: ``0`` for a leaf, ``[node type, aux, [children]]``."""
+    data = td.node_data()
+    if data is None:
+        return 0
+    node_type, aux = data
+    return [_named_ref(node_type), _encode(aux), [_tree_to_json(k) for k in td.children()]]
+
+
+def _tree_from_json(obj):
+    if obj == 0:
+        return jax.tree.structure(0)
+    name, aux, kids = obj
+    return jax.tree_util.PyTreeDef.from_node_data_and_children(
+        jax.tree_util.default_registry, (_imported(name), _decode(aux)),
+        [_tree_from_json(k) for k in kids])
+
+
+def _pack(out_tree, exported_bytes):
+    """The file's bytes: the header line, the structure as one JSON line, the program."""
+    tree = json.dumps(_tree_to_json(out_tree), allow_nan=False).encode()
+    return _MAGIC + tree + b"\n" + bytes(exported_bytes)
+
+
+def _unpack(blob):
+    """``(output structure, serialised program)`` from :func:`_pack`'s bytes."""
+    if not blob.startswith(_MAGIC):
+        raise _Unstable("not a program file of this format")
+    tree, sep, program = blob[len(_MAGIC):].partition(b"\n")
+    if not sep:
+        raise _Unstable("truncated program file")
+    return _tree_from_json(json.loads(tree)), program
+
+
 def _aval(x):
     return (tuple(np.shape(x)), np.dtype(x.dtype).str, bool(getattr(x, "weak_type", False)))
 
@@ -149,7 +266,13 @@ def _folder():
     if jax.config.jax_disable_jit or jax.config.jax_default_device is not None:
         return None
     cache = jax.config.jax_compilation_cache_dir
-    return None if not cache else Path(cache) / "motovg_exported"
+    if not cache:
+        return None
+    from ._cache import check_private_folder, make_private_folder
+
+    folder = make_private_folder(Path(cache) / "motovg_exported")
+    check_private_folder(cache)  # once per process; the compilation cache's own folder
+    return folder
 
 
 def _checks_mode():
@@ -197,13 +320,12 @@ class ExportedProgram:
         path = folder / f"{key}.bin"
         if not path.exists():
             return None
+        from ._cache import check_private_folder
+
+        check_private_folder(folder)  # raises for a file another user can write
         try:
-            with open(path, "rb") as fh:
-                payload = pickle.load(fh)
-            exp = jax.export.deserialize(bytearray(payload["exported"]))
-            # the output's structure from a skeleton object (its arrays replaced by their
-            # indices): unpickled treedefs of equinox modules do not unflatten
-            out_tree = jax.tree.structure(payload["out_skeleton"])
+            out_tree, program = _unpack(path.read_bytes())
+            exp = jax.export.deserialize(bytearray(program))
             if out_tree.num_leaves != len(exp.out_avals):
                 return None
             return _jit_call(exp), out_tree
@@ -233,12 +355,10 @@ class ExportedProgram:
         try:
             from ._atomic import atomic_write
 
-            skeleton = jax.tree.unflatten(out_tree[0], list(range(out_tree[0].num_leaves)))
-            blob = pickle.dumps({"exported": bytes(exp.serialize()), "out_skeleton": skeleton})
-            back = pickle.loads(blob)["out_skeleton"]  # the structure must come back
-            if jax.tree.structure(back) != out_tree[0]:
+            blob = _pack(out_tree[0], exp.serialize())
+            if _unpack(blob)[0] != out_tree[0]:  # the structure must come back
                 return entry
-            with atomic_write(folder / f"{key}.bin", "wb") as fh:
+            with atomic_write(folder / f"{key}.bin", "wb", perm=0o600) as fh:
                 fh.write(blob)
         except Exception:
             pass  # kept in memory for this process only
@@ -267,9 +387,10 @@ class ExportedProgram:
     @staticmethod
     def _refuse(path, err):
         try:
-            from ._atomic import write_text
+            from ._atomic import atomic_write
 
-            write_text(path, f"{type(err).__name__}: {err}"[:2000])
+            with atomic_write(path, perm=0o600, encoding="utf-8") as fh:
+                fh.write(f"{type(err).__name__}: {err}"[:2000])
         except OSError:
             pass
 

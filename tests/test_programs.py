@@ -161,3 +161,134 @@ def test_a_new_process_loads_the_program_without_tracing(tmp_path):
     assert "'exported': 1" in outs[0]["STATS"] and "['inputs_of']" in outs[0]["STATS"], outs
     assert "'loaded': 1" in outs[1]["STATS"] and outs[1]["STATS"].endswith("[]"), outs
     assert outs[0]["Y"] == outs[1]["Y"] and outs[1]["TYPE"] == "Inputs"
+
+
+class _Planted:
+    """A pickle that, when loaded, writes a marker file: what a stranger would plant."""
+
+    def __init__(self, marker):
+        self.marker = marker
+
+    def __reduce__(self):
+        return (Path(self.marker).write_text, ("ran",))
+
+
+def test_a_planted_file_is_not_executed(folder):
+    """A program file replaced by a pickle that runs code when unpickled: nothing in the
+    layer unpickles it, so the code never runs and the program is exported over it."""
+    import pickle
+
+    marker = folder.parent / f"{folder.name}_ran"
+    with traced_checks("nan"):
+        poly(*_args(), 3)
+        (path,) = folder.glob("*.bin")
+        assert path.read_bytes().startswith(P._MAGIC)
+        assert path.stat().st_mode & 0o777 == 0o600
+        for payload in (pickle.dumps({"exported": _Planted(marker), "out_skeleton": 0}),
+                        P._MAGIC + pickle.dumps(_Planted(marker)),
+                        P._MAGIC + b'["pickle:loads", {"tuple": []}, []]\n' + b"x"):
+            path.write_bytes(payload)
+            poly._memory.clear()
+            out = poly(*_args(), 3)
+    assert not marker.exists()
+    assert poly.stats["exported"] == 4 and poly.stats["loaded"] == 0
+    np.testing.assert_allclose(out["y"], _expected(3), rtol=1e-15)
+    src = Path(P.__file__).read_text()
+    assert "pickle" not in src.replace("unpickled", "")
+
+
+def test_tree_structures_round_trip_without_pickle():
+    """The output structure is stored as JSON: equinox modules with static fields, dicts,
+    None, nested tuples come back equal; a node type outside the allowed libraries is
+    refused when read."""
+    import motovg_jax as mv
+    from motovg_jax.analysis._trim import Trim  # noqa: F401  (a module output type)
+    from motovg_jax.models import SELModel
+
+    model = SELModel(mv.default_parameters())
+    trees = [{"a": (1, None, [2, 3]), "b": Inputs(da_m=0.01)}, (model.params,),
+             jax.tree.structure(model)]
+    for t in trees:
+        td = t if isinstance(t, jax.tree_util.PyTreeDef) else jax.tree.structure(t)
+        try:
+            back = P._unpack(P._pack(td, b"program"))
+        except P._Unstable:  # a static value with no stable text: then not stored at all
+            continue
+        assert back == (td, b"program")
+    with pytest.raises(P._Unstable):
+        P._tree_from_json(["os:system", None, []])
+    with pytest.raises(P._Unstable):
+        P._decode({"ref": "subprocess:run"})
+
+
+def test_cache_folder_made_private_and_strangers_refused(tmp_path, monkeypatch):
+    """Folders are created 0700; a folder or file that group or others can write, or that
+    another user owns, is refused with one line naming it and what to do; a group-writable
+    file inside an owner-only folder is harmless and accepted; a sticky world-writable
+    folder above the cache (as /tmp) is accepted, a plain one refused."""
+    import os
+
+    from motovg_jax import _cache as C
+
+    monkeypatch.setattr(C, "_CHECKED", set())
+    monkeypatch.delenv("MOTOVG_NO_CACHE", raising=False)
+    monkeypatch.setattr(jax.config, "update", lambda *a: None)  # leave the test cache on
+
+    new = tmp_path / "a" / "b" / "xla"
+    assert C.enable_compilation_cache(str(new)) == str(new)
+    for p in (tmp_path / "a", tmp_path / "a" / "b", new):
+        assert p.stat().st_mode & 0o777 == 0o700
+
+    def refused(path, *names):
+        C._CHECKED.clear()
+        with pytest.raises(C.CacheFolderError) as e:
+            C.enable_compilation_cache(str(path))
+        msg = str(e.value)
+        assert "\n" not in msg and "MOTOVG_CACHE_DIR" in msg
+        for n in names:
+            assert str(n) in msg, msg
+        return msg
+
+    os.chmod(new, 0o770)
+    assert "chmod go-w" in refused(new, new)
+    os.chmod(new, 0o755)
+    (new / "sub").mkdir(mode=0o700)
+    f = new / "sub" / "entry"
+    f.write_bytes(b"x")
+    os.chmod(f, 0o666)
+    C._CHECKED.clear()
+    C.enable_compilation_cache(str(new))  # behind an owner-only folder: nobody reaches it
+    os.chmod(new / "sub", 0o755)
+    refused(new, f)
+    os.chmod(f, 0o644)
+    os.chmod(new / "sub", 0o777)
+    refused(new, new / "sub")
+    os.chmod(new / "sub", 0o700)
+    os.chmod(tmp_path / "a", 0o777)
+    assert "above the cache" in refused(new, tmp_path / "a")
+    os.chmod(tmp_path / "a", 0o1777)
+    C._CHECKED.clear()
+    C.enable_compilation_cache(str(new))
+    os.chmod(tmp_path / "a", 0o700)
+    if os.geteuid() == 0:  # only root can give a file away
+        os.chown(f, 12345, 12345)
+        assert "uid 12345" in refused(new, f)
+        os.chown(f, 0, 0)
+
+
+def test_the_cli_refuses_a_shared_cache_in_one_line(tmp_path):
+    """``motovg`` with MOTOVG_CACHE_DIR on a group-writable folder: exit 2, one line on
+    stderr naming the folder, no traceback."""
+    import os
+
+    shared = tmp_path / "shared"
+    shared.mkdir()
+    os.chmod(shared, 0o775)
+    env = {k: v for k, v in os.environ.items() if k != "MOTOVG_NO_CACHE"}
+    env["MOTOVG_CACHE_DIR"] = str(shared)
+    r = subprocess.run([sys.executable, "-m", "motovg_jax", "linkage", "--theta", "0.1",
+                        "--json"],
+                       capture_output=True, text=True, env=env, timeout=300)
+    assert r.returncode == 2, (r.stdout, r.stderr)
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1 and str(shared) in lines[0] and "Traceback" not in r.stderr

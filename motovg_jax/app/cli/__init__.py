@@ -40,12 +40,12 @@ def _one_line(e):
 
 def main(argv=None):
     args = build_parser().parse_args(argv)
-    enable_compilation_cache()
     import motovg_jax  # noqa: F401  (enables float64)
 
     from ..._errors import ComputationError
 
     try:
+        enable_compilation_cache()  # a cache folder another user can write: exit 2
         args.fn(args)
     except ComputationError as e:  # asked for correctly, did not succeed
         print(f"motovg {args.command}: error: {_one_line(e)}", file=sys.stderr)
