@@ -212,3 +212,62 @@ def test_identification_file_frees_only_estimates_and_is_applied():
             assert float(free_length_only[k]) == float(raw[k]) != e["value"]
     assert "gsxr1000_identified.toml" in parameter_set_description()
     assert "identified" not in parameter_set_description(identified=False)
+
+
+def test_every_scalar_key_round_trips_through_set_and_fix(params):
+    """Every scalar key an output prints (SCALAR_KEYS: the keys of the sensitivity and
+    uncertainty tables, a point's coordinate as ``points.pN[x]``) is accepted by ``--set``
+    (parse_assignments), by ``replace_values`` and by ``fixed`` (``--fix``): setting it
+    changes that scalar and no other, and fixing it holds it in every draw."""
+    from motovg_jax.params import (
+        SCALAR_KEYS,
+        parse_assignments,
+        replace_values,
+        sample_parameters,
+        split_key,
+        values_of,
+    )
+
+    base = values_of(params)
+    flat0 = np.concatenate([np.ravel(base[k]) for k in PARAMETER_KEYS])
+    assert len(SCALAR_KEYS) == flat0.size
+
+    def flat(vals):
+        return np.concatenate([np.ravel(vals[k]) for k in PARAMETER_KEYS])
+
+    for i, key in enumerate(SCALAR_KEYS):
+        k, c = split_key(key)
+        v0 = float(np.ravel(base[k])[0 if c is None else c])
+        new = v0 * 1.001 if v0 else 1e-6
+        sets = parse_assignments([f"{key}={new!r}"])
+        try:
+            p2 = replace_values(params, sets)
+        except mv.params.ParameterError as e:  # a bound of the set as a whole (e.g. the
+            # linkage must assemble): then the message names the key's value
+            pytest.fail(f"{key}: {e}")
+        changed = np.flatnonzero(flat(values_of(p2)) != flat0)
+        assert changed.tolist() == [i], (key, changed)
+        assert float(np.ravel(values_of(p2)[k])[0 if c is None else c]) == new
+    draws = sample_parameters(params, 3, seed=1, fixed=("environment.gravity",
+                                                       "rear_unit.free_length",
+                                                       "points.p6[x]", "bodies.swing_arm.mass"))
+    assert np.all(draws.values["points.p6"][:, 0] == base["points.p6"][0])
+    assert np.all(draws.values["points.p6"][:, 1] != base["points.p6"][1])
+    assert np.all(draws.values["bodies.swing_arm.mass"] == base["bodies.swing_arm.mass"])
+    held = sample_parameters(params, 1, seed=0, fixed=SCALAR_KEYS)  # every key is accepted
+    assert held.sampled == () and all(np.all(held.values[k][0] == base[k]) for k in base)
+
+
+def test_component_keys_are_refused_where_they_name_nothing(params):
+    from motovg_jax.params import parse_assignments, replace_values
+
+    for bad, hint in (("points.p6.x", "points.p6[x]"), ("points.p6[y]", "points.p6[x]"),
+                      ("twist.stiffness[x]", "twist.stiffness")):
+        with pytest.raises(mv.params.ParameterError, match=re.escape(hint)):
+            parse_assignments([f"{bad}=1.0"])
+        with pytest.raises(mv.params.ParameterError, match=re.escape(bad)):
+            replace_values(params, {bad: 1.0})
+    with pytest.raises(mv.params.ParameterError, match="one number"):
+        parse_assignments(["points.p6[x]=1.0,2.0"])
+    with pytest.raises(ValueError, match=re.escape("points.p6[q]")):
+        mv.params.sample_parameters(params, 1, fixed=("points.p6[q]",))

@@ -150,6 +150,11 @@ def test_cli_sensitivity(point, tmp_path, capsys):
     assert stem.with_suffix(".png").stat().st_size > 10_000
     lines = stem.with_suffix(".csv").read_text().splitlines()
     assert len(lines) == len(sens.keys) + 1 and lines[0].startswith("key,value,unit,kind")
+    # every key the table prints is one that --set and --fix take (tests/test_params.py
+    # sets and holds each of SCALAR_KEYS)
+    printed = {ln.split(",", 1)[0] for ln in lines[1:]}
+    assert printed == set(mv.params.SCALAR_KEYS) == set(sens.keys)
+    assert mv.params.parse_assignments([f"{d['top'][0]['key']}=1.0"])
     strict_loads(stem.with_suffix(".json").read_text())
     assert not list(tmp_path.glob(".*"))  # no temporary files left
     rc = main(["sensitivity", "--speed", "75", "--roll", "15", "--mode", "weeve"])

@@ -125,6 +125,20 @@ def test_cli_linkage_json(capsys):
     assert d2["l_m"] == float(mv.geometry.spring_length(mv.default_parameters(), 0.0794, 0.02))
 
 
+def test_cli_set_accepts_a_coordinate_key(capsys):
+    """``--set points.p13[x]=...`` (the key syntax the sensitivity table prints) moves that
+    coordinate only: the same numbers as ``--set points.p13=X,Z`` with Z unchanged."""
+    z = float(mv.params.values_of(mv.calibrated_parameters())["points.p13"][1])
+    outs = []
+    for assignment in ("points.p13[x]=0.492", f"points.p13=0.492,{z!r}"):
+        rc, out = _run(capsys, "linkage", "--theta", "0.0794", "--set", assignment, "--json")
+        assert rc == 0
+        outs.append({k: v for k, v in strict_loads(out).items()
+                     if k not in ("parameters", "parameter_overrides")})  # the --set text
+    rc, base = _run(capsys, "linkage", "--theta", "0.0794", "--json")
+    assert outs[0] == outs[1] and outs[0]["l0_m"] != strict_loads(base)["l0_m"]
+
+
 def test_cli_compensator_json(capsys):
     rc, out = _run(capsys, "compensator", "--freq", "27.5", "--json")
     assert rc == 0

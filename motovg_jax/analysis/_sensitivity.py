@@ -34,7 +34,13 @@ import numpy as np
 from .._errors import ComputationError, traced_checks
 from .._programs import exported_program
 from ..models import Inputs
-from ..params import PARAMETER_KEYS, assemble_parameters, parameter_provenance, parameter_values
+from ..params import (
+    PARAMETER_KEYS,
+    SCALAR_KEYS,
+    assemble_parameters,
+    parameter_provenance,
+    parameter_values,
+)
 from ._pipeline import damping_ratio, modes_at_trim
 from ._trim import TRIM_TOL
 
@@ -129,17 +135,11 @@ class ModeSensitivities:
 
 def _flatten(tree_or_values):
     """{key: array} in PARAMETER_KEYS order -> (keys, flat values) with points split."""
-    keys, flat = [], []
+    flat = []
     for k in PARAMETER_KEYS:
         a = np.asarray(tree_or_values[k])
-        if a.ndim == 0:
-            keys.append(k)
-            flat.append(a[()])
-        else:
-            for c, comp in zip(("x", "z"), a, strict=True):
-                keys.append(f"{k}[{c}]")
-                flat.append(comp)
-    return tuple(keys), np.asarray(flat)
+        flat.extend([a[()]] if a.ndim == 0 else list(a))
+    return SCALAR_KEYS, np.asarray(flat)
 
 
 def mode_sensitivities(model, trim, lam_refs: dict, da0_m=None, mode="forward"):

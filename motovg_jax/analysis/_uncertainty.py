@@ -214,7 +214,7 @@ def first_order_variance(sens, mode, quantity="real_1_s", scale=1.0, fixed=DEFAU
     var = 0.0
     for i, key in enumerate(sens.keys):
         base = key.split("[")[0]
-        if base in rules:
+        if base in rules and key not in fixed:
             sigma = scale * rules[base][0] * abs(float(sens.values[i]))
             var += (float(d[i]) * sigma) ** 2
     return var

@@ -40,8 +40,12 @@ from ._sampling import DEFAULT_FIXED as DEFAULT_FIXED
 from ._sampling import ParameterSamples as ParameterSamples
 from ._sampling import sample_parameters as sample_parameters
 from ._sampling import sampling_rules as sampling_rules
+from ._schema import COMPONENTS as COMPONENTS
 from ._schema import PARAMETER_KEYS as PARAMETER_KEYS
+from ._schema import SCALAR_KEYS as SCALAR_KEYS
 from ._schema import SCHEMA as SCHEMA
 from ._schema import ParameterSpec as ParameterSpec
 from ._schema import assemble as assemble
+from ._schema import split_key as split_key
+from ._schema import unknown_keys as unknown_keys
 from ._schema import values_of as values_of

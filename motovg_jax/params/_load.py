@@ -9,7 +9,16 @@ import jax.numpy as jnp
 import numpy as np
 
 from ._records import BODY_NAMES, MotorcycleParams, inertia_tensor
-from ._schema import PARAMETER_KEYS, SCHEMA, assemble, values_of
+from ._schema import (
+    PARAMETER_KEYS,
+    SCHEMA,
+    apply_values,
+    assemble,
+    key_hint,
+    split_key,
+    unknown_keys,
+    values_of,
+)
 
 KINDS = ("measured", "derived", "estimate")
 #: Relative (1 sigma) uncertainty stated for each provenance kind: the single statement of
@@ -261,7 +270,9 @@ def load_parameters(path=None, overrides: dict | None = None) -> MotorcycleParam
     Args:
         path: a TOML file in the format of ``motovg_jax/params/data/gsxr1000.toml``.
         overrides: ``{dotted key: value}`` applied after reading, e.g.
-            ``{"rear_unit.stiffness": 60000.0, "points.p21": [0.445, 0.178]}``.
+            ``{"rear_unit.stiffness": 60000.0, "points.p21": [0.445, 0.178]}``; a key
+            may name one coordinate of a point (``"points.p6[x]": 1.41``,
+            :data:`~motovg_jax.params.SCALAR_KEYS`).
 
     Raises:
         ParameterError: (a ``ValueError``) naming the key, the value and what is allowed.
@@ -269,19 +280,28 @@ def load_parameters(path=None, overrides: dict | None = None) -> MotorcycleParam
     entries, _ = read_parameter_file(path)
     values = {k: e["value"] for k, e in entries.items()}
     if overrides:
-        unknown = sorted(set(overrides) - set(SCHEMA))
-        if unknown:
-            raise ParameterError(f"`overrides`: unknown parameter key(s) {unknown}")
-        values.update(overrides)
+        _check_override_keys(overrides)
+        values = apply_values(values, overrides)
     return build_parameters(values)
+
+
+def _check_override_keys(overrides, what="`overrides`"):
+    unknown = unknown_keys(overrides)
+    if unknown:
+        hint = key_hint(unknown[0])
+        hint = f"; did you mean {hint!r}?" if hint else ""
+        raise ParameterError(f"{what}: unknown parameter key(s) {unknown}{hint} (keys: "
+                             "PARAMETER_KEYS; a point's coordinate as points.pN[x] or [z])")
 
 
 def parse_assignments(assignments) -> dict:
     """``["KEY=VALUE", ...]`` (the CLI's repeatable ``--set``) -> ``{dotted key: value}``.
 
     ``KEY`` is a dotted key of the parameter file (:data:`PARAMETER_KEYS`, e.g.
-    ``twist.stiffness`` or ``tyres.front.mf.pKy1``); ``VALUE`` a number in the key's unit,
-    or ``X,Z`` (m) for a point. Raises :class:`ParameterError` naming the key for an
+    ``twist.stiffness`` or ``tyres.front.mf.pKy1``) or one coordinate of a point
+    (``points.p6[x]``; every key of :data:`SCALAR_KEYS`, the syntax the sensitivity and
+    uncertainty tables print); ``VALUE`` a number in the key's unit, or ``X,Z`` (m) for a
+    whole point. Raises :class:`ParameterError` naming the key for an
     unknown key, a value that is not numeric or has the wrong number of components.
     """
     out = {}
@@ -290,11 +310,14 @@ def parse_assignments(assignments) -> dict:
         key, text = key.strip(), text.strip()
         if not sep or not key:
             raise ParameterError(f"`--set {a}`: expected KEY=VALUE, e.g. twist.stiffness=1e5")
-        if key not in SCHEMA:
-            close = [k for k in SCHEMA if k.endswith("." + key.rsplit(".", 1)[-1])]
-            hint = f"; did you mean {close[0]!r}?" if close else " (see PARAMETER_KEYS)"
+        if split_key(key) is None:
+            close = key_hint(key)
+            hint = (f"; did you mean {close!r}?" if close else
+                    " (see PARAMETER_KEYS; a point's coordinate as points.pN[x] or [z])")
             raise ParameterError(f"`--set {a}`: unknown parameter key {key!r}{hint}")
-        unit, shape = SCHEMA[key].unit, SCHEMA[key].shape
+        base, comp = split_key(key)
+        unit = SCHEMA[base].unit
+        shape = SCHEMA[base].shape if comp is None else ()
         parts = [t for t in text.strip("[]()").replace(" ", ",").split(",") if t]
         try:
             nums = [float(t) for t in parts]
@@ -314,12 +337,8 @@ def replace_values(params: MotorcycleParams, overrides: dict) -> MotorcycleParam
     Concrete values only (it validates); to put traced values into a parameter set under
     ``jit``/``grad``, use ``equinox.tree_at`` on the pytree directly.
     """
-    unknown = sorted(set(overrides) - set(SCHEMA))
-    if unknown:
-        raise ParameterError(f"`overrides`: unknown parameter key(s) {unknown}")
-    values = parameter_values(params)
-    values.update(overrides)
-    return build_parameters(values)
+    _check_override_keys(overrides)
+    return build_parameters(apply_values(parameter_values(params), overrides))
 
 
 _DEFAULT = None
@@ -353,16 +372,18 @@ def read_calibration(path=None) -> dict:
     if not isinstance(out, dict) or not out:
         raise ParameterError(f"calibration file {path}: no [calibrated] table of entries "
                              "(expected [calibrated.\"<dotted key>\"] tables with value, unit)")
-    unknown = sorted(set(out) - set(SCHEMA))
-    if unknown:
-        raise ParameterError(f"calibration file {path}: unknown parameter key(s) {unknown}")
+    _check_override_keys(out, f"calibration file {path}")
     for k, e in out.items():
         if not isinstance(e, dict) or "value" not in e:
             raise ParameterError(f"calibration file {path}: entry {k!r} has no `value`")
-        if "unit" in e and e["unit"] != SCHEMA[k].unit:
+        base, comp = split_key(k)
+        if "unit" in e and e["unit"] != SCHEMA[base].unit:
             raise ParameterError(f"calibration file {path}: entry {k!r} has unit "
-                                 f"{e['unit']!r}, the parameter's unit is {SCHEMA[k].unit!r}")
-        _check_value(k, e["value"])
+                                 f"{e['unit']!r}, the parameter's unit is {SCHEMA[base].unit!r}")
+        if comp is None:
+            _check_value(k, e["value"])
+        else:
+            _check_value(base, [e["value"]] * 2)
     return out
 
 

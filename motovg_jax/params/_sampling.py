@@ -35,7 +35,7 @@ from ._load import (
     read_calibration,
 )
 from ._records import BODY_NAMES
-from ._schema import PARAMETER_KEYS, SCHEMA
+from ._schema import COMPONENTS, SCHEMA, split_key, unknown_keys
 
 #: held at their value by default: gravity, and the free length the calibration fixes
 DEFAULT_FIXED = ("environment.gravity", "rear_unit.free_length")
@@ -54,7 +54,7 @@ def sampling_rules(fixed=DEFAULT_FIXED, relative_uncertainty=None, parameter_fil
                 ranges[k] = tuple(float(v) for v in e["range"])
     rules = {}
     for k, spec in SCHEMA.items():
-        if k in fixed:
+        if k in fixed or spec.shape and all(f"{k}[{c}]" in fixed for c in COMPONENTS):
             continue
         rel = float(rel_kind[prov[k]["kind"]])
         lo, hi = ranges.get(k, (-math.inf, math.inf))
@@ -140,7 +140,8 @@ def sample_parameters(params, n_samples, seed=0, scale=1.0, fixed=DEFAULT_FIXED,
         seed: integer seed; the same seed gives the same sets.
         scale: multiplies every relative uncertainty (> 0; e.g. 0.1 for the first-order
             cross-check).
-        fixed: keys held at their value.
+        fixed: keys held at their value; a key may name one coordinate of a point
+            (``points.p6[x]``, :data:`~motovg_jax.params.SCALAR_KEYS`).
         relative_uncertainty: ``{kind: rel}`` instead of the file's statement.
         parameter_file: the parameter file whose provenance kinds set each value's
             sigma (default: the shipped file; the identification's ranges bound only
@@ -155,10 +156,12 @@ def sample_parameters(params, n_samples, seed=0, scale=1.0, fixed=DEFAULT_FIXED,
     if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
         raise ValueError(f"`seed` must be an integer >= 0, got {seed!r}")
     check_range("scale", scale, 0.0, 10.0, "", lo_open=True)
-    unknown = sorted(set(fixed) - set(PARAMETER_KEYS))
+    unknown = unknown_keys(fixed)
     if unknown:
-        raise ValueError(f"`fixed`: unknown parameter key(s) {unknown}")
+        raise ValueError(f"`fixed`: unknown parameter key(s) {unknown} (keys: PARAMETER_KEYS; "
+                         "a point's coordinate as points.pN[x] or [z])")
     rules = sampling_rules(tuple(fixed), relative_uncertainty, parameter_file)
+    held = [split_key(k) for k in fixed if split_key(k)[1] is not None]  # one coordinate
     x0 = {k: np.asarray(v, dtype=float) for k, v in parameter_values(params).items()}
     _check_inside(x0, rules)
     rng = np.random.default_rng(int(seed))
@@ -172,6 +175,9 @@ def sample_parameters(params, n_samples, seed=0, scale=1.0, fixed=DEFAULT_FIXED,
                 draw[k] = _draw(v, rel * scale, rule, lo, hi, rng.standard_normal(v.shape))
             else:
                 draw[k] = v
+        for k, c in held:
+            draw[k] = draw[k].copy()
+            draw[k][c] = x0[k][c]
         bad = _violation(draw, x0, rules)
         if bad is None:
             for k, v in draw.items():

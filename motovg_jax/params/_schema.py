@@ -118,6 +118,72 @@ SCHEMA = {s.key: s for s in _SPECS}
 #: the dotted keys of every value of the parameter file, in the file's order
 PARAMETER_KEYS = tuple(SCHEMA)
 
+#: the names of a point's two coordinates, in the order of its value ``[x, z]``
+COMPONENTS = ("x", "z")
+#: every scalar of the parameter file, in the file's order: a scalar value's key, and for
+#: a point ``points.pN[x]`` and ``points.pN[z]`` (the key syntax of every output that
+#: names one scalar: sensitivities, uncertainty, identification; every one of them is
+#: accepted wherever a key is: ``--set``, ``--fix``, ``overrides``, ``fixed``)
+SCALAR_KEYS = tuple(k if not SCHEMA[k].shape else f"{k}[{c}]"
+                    for k in PARAMETER_KEYS for c in (COMPONENTS if SCHEMA[k].shape else "_"))
+
+
+def split_key(key):
+    """``"points.p6[x]"`` -> ``("points.p6", 0)``; ``"twist.stiffness"`` ->
+    ``("twist.stiffness", None)``; None for a key that names no value of the file (an
+    unknown key, a component of a scalar, a component other than x or z)."""
+    if not isinstance(key, str):
+        return None
+    base, sep, rest = key.partition("[")
+    if not sep:
+        return (key, None) if key in SCHEMA else None
+    if base not in SCHEMA or not SCHEMA[base].shape or rest[:-1] not in COMPONENTS \
+            or not rest.endswith("]"):
+        return None
+    return base, COMPONENTS.index(rest[:-1])
+
+
+def key_unit(key):
+    """The unit of the value (or component) a key names."""
+    return SCHEMA[split_key(key)[0]].unit
+
+
+def unknown_keys(keys):
+    """The keys of ``keys`` that name no value of the file (sorted)."""
+    return sorted(str(k) for k in keys if split_key(k) is None)
+
+
+def key_hint(key):
+    """A suggestion for an unknown key: the key of the file with the same last name, or
+    for a point's coordinate the component syntax."""
+    key = str(key)
+    for sep in (".", "_"):
+        base, _, comp = key.rpartition(sep)
+        if base in SCHEMA and SCHEMA[base].shape and comp in COMPONENTS:
+            return f"{base}[{comp}]"
+    if key.endswith("]") and key.partition("[")[0] in SCHEMA:
+        base = key.partition("[")[0]
+        return base if not SCHEMA[base].shape else f"{base}[x]"
+    close = [k for k in SCALAR_KEYS if k.endswith("." + key.rsplit(".", 1)[-1])]
+    return close[0] if close else None
+
+
+def apply_values(values: dict, overrides: dict) -> dict:
+    """``values`` (``{dotted key: value}``, every key of the file) with ``overrides``
+    applied in their order; an override's key may name a point's component
+    (``points.p6[x]``), which replaces that coordinate only. The keys must be known
+    (:func:`unknown_keys`)."""
+    out = dict(values)
+    for key, v in overrides.items():
+        base, idx = split_key(key)
+        if idx is None:
+            out[base] = v
+        else:
+            vec = np.array(out[base], dtype=float)
+            vec[idx] = float(v)
+            out[base] = vec
+    return out
+
 
 def _split(field):
     """``"a.b[i,j]"`` -> (["a", "b"], (i, j)); ``"x_tyre.mf.N"`` -> (["x_tyre", "mf", "N"],

@@ -74,8 +74,10 @@ def add_set_option(p):
     """The repeatable ``--set KEY=VALUE`` option of every analysis subcommand."""
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                    help="override a parameter by its dotted key in the parameter file, "
-                        "e.g. --set twist.stiffness=1e5 --set points.p13=0.49,0.49 "
-                        "(repeatable; applied after --params / the calibration)")
+                        "e.g. --set twist.stiffness=1e5 --set points.p13=0.49,0.49, or one "
+                        "coordinate of a point as the tables print it, --set "
+                        "points.p6[x]=1.41 (repeatable; applied after --params / the "
+                        "calibration)")
 
 
 def check_speed_roll(speed, roll_deg, da0=None):

@@ -81,7 +81,7 @@ def cmd_sensitivity(args):
 def cmd_uncertainty(args):
     from ..._limits import check_range
     from ...analysis import DEFAULT_FIXED, uncertainty
-    from ...params import PARAMETER_KEYS
+    from ...params import unknown_keys
     from ..io import save_figure, save_npz, write_json
     from ..plots import plot_uncertainty_bands, plot_uncertainty_histograms
 
@@ -90,10 +90,11 @@ def cmd_uncertainty(args):
     check_range("--seed", args.seed, 0, 2**63 - 1)
     check_range("--scale", args.scale, 0.0, 10.0, lo_open=True)
     check_range("--n-speeds", args.n_speeds, 1, 200)
-    unknown = sorted(set(args.fix) - set(PARAMETER_KEYS))
+    unknown = unknown_keys(args.fix)
     if unknown:
         raise ValueError(f"`--fix`: unknown parameter key(s) {unknown} (dotted keys of the "
-                         "parameter file, e.g. twist.stiffness)")
+                         "parameter file, e.g. twist.stiffness, or a point's coordinate "
+                         "as points.p6[x])")
     check_out(args)
     model, src = model_from_args(args)
     res = uncertainty(model, args.speed, np.deg2rad(args.roll), args.samples, args.seed,
@@ -159,7 +160,8 @@ def add_parsers(sub):
     p.add_argument("--n-speeds", type=int, default=24,
                    help="speeds of the band line 7 -> 75 m/s (1: the point only)")
     p.add_argument("--fix", action="append", default=[], metavar="KEY",
-                   help="hold this parameter at its value (repeatable; gravity and the "
+                   help="hold this parameter (a dotted key, or a point's coordinate as "
+                        "points.p6[x]) at its value (repeatable; gravity and the "
                         "calibrated free length always are)")
     p.add_argument("--controlled", action="store_true",
                    help="also with the linear K(s) loop, and P(K improves the weave)")
