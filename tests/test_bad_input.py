@@ -115,7 +115,9 @@ CLI = [
     ("da-exceeds-l0", "linkage --theta 0.08 --da 0.5", 2, r"`da` must be finite and satisfy",
      None),
     ("da0-beyond-travel", "trim --speed 75 --da0 0.04", 2,
-     r"`--da0` must lie in \[-0\.025, 0\.025\] m, got 0\.04", None),
+     r"`--da0` must lie in \(-0\.025, 0\.025\) m, got 0\.04", None),
+    ("da0-at-end-stop", "compensator --freq 10 --da0 0.025", 2,
+     r"`--da0` must lie in \(-0\.025, 0\.025\) m, got 0\.025", None),
     # other numbers
     ("force-amplitude-zero", "force --speed 75 --amplitude 0 --out {out}", 2,
      r"`--amplitude` must lie in \(0, 0\.05\] m", "out"),

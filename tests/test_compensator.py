@@ -81,6 +81,19 @@ def test_equilibrium(comp):
         assert abs(float(out.da_m) - 0.015) < 2e-5  # microns off da0 (saturation defect)
 
 
+def test_equilibrium_at_the_top_of_the_omega_range():
+    """At omega = 1e4 rad/s (the CLI's bound) dw/dt's terms are ~omega^2 da ~ 1e6, so an
+    absolute residual of 1e-10 is below their rounding: the equilibrium is still found,
+    with the balance measured as a displacement (dw/dt / omega^2)."""
+    from motovg_jax.control import CompensatorParams
+
+    p = CompensatorParams(kc=30.8, zeta=3.5, omega_rad_s=9996.0, da0_m=-0.0193)
+    y = compensator_equilibrium(p, 0.0)
+    f = mv.control.compensator_vector_field(p, y, 0.0)
+    assert float(jnp.abs(f[0])) / 9996.0**2 < 1e-10 and float(jnp.abs(f[1])) < 1e-10
+    assert abs(float(mv.control.compensator_outputs(p, y, 0.0).da_m) + 0.0193) < 2e-5
+
+
 def test_saturation_equals_eq9():
     x = jnp.linspace(-1.0, 1.0, 20001)
     for lo, hi, sc in ((-0.025, 0.025, 5000.0), (-1.15, 1.15, 5000.0), (-0.01, 0.03, 300.0)):

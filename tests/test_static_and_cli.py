@@ -125,6 +125,13 @@ def test_cli_linkage_json(capsys):
     assert d2["l_m"] == float(mv.geometry.spring_length(mv.default_parameters(), 0.0794, 0.02))
 
 
+def test_cli_takes_negative_numbers_in_exponent_form(capsys):
+    """``--theta -1e-03`` (argparse alone reads a token like that as an option)."""
+    rc, out = _run(capsys, "linkage", "--theta", "-1e-03", "--da", "-2.5E-3", "--json")
+    d = strict_loads(out)
+    assert rc == 0 and d["theta_rad"] == -1e-3 and d["da_m"] == -2.5e-3
+
+
 def test_cli_set_accepts_a_coordinate_key(capsys):
     """``--set points.p13[x]=...`` (the key syntax the sensitivity table prints) moves that
     coordinate only: the same numbers as ``--set points.p13=X,Z`` with Z unchanged."""

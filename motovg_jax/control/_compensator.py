@@ -229,8 +229,10 @@ def compensator_equilibrium(params: CompensatorParams, yaw_rate_rad_s=0.0):
     optimistix; differentiable by the implicit function theorem).
 
     Raises ``ValueError`` (``eqx.error_if`` under jit) if Newton does not reach a residual
-    below 1e-10 in 50 steps. The solve itself runs with ``throw=False`` so that compiled
-    programs containing it stay cacheable by JAX's persistent compilation cache.
+    below 1e-10 in 50 steps (the first component, dw/dt, divided by max(omega^2, 1):
+    a displacement balance in m; the second in m/s). The solve itself runs with
+    ``throw=False`` so that compiled programs containing it stay cacheable by JAX's
+    persistent compilation cache.
     """
     r = jnp.asarray(yaw_rate_rad_s, dtype=jnp.float64)
 
@@ -240,7 +242,12 @@ def compensator_equilibrium(params: CompensatorParams, yaw_rate_rad_s=0.0):
     y0 = compensator_init(params, r)
     sol = optx.root_find(fn, optx.Newton(rtol=1e-13, atol=1e-15), y0, max_steps=50,
                          throw=False)
-    res = jnp.max(jnp.abs(fn(sol.value, None)))
+    # the residual as a displacement balance (dw / omega^2, m) and a rate (m/s): dw's
+    # terms scale with omega^2, so an absolute bound on it fails at high omega by rounding
+    f = fn(sol.value, None)
+    res = jnp.maximum(jnp.abs(f[..., 0]) / jnp.maximum(params.omega_rad_s**2, 1.0),
+                      jnp.abs(f[..., 1]))
+    res = jnp.max(res)
     return check(
         sol.value,
         ~(res < 1e-10),

@@ -21,7 +21,7 @@ def build_parser():
     epilog = (f"Supported range (docs/ranges.md): speed {SPEED_MIN_M_S:g} to "
               f"{SPEED_MAX_M_S:g} m/s, |roll| < {ROLL_MAX_DEG:g} deg (negative: a left-hand "
               "corner), the same bounds in the Python API (trim_continuation, the grids); "
-              f"--da0 within the actuator travel +-{DA0_MAX_M:g} m. "
+              f"--da0 strictly inside the actuator travel +-{DA0_MAX_M:g} m. "
               "Exit status: 0 done, 2 bad input (the one-line message names the argument "
               "and its range), 1 the computation failed (e.g. a trim the tyres cannot "
               "hold). --json prints strict JSON: a number that is not finite is null, with "
@@ -38,8 +38,33 @@ def _one_line(e):
     return " ".join(str(e).split())
 
 
+def _join_negative_numbers(argv):
+    """``["--roll", "-1e-05"]`` -> ``["--roll=-1e-05"]``: argparse takes a token that
+    starts with "-" for an option unless it looks like a plain negative number, and its
+    test misses the exponent form (``-1e-05``, ``-2.5E+3``); joined to its option, the
+    value is read as the value it is."""
+    out = []
+    for a in argv:
+        prev = out[-1] if out else ""
+        if (a.startswith("-") and prev.startswith("--") and "=" not in prev
+                and _is_number(a)):
+            out[-1] = f"{prev}={a}"
+        else:
+            out.append(a)
+    return out
+
+
+def _is_number(text):
+    try:
+        float(text)
+    except ValueError:
+        return False
+    return True
+
+
 def main(argv=None):
-    args = build_parser().parse_args(argv)
+    argv = sys.argv[1:] if argv is None else list(argv)
+    args = build_parser().parse_args(_join_negative_numbers(argv))
     import motovg_jax  # noqa: F401  (enables float64)
 
     from ..._errors import ComputationError

@@ -87,7 +87,8 @@ def check_speed_roll(speed, roll_deg, da0=None):
     check_speed(speed, "--speed")
     check_roll_deg(roll_deg, "--roll")
     if da0 is not None:
-        check_range("--da0", da0, -DA0_MAX_M, DA0_MAX_M, "m")  # the actuator's travel
+        check_range("--da0", da0, -DA0_MAX_M, DA0_MAX_M, "m", lo_open=True,
+                    hi_open=True)  # inside the actuator's travel (the saturation's interior)
 
 
 def check_out(args, kind="dir"):

@@ -65,18 +65,20 @@ def cmd_compensator(args):
     check_finite("--kc", args.kc, "m/rad")
     check_range("--zeta", args.zeta, 0, ZETA_MAX, lo_open=True)
     check_range("--omega", args.omega, 0, OMEGA_MAX_RAD_S, "rad/s", lo_open=True)
-    check_range("--da0", args.da0, -DA0_MAX_M, DA0_MAX_M, "m")
+    check_range("--da0", args.da0, -DA0_MAX_M, DA0_MAX_M, "m", lo_open=True, hi_open=True)
     comp = CompensatorParams(kc=args.kc, zeta=args.zeta, omega_rad_s=args.omega, da0_m=args.da0)
     w = jnp.asarray(args.freq, dtype=jnp.float64)
     k = compensator_frequency_response(comp, w)
     mag_db, ph_unwrapped = compensator_bode(comp, w)
     A, B, C, D = linearise_compensator(comp, 0.0)
     g = frequency_response(A, B, C, D, w)[:, 0, 0]
-    rel = np.abs(np.asarray(g) / np.asarray(k) - 1.0)
+    g, kk = np.asarray(g), np.asarray(k)
+    with np.errstate(divide="ignore", invalid="ignore"):  # K = 0 at kc = 0: absolute
+        rel = np.where(np.abs(kk) > 0, np.abs(g / kk - 1.0), np.abs(g - kk))
     pts = []
     for i, wi in enumerate(args.freq):
         pts.append({
-            "omega_rad_s": wi,
+            "freq_rad_s": wi,
             "magnitude": float(jnp.abs(k[i])),
             "magnitude_db": float(mag_db[i]),
             "phase_deg": float(jnp.mod(jnp.rad2deg(jnp.angle(k[i])), 360.0)),
@@ -89,7 +91,7 @@ def cmd_compensator(args):
            "da0_m": args.da0, "units": "K in m per (rad/s) of yaw rate",
            **({"points": pts} if len(pts) > 1 else pts[0])}
     text = "\n".join(
-        f"omega {p['omega_rad_s']:g} rad/s: |K| = {p['magnitude']:.6g} ({p['magnitude_db']:.3f}"
+        f"omega {p['freq_rad_s']:g} rad/s: |K| = {p['magnitude']:.6g} ({p['magnitude_db']:.3f}"
         f" dB), phase {p['phase_deg']:.2f} deg (unwrapped {p['phase_deg_unwrapped']:.2f})"
         for p in pts
     )

@@ -96,7 +96,7 @@ def cmd_sweep(args):
                          f"got {args.speed_max:g}")
     for r in args.roll:
         check_roll_deg(r, "--roll")
-    check_range("--da0", args.da0, -DA0_MAX_M, DA0_MAX_M, "m")
+    check_range("--da0", args.da0, -DA0_MAX_M, DA0_MAX_M, "m", lo_open=True, hi_open=True)
     check_out(args)
     model, src = model_from_args(args)
     speeds = np.linspace(args.speed_min, args.speed_max, args.n)
