@@ -166,6 +166,11 @@ def test_cli_uncertainty(tmp_path, capsys):
             assert 0.0 <= b["p_stable"] <= 1.0
             assert len(f["bands"][c][m]["real_1_s"]["q50"]) == 6
     assert 0.0 <= f["p_k_improves_weave"] <= 1.0
+    for c in ("nominal", "controlled"):  # every converged sample's names were checked
+        for m in ("weave", "wobble", "capsize"):
+            v = f["mode_check"][c][m]
+            assert v["kept"] + v["renamed"] + v["missing"] == 18 - f["failed"]["trim"]
+    assert "names checked by mode shape" not in cap.out  # the text is not the JSON
     npz = np.load(tmp_path / "uncertainty_samples.npz")
     assert npz["nominal_weave"].shape == (18,)
     assert np.sum(np.isfinite(npz["nominal_weave"])) == f["nominal"]["weave"]["n"]
@@ -207,3 +212,94 @@ def test_first_order_variance_matches_monte_carlo():
             assert abs(vmc / v1 - 1) < 4 * se, (mode, q, vmc, v1)
             nominal = sens.value_of(mode, q)
             assert abs(x.mean() - nominal) < 4 * np.sqrt(v1 / n), (mode, q)
+
+
+def _planted_eigensystem():
+    """A hand-made eigen-set over a few coordinates: a weave (roll, yaw, lateral), a
+    wobble (steer), a capsize (real, roll), an in-plane pitch mode in the wobble's band
+    with a touch of steer, and a frame-twist mode (more twist than steer) at 110 rad/s."""
+    states = ("y", "yaw", "roll", "lean", "twist", "steer", "pitch", "z")
+    shapes = {  # eigenvalue: amplitudes over the states
+        -0.8 + 27j: {"y": 0.6, "yaw": 0.3, "roll": 0.5, "steer": 0.3},
+        -1.5 + 48j: {"steer": 0.9, "twist": 0.1, "y": 0.1},
+        -0.01 + 0j: {"roll": 0.9, "y": 0.4},
+        -5.0 + 40j: {"pitch": 0.95, "z": 0.3, "steer": 0.02},
+        -14.0 + 110j: {"twist": 0.7, "steer": 0.5},
+    }
+    lam, cols = [], []
+    for x, amp in shapes.items():
+        v = np.array([amp.get(s, 0.0) for s in states], dtype=complex)
+        v[states.index("roll")] *= 1 + 0.2j  # a phase: complex vectors, as eig gives
+        for y, w in ((x, v), (np.conj(x), np.conj(v))) if x.imag else ((x, v),):
+            lam.append(complex(y))
+            cols.append(w / np.linalg.norm(w))
+    return np.array(lam), np.stack(cols, axis=1), states
+
+
+def test_mode_names_are_checked_against_the_eigenvectors(cal):
+    """Two branches planted swapped (the weave's eigenvalue named wobble and the other way
+    round) are renamed from the eigenvectors; the capsize keeps its name; the in-plane mode
+    in the wobble's band and the frame-twist mode never take the wobble's name; a
+    weave and a wobble mixed at one frequency are told apart by their steer."""
+    from motovg_jax.analysis import check_mode_names
+
+    lam, vec, states = _planted_eigensystem()
+    weave, wobble, capsize = -0.8 + 27j, -1.5 + 48j, -0.01 + 0j
+    checked, status, mixed = check_mode_names(
+        lam, vec, states, cal, {"weave": wobble, "wobble": weave, "capsize": capsize})
+    assert checked == {"weave": weave, "wobble": wobble, "capsize": capsize}
+    assert status == {"weave": "renamed", "wobble": "renamed", "capsize": "kept"}
+    assert not any(mixed.values())
+    # names given right are kept (the conjugate is the same mode)
+    _, status, _ = check_mode_names(lam, vec, states, cal,
+                                    {"weave": np.conj(weave), "wobble": wobble})
+    assert status["weave"] == status["wobble"] == "kept" and status["capsize"] == "renamed"
+    # without the true wobble: the pitch mode (in-plane) and the frame-twist mode (more
+    # twist than steer) both lie in its band, and neither is named wobble
+    keep = np.abs(lam - wobble) > 1e-9
+    keep &= np.abs(lam - np.conj(wobble)) > 1e-9
+    checked, status, _ = check_mode_names(lam[keep], vec[:, keep], states, cal, {})
+    assert status["wobble"] == "missing" and np.isnan(checked["wobble"])
+    # a mixed pair at one frequency: the one with more steer is the wobble, both flagged
+    a = np.array([0.5, 0.2, 0.4, 0, 0, 0.55, 0, 0], dtype=complex)  # more steer
+    b = np.array([0.6, 0.25, 0.45, 0, 0, 0.45, 0, 0], dtype=complex)
+    lam2 = np.array([-1 + 28j, -1 - 28j, 2 + 29j, 2 - 29j])
+    vec2 = np.stack([b, b.conj(), a, a.conj()], axis=1)
+    checked, status, mixed = check_mode_names(lam2, vec2, states, cal,
+                                              {"weave": 2 + 29j, "wobble": -1 + 28j})
+    assert checked["wobble"] == 2 + 29j and checked["weave"] == -1 + 28j
+    assert status["weave"] == status["wobble"] == "renamed" and mixed["wobble"]
+
+
+@pytest.mark.full
+def test_uncertainty_renames_planted_swapped_branches(monkeypatch):
+    """The Monte Carlo with the weave and wobble branches swapped in every sample's
+    tracked tables (as a continuation that jumped branches would leave them) reports the
+    same checked weave and wobble as the run without the swap, counts every converged
+    sample as renamed, and keeps the swapped values under ``continued``."""
+    import motovg_jax as mv
+    from motovg_jax.analysis import _modes, uncertainty
+    from motovg_jax.models import SELModel
+
+    m = SELModel(mv.calibrated_parameters())
+    kw = dict(speed_m_s=75.0, roll_rad=np.deg2rad(15.0), n_samples=6, seed=5, n_speeds=1)
+    ref = uncertainty(m, **kw)
+    real = _modes.grid_modes
+
+    def swapped(res, params, ref_index=-1):
+        out = real(res, params, ref_index)
+        for t in out["nominal"]:
+            a, b = t.pop("weave", None), t.pop("wobble", None)
+            t.update({k: v for k, v in (("weave", b), ("wobble", a)) if v is not None})
+        return out
+
+    monkeypatch.setattr(_modes, "grid_modes", swapped)
+    res = uncertainty(m, **kw)
+    n_ok = kw["n_samples"] - res["failed"]["trim"]
+    for mode, other in (("weave", "wobble"), ("wobble", "weave")):
+        assert res["nominal"][mode] == ref["nominal"][mode]
+        assert res["continued"]["nominal"][mode] == ref["continued"]["nominal"][other]
+        assert res["mode_check"]["nominal"][mode]["renamed"] == n_ok > 0
+        assert ref["mode_check"]["nominal"][mode]["kept"] >= n_ok - 1
+    np.testing.assert_array_equal(res["samples"]["nominal"]["weave"],
+                                  ref["samples"]["nominal"]["weave"])

@@ -39,10 +39,13 @@ from ._loop import closed_loop_matrix as closed_loop_matrix
 from ._loop import compensator_state_space as compensator_state_space
 from ._loop import da_to_yaw_rate as da_to_yaw_rate
 from ._loop import feedback as feedback
+from ._modes import SHAPE_CHECKS as SHAPE_CHECKS
 from ._modes import TEMPLATES as TEMPLATES
+from ._modes import check_mode_names as check_mode_names
 from ._modes import control_effect as control_effect
 from ._modes import grid_modes as grid_modes
 from ._modes import identify_modes as identify_modes
+from ._modes import lateral_shares as lateral_shares
 from ._modes import mode_summary as mode_summary
 from ._modes import participation_vectors as participation_vectors
 from ._modes import track_modes as track_modes

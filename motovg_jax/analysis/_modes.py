@@ -311,3 +311,99 @@ def control_effect(loci, high_speed_m_s=50.0, low_speed_m_s=30.0):
             "wobble_low_stable": bool(np.all(tc["wobble"].real[low] < 0)),
             "wobble_rest_max_rel_change": extreme(np.max, np.abs(rel), okw & ~low)})
     return out
+
+
+#: The lateral coordinates: weave, wobble and capsize are motions of these.
+LATERAL = ("y", "yaw", "roll", "lean", "twist", "steer")
+#: An eigenvector with less of its (mechanical, position-level) motion in the lateral
+#: coordinates is an in-plane mode and never takes a lateral mode's name.
+MIN_LATERAL_SHARE = 0.02
+#: Shape checks of the modes the uncertainty analysis reports (docs/uncertainty.md, "Mode
+#: names per sample"): ``name -> (coordinates, share)``: the shape score of an eigenvector
+#: for the mode is the share of those coordinates in its lateral motion
+#: (:func:`lateral_shares`): the weave and the capsize are motions of roll, yaw and lateral
+#: displacement, the wobble an oscillation of the steering. A named eigenvector whose
+#: score is below the share is *mixed* (e.g. a weave and a wobble at one frequency).
+SHAPE_CHECKS = {
+    "weave": (("roll", "yaw", "y"), 0.5),
+    "wobble": (("steer",), 0.5),
+    "capsize": (("roll", "yaw", "y"), 0.5),
+}
+
+
+def lateral_shares(eigvals, eigvecs, state_names, params):
+    """``(shares, lateral)``: (k, len(COORDS)) the participation of each lateral
+    coordinate in each eigenvector's lateral motion (rows sum to 1; other coordinates 0),
+    and (k,) the lateral coordinates' share of its mechanical motion (tyre lags left out).
+    Participation: :func:`participation_vectors`."""
+    share = np.abs(participation_vectors(eigvals, eigvecs, state_names, params)) ** 2
+    mech = share * ~np.array([c in TYRE for c in COORDS])
+    lat = mech * np.array([c in LATERAL for c in COORDS])
+    lat_sum = lat.sum(axis=1)
+    return (lat / np.maximum(lat_sum[:, None], 1e-300),
+            lat_sum / np.maximum(mech.sum(axis=1), 1e-300))
+
+
+def shape_score(share_row, name):
+    """The share of mode ``name``'s coordinates (:data:`SHAPE_CHECKS`) in one row of
+    :func:`lateral_shares`."""
+    return float(sum(share_row[COORDS.index(c)] for c in SHAPE_CHECKS[name][0]))
+
+
+def check_mode_names(eigvals, eigvecs, state_names, params, named, modes=None):
+    """Name the modes ``modes`` (default: those of :data:`SHAPE_CHECKS`) at one point
+    from the eigenvectors, and compare with the names ``named`` (``{mode: eigenvalue}``,
+    e.g. continued along speed from another point).
+
+    The names go to eigenvalues (one per complex pair) by a linear assignment that
+    maximises the total share of the modes' coordinates in all the mechanical motion
+    (:func:`shape_score` times the lateral share), each mode admitting only
+    eigenvalues of its kind and band (:data:`TEMPLATES`) with at least
+    :data:`MIN_LATERAL_SHARE` of their motion lateral (and the wobble only those with more
+    steer than frame twist: the others are the frame-twist mode). So where a weave and a
+    wobble meet
+    at one frequency and mix, the eigenvector with more steer is the wobble.
+
+    Returns ``(checked, status, mixed)``: ``checked[mode]`` the eigenvalue (complex, NaN
+    when no eigenvalue qualifies); ``status[mode]``: ``"kept"`` (the eigenvalue of
+    ``named``), ``"renamed"`` (another) or ``"missing"``; ``mixed[mode]``: the shape
+    score is below the mode's share in :data:`SHAPE_CHECKS`."""
+    modes = tuple(SHAPE_CHECKS) if modes is None else tuple(modes)
+    lam = np.asarray(eigvals)
+    nan = complex("nan")
+    if not np.all(np.isfinite(lam)):
+        return ({m: nan for m in modes}, {m: "missing" for m in modes},
+                {m: False for m in modes})
+    share, lateral = lateral_shares(lam, eigvecs, state_names, params)
+    entries = [k for k, x in enumerate(lam) if not (_osc(x) and x.imag < 0)]
+    score = np.full((len(modes), len(entries)), -1e6)
+    for i, m in enumerate(modes):
+        _w, kind, (lo, hi) = TEMPLATES[m]
+        for j, k in enumerate(entries):
+            x = lam[k]
+            osc = _osc(x)
+            if kind == "osc" and not osc or kind == "real" and osc:
+                continue
+            if not lo <= (abs(x.imag) if osc else abs(x.real)) <= hi:
+                continue
+            if lateral[k] < MIN_LATERAL_SHARE:
+                continue
+            if m == "wobble" and share[k][COORDS.index("twist")] >= share[k][
+                    COORDS.index("steer")]:
+                continue  # more frame twist than steer: the frame-twist mode
+            score[i, j] = shape_score(share[k], m) * lateral[k]  # of all the motion
+    rows, cols = linear_sum_assignment(-score)
+    checked = {m: nan for m in modes}
+    status = {m: "missing" for m in modes}
+    mixed = {m: False for m in modes}
+    for i, j in zip(rows, cols, strict=True):
+        if score[i, j] < 0:
+            continue
+        m, k = modes[i], entries[j]
+        checked[m] = complex(lam[k])
+        ref = complex(named.get(m, nan))
+        same = np.isfinite(ref) and min(abs(ref - lam[k]), abs(ref - np.conj(lam[k]))) \
+            <= 1e-9 * max(1.0, abs(lam[k]))
+        status[m] = "kept" if same else "renamed"
+        mixed[m] = shape_score(share[k], m) < SHAPE_CHECKS[m][1]
+    return checked, status, mixed

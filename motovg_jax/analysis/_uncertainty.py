@@ -35,7 +35,7 @@ SET_CHUNK = 16
 BAND_LOW_M_S = 7.0
 BAND_TOP_M_S = 75.0
 #: Modes reported.
-MODES = ("weave", "wobble")
+MODES = ("weave", "wobble", "capsize")
 QUANTILES = (0.05, 0.5, 0.95)
 
 
@@ -75,7 +75,7 @@ def _quantities(lam):
 def uncertainty(model, speed_m_s=75.0, roll_rad=float(np.deg2rad(15.0)), n_samples=1000,
                 seed=0, scale=1.0, controlled=False, comp=None, da0_m=0.015, n_speeds=24,
                 fixed=DEFAULT_FIXED, relative_uncertainty=None, devices=None,
-                progress=False, parameter_file=None):
+                progress=False, parameter_file=None, check_names=True):
     """Monte Carlo over the provenance uncertainties at one operating point, with bands
     along the speed line (:func:`band_speeds`).
 
@@ -83,7 +83,10 @@ def uncertainty(model, speed_m_s=75.0, roll_rad=float(np.deg2rad(15.0)), n_sampl
     ``model.params``) is trimmed, linearised and eigen-analysed along the line at
     ``roll_rad`` (:func:`sweep_parameter_sets` in chunks of :data:`SET_CHUNK` sets per
     device, split over ``devices``), its modes named from the top speed down
-    (:func:`grid_modes`).
+    (:func:`grid_modes`) and, with ``check_names`` (default), every named weave, wobble
+    and capsize checked against its shape in that sample and at that speed and renamed
+    from the eigenvectors where the check fails (:func:`check_mode_names`;
+    ``check_names=False``: the names by continuation alone).
 
     Returns a dict (JSON-able, arrays as lists):
 
@@ -100,13 +103,19 @@ def uncertainty(model, speed_m_s=75.0, roll_rad=float(np.deg2rad(15.0)), n_sampl
       and the controlled damping ratio is larger;
     - ``bands``: per speed the quantiles of the weave and wobble real parts and
       frequencies (nominal and controlled);
+    - ``mode_check``: per case and mode, how many converged samples kept the name
+      continued from the top speed at the point (``kept``), had it moved to another
+      eigenvalue (``renamed``) or have no eigenvalue of that shape (``missing``), and
+      ``renamed_on_line`` (samples renamed at any speed of the line); ``continued``: the
+      point's quantiles and P(stable) with the names by continuation alone, for
+      comparison (both only with ``check_names``);
     - ``samples``: per sample and mode the eigenvalue at the point (NaN where missing;
       for the histograms) — stripped from the JSON by the CLI unless asked.
     """
     from .._shard import batch_devices
     from ..control import CompensatorParams
     from ._grid import sweep_parameter_sets
-    from ._modes import grid_modes
+    from ._modes import check_mode_names, grid_modes
 
     check_speed(speed_m_s, "speed_m_s")
     check_roll_rad(roll_rad, "roll_rad")
@@ -124,6 +133,10 @@ def uncertainty(model, speed_m_s=75.0, roll_rad=float(np.deg2rad(15.0)), n_sampl
     names = ("nominal", "controlled")
     lam = {m: {c: np.full((n_samples, speeds.size), np.nan + 0j) for c in names}
            for m in MODES}
+    continued = {m: {c: np.full((n_samples, speeds.size), np.nan + 0j) for c in names}
+                 for m in MODES}
+    status = {m: {c: np.full((n_samples, speeds.size), "", dtype=object) for c in names}
+              for m in MODES}
     converged = np.zeros((n_samples, speeds.size), dtype=bool)
     for c0 in tqdm(range(0, n_samples, chunk), desc="uncertainty (parameter sets)",
                    disable=not progress):
@@ -145,9 +158,47 @@ def uncertainty(model, speed_m_s=75.0, roll_rad=float(np.deg2rad(15.0)), n_sampl
                 table = gm[c][0]
                 for m in MODES:
                     if m in table:
-                        lam[m][c][c0 + j] = np.asarray(table[m])
-    return _summarise(lam, converged, k_pt, speeds, samples, controlled, devs,
-                      float(speed_m_s), float(roll_rad), float(da0_m))
+                        continued[m][c][c0 + j] = np.asarray(table[m])
+                if not check_names:
+                    continue
+                eig = np.asarray(one.eig_nominal if c == "nominal" else one.eig_controlled)[0]
+                vec = np.asarray(one.vec_nominal if c == "nominal" else one.vec_controlled)[0]
+                for s in range(speeds.size):
+                    named = {m: continued[m][c][c0 + j, s] for m in MODES}
+                    chk, st, mx = check_mode_names(eig[s], vec[s], one.lin_state_names,
+                                                   model.params, named, MODES)
+                    for m in MODES:
+                        lam[m][c][c0 + j, s] = chk[m]
+                        status[m][c][c0 + j, s] = st[m] + ("/mixed" if mx[m] else "")
+    if not check_names:
+        return _summarise(continued, converged, k_pt, speeds, samples, controlled, devs,
+                          float(speed_m_s), float(roll_rad), float(da0_m))
+    out = _summarise(lam, converged, k_pt, speeds, samples, controlled, devs,
+                     float(speed_m_s), float(roll_rad), float(da0_m))
+    ref = _summarise(continued, converged, k_pt, speeds, samples, controlled, devs,
+                     float(speed_m_s), float(roll_rad), float(da0_m))
+    out["continued"] = {c: ref[c] for c in ("nominal", "controlled") if c in ref}
+    if "p_k_improves_weave" in ref:
+        out["continued"]["p_k_improves_weave"] = ref["p_k_improves_weave"]
+    ok = converged[:, k_pt]
+    out["mode_check"] = {
+        c: {m: {"kept": _count(ok, status[m][c][:, k_pt], "kept"),
+                "renamed": _count(ok, status[m][c][:, k_pt], "renamed"),
+                "missing": _count(ok, status[m][c][:, k_pt], "missing"),
+                "mixed": _count(ok, status[m][c][:, k_pt], "/mixed"),
+                "renamed_on_line": int(np.sum(np.any(
+                    np.char.startswith(status[m][c].astype(str), "renamed"), axis=1)))}
+            for m in MODES}
+        for c in (("nominal", "controlled") if controlled else ("nominal",))}
+    return out
+
+
+def _count(ok, st, what):
+    """Converged samples whose status (``kept``/``renamed``/``missing``, ``/mixed``
+    appended for a mixed shape) starts with ``what`` (or, for ``/mixed``, has it)."""
+    st = st.astype(str)
+    hit = np.char.endswith(st, what) if what.startswith("/") else np.char.startswith(st, what)
+    return int(np.sum(ok & hit))
 
 
 def _q(x):

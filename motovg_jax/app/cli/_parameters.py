@@ -124,15 +124,19 @@ def cmd_uncertainty(args):
     for c in ("nominal", "controlled"):
         if c not in res:
             continue
-        for m in ("weave", "wobble"):
+        for m in res[c]:
             b = res[c][m]
             q = b["real_1_s"]
             fmt = lambda v: "n/a" if v is None else f"{v:+.3f}"  # noqa: E731
-            lines.append(f"  {c:10s} {m:6s} Re 5/50/95 % {fmt(q['q05'])} {fmt(q['q50'])} "
+            lines.append(f"  {c:10s} {m:7s} Re 5/50/95 % {fmt(q['q05'])} {fmt(q['q50'])} "
                          f"{fmt(q['q95'])} 1/s; P(stable) {b['p_stable']} (n={b['n']})")
     if "p_k_improves_weave" in res:
         lines.append(f"  P(K(s) improves the weave damping) = {res['p_k_improves_weave']} "
                      f"(n={res['n_k_compared']})")
+    for c, block in res.get("mode_check", {}).items():
+        lines.append(f"  names checked by mode shape ({c}): " + "; ".join(
+            f"{m} {v['renamed']} renamed, {v['missing']} missing, {v['mixed']} mixed"
+            for m, v in block.items()))
     lines.append(f"written: {', '.join(str(out / f) for f in files)}")
     emit(args, summary, "\n".join(lines))
 

@@ -5,7 +5,7 @@ import numpy as np
 
 from ...analysis import damping_ratio
 
-_COLORS = {"weave": "C0", "wobble": "C3"}
+_COLORS = {"weave": "C0", "wobble": "C3", "capsize": "C2"}
 
 
 def _arr(x):
