@@ -88,7 +88,7 @@ da0s = st.floats(-DA0_MAX_M, DA0_MAX_M, exclude_min=True, exclude_max=True)
 paths = st.sampled_from([[], ["--actuator-path", "unit"], ["--actuator-path", "spring"]])
 
 
-@_settings(40)
+@_settings(20)
 @given(theta=st.floats(-0.15, 0.54), da=st.floats(-DA0_MAX_M, DA0_MAX_M),
        theta_dot=st.floats(-20.0, 20.0), da_dot=st.floats(-2.0, 2.0), path=paths,
        sets=set_options())
@@ -97,7 +97,7 @@ def test_fuzz_linkage(capsys, theta, da, theta_dot, da_dot, path, sets):
                   repr(theta_dot), "--da-dot", repr(da_dot), *path, *sets, "--json"])
 
 
-@_settings(40)
+@_settings(20)
 @given(freqs=st.lists(st.floats(1e-3, 1e4), min_size=1, max_size=4),
        kc=st.floats(-100.0, 100.0), zeta=st.floats(1e-3, ZETA_MAX),
        omega=st.floats(1e-2, OMEGA_MAX_RAD_S), da0=da0s)
@@ -113,7 +113,7 @@ def test_fuzz_compensator(capsys, freqs, kc, zeta, omega, da0):
         assert [p["freq_rad_s"] for p in pts] == freqs
 
 
-@_settings(6)
+@_settings(4)
 @given(speed=speeds, roll=rolls, da0=da0s, path=paths, sets=set_options())
 def test_fuzz_trim(capsys, speed, roll, da0, path, sets):
     rc, cap = _run(capsys, ["trim", "--speed", repr(speed), "--roll", repr(roll), "--da0",

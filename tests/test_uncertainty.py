@@ -169,7 +169,8 @@ def test_cli_uncertainty(tmp_path, capsys):
     for c in ("nominal", "controlled"):  # every converged sample's names were checked
         for m in ("weave", "wobble", "capsize"):
             v = f["mode_check"][c][m]
-            assert v["kept"] + v["renamed"] + v["missing"] == 18 - f["failed"]["trim"]
+            if v["checked"]:
+                assert v["kept"] + v["renamed"] + v["missing"] == 18 - f["failed"]["trim"]
     assert "names checked by mode shape" not in cap.out  # the text is not the JSON
     npz = np.load(tmp_path / "uncertainty_samples.npz")
     assert npz["nominal_weave"].shape == (18,)
@@ -285,9 +286,13 @@ def test_uncertainty_renames_planted_swapped_branches(monkeypatch):
     kw = dict(speed_m_s=75.0, roll_rad=np.deg2rad(15.0), n_samples=6, seed=5, n_speeds=1)
     ref = uncertainty(m, **kw)
     real = _modes.grid_modes
+    calls = []
 
     def swapped(res, params, ref_index=-1):
         out = real(res, params, ref_index)
+        calls.append(1)
+        if len(calls) == 1:  # the first call names the nominal machine: left as it is
+            return out
         for t in out["nominal"]:
             a, b = t.pop("weave", None), t.pop("wobble", None)
             t.update({k: v for k, v in (("weave", b), ("wobble", a)) if v is not None})
@@ -296,6 +301,7 @@ def test_uncertainty_renames_planted_swapped_branches(monkeypatch):
     monkeypatch.setattr(_modes, "grid_modes", swapped)
     res = uncertainty(m, **kw)
     n_ok = kw["n_samples"] - res["failed"]["trim"]
+    assert res["mode_check"]["nominal"]["weave"]["checked"]
     for mode, other in (("weave", "wobble"), ("wobble", "weave")):
         assert res["nominal"][mode] == ref["nominal"][mode]
         assert res["continued"]["nominal"][mode] == ref["continued"]["nominal"][other]

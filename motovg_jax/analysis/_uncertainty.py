@@ -19,6 +19,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from .._limits import check_roll_rad, check_speed
+from ..params import parameter_values
 from ..params._sampling import (
     DEFAULT_FIXED,
     ParameterSamples,
@@ -83,10 +84,11 @@ def uncertainty(model, speed_m_s=75.0, roll_rad=float(np.deg2rad(15.0)), n_sampl
     ``model.params``) is trimmed, linearised and eigen-analysed along the line at
     ``roll_rad`` (:func:`sweep_parameter_sets` in chunks of :data:`SET_CHUNK` sets per
     device, split over ``devices``), its modes named from the top speed down
-    (:func:`grid_modes`) and, with ``check_names`` (default), every named weave, wobble
-    and capsize checked against its shape in that sample and at that speed and renamed
-    from the eigenvectors where the check fails (:func:`check_mode_names`;
-    ``check_names=False``: the names by continuation alone).
+    (:func:`grid_modes`) and, with ``check_names`` (default), the weave, wobble and
+    capsize at the operating point named again in every sample from its eigenvectors
+    (:func:`check_mode_names`), for each mode whose name the rule reproduces on the
+    nominal machine at that point (``check_names=False``: the names by continuation
+    alone; the bands always use them).
 
     Returns a dict (JSON-able, arrays as lists):
 
@@ -103,12 +105,12 @@ def uncertainty(model, speed_m_s=75.0, roll_rad=float(np.deg2rad(15.0)), n_sampl
       and the controlled damping ratio is larger;
     - ``bands``: per speed the quantiles of the weave and wobble real parts and
       frequencies (nominal and controlled);
-    - ``mode_check``: per case and mode, how many converged samples kept the name
-      continued from the top speed at the point (``kept``), had it moved to another
+    - ``mode_check``: per case and mode, ``checked`` (whether the rule was applied: it
+      reproduces the nominal machine's name at the point) and how many converged samples
+      kept the name continued from the top speed (``kept``), had it moved to another
       eigenvalue (``renamed``) or have no eigenvalue of that shape (``missing``), and
-      ``renamed_on_line`` (samples renamed at any speed of the line); ``continued``: the
-      point's quantiles and P(stable) with the names by continuation alone, for
-      comparison (both only with ``check_names``);
+      ``mixed``; ``continued``: the point's quantiles and P(stable) with the names by
+      continuation alone, for comparison (both only with ``check_names``);
     - ``samples``: per sample and mode the eigenvalue at the point (NaN where missing;
       for the histograms) — stripped from the JSON by the CLI unless asked.
     """
@@ -131,13 +133,42 @@ def uncertainty(model, speed_m_s=75.0, roll_rad=float(np.deg2rad(15.0)), n_sampl
     speeds, k_pt = band_speeds(float(speed_m_s), int(n_speeds))
     chunk = SET_CHUNK * len(devs)
     names = ("nominal", "controlled")
-    lam = {m: {c: np.full((n_samples, speeds.size), np.nan + 0j) for c in names}
-           for m in MODES}
     continued = {m: {c: np.full((n_samples, speeds.size), np.nan + 0j) for c in names}
                  for m in MODES}
-    status = {m: {c: np.full((n_samples, speeds.size), "", dtype=object) for c in names}
-              for m in MODES}
+    status = {m: {c: np.full(n_samples, "", dtype=object) for c in names} for m in MODES}
+    checked = {m: {c: np.full(n_samples, np.nan + 0j) for c in names} for m in MODES}
     converged = np.zeros((n_samples, speeds.size), dtype=bool)
+
+    def run(part):
+        res = sweep_parameter_sets(sampled_models(model, part), speeds, [roll_rad], da0_m,
+                                   comp, devices=devs)
+        return jax.tree.map(np.asarray, res)
+
+    def sample(res, j):
+        one = jax.tree.map(lambda a, j=j: a if a.ndim < 2 else a[j], res)
+        gm = grid_modes(one, model.params)
+        tables = {c: {m: np.asarray(gm[c][0][m]) for m in MODES if m in gm[c][0]}
+                  for c in names}
+        if not check_names:
+            return one, tables, None
+        point = {}
+        for c in names:
+            eig = np.asarray(one.eig_nominal if c == "nominal" else one.eig_controlled)[0]
+            vec = np.asarray(one.vec_nominal if c == "nominal" else one.vec_controlled)[0]
+            named = {m: t[k_pt] for m, t in tables[c].items()}
+            point[c] = check_mode_names(eig[k_pt], vec[k_pt], one.lin_state_names,
+                                        model.params, named, MODES)
+        return one, tables, point
+
+    applicable = None
+    if check_names:  # the rule is used for a mode only where it gives the nominal
+        # machine's own (continued) name at this point
+        x0 = {k: np.asarray(v) for k, v in parameter_values(model.params).items()}
+        nominal_part = ParameterSamples(
+            values={k: np.broadcast_to(v, (chunk,) + v.shape) for k, v in x0.items()},
+            sampled=(), rejected=0, rejected_by=(), seed=0, scale=0.0)
+        _one, _tables, nominal_point = sample(run(nominal_part), 0)
+        applicable = {c: {m: nominal_point[c][1][m] == "kept" for m in MODES} for c in names}
     for c0 in tqdm(range(0, n_samples, chunk), desc="uncertainty (parameter sets)",
                    disable=not progress):
         idx = np.arange(c0, c0 + chunk)
@@ -146,48 +177,44 @@ def uncertainty(model, speed_m_s=75.0, roll_rad=float(np.deg2rad(15.0)), n_sampl
                                 sampled=samples.sampled, rejected=0, rejected_by=(),
                                 seed=samples.seed,
                                 scale=samples.scale)
-        res = sweep_parameter_sets(sampled_models(model, part), speeds, [roll_rad], da0_m,
-                                   comp, devices=devs)
-        res = jax.tree.map(np.asarray, res)
-        n_new = min(chunk, n_samples - c0)
-        for j in range(n_new):
-            one = jax.tree.map(lambda a, j=j: a if a.ndim < 2 else a[j], res)
-            gm = grid_modes(one, model.params)
+        res = run(part)
+        for j in range(min(chunk, n_samples - c0)):
+            one, tables, point = sample(res, j)
             converged[c0 + j] = np.asarray(one.converged[0])
             for c in names:
-                table = gm[c][0]
-                for m in MODES:
-                    if m in table:
-                        continued[m][c][c0 + j] = np.asarray(table[m])
-                if not check_names:
+                for m, t in tables[c].items():
+                    continued[m][c][c0 + j] = t
+                if point is None:
                     continue
-                eig = np.asarray(one.eig_nominal if c == "nominal" else one.eig_controlled)[0]
-                vec = np.asarray(one.vec_nominal if c == "nominal" else one.vec_controlled)[0]
-                for s in range(speeds.size):
-                    named = {m: continued[m][c][c0 + j, s] for m in MODES}
-                    chk, st, mx = check_mode_names(eig[s], vec[s], one.lin_state_names,
-                                                   model.params, named, MODES)
-                    for m in MODES:
-                        lam[m][c][c0 + j, s] = chk[m]
-                        status[m][c][c0 + j, s] = st[m] + ("/mixed" if mx[m] else "")
+                chk, st, mx = point[c]
+                for m in MODES:
+                    checked[m][c][c0 + j] = chk[m]
+                    status[m][c][c0 + j] = st[m] + ("/mixed" if mx[m] else "")
+    args = (converged, k_pt, speeds, samples, controlled, devs, float(speed_m_s),
+            float(roll_rad), float(da0_m))
     if not check_names:
-        return _summarise(continued, converged, k_pt, speeds, samples, controlled, devs,
-                          float(speed_m_s), float(roll_rad), float(da0_m))
-    out = _summarise(lam, converged, k_pt, speeds, samples, controlled, devs,
-                     float(speed_m_s), float(roll_rad), float(da0_m))
-    ref = _summarise(continued, converged, k_pt, speeds, samples, controlled, devs,
-                     float(speed_m_s), float(roll_rad), float(da0_m))
+        return _summarise(continued, *args)
+    lam = {m: {c: continued[m][c].copy() for c in names} for m in MODES}
+    for m in MODES:
+        for c in names:
+            if applicable[c][m]:
+                lam[m][c][:, k_pt] = checked[m][c]
+    out = _summarise(lam, *args)
+    ref = _summarise(continued, *args)
     out["continued"] = {c: ref[c] for c in ("nominal", "controlled") if c in ref}
     if "p_k_improves_weave" in ref:
         out["continued"]["p_k_improves_weave"] = ref["p_k_improves_weave"]
     ok = converged[:, k_pt]
     out["mode_check"] = {
-        c: {m: {"kept": _count(ok, status[m][c][:, k_pt], "kept"),
-                "renamed": _count(ok, status[m][c][:, k_pt], "renamed"),
-                "missing": _count(ok, status[m][c][:, k_pt], "missing"),
-                "mixed": _count(ok, status[m][c][:, k_pt], "/mixed"),
-                "renamed_on_line": int(np.sum(np.any(
-                    np.char.startswith(status[m][c].astype(str), "renamed"), axis=1)))}
+        c: {m: ({"checked": True,
+                 "kept": _count(ok, status[m][c], "kept"),
+                 "renamed": _count(ok, status[m][c], "renamed"),
+                 "missing": _count(ok, status[m][c], "missing"),
+                 "mixed": _count(ok, status[m][c], "/mixed")}
+                if applicable[c][m] else
+                {"checked": False,
+                 "why": "the shape rule does not give the nominal machine's own name "
+                        "at this point; the names by continuation are used"})
             for m in MODES}
         for c in (("nominal", "controlled") if controlled else ("nominal",))}
     return out

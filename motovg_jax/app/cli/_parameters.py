@@ -136,6 +136,7 @@ def cmd_uncertainty(args):
     for c, block in res.get("mode_check", {}).items():
         lines.append(f"  names checked by mode shape ({c}): " + "; ".join(
             f"{m} {v['renamed']} renamed, {v['missing']} missing, {v['mixed']} mixed"
+            if v["checked"] else f"{m} not checked (continued names)"
             for m, v in block.items()))
     lines.append(f"written: {', '.join(str(out / f) for f in files)}")
     emit(args, summary, "\n".join(lines))
