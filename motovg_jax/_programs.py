@@ -285,14 +285,14 @@ def _jit_call(exp):
     """The exported program as a jitted call with every input on the default device, so an
     uncommitted argument (``jnp.zeros``) and a committed one (a previous result) run the
     same executable instead of compiling it twice."""
-    dev = jax.sharding.SingleDeviceSharding(jax.devices()[0])
+    dev = jax.sharding.SingleDeviceSharding(jax.local_devices()[0])
     return jax.jit(exp.call, in_shardings=(dev,) * len(exp.in_avals))
 
 
 def _on_default_device(x):
     """A NumPy array, or a JAX array on the default device (the exported call runs there)."""
     sh = getattr(x, "sharding", None)
-    return sh is None or sh.device_set == {jax.devices()[0]}
+    return sh is None or sh.device_set == {jax.local_devices()[0]}
 
 
 class ExportedProgram:

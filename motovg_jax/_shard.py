@@ -174,4 +174,54 @@ def run_batched(core, program, batched, replicated, devices):
     rep = NamedSharding(mesh, PartitionSpec())
     serial = devices[0].platform == "cpu" and _local_count(devices) > _cores()
     with _serial_members(serial):  # read while tracing; the mesh is part of the cache key
+        if len({d.process_index for d in devices}) > 1:
+            return _aligned_call(core, mesh, _place(batched, spec), _place(replicated, rep))
         return _sharded_call(core, mesh, _place(batched, spec), _place(replicated, rep))
+
+
+#: compiled multi-process programs of this process, by :func:`_aligned_key`
+_ALIGNED = {}
+_BARRIERS = [0]
+#: how long a process waits at the barrier for the others to finish compiling (ms)
+BARRIER_TIMEOUT_MS = 3_600_000
+
+
+def _aligned_key(core, mesh, b_arr, r_arr, b_static, r_static):
+    leaves, treedef = jax.tree.flatten((b_arr, r_arr))
+    try:
+        statics = jax.tree.flatten((b_static, r_static))
+        key = (core, mesh, treedef, tuple((x.shape, str(x.dtype)) for x in leaves),
+               statics[1], tuple(statics[0]))
+        hash(key)
+    except TypeError:  # a static value that cannot be hashed: compiled every call
+        return None
+    return key
+
+
+def _aligned_call(core, mesh, batched, replicated):
+    """:func:`_sharded_call` over devices of several processes, compiled first and then
+    run only when every process has compiled it (a barrier of the ``jax.distributed``
+    coordination service). Without it a process whose executable came from the persistent
+    cache starts the program's collectives while another process is still compiling (only
+    process 0 writes the cache, so the others miss it), and the CPU collectives' context
+    set-up gives up after 30 s ("Gloo context initialization failed: DEADLINE_EXCEEDED";
+    docs/scale.md, "Two processes and the persistent cache")."""
+    from jax._src import distributed
+
+    b_arr, b_static = eqx.partition(batched, eqx.is_array)
+    r_arr, r_static = eqx.partition(replicated, eqx.is_array)
+    key = _aligned_key(core, mesh, b_arr, r_arr, b_static, r_static)
+    compiled = _ALIGNED.get(key) if key is not None else None
+    if compiled is None:
+        def program(b, r):
+            return _sharded_call(core, mesh, eqx.combine(b, b_static),
+                                 eqx.combine(r, r_static))
+
+        compiled = jax.jit(program).lower(b_arr, r_arr).compile()
+        client = distributed.global_state.client
+        if client is not None:
+            _BARRIERS[0] += 1  # every process compiles the same programs in one order
+            client.wait_at_barrier(f"motovg_compiled_{_BARRIERS[0]}", BARRIER_TIMEOUT_MS)
+        if key is not None:
+            _ALIGNED[key] = compiled
+    return compiled(b_arr, r_arr)

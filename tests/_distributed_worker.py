@@ -3,12 +3,10 @@ same script runs as process 0 and 1 on localhost, each with one CPU device; both
 same batch of parameter sets (split over the two processes' devices) and process 0 writes
 the gathered result.
 
-Usage: python tests/_distributed_worker.py PORT PROCESS_ID OUT.npz
+Usage: python tests/_distributed_worker.py PORT PROCESS_ID OUT.npz [CACHE_DIR]
 
-No persistent compilation cache here: with it, one of two runs (2026-12-18) ended with
-process 1 missing the shutdown barrier for 300 s (process 0 then aborts: "Shutdown
-barrier has failed ... DEADLINE_EXCEEDED"); without it both runs passed. The cause was
-not traced (docs/scale.md).
+With CACHE_DIR the persistent compilation cache (and the exported programs beside it) is
+on, shared by both processes (docs/scale.md, "Two processes and the persistent cache").
 """
 
 import os
@@ -24,9 +22,14 @@ jax.config.update("jax_enable_x64", True)
 
 def main():
     port, pid, out = int(sys.argv[1]), int(sys.argv[2]), sys.argv[3]
+    cache = sys.argv[4] if len(sys.argv) > 4 else ""
     jax.config.update("jax_cpu_collectives_implementation", "gloo")
     jax.distributed.initialize(coordinator_address=f"localhost:{port}", num_processes=2,
                                process_id=pid, local_device_ids=[0])
+    if cache:
+        import motovg_jax as mv
+
+        mv.enable_compilation_cache(cache)
     import numpy as np
     from _scale_cases import parameter_batch, result_arrays
 

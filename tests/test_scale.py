@@ -73,16 +73,13 @@ def _free_port():
         return s.getsockname()[1]
 
 
-@pytest.mark.full
-def test_two_processes_reproduce_one_process(tmp_path):
-    """Two ``jax.distributed`` CPU processes on localhost (one device each) split the
-    parameter-set batch over their devices and gather it: process 0's result equals
-    this process's single-device run to 1e-10."""
-    from motovg_jax.analysis import sweep_parameter_sets
-
-    port, out = _free_port(), tmp_path / "dist.npz"
+def _two_processes(out, cache=""):
+    port = _free_port()
+    extra = [cache] if cache else []
+    env = _env()
+    env.pop("MOTOVG_NO_CACHE", None)
     procs = [subprocess.Popen([sys.executable, "-u", str(HERE / "_distributed_worker.py"),
-                               str(port), str(i), str(out)], env=_env(),
+                               str(port), str(i), str(out), *extra], env=env,
                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
              for i in range(2)]
     try:
@@ -91,8 +88,25 @@ def test_two_processes_reproduce_one_process(tmp_path):
         for p in procs:
             p.kill()
     for i, (p, (so, err)) in enumerate(zip(procs, logs, strict=True)):
-        assert p.returncode == 0, f"process {i}: {so}\n{err[-3000:]}"
-    got = dict(np.load(out))
+        assert p.returncode == 0, f"process {i} (cache {cache or 'off'}): {so}\n{err[-3000:]}"
+    return dict(np.load(out))
+
+
+@pytest.mark.full
+@pytest.mark.timeout(3000)
+def test_two_processes_reproduce_one_process(tmp_path):
+    """Two ``jax.distributed`` CPU processes on localhost (one device each) split the
+    parameter-set batch over their devices and gather it: process 0's result equals
+    this process's single-device run to 1e-10, with the persistent cache on and shared
+    by both processes, first empty and then filled by that first run."""
+    from motovg_jax.analysis import sweep_parameter_sets
+
+    cache = tmp_path / "cache"
+    runs = [_two_processes(tmp_path / f"dist{i}.npz", str(cache)) for i in range(2)]
+    assert any(cache.iterdir())  # the first run filled the cache, the second used it
+    for k in runs[0]:
+        np.testing.assert_array_equal(runs[0][k], runs[1][k])  # NaNs compare equal
+    got = runs[1]
     assert int(got["n_devices"]) == 2 and int(got["n_processes"]) == 2
     models, speeds, rolls = parameter_batch()
     ref = result_arrays(sweep_parameter_sets(models, speeds, rolls))
