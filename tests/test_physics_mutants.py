@@ -132,7 +132,7 @@ def test_cornering_and_camber_stiffness_are_the_slopes_at_zero(params, which, lo
     assert abs(slope_a - kya_sheet) < 1e-5 * kya_sheet
     kyg = (c["pKy6"] + c["pKy7"] * dfz) * fz
     assert slope_g > 0
-    assert abs(slope_g - kyg) < 2e-3 * kyg  # at 1 mrad of camber: the slope of the origin
+    assert abs(slope_g - kyg) < 2e-3 * kyg  # at 1 mrad: within 0.2 % of the slope at zero
 
 
 @pytest.mark.parametrize("which", ["front", "rear"])
