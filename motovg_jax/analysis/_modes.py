@@ -97,6 +97,14 @@ def _osc(lam):
     return abs(lam.imag) > 1e-6 * max(1.0, abs(lam))
 
 
+def _admits(kind, band, x):
+    """Whether a template of ``kind`` ("osc", "real", "any") and ``band`` admits ``x``."""
+    osc = _osc(x)
+    if kind == "osc" and not osc or kind == "real" and osc:
+        return False
+    return band[0] <= (abs(x.imag) if osc else abs(x.real)) <= band[1]
+
+
 def identify_modes(eigvals, eigvecs, state_names, params, templates=None):
     """Name each eigenvalue at one operating point.
 
@@ -116,15 +124,10 @@ def identify_modes(eigvals, eigvecs, state_names, params, templates=None):
     names = list(templates)
     score = np.full((len(names), len(entries)), -1e6)
     for i, n in enumerate(names):
-        w, kind, (lo, hi) = templates[n]
+        w, kind, band = templates[n]
         wv = np.array([w.get(c, 0.0) for c in COORDS])
         for j, k in enumerate(entries):
-            x = lam[k]
-            osc = _osc(x)
-            if kind == "osc" and not osc or kind == "real" and osc:
-                continue
-            mag = abs(x.imag) if osc else abs(x.real)
-            if not lo <= mag <= hi:
+            if not _admits(kind, band, lam[k]):
                 continue
             tyre_template = any(c in TYRE for c in w)
             score[i, j] = share[k] @ wv if tyre_template else (mech[k] @ wv) * (1 - tyre_frac[k])
@@ -378,13 +381,9 @@ def check_mode_names(eigvals, eigvecs, state_names, params, named, modes=None):
     entries = [k for k, x in enumerate(lam) if not (_osc(x) and x.imag < 0)]
     score = np.full((len(modes), len(entries)), -1e6)
     for i, m in enumerate(modes):
-        _w, kind, (lo, hi) = TEMPLATES[m]
+        _w, kind, band = TEMPLATES[m]
         for j, k in enumerate(entries):
-            x = lam[k]
-            osc = _osc(x)
-            if kind == "osc" and not osc or kind == "real" and osc:
-                continue
-            if not lo <= (abs(x.imag) if osc else abs(x.real)) <= hi:
+            if not _admits(kind, band, lam[k]):
                 continue
             if lateral[k] < MIN_LATERAL_SHARE:
                 continue
