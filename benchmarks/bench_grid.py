@@ -19,6 +19,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import scipy.optimize
+from _common import report
 
 jax.config.update("jax_enable_x64", True)
 
@@ -99,10 +100,38 @@ def baseline_line(model, speeds_desc, roll, y_start, comp):
     return out
 
 
+def eig_floor(model, r, comp):
+    """Median of 3 timings of the eigen-decompositions alone (LAPACK geev through NumPy, as
+    ``jnp.linalg.eig`` on the CPU): every point's A and closed-loop matrix, eigenvectors
+    included, as the grid computes them."""
+    A = np.asarray(r.A).reshape((-1,) + np.asarray(r.A).shape[-2:])
+    B = np.asarray(r.B).reshape((-1,) + np.asarray(r.B).shape[-2:])
+    names = tuple(n for n in model.state_names if n not in DISTANCE_STATES)
+
+    class L:
+        state_names = names
+        input_names = ("steer_torque_Nm", "drive_torque_Nm", "da_m", "da_dot_m_s",
+                       "rear_road_m", "front_road_m", "rear_road_slope", "front_road_slope")
+
+    mats = []
+    for a, b in zip(A, B, strict=True):
+        lin = L()
+        lin.A, lin.B = a, b
+        mats += [a, np.asarray(closed_loop_matrix(lin, comp))]
+    ts = []
+    for _ in range(3):
+        t0 = time.perf_counter()
+        for m in mats:
+            np.linalg.eig(m)
+        ts.append(time.perf_counter() - t0)
+    return float(np.median(ts))
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--n", type=int, default=69)
-    ap.add_argument("--baseline-points", type=int, default=12)
+    ap.add_argument("--baseline-points", type=int, default=12,
+                    help="points of the scipy baseline (0: none)")
     ap.add_argument("--json", default=None)
     args = ap.parse_args()
     model = SELModel(default_parameters())
@@ -126,6 +155,13 @@ def main():
     res["jax_warm_s"] = float(np.median(ts))
     res["jax_points_converged"] = int(np.sum(np.asarray(r.converged)))
     res["jax_max_residual"] = float(np.nanmax(np.asarray(r.residual)))
+    res["grid_points_per_s_warm"] = 3 * args.n / res["jax_warm_s"]
+    floor = eig_floor(model, r, comp)
+    res["eig_floor_s"] = floor
+    res["ratio_jax_warm_over_eig_floor"] = res["jax_warm_s"] / floor
+    if args.baseline_points == 0:
+        report(res, args.json)
+        return
 
     # baseline: start from the exact top-speed trim (not timed: both start equal-ish; the
     # JAX program includes its own roll continuation in its time)
@@ -148,11 +184,7 @@ def main():
         d = [np.min(np.abs(ej - x)) / max(1.0, abs(x)) for x in eb]
         errs.append(max(d))
     res["baseline_vs_jax_max_rel_eig_diff"] = float(max(errs))
-    from motovg_jax.app.io import dumps, write_json
-
-    print(dumps(res, indent=1))  # strict JSON, written atomically
-    if args.json:
-        write_json(args.json, res, indent=1)
+    report(res, args.json)
 
 
 if __name__ == "__main__":

@@ -21,8 +21,7 @@ import equinox as eqx
 import jax.numpy as jnp
 
 from .._types import Scalar
-from ..geometry import dl_dda, leverage_ratio, spring_length, spring_length_l0
-from ..geometry._linkage import dl0_dtheta
+from ..geometry._linkage import spring_length_from_l0, spring_length_l0_and_rate
 
 #: The actuator paths and the damper coupling each one means (module docstring).
 ACTUATOR_PATHS = {"unit": 1.0, "spring": 0.0}
@@ -96,10 +95,11 @@ def rear_suspension(params, theta, da=0.0, theta_dot=0.0, da_dot=0.0,
         the forces the actuator carries); ``actuator_power_W`` = Fa da_dot.
     """
     theta = jnp.asarray(theta, dtype=jnp.float64)
-    l0 = spring_length_l0(params, theta)
-    l = spring_length(params, theta, da)
-    lt = leverage_ratio(params, theta, da)
-    ld = dl_dda(params, theta, da)
+    da = jnp.asarray(da, dtype=jnp.float64)
+    l0, dl0 = spring_length_l0_and_rate(params, theta)  # eq (1) and its derivative
+    l = spring_length_from_l0(l0, da)  # eq (2)
+    lt = l0 / l * dl0  # eq (3)
+    ld = -da / l  # eq (4)
     l_dot = lt * theta_dot + ld * da_dot
     kappa = jnp.asarray(damper_coupling, dtype=jnp.float64)
     rate = lt * theta_dot + kappa * ld * da_dot
@@ -110,7 +110,7 @@ def rear_suspension(params, theta, da=0.0, theta_dot=0.0, da_dot=0.0,
     return RearSuspensionState(
         l0_m=l0,
         l_m=l,
-        dl0_dtheta_m_per_rad=dl0_dtheta(params, theta),
+        dl0_dtheta_m_per_rad=dl0,
         dl_dtheta_m_per_rad=lt,
         dl_dda=ld,
         l_dot_m_s=l_dot,

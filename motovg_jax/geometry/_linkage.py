@@ -179,6 +179,28 @@ def spring_length_l0(points, theta):
     return _check_assembly(lp, theta, h2, l0)
 
 
+def spring_length_l0_and_rate(points, theta):
+    """``(l0, dl0/dtheta)`` (m, m/rad) of eq (1) from one solve of the linkage and its
+    forward-mode derivative, with the assembly check of :func:`spring_length_l0`."""
+    lp = _as_linkage(points)
+    theta = jnp.asarray(theta, dtype=jnp.float64)
+
+    def l0_of(t):
+        _, _, (x21, z21), h2 = _solve(lp, t)
+        return jnp.sqrt((lp.p13[0] - x21) ** 2 + (lp.p13[1] - z21) ** 2), h2
+
+    (l0, h2), (dl0, _) = jax.jvp(l0_of, (theta,), (jnp.ones_like(theta),))
+    return _check_assembly(lp, theta, h2, l0), dl0
+
+
+def spring_length_from_l0(l0, da):
+    """Unit length l = sqrt(l0^2 - da^2) (m) of eq (2) from l0, with the check of
+    :func:`spring_length` on ``da``."""
+    da = jnp.asarray(da, dtype=jnp.float64)
+    l0 = _check_da(l0, da)
+    return jnp.sqrt(l0 * l0 - da * da)
+
+
 def dl0_dtheta(points, theta):
     """Derivative dl0/dtheta (m/rad) of eq (1), by forward-mode autodiff (elementwise)."""
     theta = jnp.asarray(theta, dtype=jnp.float64)

@@ -41,6 +41,46 @@ BODIES = ("main_frame", "rider_upper", "swing_arm", "rear_wheel", "front_frame",
 #: Joints that can be locked (their coordinate frozen at its nominal value).
 LOCKABLE = ("lean", "swingarm_angle", "twist", "fork")
 TYRE_STATES = ("rear_Fy", "rear_Mz", "front_Fy", "front_Mz")
+#: The joints as a tree (:class:`motovg_jax.multibody.JointTree`): joint j, of coordinate
+#: ``COORDS[j]``, moves frame j relative to frame ``parent[j]``. Frames 0-4 are the
+#: massless frames after x, y, z, yaw and roll; frame 5 is the main frame, frame 9 the
+#: massless twist frame.
+JOINT_TREE = mb.JointTree(
+    parent=(-1, 0, 1, 2, 3, 4, 5, 5, 7, 5, 9, 10, 11),
+    revolute=(False, False, False, True, True, True, True, True, True, True, True, False, True))
+#: The frame of each body of :data:`BODIES` in :data:`JOINT_TREE`.
+BODY_FRAMES = (5, 6, 7, 8, 10, 11, 12)
+# The lean engine's tables (:meth:`SELModel.joint_axes`): the nine elementary rotations'
+# signs, axes (t: twist, d: steering axis, both set from the caster) and the skew map.
+_ANGLE_SIGN = np.array([1.0, 1, 1, 1, -1, 1, 1, 1, 1])
+_ANGLE_SIGN_OFFSET = np.array([0.0, 0, 0, 0, 1, 0, 0, 0, 0])
+_AXES9 = np.array([[0.0, 0, 1], [1, 0, 0], [0, 1, 0], [1, 0, 0], [0, 1, 0], [0, 1, 0],
+                   [0, 0, 0], [0, 0, 0], [0, 1, 0]])
+_IS_T = np.array([0.0, 0, 0, 0, 0, 0, 1, 0, 0])
+_IS_D = np.array([0.0, 0, 0, 0, 0, 0, 0, 1, 0])
+_SKEW = -np.array([[[0.0, 0, 0], [0, 0, 1], [0, -1, 0]], [[0, 0, -1], [0, 0, 0], [1, 0, 0]],
+                   [[0, 1, 0], [-1, 0, 0], [0, 0, 0]]])  # K_ij = -eps_ijk a_k
+# points: the bodies' centres of mass (BODIES order), then p9, p11, p2, p1; the carrier
+# rotation of each (0 main, 1 lean, 2 swing arm, 3 front), its pivot, and whether the fork
+# slide moves it
+_POINT_TABLE = ("p8", "p10", "p14", "p7", "p3", "p5", "p6", "p9", "p11", "p2", "p1")
+_POINT = np.arange(11)
+_CARRIER = np.array([0, 1, 2, 2, 3, 3, 3, 0, 0, 0, 0])
+_PIVOT = np.array([0, 7, 8, 8, 9, 9, 9, 0, 0, 0, 0])
+_HAS_PIVOT = np.array([0.0, 1, 1, 1, 1, 1, 1, 0, 0, 0, 0])
+_FORK_OFFSET = np.array([0.0, 0, 0, 0, 0, 1, 1, 0, 0, 0, 0])
+_XZ_TO_XYZ = np.array([[1.0, 0, 0], [0, 0, 1]])
+# the speed map W = _W_ONE + cos(yaw) _W_COS + sin(yaw) _W_SIN (SELModel.speed_map)
+_W_COS = np.zeros((13, 13))
+_W_COS[0, 0] = _W_COS[1, 1] = 1.0
+_W_SIN = np.zeros((13, 13))
+_W_SIN[0, 1], _W_SIN[1, 0] = -1.0, 1.0
+_W_ONE = np.eye(13) - _W_COS
+
+#: The multibody engines (docs/model.md, "The lean engine"): ``"lean"`` forms the partial
+#: velocities and accelerations in closed form from the joint axes, ``"reference"`` by
+#: automatic differentiation of the kinematics. They agree to rounding (tested).
+ENGINES = ("lean", "reference")
 ROAD_STATES = ("rear_distance", "front_distance")
 
 
@@ -109,6 +149,10 @@ class SELModel(eqx.Module):
             actuator's rate the damper sees (1: ``"unit"``, 0: ``"spring"``). It is an array
             leaf of the model, not a static setting: one compiled program serves both
             paths, and derivatives with respect to it exist.
+        engine: how the vector field forms Kane's equations, one of :data:`ENGINES`:
+            ``"lean"`` (default: partial velocities in closed form from the joint tree) or
+            ``"reference"`` (by automatic differentiation of :meth:`kinematics`, the
+            original engine, kept to check the lean one against).
     """
 
     params: object
@@ -121,11 +165,13 @@ class SELModel(eqx.Module):
     road: object = eqx.field(static=True, default=flat_road)
     full_state: bool = eqx.field(static=True, default=False)
     drive_reaction: str = eqx.field(static=True, default="main_frame")
+    engine: str = eqx.field(static=True, default="lean")
     damper_coupling: jax.Array = None  # always set by __init__ (from the actuator path)
 
     def __init__(self, params, linear_tyre=None, locked=(), tyre_model="mf_mc", aero=True,
                  rolling_resistance=True, dissipation=True, road=flat_road, full_state=False,
-                 drive_reaction="main_frame", actuator_path=None, damper_coupling=None):
+                 drive_reaction="main_frame", actuator_path=None, damper_coupling=None,
+                 engine="lean"):
         self.params = params
         self.linear_tyre = linear_tyre
         self.locked = tuple(locked)
@@ -136,6 +182,7 @@ class SELModel(eqx.Module):
         self.road = road
         self.full_state = full_state
         self.drive_reaction = drive_reaction
+        self.engine = engine
         if actuator_path is not None and damper_coupling is not None:
             raise ValueError("`SELModel`: give `actuator_path` or `damper_coupling`, not both")
         if damper_coupling is None:
@@ -156,6 +203,9 @@ class SELModel(eqx.Module):
         if self.drive_reaction not in ("main_frame", "swing_arm"):
             raise ValueError("`SELModel(drive_reaction=...)` must be 'main_frame' or "
                              f"'swing_arm', got {self.drive_reaction!r}")
+        if self.engine not in ENGINES:
+            raise ValueError(f"`SELModel(engine=...)` must be one of {ENGINES}, got "
+                             f"{self.engine!r}")
         if self.tyre_model not in ("mf_mc", "linear", "none"):
             raise ValueError(
                 "`SELModel(tyre_model=...)` must be 'mf_mc', 'linear' or 'none', "
@@ -275,6 +325,10 @@ class SELModel(eqx.Module):
         frame's times each body's relative to it (the engine's cheaper form, see
         :mod:`motovg_jax.multibody`), and the centre-of-mass positions."""
         f = self._frames(q)
+        return f["R0"], f["rel"], self._centres_of_mass(f)
+
+    def _centres_of_mass(self, f):
+        """Centre-of-mass positions (7, 3) from :meth:`_frames`' result."""
         pts = self.params.points
         com = jnp.stack([_p3(getattr(pts, BODY_COM_POINT[b])) for b in BODIES])
         pivot = jnp.stack(f["pivots"])
@@ -283,7 +337,95 @@ class SELModel(eqx.Module):
         # are their spin axes' points, unaffected by spin)
         Rp = f["rel"][jnp.array([0, 1, 2, 2, 4, 4, 4])]
         local = pivot + mb.mv(Rp, com + off - pivot)
-        return f["R0"], f["rel"], f["o"][None, :] + mb.mv(f["R0"], local)
+        return f["o"][None, :] + mb.mv(f["R0"], local)
+
+    def speed_map(self, q):
+        """The (13, 13) matrix W of q_dot = W nu (:meth:`qdot`), and dW/dt nu's factor:
+        ``(W, Wd)`` with dW/dt = yaw_rate Wd."""
+        c, s = jnp.cos(q[3]), jnp.sin(q[3])
+        return _W_ONE + c * _W_COS + s * _W_SIN, c * _W_SIN - s * _W_COS
+
+    def joint_axes(self, q):
+        """The lean engine's frames at ``q``: a dict with the main frame's rotation ``R0``
+        (3, 3) and origin ``o`` (3,), each body's rotation ``R`` (7, 3, 3), its
+        centre-of-mass position ``P`` (7, 3), the aerodynamic centre ``p1`` (3,), and each
+        joint's unit axis ``axes`` (13, 3) and a point on it ``origins`` (13, 3), in
+        :data:`COORDS` order (:data:`JOINT_TREE`), all in the inertial frame.
+
+        The same kinematics as :meth:`kinematics_factored`, built as one batch: the nine
+        elementary rotations by Rodrigues' formula at once, the points by one product.
+        """
+        p = self.params
+        pts = p.points
+        eps = p.geometry.caster_rad
+        d = jnp.stack([-jnp.sin(eps), 0.0 * eps, jnp.cos(eps)])  # steering axis (up)
+        t = jnp.stack([jnp.cos(eps), 0.0 * eps, jnp.sin(eps)])  # twist axis
+        # yaw (z), roll (x), pitch (y), lean (x), swing arm (y, -(theta - theta0)), rear
+        # spin (y), twist (t), steer (d), front spin (y)
+        ang = q[np.array([3, 4, 5, 6, 7, 8, 9, 10, 12])] * _ANGLE_SIGN
+        ang = ang + swingarm_angle_nominal(p) * _ANGLE_SIGN_OFFSET
+        axes9 = _AXES9 + _IS_T[:, None] * t[None, :] + _IS_D[:, None] * d[None, :]
+        K = jnp.einsum("ijk,nk->nij", _SKEW, axes9)
+        c, s = jnp.cos(ang)[:, None, None], jnp.sin(ang)[:, None, None]
+        Re = jnp.eye(3)[None] + s * K + (1.0 - c) * jnp.matmul(K, K)
+        R0 = Re[0] @ Re[1] @ Re[2]
+        front = Re[6] @ Re[7]
+        wheels = jnp.matmul(jnp.stack([Re[4], front]), Re[np.array([5, 8])])
+        eye = jnp.eye(3) + 0.0 * R0
+        rel = jnp.stack([eye, Re[3], Re[4], wheels[0], front, front, wheels[1]])
+        R = jnp.matmul(R0[None], rel)
+        # points in the main frame: the centres of mass, then p9, p11, p2, p1; each is
+        # carried by a parent rotation (main, lean, swing arm, front) about a pivot
+        xz = jnp.stack([getattr(pts, n) for n in _POINT_TABLE])
+        P3 = xz @ _XZ_TO_XYZ
+        carrier = jnp.stack([eye, Re[3], Re[4], front])[_CARRIER]
+        pivot = P3[_PIVOT] * _HAS_PIVOT[:, None]
+        off = q[11] * _FORK_OFFSET[:, None] * d[None, :]
+        local = pivot + jnp.einsum("pij,pj->pi", carrier, P3[_POINT] + off - pivot)
+        o = q[0:3]
+        X = o[None, :] + local @ R0.T
+        # joint axes: x, y, z; yaw (z), roll (Rz x), pitch (R0 y), lean (R0 x), swing arm
+        # (-R0 y), rear spin (R0 y), twist (R0 t), steer and fork (R0 Rt d), front spin
+        mf = R0 @ jnp.stack([t, Re[6] @ d], axis=1)
+        e = eye
+        axes = jnp.stack([e[0], e[1], e[2], e[2], Re[0][:, 0], R0[:, 1], R0[:, 0], -R0[:, 1],
+                          R0[:, 1], mf[:, 0], mf[:, 1], mf[:, 1], R[6][:, 1]])
+        origins = jnp.stack([o, o, o, o, o, o, X[7], X[8], X[3], X[9], X[9], X[9], X[6]])
+        return {"R0": R0, "o": o, "R": R, "P": X[:7], "p1": X[10], "axes": axes,
+                "origins": origins}
+
+    def lean_kinematics(self, q, nu):
+        """The lean engine's kinematics at ``(q, nu)``: a dict with the mass matrix ``M``
+        (13, 13) and velocity-product terms ``h`` (13,) of Kane's equations, the bodies'
+        partial velocities ``partials`` ((7, 3, 13), (7, 3, 13)) with respect to nu, their
+        centre-of-mass positions ``P`` (7, 3), the main frame's rotation ``R0`` and origin
+        ``o``, ``W`` (:meth:`speed_map`) and the wheels' ``contact``: centres (2, 3), their
+        velocities (2, 3), axles (2, 3), the axles' rates (2, 3) and the wheels' angular
+        velocities (2, 3), rear first. Closed form, no derivative of the kinematics
+        (:mod:`motovg_jax.multibody._tree`)."""
+        f = self.joint_axes(q)
+        P, origins = f["P"], f["origins"]
+        W, Wd = self.speed_map(q)
+        qd = W @ nu
+        tk = mb.tree_kinematics(JOINT_TREE, f["axes"], origins, P, BODY_FRAMES, qd)
+        wdn = nu[3] * (Wd @ nu)  # dW/dt nu
+        bf = np.asarray(BODY_FRAMES)
+        Jv, Jw = tk["J"] @ W, tk["Jw"][bf] @ W
+        av = tk["a"] + jnp.einsum("pkj,j->pk", tk["J"], wdn)
+        aw = tk["alpha"][bf] + jnp.einsum("pkj,j->pk", tk["Jw"][bf], wdn)
+        v, w = tk["v"], tk["w"][bf]
+        m, inertia = self.masses_inertias()
+        R = f["R"]
+        Iw = mb.world_inertias(R, inertia)
+        M, h = mb.mass_matrix_and_bias_from_partials(m, Iw, Jv, Jw, v, w, av, aw)
+        axle = jnp.stack([R[3][:, 1], R[6][:, 1]])
+        w_wheels = jnp.stack([tk["w"][8], tk["w"][12]])
+        contact = {"centre": jnp.stack([origins[8], origins[12]]),
+                   "centre_velocity": jnp.stack([tk["v_origins"][8], tk["v_origins"][12]]),
+                   "axle": axle, "axle_rate": jnp.cross(w_wheels, axle),
+                   "wheel_angular_velocity": w_wheels}
+        return {"M": M, "h": h, "partials": (Jv, Jw), "P": P, "R0": f["R0"], "p1": f["p1"],
+                "W": W, "contact": contact}
 
     def qdot(self, q, nu):
         """Coordinate rates from speeds (yaw-frame velocities u, v -> x_dot, y_dot)."""
@@ -293,9 +435,15 @@ class SELModel(eqx.Module):
         return jnp.concatenate([jnp.stack([xd, yd]), nu[2:]])
 
     def masses_inertias(self):
-        b = self.params.bodies
-        m = jnp.stack([getattr(b, n).mass_kg for n in BODIES])
-        inertia = jnp.stack([getattr(b, n).inertia_machine_kgm2 for n in BODIES])
+        """Masses (7,) and inertia tensors in machine axes (7, 3, 3), :data:`BODIES` order:
+        each body's :attr:`~motovg_jax.params.RigidBody.inertia_machine_kgm2`, formed for
+        all bodies at once."""
+        b = [getattr(self.params.bodies, n) for n in BODIES]
+        m = jnp.stack([x.mass_kg for x in b])
+        tilt = jnp.stack([x.inertia_axes_tilt_rad for x in b])
+        R = mb.rot_y(-tilt)  # the data axes' columns in machine axes (tilt_matrix)
+        inertia = mb.mm(mb.mm(R, jnp.stack([x.inertia_kgm2 for x in b])),
+                        jnp.swapaxes(R, -1, -2))
         return m, inertia
 
     # ----------------------------------------------------------------- energy
@@ -337,20 +485,40 @@ class SELModel(eqx.Module):
                         **jax.tree.map(lambda x, k=k: x[k], geo)}
                 for k, which in enumerate(("rear", "front"))}
 
-    def tyre_forces(self, q, nu, lag, road_h, road_slope):
+    def tyre_forces(self, q, nu, lag, road_h, road_slope, contact=None):
         """Per-wheel contact quantities and the forces applied at the contact points.
 
         ``road_h``: road height under each wheel (2,), m; ``road_slope``: dh/ds (2,).
-        Both wheels go through one vmapped evaluation (stacked tyre parameters) instead of
-        two.
+        ``contact``: the wheels' centres, axles, their rates and angular velocities from
+        :meth:`lean_kinematics`; without it they come from :meth:`wheel_geometry` and the
+        reference engine by automatic differentiation. Both wheels go through one vmapped
+        evaluation (stacked tyre parameters) instead of two.
         """
         p = self.params
-        qd = self.qdot(q, nu)
-        geo, dgeo = jax.jvp(lambda qq: self.wheel_geometry(qq, road_h), (q,), (qd,))
-        _, w_all = mb.body_velocities(self.kinematics_factored, self.qdot, q, nu)
 
         def stack(a, b):
             return jax.tree.map(lambda x, y: jnp.stack([x, y]), a, b)
+
+        if contact is None:
+            qd = self.qdot(q, nu)
+            geo, dgeo = jax.jvp(lambda qq: self.wheel_geometry(qq, road_h), (q,), (qd,))
+            _, w_all = mb.body_velocities(self.kinematics_factored, self.qdot, q, nu)
+            geo2, dgeo2 = stack(geo["rear"], geo["front"]), stack(dgeo["rear"], dgeo["front"])
+            w2 = jnp.stack([w_all[3], w_all[6]])
+        else:
+            radii = jnp.stack([jnp.stack([t.rim_radius_m, t.crown_radius_m])
+                               for t in (p.rear_tyre, p.front_tyre)])
+
+            def one(c, a, vc, ad, rim, crown, h):
+                def geom(c_, a_):
+                    return {"centre": c_, "axle": a_, **torus_contact(c_, a_, rim, crown, h)}
+                return jax.jvp(geom, (c, a), (vc, ad))
+
+            geo2, dgeo2 = jax.vmap(one)(contact["centre"], contact["axle"],
+                                        contact["centre_velocity"], contact["axle_rate"],
+                                        radii[:, 0], radii[:, 1],
+                                        jnp.asarray(road_h) + jnp.zeros(2))
+            w2 = contact["wheel_angular_velocity"]
 
         def wheel(tyre, g, dg, w, lag2, slope):
             vc = dg["centre"]
@@ -388,11 +556,8 @@ class SELModel(eqx.Module):
                 "speed": speed, "vref": vref, "penetration": g["penetration"],
             }  # fmt: skip
 
-        both = jax.vmap(wheel)(stack(p.rear_tyre, p.front_tyre),
-                               stack(geo["rear"], geo["front"]),
-                               stack(dgeo["rear"], dgeo["front"]),
-                               jnp.stack([w_all[3], w_all[6]]), jnp.reshape(lag, (2, 2)),
-                               jnp.asarray(road_slope) + jnp.zeros(2))
+        both = jax.vmap(wheel)(stack(p.rear_tyre, p.front_tyre), geo2, dgeo2, w2,
+                               jnp.reshape(lag, (2, 2)), jnp.asarray(road_slope) + jnp.zeros(2))
         return {which: {"body": b, **jax.tree.map(lambda x, k=k: x[k], both)}
                 for k, (which, b) in enumerate((("rear", 3), ("front", 6)))}
 
@@ -424,19 +589,27 @@ class SELModel(eqx.Module):
             Q = Q.at[7].add(-inputs.drive_torque_Nm)
         return Q
 
-    def generalised_forces(self, q, nu, inputs, tyres=None, partials=None):
+    def generalised_forces(self, q, nu, inputs, tyres=None, partials=None, kin=None):
         """Generalised active forces (13,). With ``partials`` (from the mass-matrix pass)
-        they are assembled from the partial velocities; without, by virtual power."""
+        they are assembled from the partial velocities; without, by virtual power. ``kin``:
+        :meth:`lean_kinematics`' result, whose partial velocities, positions and speed map
+        are then used."""
         p = self.params
         m, _ = self.masses_inertias()
-        R0, _, P = self.kinematics_factored(q)
+        if kin is None:
+            R0, _, P = self.kinematics_factored(q)
+        else:
+            R0, P, partials = kin["R0"], kin["P"], kin["partials"]
         g = jnp.array([0.0, 0.0, -1.0]) * p.gravity_m_s2
         pf, bm = [], []
         if self.aero:
             a = p.aero
             qdyn = 0.5 * a.air_density_kg_m3 * nu[0] ** 2
             fwd = jnp.stack([jnp.cos(q[3]), jnp.sin(q[3]), 0.0 * q[3]])
-            p1 = self._frames(q)["main"](_p3(p.points.p1))
+            if kin is None:
+                p1 = self._frames(q)["main"](_p3(p.points.p1))
+            else:
+                p1 = kin["p1"]
             fa = -qdyn * a.drag_area_m2 * fwd + qdyn * a.lift_area_m2 * jnp.array([0.0, 0, 1])
             pf.append((0, p1, fa))
             # pitching moment, nose-up positive: about -y of the main frame
@@ -448,7 +621,7 @@ class SELModel(eqx.Module):
                 bm.append((t["body"], t["moment"]))
         Qc = self.coordinate_forces(q, nu, inputs)
         if partials is not None:
-            W = jax.jacfwd(self.qdot, argnums=1)(q, nu)
+            W = jax.jacfwd(self.qdot, argnums=1)(q, nu) if kin is None else kin["W"]
             return mb.generalised_forces_from_partials(partials, P, pf, bm, Qc, W,
                                                        com_forces=m[:, None] * g[None, :])
         pf = [(i, P[i], m[i] * g) for i in range(len(BODIES))] + pf
@@ -463,7 +636,8 @@ class SELModel(eqx.Module):
         lag = y[n0 + nf:n0 + nf + 4]
         dist = y[n0 + nf + 4:n0 + nf + 6]
         h, dh = jax.jvp(lambda s: self.road(s, road_args), (dist,), (jnp.ones_like(dist),))
-        t = self.tyre_forces(q, nu, lag, h, dh)
+        contact = self.lean_kinematics(q, nu)["contact"] if self.engine == "lean" else None
+        t = self.tyre_forces(q, nu, lag, h, dh, contact)
         rr, rf = (t[w]["vref"] / t[w]["sigma"] for w in ("rear", "front"))
         return jnp.stack([rr, rr, rf, rf])
 
@@ -472,9 +646,14 @@ class SELModel(eqx.Module):
         y = jnp.asarray(y)
         q = self.full_coordinates(y)
         nu = self.full_speeds(y)
-        m, inertia = self.masses_inertias()
-        M, h, partials = mb.mass_matrix_and_bias(self.kinematics_factored, self.qdot, m, inertia,
-                                                 q, nu, return_partials=True)
+        if self.engine == "lean":
+            kin = self.lean_kinematics(q, nu)
+            M, h, partials = kin["M"], kin["h"], kin["partials"]
+        else:
+            kin = None
+            m, inertia = self.masses_inertias()
+            M, h, partials = mb.mass_matrix_and_bias(self.kinematics_factored, self.qdot, m,
+                                                     inertia, q, nu, return_partials=True)
         n0, nf = len(self.position_states), len(self.free_speeds)
         tyres = None
         extra = []
@@ -483,7 +662,8 @@ class SELModel(eqx.Module):
             dist = y[n0 + nf + 4:n0 + nf + 6]
             road = lambda s: self.road(s, road_args)  # noqa: E731
             h_road, dh = jax.jvp(road, (dist,), (jnp.ones_like(dist),))
-            tyres = self.tyre_forces(q, nu, lag, h_road, dh)
+            tyres = self.tyre_forces(q, nu, lag, h_road, dh,
+                                     None if kin is None else kin["contact"])
             speeds = jnp.stack([tyres["rear"]["speed"], tyres["front"]["speed"]])
             dlag = []
             for w in ("rear", "front"):
@@ -491,7 +671,7 @@ class SELModel(eqx.Module):
                 rate = tw["vref"] / tw["sigma"]
                 dlag += [(tw["Fy_ss"] - tw["Fy"]) * rate, (tw["Mz_ss"] - tw["Mz"]) * rate]
             extra = [jnp.stack(dlag), speeds]
-        Q = self.generalised_forces(q, nu, inputs, tyres, partials)
+        Q = self.generalised_forces(q, nu, inputs, tyres, partials, kin)
         free = np.array([SPEEDS.index(s) for s in self.free_speeds])
         nud = jnp.linalg.solve(M[free[:, None], free[None, :]], (Q - h)[free])
         qd = self.qdot(q, nu)
