@@ -84,7 +84,8 @@ def setup_sweep():
 
 
 def setup_nyquist():
-    return _cli("nyquist", "--speed", "75", "--roll", "15", "--out", _tmp(), "--json")
+    return _cli("nyquist", "--speed", "75", "--roll", "15", "--out",
+                os.path.join(_tmp(), "nyquist.png"), "--json")
 
 
 def setup_force():
