@@ -219,8 +219,8 @@ def trim_continuation(model, speed, roll, inputs=None, n_steps=None, check_resul
     # makes the residual NaN, reported below
     at = 0.0
     with traced_checks("nan"):
-        tr = jt(model, jnp.asarray(speed, dtype=jnp.float64), jnp.array(0.0), inputs,
-                initial_guess(model, speed, 0.0))
+        v = jnp.asarray(speed, dtype=jnp.float64)
+        tr = jt(model, v, jnp.array(0.0), inputs, _JIT_GUESS(model, v, jnp.array(0.0)))
         for k in range(1, n + 1):
             if check_result and not float(tr.residual) < TRIM_TOL:
                 break  # a failed step: the continuation cannot go on from it
@@ -246,6 +246,9 @@ def _trim_program(m, v, r, i, g):
 
 
 _JIT_TRIM = exported_program(_trim_program)
+#: The initial guess as one program (its Newton steps on the tyre seating would otherwise
+#: run operation by operation, each traced in every new process).
+_JIT_GUESS = exported_program(initial_guess)
 
 
 def calibrate_free_length_trim(model, speed=75.0, roll=None, da_m=0.015, theta_rad=0.0794,
