@@ -89,6 +89,7 @@ def test_field_and_jacobian_equal_the_reference_on_random_states_and_parameter_s
     print(f"largest relative difference: field {worst[0]:.2e}, Jacobian {worst[1]:.2e}")
 
 
+@pytest.mark.full
 @pytest.mark.parametrize("kw", [
     {"locked": ("lean", "twist"), "full_state": True, "drive_reaction": "swing_arm"},
     {"tyre_model": "linear", "aero": False, "rolling_resistance": False,
@@ -108,6 +109,7 @@ def test_every_configuration_equals_the_reference(kw, trims):
         np.testing.assert_allclose(lean.lag_rates(y), ref.lag_rates(y), rtol=TOL)
 
 
+@pytest.mark.full
 def test_road_forcing_equals_the_reference(trims):
     """Under a road profile (height and slope under each wheel from the distance states)."""
     def road(s, args):
