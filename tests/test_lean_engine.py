@@ -151,6 +151,69 @@ def test_tree_kinematics_against_autodiff_of_a_pendulum_chain():
     np.testing.assert_allclose(tk["alpha"], 0.0, atol=1e-15)
 
 
+def test_tree_kinematics_against_autodiff_of_a_gimbal_with_a_slider():
+    """A 3-D chain whose axes turn (yaw about z, then roll about the turned x, then a
+    slide along the rolled y): the closed forms, the axis-rate terms and the angular
+    accelerations included, equal the autodiff of positions and rotations."""
+    tree = mb.JointTree(parent=(-1, 0, 1), revolute=(True, True, False))
+    ex, ey, ez = jnp.eye(3)
+    u, r1, pa = jnp.array([0.1, 0.2, 0.5]), jnp.array([0.3, 0.0, 0.0]), jnp.array([0.2, 0.4, 0.1])
+
+    def rotations(q):
+        R1 = mb.rot_z(q[0])
+        return R1, R1 @ mb.rot_x(q[1])
+
+    def geometry(q):
+        R1, R2 = rotations(q)
+        o1 = R1 @ r1
+        axes = jnp.stack([ez, R1 @ ex, R2 @ ey])
+        pts = jnp.stack([R1 @ pa, o1 + R2 @ (u + q[2] * ey)])
+        return axes, jnp.stack([jnp.zeros(3), o1, o1]), pts
+
+    q = jnp.array([0.7, -0.4, 0.05])
+    qd = jnp.array([1.3, 2.2, -0.6])
+    axes, origins, pts = geometry(q)
+    tk = mb.tree_kinematics(tree, axes, origins, pts, (0, 2), qd)
+    pos = lambda q_: geometry(q_)[2]  # noqa: E731
+    v, a = jax.jvp(lambda q_: jax.jvp(pos, (q_,), (qd,))[1], (q,), (qd,))
+    np.testing.assert_allclose(tk["J"], jax.jacfwd(pos)(q), atol=1e-14)
+    np.testing.assert_allclose(tk["v"], v, atol=1e-14)
+    np.testing.assert_allclose(tk["a"], a, atol=1e-13)
+
+    def omegas(q_):
+        Rs = rotations(q_)
+        dRs = jax.jvp(rotations, (q_,), (qd,))[1]
+        return jnp.stack([mb.vee(dR @ R.T) for R, dR in zip(Rs, dRs, strict=True)])
+
+    w, dw = jax.jvp(omegas, (q,), (qd,))
+    np.testing.assert_allclose(tk["w"][:2], w, atol=1e-14)
+    np.testing.assert_allclose(tk["w"][2], w[1], atol=1e-14)
+    np.testing.assert_allclose(tk["alpha"][:2], dw, atol=1e-13)
+    assert float(jnp.max(jnp.abs(dw))) > 1.0  # the axis-rate term is exercised
+
+
+def test_kinematics_equal_the_reference_at_large_angles():
+    """Eagerly, at coordinates far from any trim (every angle, yaw and both spins
+    included, within +-0.6 rad) and random speeds: the lean engine's mass matrix, bias,
+    partial velocities and contact kinematics equal the reference engine's."""
+    model = SELModel(mv.calibrated_parameters())
+    rng = np.random.default_rng(5)
+    q = jnp.asarray(rng.uniform(-0.6, 0.6, 13)).at[7].add(0.08).at[11].set(0.01)
+    nu = jnp.asarray(rng.standard_normal(13) * 3.0).at[0].set(30.0)
+    k = model.lean_kinematics(q, nu)
+    m, inertia = model.masses_inertias()
+    M, h, (Jv, Jw) = mb.mass_matrix_and_bias(model.kinematics_factored, model.qdot, m,
+                                              inertia, q, nu, return_partials=True)
+    for a, b in ((k["M"], M), (k["h"], h), (k["partials"][0], Jv), (k["partials"][1], Jw)):
+        assert _rel(a, b) < TOL
+    geo, dgeo = jax.jvp(model.wheel_geometry, (q,), (model.qdot(q, nu),))
+    c = k["contact"]
+    for i, w in enumerate(("rear", "front")):
+        assert _rel(c["centre"][i], geo[w]["centre"]) < TOL
+        assert _rel(c["centre_velocity"][i], dgeo[w]["centre"]) < TOL
+        assert _rel(c["axle_rate"][i], dgeo[w]["axle"]) < TOL
+
+
 def test_joint_tree_refuses_a_bad_structure():
     with pytest.raises(ValueError, match="parent"):
         mb.JointTree(parent=(-1, 2, 0), revolute=(True, True, True))

@@ -152,7 +152,7 @@ class SELModel(eqx.Module):
         engine: how the vector field forms Kane's equations, one of :data:`ENGINES`:
             ``"lean"`` (default: partial velocities in closed form from the joint tree) or
             ``"reference"`` (by automatic differentiation of :meth:`kinematics`, the
-            original engine, kept to check the lean one against).
+            autodiff engine, kept to check the lean one against).
     """
 
     params: object
@@ -398,8 +398,8 @@ class SELModel(eqx.Module):
         """The lean engine's kinematics at ``(q, nu)``: a dict with the mass matrix ``M``
         (13, 13) and velocity-product terms ``h`` (13,) of Kane's equations, the bodies'
         partial velocities ``partials`` ((7, 3, 13), (7, 3, 13)) with respect to nu, their
-        centre-of-mass positions ``P`` (7, 3), the main frame's rotation ``R0`` and origin
-        ``o``, ``W`` (:meth:`speed_map`) and the wheels' ``contact``: centres (2, 3), their
+        centre-of-mass positions ``P`` (7, 3), the main frame's rotation ``R0``, the
+        aerodynamic centre ``p1`` (3,), ``W`` (:meth:`speed_map`) and the wheels' ``contact``: centres (2, 3), their
         velocities (2, 3), axles (2, 3), the axles' rates (2, 3) and the wheels' angular
         velocities (2, 3), rear first. Closed form, no derivative of the kinematics
         (:mod:`motovg_jax.multibody._tree`)."""
@@ -592,8 +592,8 @@ class SELModel(eqx.Module):
     def generalised_forces(self, q, nu, inputs, tyres=None, partials=None, kin=None):
         """Generalised active forces (13,). With ``partials`` (from the mass-matrix pass)
         they are assembled from the partial velocities; without, by virtual power. ``kin``:
-        :meth:`lean_kinematics`' result, whose partial velocities, positions and speed map
-        are then used."""
+        :meth:`lean_kinematics`' result, whose partial velocities (in place of
+        ``partials``), positions and speed map are then used."""
         p = self.params
         m, _ = self.masses_inertias()
         if kin is None:
