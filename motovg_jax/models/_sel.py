@@ -399,9 +399,9 @@ class SELModel(eqx.Module):
         (13, 13) and velocity-product terms ``h`` (13,) of Kane's equations, the bodies'
         partial velocities ``partials`` ((7, 3, 13), (7, 3, 13)) with respect to nu, their
         centre-of-mass positions ``P`` (7, 3), the main frame's rotation ``R0``, the
-        aerodynamic centre ``p1`` (3,), ``W`` (:meth:`speed_map`) and the wheels' ``contact``: centres (2, 3), their
-        velocities (2, 3), axles (2, 3), the axles' rates (2, 3) and the wheels' angular
-        velocities (2, 3), rear first. Closed form, no derivative of the kinematics
+        aerodynamic centre ``p1`` (3,), ``W`` (:meth:`speed_map`) and the wheels'
+        ``contact``: centres (2, 3), their velocities (2, 3), axles (2, 3), the axles'
+        rates (2, 3) and the wheels' angular velocities (2, 3), rear first. Closed form, no derivative of the kinematics
         (:mod:`motovg_jax.multibody._tree`)."""
         f = self.joint_axes(q)
         P, origins = f["P"], f["origins"]
