@@ -401,8 +401,8 @@ class SELModel(eqx.Module):
         centre-of-mass positions ``P`` (7, 3), the main frame's rotation ``R0``, the
         aerodynamic centre ``p1`` (3,), ``W`` (:meth:`speed_map`) and the wheels'
         ``contact``: centres (2, 3), their velocities (2, 3), axles (2, 3), the axles'
-        rates (2, 3) and the wheels' angular velocities (2, 3), rear first. Closed form, no derivative of the kinematics
-        (:mod:`motovg_jax.multibody._tree`)."""
+        rates (2, 3) and the wheels' angular velocities (2, 3), rear first. Closed form,
+        no derivative of the kinematics (:mod:`motovg_jax.multibody._tree`)."""
         f = self.joint_axes(q)
         P, origins = f["P"], f["origins"]
         W, Wd = self.speed_map(q)
