@@ -28,6 +28,8 @@ so every term is differentiable with respect to the geometry, masses and inertia
 import jax
 import jax.numpy as jnp
 
+from ._tree import mass_matrix_and_bias_from_partials
+
 
 def mm(a, b):
     """Product of small matrices, batched over leading axes (broadcast explicitly, as the
@@ -143,14 +145,8 @@ def mass_matrix_and_bias(kinematics, qdot, masses, inertias, q, nu, return_parti
     qd = qdot(q, nu)
     _, (av, aw) = jax.jvp(lambda q_: vel(q_, nu), (q,), (qd,))  # accelerations at nu_dot = 0
     R, _ = rotations_positions(kinematics(q))
-    Iw = world_inertias(R, inertias)
-    # M = sum_b Jv_b^T m_b Jv_b + Jw_b^T I_b Jw_b as one (n, 6 nb) x (6 nb, n) product
-    nb, n = Jv.shape[0], Jv.shape[-1]
-    J = jnp.concatenate([Jv, Jw], axis=1).reshape(6 * nb, n)
-    MJ = jnp.concatenate([masses[:, None, None] * Jv, mm(Iw, Jw)], axis=1).reshape(6 * nb, n)
-    M = J.T @ MJ
-    gyro = mv(Iw, aw) + jnp.cross(w, mv(Iw, w))
-    h = jnp.concatenate([masses[:, None] * av, gyro], axis=1).reshape(6 * nb) @ J
+    M, h = mass_matrix_and_bias_from_partials(masses, world_inertias(R, inertias), Jv, Jw,
+                                              v, w, av, aw)
     if return_partials:
         return M, h, (Jv, Jw)
     return M, h

@@ -118,7 +118,8 @@ def mass_matrix_and_bias_from_partials(masses, world_inertias, Jv, Jw, v, w, av,
     """``M`` (n, n) and ``h`` (n,) of Kane's equations from each body's partial velocities
     ``Jv``, ``Jw`` (nb, 3, n), velocities ``v``, ``w`` (nb, 3) and accelerations at zero
     speed derivatives ``av``, ``aw`` (nb, 3); inertias (nb, 3, 3) in the inertial frame.
-    The same assembly as :func:`motovg_jax.multibody.mass_matrix_and_bias`."""
+    Both engines assemble with it."""
+    # M = sum_b Jv_b^T m_b Jv_b + Jw_b^T I_b Jw_b as one (n, 6 nb) x (6 nb, n) product
     nb, n = Jv.shape[0], Jv.shape[-1]
     J = jnp.concatenate([Jv, Jw], axis=1).reshape(6 * nb, n)
     IJw = jnp.matmul(world_inertias, Jw)
