@@ -271,3 +271,30 @@ def test_component_keys_are_refused_where_they_name_nothing(params):
         parse_assignments(["points.p6[x]=1.0,2.0"])
     with pytest.raises(ValueError, match=re.escape("points.p6[q]")):
         mv.params.sample_parameters(params, 1, fixed=("points.p6[q]",))
+
+
+def test_provenance_is_read_again_when_the_file_changes(tmp_path):
+    """The parsed provenance is kept per file, but a file changed on disk is read again,
+    and a caller's edits to a returned table do not reach the next call."""
+    import os
+
+    from motovg_jax.params import default_parameter_file
+
+    path = tmp_path / "set.toml"
+    text = default_parameter_file().read_text()
+    path.write_text(text)
+    first = parameter_provenance(path)
+    kinds = {k: e["kind"] for k, e in first.items()}
+    key = next(k for k, e in first.items() if e["kind"] == "estimate")
+    first[key]["kind"] = "edited by the caller"
+    assert parameter_provenance(path)[key]["kind"] == "estimate"
+    entry = next(line for line in text.splitlines() if 'kind = "estimate"' in line)
+    path.write_text(text.replace(entry, entry.replace('"estimate"', '"measured"'), 1))
+    st = path.stat()
+    os.utime(path, ns=(st.st_atime_ns, st.st_mtime_ns + 1_000_000_000))
+    again = parameter_provenance(path)
+    assert [k for k in kinds if again[k]["kind"] != kinds[k]] == [
+        k for k in kinds if kinds[k] == "estimate"][:1]
+    assert all(again[k]["kind"] == "measured" for k in kinds if again[k]["kind"] != kinds[k])
+    with pytest.raises(mv.params.ParameterError, match="cannot be read"):
+        parameter_provenance(tmp_path / "missing.toml")

@@ -10,10 +10,13 @@ with F(x, p) = 0 the trim equations: the derivative rule of
 :func:`~motovg_jax.analysis.modes_at_trim`, the one every eigenvalue derivative of the
 package uses. Two ways to apply it, the same numbers (:data:`CORES`):
 
-- ``"forward"`` (default): ``jax.jacfwd`` over every value of the file (one batched JVP
-  program over the ~250 directions): compiles faster;
-- ``"reverse"``: ``jax.jacrev`` (the rule transposed), one pass per mode and part (real,
-  imaginary), whatever the number of parameters: runs faster once compiled
+- ``"forward"``: ``jax.jacfwd`` of :func:`~motovg_jax.analysis.modes_at_trim` over every
+  value of the file (one batched JVP program over the 224 directions);
+- ``"reverse"``: the rule transposed and written out (the adjoint), whatever the number of
+  parameters: per mode and part (real, imaginary) the gradient of
+  ``h = a^T (df/dx) b`` over the values and the trim unknowns, then
+  ``d lambda = h_p - mu^T F_p`` with ``J^T mu = h_z``, ``J`` the trim's Jacobian. It
+  does not pass through ``modes_at_trim``'s rule, so the two forms check each other
   (benchmarks/bench_sensitivity.py; figures in docs/analysis.md).
 
 Parameters are the file's values (:data:`motovg_jax.params.PARAMETER_KEYS`) mapped to the
@@ -40,9 +43,11 @@ from ..params import (
     assemble_parameters,
     parameter_provenance,
     parameter_values,
+    split_key,
 )
-from ._pipeline import damping_ratio, modes_at_trim
-from ._trim import TRIM_TOL
+from ._linearise import input_vector, kept_indices, linearise, state_input_field
+from ._pipeline import TORQUE_INPUTS, damping_ratio, modes_at_trim
+from ._trim import TRIM_TOL, trim_unknowns
 
 #: Modes per compiled call (requests are padded to a multiple of it: one program).
 MODE_CHUNK = 2
@@ -50,31 +55,88 @@ MODE_CHUNK = 2
 QUANTITIES = ("real_1_s", "frequency_rad_s", "damping_ratio")
 
 
-def _with_values(model, values):
-    return eqx.tree_at(lambda m: m.params, model, assemble_parameters(values))
+def _layout():
+    """``((key, first index, None | number of components), ...)`` of the flat vector of
+    the file's values (:data:`SCALAR_KEYS` order)."""
+    out, i = [], 0
+    for k in PARAMETER_KEYS:
+        n = sum(1 for s in SCALAR_KEYS if split_key(s)[0] == k)
+        comp = split_key(SCALAR_KEYS[i])[1]
+        out.append((k, i, None if comp is None else n))
+        i += n
+    return tuple(out)
+
+
+_LAYOUT = _layout()
+
+
+def _unflatten(flat):
+    """The flat vector of the file's values (:data:`SCALAR_KEYS` order) -> ``{key: value}``
+    (a point's x and z as one (2,) array)."""
+    return {k: flat[i] if n is None else flat[i:i + n] for k, i, n in _LAYOUT}
+
+
+def _with_values(model, flat):
+    return eqx.tree_at(lambda m: m.params, model, assemble_parameters(_unflatten(flat)))
 
 
 def _eigenvalues(model, values, y, inputs, lam_refs):
     """The open-loop eigenvalues nearest ``lam_refs`` at the trim, as functions of the
-    file's values."""
+    file's values ``values`` (n,) (:data:`SCALAR_KEYS` order)."""
     return modes_at_trim(_with_values(model, values), None, y, inputs, lam_refs).eigenvalues
 
 
 def _to_complex(total):
-    """{key: (2M, ...)} rows [Re_1, Im_1, Re_2, ...] -> {key: (M, ...) complex}."""
-    d = jax.tree.map(lambda t: t.reshape((-1, 2) + t.shape[1:]), total)
-    return jax.tree.map(lambda t: t[:, 0] + 1j * t[:, 1], d)
+    """(2M, n) rows [Re_1, Im_1, Re_2, ...] -> (M, n) complex."""
+    d = total.reshape((-1, 2) + total.shape[1:])
+    return d[:, 0] + 1j * d[:, 1]
 
 
 @exported_program
 def _sensitivity_core_reverse(model, values, y, inputs, lam_refs):
-    """``jax.jacrev`` of the eigenvalues' real and imaginary parts (the rule transposed)."""
-    def parts(vals):
-        lam = _eigenvalues(model, vals, y, inputs, lam_refs)
-        return jnp.stack([jnp.real(lam), jnp.imag(lam)], axis=1).reshape(-1), lam
+    """The rule transposed, written out (the adjoint): for each mode and part (real,
+    imaginary) a gradient of ``a^T (df/dx) b`` over the values and the trim unknowns (one
+    reverse pass of the field, differentiated along ``b``), then one solve with the trim's
+    transposed Jacobian and one reverse pass of the field for the trim's motion."""
+    lin = linearise(_with_values(model, values), y, inputs)
+    A, B = lin.A, lin.B
+    n = A.shape[0]
+    xs0, u0 = y[jnp.array(kept_indices(model))], input_vector(inputs)
+    ev, V = jnp.linalg.eig(A)
+    ks = jnp.stack([jnp.argmin(jnp.abs(ev - jax.lax.stop_gradient(lam_refs[i])))
+                    for i in range(lam_refs.shape[0])])
+    k = ks.shape[0]
+    L = jnp.linalg.solve(V.T, jnp.eye(n, dtype=V.dtype)[:, ks])  # columns l_k, l_k^T v_k = 1
+    unk = jnp.array([lin.state_names.index(s) for s in trim_unknowns(model)])
+    torques = jnp.array([lin.input_names.index(t) for t in TORQUE_INPUTS])
+    J = jnp.concatenate([A[:, unk], B[:, torques]], axis=1)  # the trim's Jacobian
 
-    d, lam = jax.jacrev(parts, has_aux=True)(values)
-    return lam, _to_complex(d)
+    def field(vals, xs, u):
+        return state_input_field(_with_values(model, vals), y, inputs, xs, u)
+
+    def bilinear_gradient(a, b):
+        """d/d(values, xs, u) of a^T (df/dxs) b: the reverse pass of a^T f, along b."""
+        pull = lambda xs: jax.vjp(field, values, xs, u0)[1](a)  # noqa: E731
+        return jax.jvp(pull, (xs0,), (b,))[1]
+
+    # Re(l^T dA v) = lr.dA.vr - li.dA.vi and Im = lr.dA.vi + li.dA.vr: four real pairs a
+    # mode, rows summed in pairs into [Re_1, Im_1, Re_2, ...]
+    a_all = jnp.concatenate([L.real.T, L.imag.T])
+    b_all = jnp.concatenate([V[:, ks].real.T, V[:, ks].imag.T])
+    ia = np.array([[i, k + i, i, k + i] for i in range(k)]).reshape(-1)
+    ib = np.array([[i, k + i, k + i, i] for i in range(k)]).reshape(-1)
+    sign = np.tile([1.0, -1.0, 1.0, 1.0], k)
+    g_v, g_x, g_u = jax.vmap(bilinear_gradient)(a_all[ia], b_all[ib])
+
+    def pairs(g):
+        return (sign[:, None] * g).reshape(2 * k, 2, -1).sum(axis=1)
+
+    g_v, g_x, g_u = pairs(g_v), pairs(g_x), pairs(g_u)
+    # the trim moves with the values: dz = -J^-1 (df/dvalues) dvalues, so the adjoint
+    # mu = J^-T g_z enters as -mu^T df/dvalues
+    mu = jnp.linalg.solve(J.T, jnp.concatenate([g_x[:, unk], g_u[:, torques]], axis=1).T).T
+    trim_part = jax.vmap(jax.vjp(lambda v: field(v, xs0, u0), values)[1])(mu)[0]
+    return ev[ks], _to_complex(g_v - trim_part)
 
 
 @exported_program
@@ -151,9 +213,10 @@ def mode_sensitivities(model, trim, lam_refs: dict, da0_m=None, mode="forward"):
             TRIM_TOL).
         lam_refs: ``{mode name: eigenvalue}`` (e.g. from :func:`named_modes_at`); each
             selects the nearest eigenvalue of the linearisation.
-        mode: ``"forward"`` (default: batched JVPs over all values; compiles 3x faster) or
-            ``"reverse"`` (the adjoint; runs 3x faster once compiled); the same numbers
-            (benchmarks/bench_sensitivity.py, docs/analysis.md "Sensitivities").
+        mode: ``"forward"`` (default: batched JVPs over all values; its first call is
+            the faster) or ``"reverse"`` (the adjoint: several times faster once
+            compiled, for repeated calls); the same numbers (benchmarks/bench_sensitivity.py,
+            docs/analysis.md "Sensitivities").
 
     Returns:
         :class:`ModeSensitivities`.
@@ -169,38 +232,35 @@ def mode_sensitivities(model, trim, lam_refs: dict, da0_m=None, mode="forward"):
         raise ValueError(f"`trim` is not converged (residual {float(trim.residual):.3g} >= "
                          f"{TRIM_TOL:g}): re-solve it (trim_continuation) before "
                          "differentiating")
-    values = {k: jnp.asarray(v) for k, v in parameter_values(model.params).items()}
+    keys, flat = _flatten(parameter_values(model.params))
+    values = jnp.asarray(flat, dtype=jnp.float64)
     names = tuple(lam_refs)
-    refs = jnp.asarray([complex(lam_refs[n]) for n in names])
+    refs = np.asarray([complex(lam_refs[n]) for n in names])
     # fixed chunks of MODE_CHUNK modes (padded by repeating the first): one compiled
     # program serves every call, whatever the number of modes asked for
     pad = (-len(names)) % MODE_CHUNK
-    refs_p = jnp.concatenate([refs, jnp.repeat(refs[:1], pad)])
+    refs_p = jnp.asarray(np.concatenate([refs, np.repeat(refs[:1], pad)]))
     lams, dlams = [], []
     with traced_checks("nan"):  # no host callbacks: the program stays cacheable
         for c in range(0, refs_p.shape[0], MODE_CHUNK):
             la, dla = CORES[mode](model, values, trim.y, trim.inputs,
                                   refs_p[c:c + MODE_CHUNK])
             lams.append(np.asarray(la))
-            dlams.append(jax.tree.map(np.asarray, dla))
-    if not all(np.all(np.isfinite(d)) for dd in dlams for d in dd.values()):
+            dlams.append(np.asarray(dla))
+    dlam = np.concatenate(dlams)[:len(names)]
+    if not np.all(np.isfinite(dlam)):
         raise ComputationError("mode_sensitivities: a derivative is not finite (a model check "
                          "failed at this trim, e.g. the linkage cannot assemble): check the "
                          "parameters and the operating point")
     lam = np.concatenate(lams)[:len(names)]
-    dlam = {k: np.concatenate([d[k] for d in dlams])[:len(names)] for k in dlams[0]}
-    far = np.abs(lam - np.asarray(refs)) > 1e-6 * (1.0 + np.abs(np.asarray(refs)))
+    far = np.abs(lam - refs) > 1e-6 * (1.0 + np.abs(refs))
     if np.any(far):
         bad = [n for n, f in zip(names, far, strict=True) if f]
         raise ValueError(f"`lam_refs`: no eigenvalue of the linearisation matches {bad} "
                          "(give the eigenvalues of this trim, e.g. from named_modes_at)")
-    keys, flat = _flatten(values)
     prov = parameter_provenance()
     base = [k.split("[")[0] for k in keys]
-    dl = {}
-    for i, n in enumerate(names):
-        _, d = _flatten({k: np.asarray(v)[i] for k, v in dlam.items()})
-        dl[n] = d
+    dl = {n: dlam[i] for i, n in enumerate(names)}
     return ModeSensitivities(
         keys=keys, values=flat, units=tuple(prov[b]["unit"] for b in base),
         kinds=tuple(prov[b]["kind"] for b in base),

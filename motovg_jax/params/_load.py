@@ -1,6 +1,7 @@
 """Loading, validating and overriding the parameter file (TOML, every value with unit and
 provenance)."""
 
+import functools
 import tomllib
 from importlib import resources
 from pathlib import Path
@@ -352,10 +353,26 @@ def default_parameters() -> MotorcycleParams:
     return _DEFAULT
 
 
-def parameter_provenance(path=None) -> dict:
-    """``{dotted key: {value, unit, source, kind, note, citation}}`` for a parameter file."""
-    entries, sources = read_parameter_file(path)
+@functools.lru_cache(maxsize=8)
+def _provenance(path_text, mtime_ns, size):
+    entries, sources = read_parameter_file(path_text)
     return {k: {**e, "citation": sources[e["source"]]} for k, e in entries.items()}
+
+
+def parameter_provenance(path=None) -> dict:
+    """``{dotted key: {value, unit, source, kind, note, citation}}`` for a parameter file.
+
+    The parsed file is kept per (path, modification time, size): a file changed on disk is
+    read again. Each call returns a fresh copy."""
+    path = Path(path) if path is not None else default_parameter_file()
+    try:
+        st = path.stat()
+    except OSError:
+        read_parameter_file(path)  # raises the one-line error for a file that cannot be read
+        raise
+    got = _provenance(str(path), st.st_mtime_ns, st.st_size)
+    return {k: {f: (list(v) if isinstance(v, list) else v) for f, v in e.items()}
+            for k, e in got.items()}
 
 
 def calibration_file():
