@@ -69,6 +69,28 @@ def test_export_then_load_in_memory_and_from_disk(folder):
     np.testing.assert_allclose(out["y"], _expected(3), rtol=1e-15)
 
 
+def _weak_out(x):
+    return {"y": x * 2.0, "weak": jnp.asarray(0.5) + 0.0}
+
+
+weak_out = P.exported_program(_weak_out)
+
+
+def test_outputs_are_the_same_whether_exported_or_loaded(folder, monkeypatch):
+    """The process that exports a program gets the outputs a later process loading it
+    gets (the same dtypes and weak types), so a program fed by another's output has one
+    key in every process, and a warm process loads it instead of tracing it again."""
+    monkeypatch.setattr(weak_out, "_memory", {})
+    x = jnp.linspace(0.0, 1.0, 3)
+    with traced_checks("nan"):
+        first = weak_out(x)
+        weak_out._memory.clear()
+        again = weak_out(x)
+    assert weak_out.stats["loaded"] >= 1
+    assert [P._aval(v) for v in jax.tree.leaves(first)] == [
+        P._aval(v) for v in jax.tree.leaves(again)]
+
+
 def test_falls_back_where_it_cannot_serve(folder):
     x, p = _args()
     out = poly(x, p, 3)  # checks that raise (the default mode): plain filter_jit
