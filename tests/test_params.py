@@ -298,3 +298,17 @@ def test_provenance_is_read_again_when_the_file_changes(tmp_path):
     assert all(again[k]["kind"] == "measured" for k in kinds if again[k]["kind"] != kinds[k])
     with pytest.raises(mv.params.ParameterError, match="cannot be read"):
         parameter_provenance(tmp_path / "missing.toml")
+
+
+def test_the_flat_value_vector_round_trips():
+    """The sensitivities' flat vector of the file's values (SCALAR_KEYS order) goes back to
+    every key's value, a point's x and z as one (2,) array."""
+    from motovg_jax.analysis._sensitivity import _flatten, _unflatten
+
+    values = parameter_values(mv.calibrated_parameters())
+    keys, flat = _flatten(values)
+    assert keys == mv.params.SCALAR_KEYS and flat.shape == (len(keys),)
+    back = _unflatten(flat)
+    assert list(back) == list(values)
+    for k, v in values.items():
+        assert np.shape(back[k]) == np.shape(v) and np.array_equal(back[k], v), k

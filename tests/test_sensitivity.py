@@ -1,7 +1,7 @@
 """Mode sensitivities w.r.t. every value of the parameter file: the adjoint
-eigenvalue derivative against central differences of re-solved trims, the provenance
-ranking, errors, and ``motovg sensitivity``. One compiled sensitivity program (two modes
-per call) serves every test here and the CLI call."""
+eigenvalue derivative (``mode="reverse"``) against central differences of re-solved trims
+and against the forward form, the provenance ranking, errors, and ``motovg sensitivity``
+(the forward form). Two compiled programs (two modes per call) serve every test here."""
 
 
 import equinox as eqx
@@ -27,7 +27,7 @@ def point():
     model = SELModel(mv.calibrated_parameters())
     tr, named = an.named_modes_at(model, SPEED, ROLL)
     sens = an.mode_sensitivities(model, tr, {"weave": named["weave"],
-                                             "wobble": named["wobble"]})
+                                             "wobble": named["wobble"]}, mode="reverse")
     return model, tr, named, sens
 
 
@@ -161,9 +161,9 @@ def test_cli_sensitivity(point, tmp_path, capsys):
     assert rc == 2 and "`--mode` 'weeve' was not found" in capsys.readouterr().err
 
 
-@pytest.mark.slow
 def test_forward_and_reverse_forms_agree(point):
-    """The batched-JVP form gives the adjoint form's numbers (compiles a second program)."""
+    """The batched-JVP form (through modes_at_trim's rule) gives the adjoint's numbers (the
+    rule transposed and written out): each checks the other."""
     model, tr, named, sens = point
     fwd = an.mode_sensitivities(model, tr, {"weave": named["weave"],
                                             "wobble": named["wobble"]}, mode="forward")

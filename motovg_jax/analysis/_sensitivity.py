@@ -7,8 +7,8 @@ moves by first-order perturbation theory as
     d lambda = w^T dA v,   dA = (dA/dp) dp + (dA/dx) dx*,   dx* = -F_x^{-1} F_p dp,
 
 with F(x, p) = 0 the trim equations: the derivative rule of
-:func:`~motovg_jax.analysis.modes_at_trim`, the one every eigenvalue derivative of the
-package uses. Two ways to apply it, the same numbers (:data:`CORES`):
+:func:`~motovg_jax.analysis.modes_at_trim`. Two ways to apply it, written independently,
+the same numbers (:data:`CORES`):
 
 - ``"forward"``: ``jax.jacfwd`` of :func:`~motovg_jax.analysis.modes_at_trim` over every
   value of the file (one batched JVP program over the 224 directions);
@@ -58,13 +58,13 @@ QUANTITIES = ("real_1_s", "frequency_rad_s", "damping_ratio")
 def _layout():
     """``((key, first index, None | number of components), ...)`` of the flat vector of
     the file's values (:data:`SCALAR_KEYS` order)."""
-    out, i = [], 0
-    for k in PARAMETER_KEYS:
-        n = sum(1 for s in SCALAR_KEYS if split_key(s)[0] == k)
-        comp = split_key(SCALAR_KEYS[i])[1]
-        out.append((k, i, None if comp is None else n))
-        i += n
-    return tuple(out)
+    first, count, comp = {}, {}, {}
+    for i, s in enumerate(SCALAR_KEYS):
+        base, c = split_key(s)
+        first.setdefault(base, i)
+        count[base] = count.get(base, 0) + 1
+        comp.setdefault(base, c)
+    return tuple((k, first[k], None if comp[k] is None else count[k]) for k in PARAMETER_KEYS)
 
 
 _LAYOUT = _layout()

@@ -2,6 +2,7 @@
 provenance)."""
 
 import functools
+import hashlib
 import tomllib
 from importlib import resources
 from pathlib import Path
@@ -354,25 +355,30 @@ def default_parameters() -> MotorcycleParams:
 
 
 @functools.lru_cache(maxsize=8)
-def _provenance(path_text, mtime_ns, size):
+def _provenance(path_text, digest):
     entries, sources = read_parameter_file(path_text)
     return {k: {**e, "citation": sources[e["source"]]} for k, e in entries.items()}
+
+
+def _copy(v):
+    if isinstance(v, dict):
+        return {k: _copy(x) for k, x in v.items()}
+    return [_copy(x) for x in v] if isinstance(v, list) else v
 
 
 def parameter_provenance(path=None) -> dict:
     """``{dotted key: {value, unit, source, kind, note, citation}}`` for a parameter file.
 
-    The parsed file is kept per (path, modification time, size): a file changed on disk is
-    read again. Each call returns a fresh copy."""
+    The parsed file is kept per path and SHA-256 of its bytes: a file changed on disk is
+    parsed again. Each call returns a fresh copy."""
     path = Path(path) if path is not None else default_parameter_file()
     try:
-        st = path.stat()
+        data = path.read_bytes()
     except OSError:
         read_parameter_file(path)  # raises the one-line error for a file that cannot be read
         raise
-    got = _provenance(str(path), st.st_mtime_ns, st.st_size)
-    return {k: {f: (list(v) if isinstance(v, list) else v) for f, v in e.items()}
-            for k, e in got.items()}
+    got = _provenance(str(path.resolve()), hashlib.sha256(data).hexdigest())
+    return {k: _copy(e) for k, e in got.items()}
 
 
 def calibration_file():
