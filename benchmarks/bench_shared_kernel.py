@@ -14,6 +14,13 @@ two fresh interpreters without the persistent cache:
 Reported: the first call (trace + compile + run), the warm median of 10 and the distance
 of the result to the continuation trim.
 
+And the same two routes on the tracking line of ``motovg modes`` (69 speeds, 75 -> 76 m/s
+at 15 deg; trim, linearisation, open- and closed-loop eigenvalues per speed):
+
+- ``line_whole``: :func:`motovg_jax.analysis.point_line` (one compiled program);
+- ``line_kernel``: one compiled kernel giving the field, A, B and the closed loop's A at a
+  state, Newton on the host along the line from each speed's neighbour, NumPy's eig.
+
 Usage: python benchmarks/bench_shared_kernel.py [--out FILE]
 """
 
@@ -23,7 +30,7 @@ import subprocess
 import sys
 import time
 
-ROUTES = ("whole", "kernel")
+ROUTES = ("whole", "kernel", "line_whole", "line_kernel")
 
 
 def child(route):
@@ -75,7 +82,55 @@ def child(route):
                 break
         return x[:-2], it + 1
 
+    comp = mv.CompensatorParams()
+    kept = [i for i, n in enumerate(model.state_names) if n not in an.DISTANCE_STATES]
+    unk = np.array([kept.index(i) for i in idx])
+
+    def line_kernel(m, y, inputs, c):
+        lin = an.linearise(m, y, inputs)
+        return (m.vector_field(0.0, y, inputs)[rows], lin.A, lin.B,
+                an.feedback(lin, c).A)
+
+    LK = eqx.filter_jit(line_kernel)
+    speeds = np.linspace(75.0, 76.0, 69)
+    def line_whole(m):
+        return an.point_line(m, 75.0, float(roll))
+
+    def host_line():
+        y = np.asarray(ref.y).copy()
+        tq = np.array([float(ref.inputs.steer_torque_Nm), float(ref.inputs.drive_torque_Nm)])
+        ev, ev_cl, iters = [], [], 0
+        for v in speeds:
+            ratio = v / y[model.index("u")]
+            for name in ("rear_spin_rate", "front_spin_rate", "v"):
+                y[model.index(name)] *= ratio
+            y[model.index("yaw_rate")] /= ratio
+            y[model.index("u")] = v
+            for _ in range(60):
+                inp = eqx.tree_at(lambda i: (i.steer_torque_Nm, i.drive_torque_Nm),
+                                  ref.inputs, (jnp.asarray(tq[0]), jnp.asarray(tq[1])))
+                f, A, B, A_cl = (np.asarray(a) for a in LK(model, jnp.asarray(y), inp, comp))
+                J = np.concatenate([A[:, unk], B[:, :2]], axis=1)
+                dx = np.linalg.solve(J, f)
+                y[idx] -= dx[:-2]
+                tq -= dx[-2:]
+                iters += 1
+                if np.all(np.abs(dx) < 1e-9 + 1e-10 * np.abs(np.concatenate([y[idx], tq]))) \
+                        and np.max(np.abs(f)) < 1e-9:
+                    break
+            f, A, B, A_cl = (np.asarray(a) for a in LK(model, jnp.asarray(y), inp, comp))
+            ev.append(np.linalg.eigvals(A))
+            ev_cl.append(np.linalg.eigvals(A_cl))
+            if len(ev) == 1:
+                at_point = y[idx].copy()  # the line's first speed: the point itself
+        return at_point, iters
+
     def run():
+        if route == "line_kernel":
+            return host_line()
+        if route == "line_whole":
+            g = jax.block_until_ready(line_whole(model))
+            return np.asarray(g.y[0, 0])[idx], None
         if route == "kernel":
             return host_trim()
         tr = whole(model, v, roll, guess.inputs, guess.y)
@@ -117,4 +172,6 @@ if __name__ == "__main__":
         res[route] = json.loads(line[0].split(" ", 1)[1])
     res["kernel_over_whole"] = {k: res["kernel"][k] / res["whole"][k]
                                 for k in ("first_call_s", "warm_s")}
+    res["line_kernel_over_line_whole"] = {k: res["line_kernel"][k] / res["line_whole"][k]
+                                          for k in ("first_call_s", "warm_s")}
     report(res, args.out)
