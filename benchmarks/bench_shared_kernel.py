@@ -63,28 +63,49 @@ def child(route):
     whole = eqx.filter_jit(lambda m, v, r, i, g: an.trim(m, v, r, i, y_guess=g,
                                                          check_result=False))
 
-    def host_trim():
-        y0 = np.asarray(guess.y).copy()
-        ratio = 75.0 / y0[model.index("u")]
-        for name in ("rear_spin_rate", "front_spin_rate", "v"):
-            y0[model.index(name)] *= ratio
-        y0[model.index("yaw_rate")] /= ratio
-        y0[model.index("u")], y0[model.index("roll")] = 75.0, float(roll)
-        y0 = jnp.asarray(y0)
-        x = np.concatenate([np.asarray(y0)[idx], [float(guess.inputs.steer_torque_Nm),
-                                                  float(guess.inputs.drive_torque_Nm)]])
-        for it in range(60):
-            f, J = (np.asarray(a) for a in K(model, y0, jnp.asarray(x), guess.inputs))
-            dx = np.linalg.solve(J, f)
-            x = x - dx
-            if (np.all(np.abs(dx) < 1e-9 + 1e-10 * np.abs(x))
-                    and np.max(np.abs(f)) < 1e-9):
-                break
-        return x[:-2], it + 1
-
     comp = mv.CompensatorParams()
     kept = [i for i, n in enumerate(model.state_names) if n not in an.DISTANCE_STATES]
     unk = np.array([kept.index(i) for i in idx])
+
+    def torques_in(inputs, tq):
+        return eqx.tree_at(lambda i: (i.steer_torque_Nm, i.drive_torque_Nm), inputs,
+                           (jnp.asarray(tq[0]), jnp.asarray(tq[1])))
+
+    def at_speed(y, v):
+        """The neighbouring trim's state rescaled to speed ``v``, as ``analysis.trim``
+        starts its continuation."""
+        ratio = v / y[model.index("u")]
+        for name in ("rear_spin_rate", "front_spin_rate", "v"):
+            y[model.index(name)] *= ratio
+        y[model.index("yaw_rate")] /= ratio
+        y[model.index("u")] = v
+        return y
+
+    def newton(y, tq, residual_and_jacobian):
+        """Newton on the host in place on ``y[idx]`` and the torques ``tq``, stopping on
+        the trim's criteria; returns the number of iterations."""
+        for it in range(60):
+            f, J = residual_and_jacobian(y, tq)
+            dx = np.linalg.solve(J, f)
+            y[idx] -= dx[:-2]
+            tq -= dx[-2:]
+            if (np.all(np.abs(dx) < 1e-9 + 1e-10 * np.abs(np.concatenate([y[idx], tq])))
+                    and np.max(np.abs(f)) < 1e-9):
+                break
+        return it + 1
+
+    def host_trim():
+        y = at_speed(np.asarray(guess.y).copy(), 75.0)
+        y[model.index("roll")] = float(roll)
+        tq = np.array([float(guess.inputs.steer_torque_Nm),
+                       float(guess.inputs.drive_torque_Nm)])
+
+        def fJ(y, tq):
+            x = jnp.asarray(np.concatenate([y[idx], tq]))
+            return (np.asarray(a) for a in K(model, jnp.asarray(y), x, guess.inputs))
+
+        iters = newton(y, tq, fJ)
+        return y[idx], iters
 
     def line_kernel(m, y, inputs, c):
         lin = an.linearise(m, y, inputs)
@@ -93,32 +114,24 @@ def child(route):
 
     LK = eqx.filter_jit(line_kernel)
     speeds = np.linspace(75.0, 76.0, 69)
+
     def line_whole(m):
         return an.point_line(m, 75.0, float(roll))
 
     def host_line():
         y = np.asarray(ref.y).copy()
         tq = np.array([float(ref.inputs.steer_torque_Nm), float(ref.inputs.drive_torque_Nm)])
+
+        def fJ(y, tq):
+            f, A, B, _ = (np.asarray(a) for a in LK(model, jnp.asarray(y),
+                                                     torques_in(ref.inputs, tq), comp))
+            return f, np.concatenate([A[:, unk], B[:, :2]], axis=1)
+
         ev, ev_cl, iters = [], [], 0
         for v in speeds:
-            ratio = v / y[model.index("u")]
-            for name in ("rear_spin_rate", "front_spin_rate", "v"):
-                y[model.index(name)] *= ratio
-            y[model.index("yaw_rate")] /= ratio
-            y[model.index("u")] = v
-            for _ in range(60):
-                inp = eqx.tree_at(lambda i: (i.steer_torque_Nm, i.drive_torque_Nm),
-                                  ref.inputs, (jnp.asarray(tq[0]), jnp.asarray(tq[1])))
-                f, A, B, A_cl = (np.asarray(a) for a in LK(model, jnp.asarray(y), inp, comp))
-                J = np.concatenate([A[:, unk], B[:, :2]], axis=1)
-                dx = np.linalg.solve(J, f)
-                y[idx] -= dx[:-2]
-                tq -= dx[-2:]
-                iters += 1
-                if np.all(np.abs(dx) < 1e-9 + 1e-10 * np.abs(np.concatenate([y[idx], tq]))) \
-                        and np.max(np.abs(f)) < 1e-9:
-                    break
-            f, A, B, A_cl = (np.asarray(a) for a in LK(model, jnp.asarray(y), inp, comp))
+            iters += newton(at_speed(y, v), tq, fJ)
+            _, A, _, A_cl = (np.asarray(a) for a in LK(model, jnp.asarray(y),
+                                                        torques_in(ref.inputs, tq), comp))
             ev.append(np.linalg.eigvals(A))
             ev_cl.append(np.linalg.eigvals(A_cl))
             if len(ev) == 1:

@@ -356,13 +356,13 @@ class ExportedProgram:
             from ._atomic import atomic_write
 
             blob = _pack(out_tree[0], exp.serialize())
-            if _unpack(blob)[0] != out_tree[0]:  # the structure must come back
+            tree_back, program = _unpack(blob)
+            if tree_back != out_tree[0]:  # the structure must come back
                 return entry
             # this process calls the program as a later one loads it: serialisation drops
             # the outputs' weak types, and an output that is another program's argument
             # must give that program the same key in every process
-            entry = (_jit_call(jax.export.deserialize(bytearray(_unpack(blob)[1]))),
-                     out_tree[0])
+            entry = (_jit_call(jax.export.deserialize(bytearray(program))), out_tree[0])
             with atomic_write(folder / f"{key}.bin", "wb", perm=0o600) as fh:
                 fh.write(blob)
         except Exception:

@@ -128,6 +128,15 @@ def _primal(model, comp, y, inputs, refs, forcing, tangents):
     return lin, loop, ev, V, ks, X, U, lu, ur
 
 
+def trim_jacobian(model, lin):
+    """The trim equations' Jacobian ``J`` (n, n) in the trim's unknowns, read from the
+    linearisation ``lin``: ``[A[:, unknown states], B[:, steering and drive torque]]``.
+    Returns ``(J, unknown state columns, torque input columns)``."""
+    unk = jnp.array([lin.state_names.index(s) for s in trim_unknowns(model)])
+    torques = [lin.input_names.index(k) for k in TORQUE_INPUTS]
+    return jnp.concatenate([lin.A[:, unk], lin.B[:, jnp.array(torques)]], axis=1), unk, torques
+
+
 @eqx.filter_custom_jvp
 def modes_at_trim(model, comp, y, inputs, refs, forcing=None):
     """The eigenvalues nearest ``refs`` (k,) of the machine linearised at the trim
@@ -157,7 +166,7 @@ def _modes_at_trim_jvp(primals, tangents, **kwargs):
                                   "compensator and the actuator offset, not in the forcing")
     lin, loop, ev, V, ks, X, U, lu, ur = _primal(m, c, y, inp, rf, forcing, True)
     A, B = lin.A, lin.B
-    snames, inames = lin.state_names, lin.input_names
+    inames = lin.input_names
     n = A.shape[0]
     keep = jnp.array(kept_indices(m))
     xs0, u0 = y[keep], input_vector(inp)
@@ -168,9 +177,7 @@ def _modes_at_trim_jvp(primals, tangents, **kwargs):
     f_m = jax.jvp(lambda vals: state_input_field(mbuild(vals), y, inp, xs0, u0),
                   (mvals,), (mtans,))[1]
     rhs = f_m + B[:, inames.index("da_m")] * dda0
-    unk = jnp.array([snames.index(s) for s in trim_unknowns(m)])
-    torques = [inames.index(k) for k in TORQUE_INPUTS]
-    J = jnp.concatenate([A[:, unk], B[:, jnp.array(torques)]], axis=1)
+    J, unk, torques = trim_jacobian(m, lin)
     dz = -jnp.linalg.solve(J, rhs)
     dxs = jnp.zeros(n).at[unk].set(dz[:-2], unique_indices=True)
     du = jnp.zeros(len(inames), dz.dtype).at[torques[0]].set(dz[-2]).at[torques[1]].set(

@@ -46,8 +46,8 @@ from ..params import (
     split_key,
 )
 from ._linearise import input_vector, kept_indices, linearise, state_input_field
-from ._pipeline import TORQUE_INPUTS, damping_ratio, modes_at_trim
-from ._trim import TRIM_TOL, trim_unknowns
+from ._pipeline import damping_ratio, modes_at_trim, trim_jacobian
+from ._trim import TRIM_TOL
 
 #: Modes per compiled call (requests are padded to a multiple of it: one program).
 MODE_CHUNK = 2
@@ -99,17 +99,15 @@ def _sensitivity_core_reverse(model, values, y, inputs, lam_refs):
     reverse pass of the field, differentiated along ``b``), then one solve with the trim's
     transposed Jacobian and one reverse pass of the field for the trim's motion."""
     lin = linearise(_with_values(model, values), y, inputs)
-    A, B = lin.A, lin.B
-    n = A.shape[0]
+    n = lin.A.shape[0]
     xs0, u0 = y[jnp.array(kept_indices(model))], input_vector(inputs)
-    ev, V = jnp.linalg.eig(A)
+    ev, V = jnp.linalg.eig(lin.A)
     ks = jnp.stack([jnp.argmin(jnp.abs(ev - jax.lax.stop_gradient(lam_refs[i])))
                     for i in range(lam_refs.shape[0])])
     k = ks.shape[0]
     L = jnp.linalg.solve(V.T, jnp.eye(n, dtype=V.dtype)[:, ks])  # columns l_k, l_k^T v_k = 1
-    unk = jnp.array([lin.state_names.index(s) for s in trim_unknowns(model)])
-    torques = jnp.array([lin.input_names.index(t) for t in TORQUE_INPUTS])
-    J = jnp.concatenate([A[:, unk], B[:, torques]], axis=1)  # the trim's Jacobian
+    J, unk, torques = trim_jacobian(model, lin)
+    torques = jnp.array(torques)
 
     def field(vals, xs, u):
         return state_input_field(_with_values(model, vals), y, inputs, xs, u)

@@ -1,6 +1,7 @@
 """Loading, validating and overriding the parameter file (TOML, every value with unit and
 provenance)."""
 
+import copy
 import functools
 import hashlib
 import tomllib
@@ -360,12 +361,6 @@ def _provenance(path_text, digest):
     return {k: {**e, "citation": sources[e["source"]]} for k, e in entries.items()}
 
 
-def _copy(v):
-    if isinstance(v, dict):
-        return {k: _copy(x) for k, x in v.items()}
-    return [_copy(x) for x in v] if isinstance(v, list) else v
-
-
 def parameter_provenance(path=None) -> dict:
     """``{dotted key: {value, unit, source, kind, note, citation}}`` for a parameter file.
 
@@ -378,7 +373,7 @@ def parameter_provenance(path=None) -> dict:
         read_parameter_file(path)  # raises the one-line error for a file that cannot be read
         raise
     got = _provenance(str(path.resolve()), hashlib.sha256(data).hexdigest())
-    return {k: _copy(e) for k, e in got.items()}
+    return copy.deepcopy(got)
 
 
 def calibration_file():
