@@ -17,9 +17,11 @@ of the result to the continuation trim.
 And the same two routes on the tracking line of ``motovg modes`` (69 speeds, 75 -> 76 m/s
 at 15 deg; trim, linearisation, open- and closed-loop eigenvalues per speed):
 
-- ``line_whole``: :func:`motovg_jax.analysis.point_line` (one compiled program);
-- ``line_kernel``: one compiled kernel giving the field, A, B and the closed loop's A at a
-  state, Newton on the host along the line from each speed's neighbour, NumPy's eig.
+- ``line_whole``: :func:`motovg_jax.analysis.point_line` with ``route="fused"`` (the
+  grid's segment program);
+- ``line_kernel``: the same with ``route="kernel"`` (one compiled point kernel giving the
+  field, A, B and the closed loop's A at a state, Newton on the host along the line from
+  each speed's neighbour, NumPy's eig).
 
 Usage: python benchmarks/bench_shared_kernel.py [--out FILE]
 """
@@ -63,14 +65,6 @@ def child(route):
     whole = eqx.filter_jit(lambda m, v, r, i, g: an.trim(m, v, r, i, y_guess=g,
                                                          check_result=False))
 
-    comp = mv.CompensatorParams()
-    kept = [i for i, n in enumerate(model.state_names) if n not in an.DISTANCE_STATES]
-    unk = np.array([kept.index(i) for i in idx])
-
-    def torques_in(inputs, tq):
-        return eqx.tree_at(lambda i: (i.steer_torque_Nm, i.drive_torque_Nm), inputs,
-                           (jnp.asarray(tq[0]), jnp.asarray(tq[1])))
-
     def at_speed(y, v):
         """The neighbouring trim's state rescaled to speed ``v``, as ``analysis.trim``
         starts its continuation."""
@@ -107,43 +101,15 @@ def child(route):
         iters = newton(y, tq, fJ)
         return y[idx], iters
 
-    def line_kernel(m, y, inputs, c):
-        lin = an.linearise(m, y, inputs)
-        return (m.vector_field(0.0, y, inputs)[rows], lin.A, lin.B,
-                an.feedback(lin, c).A)
-
-    LK = eqx.filter_jit(line_kernel)
-    speeds = np.linspace(75.0, 76.0, 69)
-
-    def line_whole(m):
-        return an.point_line(m, 75.0, float(roll))
-
-    def host_line():
-        y = np.asarray(ref.y).copy()
-        tq = np.array([float(ref.inputs.steer_torque_Nm), float(ref.inputs.drive_torque_Nm)])
-
-        def fJ(y, tq):
-            f, A, B, _ = (np.asarray(a) for a in LK(model, jnp.asarray(y),
-                                                     torques_in(ref.inputs, tq), comp))
-            return f, np.concatenate([A[:, unk], B[:, :2]], axis=1)
-
-        ev, ev_cl, iters = [], [], 0
-        for v in speeds:
-            iters += newton(at_speed(y, v), tq, fJ)
-            _, A, _, A_cl = (np.asarray(a) for a in LK(model, jnp.asarray(y),
-                                                        torques_in(ref.inputs, tq), comp))
-            ev.append(np.linalg.eigvals(A))
-            ev_cl.append(np.linalg.eigvals(A_cl))
-            if len(ev) == 1:
-                at_point = y[idx].copy()  # the line's first speed: the point itself
-        return at_point, iters
+    def line(route):
+        g = jax.block_until_ready(an.point_line(model, 75.0, float(roll), route=route))
+        return np.asarray(g.y[0, 0])[idx], None
 
     def run():
         if route == "line_kernel":
-            return host_line()
+            return line("kernel")
         if route == "line_whole":
-            g = jax.block_until_ready(line_whole(model))
-            return np.asarray(g.y[0, 0])[idx], None
+            return line("fused")
         if route == "kernel":
             return host_trim()
         tr = whole(model, v, roll, guess.inputs, guess.y)

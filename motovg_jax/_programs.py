@@ -405,26 +405,34 @@ class ExportedProgram:
             self._jits[mode] = eqx.filter_jit(self._fn)
         return self._jits[mode](*args, **kwargs)
 
-    def __call__(self, *args, **kwargs):
+    def _resolve(self, args, kwargs):
+        """``(entry, arrays, rebuild)``: the exported ``(call, output tree)`` for these
+        arguments (None where the plain jit runs instead), their array leaves, and
+        ``rebuild(arrays)``, the arguments back from the array leaves."""
         from . import _errors
+
+        leaves, treedef = jax.tree.flatten((args, kwargs))
+        mask = [bool(eqx.is_array(x)) for x in leaves]
+        arrays = [x for x, m in zip(leaves, mask, strict=True) if m]
+        statics = [x for x, m in zip(leaves, mask, strict=True) if not m]
+
+        def rebuild(arr):
+            it_a, it_s = iter(arr), iter(statics)
+            return jax.tree.unflatten(treedef, [next(it_a) if m else next(it_s) for m in mask])
 
         folder = _folder()
         if folder is None or _errors._ON_ERROR != "nan":
             # checks that raise trace host callbacks, which neither jax.export nor the
             # persistent cache store: only programs traced under traced_checks("nan")
-            return self._jit(*args, **kwargs)
-        leaves, treedef = jax.tree.flatten((args, kwargs))
-        mask = [bool(eqx.is_array(x)) for x in leaves]
-        arrays = [x for x, m in zip(leaves, mask, strict=True) if m]
-        statics = [x for x, m in zip(leaves, mask, strict=True) if not m]
+            return None, arrays, rebuild
         if any(isinstance(x, jax.core.Tracer) for x in leaves) or not all(
                 _on_default_device(x) for x in arrays):
-            return self._jit(*args, **kwargs)
+            return None, arrays, rebuild
         try:
             key = self._key(treedef, mask, statics, arrays)
         except _Unstable:
             self.stats["fallback"] += 1
-            return self._jit(*args, **kwargs)
+            return None, arrays, rebuild
         if key not in self._memory:
             entry = None
             refused = folder / f"{key}.refused"
@@ -446,9 +454,38 @@ class ExportedProgram:
         entry = self._memory[key]
         if entry is None:
             self.stats["fallback"] += 1
-            return self._jit(*args, **kwargs)
+        return entry, arrays, rebuild
+
+    def __call__(self, *args, **kwargs):
+        entry, arrays, rebuild = self._resolve(args, kwargs)
+        if entry is None:
+            a, k = rebuild(arrays)
+            return self._jit(*a, **k)
         call, out_tree = entry
         return jax.tree.unflatten(out_tree, call(*arrays))
+
+    def specialise(self, *args, **kwargs):
+        """The program for arguments with the structure, shapes, dtypes and static values
+        of ``(args, kwargs)``, as ``g(arrays)``: ``arrays`` are the array leaves of such
+        arguments in tree order (``jax.tree.leaves`` of ``(args, kwargs)`` filtered by
+        ``equinox.is_array``). For a host loop that calls one program many times: the
+        arguments are not flattened and the file key not computed again per call. The
+        caller keeps the structure, static values and dtypes fixed (the exported call
+        refuses other shapes; without an exported program the plain jit runs)."""
+        entry, arrays, rebuild = self._resolve(args, kwargs)
+        n = len(arrays)
+
+        def g(new):
+            if len(new) != n:
+                raise ValueError(f"{self._name}: {len(new)} arrays given, the program was "
+                                 f"specialised for {n}")
+            if entry is None:
+                a, k = rebuild(new)
+                return self._jit(*a, **k)
+            call, out_tree = entry
+            return jax.tree.unflatten(out_tree, call(*new))
+
+        return g
 
 
 def exported_program(fn):

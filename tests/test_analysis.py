@@ -19,6 +19,7 @@ from motovg_jax.analysis import (
     grid_modes,
     linearise,
     mode_eigenvalue,
+    point_line,
     stack_models,
     sweep_grid,
     sweep_parameter_sets,
@@ -433,6 +434,50 @@ def test_cli_modes_sweep_nyquist(capsys, tmp_path, modes15):
     assert csv.shape[1] == 5 and np.all(np.isfinite(csv))
     assert 0 <= n["phase_needed_deg"] < 360
     assert abs(n["weave_imag_rad_s"] - w.imag) < 1e-6
+
+
+def _matched(a, b):
+    """max over the points of |a - nearest b| for two eigenvalue arrays (points, n)."""
+    return max(np.max(np.min(np.abs(x[:, None] - y[None, :]), axis=1))
+               for x, y in zip(a, b, strict=True))
+
+
+def test_point_line_routes_agree(model):
+    """The kernel route (one compiled point kernel, Newton on the host) and the fused route
+    (the grid's segment program) give the same tracking line: trims, A, B, eigenvalues and
+    the mode names."""
+    k = point_line(model, 75.0, ROLL15, route="kernel")
+    f = point_line(model, 75.0, ROLL15, route="fused")
+    assert np.all(np.asarray(k.converged)) and np.all(np.asarray(f.converged))
+    assert k.y.shape == f.y.shape == (1, 69, len(model.state_names))
+    for name in ("y", "steer_torque_Nm", "drive_torque_Nm", "A", "B"):
+        a, b = np.asarray(getattr(k, name)), np.asarray(getattr(f, name))
+        assert np.max(np.abs(a - b)) <= 1e-9 * np.max(np.abs(b)), name
+    for name in ("eig_nominal", "eig_controlled"):
+        a, b = np.asarray(getattr(k, name))[0], np.asarray(getattr(f, name))[0]
+        assert _matched(a, b) <= 1e-9 * np.max(np.abs(b)), name
+    assert np.max(np.asarray(k.residual)) < 1e-7
+    gk, gf = grid_modes(k, model.params), grid_modes(f, model.params)
+    assert gk["names_nominal"] == gf["names_nominal"]
+    assert gk["names_controlled"] == gf["names_controlled"]
+    for kind in ("nominal", "controlled"):
+        for mode, lam in gf[kind][0].items():
+            assert np.max(np.abs(gk[kind][0][mode] - lam)) < 1e-9, (kind, mode)
+    with pytest.raises(ValueError, match="`route` must be one of"):
+        point_line(model, 75.0, ROLL15, route="fast")
+
+
+def test_point_line_routes_flag_the_same_failures(model, capsys):
+    """At 59.9 deg no trim of the 30 -> 75 m/s line holds: both routes flag every point
+    and give NaN eigenvalues, and ``motovg modes`` exits 1 naming the point."""
+    for route in ("kernel", "fused"):
+        res = point_line(model, 30.0, np.deg2rad(59.9), route=route)
+        assert not np.any(np.asarray(res.converged)), route
+        assert np.all(np.isnan(np.asarray(res.eig_nominal))), route
+        assert np.all(np.isnan(np.asarray(res.eig_controlled))), route
+    rc, out, err = _run(capsys, "modes", "--speed", "30", "--roll", "59.9")
+    assert rc == 1 and out == "" and "30.0 m/s" in err and "did not converge" in err
+    assert "Traceback" not in err
 
 
 def _const_road(s, h):

@@ -69,6 +69,28 @@ def test_export_then_load_in_memory_and_from_disk(folder):
     np.testing.assert_allclose(out["y"], _expected(3), rtol=1e-15)
 
 
+def test_specialised_program_runs_new_arrays_without_tracing(folder, monkeypatch):
+    """``specialise``: the program for fixed structure and statics as a function of the
+    array leaves; new values of the arrays run it without a trace or a key, with the plain
+    jit behind it when nothing is exported, and a wrong number of arrays is refused."""
+    x, p = _args()
+    with traced_checks("nan"):
+        g = poly.specialise(x, p, 3)
+        assert TRACES == [3] and poly.stats["exported"] == 1
+        monkeypatch.setattr(poly, "_key", lambda *a: pytest.fail("key computed again"))
+        for scale in (1.0, 0.5):
+            out = g([x * scale, p["a"], p["b"]])
+            np.testing.assert_allclose(
+                out["y"], 2.0 * np.sin(np.asarray(x) * scale) ** 3 + 0.5, rtol=1e-15)
+        assert TRACES == [3] and int(out["n2"]) == 6
+        with pytest.raises(ValueError, match="1 arrays given"):
+            g([x])
+    monkeypatch.setattr(P, "_folder", lambda: None)  # no cache: the plain jit
+    out = poly.specialise(x, p, 2)([x * 0.5, p["a"], p["b"]])
+    np.testing.assert_allclose(out["y"], 2.0 * np.sin(np.asarray(x) * 0.5) ** 2 + 0.5,
+                               rtol=1e-15)
+
+
 def _weak_out(x):
     return {"y": x * 2.0, "weak": jnp.asarray(0.5) + 0.0}
 

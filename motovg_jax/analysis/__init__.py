@@ -22,11 +22,11 @@ from ._freq import magnitude_db as magnitude_db
 from ._freq import phase_deg_0_360 as phase_deg_0_360
 from ._grid import GridResult as GridResult
 from ._grid import loci_data as loci_data
-from ._grid import point_line as point_line
 from ._grid import root_loci as root_loci
 from ._grid import stack_models as stack_models
 from ._grid import sweep_grid as sweep_grid
 from ._grid import sweep_parameter_sets as sweep_parameter_sets
+from ._line import point_line as point_line
 from ._linearise import INPUT_NAMES as INPUT_NAMES
 from ._linearise import Linearisation as Linearisation
 from ._linearise import linearise as linearise

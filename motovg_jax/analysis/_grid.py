@@ -258,21 +258,6 @@ def sweep_grid(model, speeds_m_s, rolls_rad, da0_m=0.015, comp=None, devices=Non
     return _run("grid", model, speeds_m_s, rolls_rad, da0_m, comp, devices=devices)
 
 
-#: The line every single-point analysis uses (``motovg modes``/``nyquist``/``sensitivity``):
-#: LINE_POINTS speeds from the point up to max(LINE_TOP_M_S, speed + 1), so that the modes
-#: are named at the top speed and tracked down to the point, with one compiled program.
-LINE_TOP_M_S = 75.0
-LINE_POINTS = 69
-
-
-def point_line(model, speed_m_s, roll_rad, da0_m=0.015, comp=None):
-    """:func:`sweep_grid` on the tracking line of one operating point (index ``[0, 0]`` is
-    the point itself): see :data:`LINE_POINTS`."""
-    top = max(LINE_TOP_M_S, float(speed_m_s) + 1.0)
-    return sweep_grid(model, np.linspace(float(speed_m_s), top, LINE_POINTS), [roll_rad],
-                      da0_m, comp)
-
-
 def stack_models(models):
     """Stack a list of models with the same structure into one whose parameter leaves carry
     a leading batch axis (for :func:`sweep_parameter_sets`)."""

@@ -267,19 +267,20 @@ def mode_sensitivities(model, trim, lam_refs: dict, da0_m=None, mode="forward"):
         da0_m=float(trim.inputs.da_m) if da0_m is None else float(da0_m))
 
 
-def named_modes_at(model, speed_m_s, roll_rad, da0_m=0.015):
+def named_modes_at(model, speed_m_s, roll_rad, da0_m=0.015, route="kernel"):
     """Trim and named nominal modes at one operating point, named as ``motovg modes`` names
-    them: tracked from the top speed (75 m/s, or speed + 1) down a 69-speed line (one
-    compiled program, shared with ``motovg modes``). Returns ``(trim, {mode: lambda})``.
+    them: tracked from the top speed (75 m/s, or speed + 1) down a 69-speed line
+    (:func:`~motovg_jax.analysis.point_line`, whose ``route`` this passes on: the compiled
+    programs are shared with ``motovg modes``). Returns ``(trim, {mode: lambda})``.
 
     Raises:
         ValueError: the trim did not converge at the point.
     """
-    from ._grid import point_line
+    from ._line import point_line
     from ._modes import grid_modes
     from ._trim import Trim
 
-    res = point_line(model, speed_m_s, roll_rad, da0_m)
+    res = point_line(model, speed_m_s, roll_rad, da0_m, route=route)
     if not bool(res.converged[0, 0]):
         raise ComputationError(f"trim did not converge at speed {speed_m_s} m/s, roll "
                                f"{np.rad2deg(roll_rad):.4g} deg (residual "

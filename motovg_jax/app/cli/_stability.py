@@ -47,8 +47,8 @@ def _line(model, speed, roll_rad, da0):
 
 def cmd_modes(args):
     from ...analysis import grid_modes, mode_summary
-    from ...analysis._grid import LINE_POINTS
-    from ...analysis._grid import LINE_TOP_M_S as TOP_SPEED_M_S
+    from ...analysis._line import LINE_POINTS
+    from ...analysis._line import LINE_TOP_M_S as TOP_SPEED_M_S
 
     check_speed_roll(args.speed, args.roll, args.da0)
     model, src = model_from_args(args)

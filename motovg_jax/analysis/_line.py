@@ -1,0 +1,186 @@
+"""The tracking line of one operating point (``motovg modes``/``nyquist``/``sensitivity``),
+by two routes that give the same numbers (docs/analysis.md, "The tracking line"):
+
+- ``"kernel"`` (the default): one small compiled program, the *point kernel* (the trim rows
+  of the vector field, their scaled residual, A, B and the closed loop's A at a state),
+  with the continuation and Newton's iteration on the host (NumPy solves and eig). The
+  kernel is a third of the fused line's size, so a process that analyses one point pays
+  a third of the compile; each Newton step is then one host call of the kernel;
+- ``"fused"``: :func:`~motovg_jax.analysis.sweep_grid` on the line, the grid's segment
+  program (Newton, linearisation and eig inside one compiled program): the route for a
+  process that runs many lines warm (its warm line is several times faster).
+
+The kernel route follows the fused one step by step: the same path (N_ROLL_STEPS roll
+steps at the top speed from the upright initial guess, then the speeds downwards, each
+trim from its neighbour's, the speed-proportional states rescaled), the same start of
+the torques (zero steering torque, the feed-forward drive torque), the same Newton
+iteration and stopping rule as :func:`~motovg_jax.analysis.trim` (optimistix's Cauchy
+test: step below ``atol + rtol |x|`` and max |f| below ``atol``, at most ``max_steps``),
+the same per-point status (``converged``: the scaled residual is finite and below
+TRIM_TOL; a failed point's eigenvalues are NaN and the last good trim is carried past it).
+"""
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from .._errors import traced_checks
+from .._programs import exported_program
+from ..control import CompensatorParams
+from ..models import Inputs
+from ._grid import N_ROLL_STEPS, _check_grid, _path, _result, sweep_grid
+from ._linearise import kept_indices, linearise
+from ._loop import closed_loop_matrix
+from ._trim import _JIT_GUESS, TRIM_TOL, _scaled_residual, feedforward_drive_torque, trim_unknowns
+
+#: The line every single-point analysis uses: LINE_POINTS speeds from the point up to
+#: max(LINE_TOP_M_S, speed + 1), so that the modes are named at the top speed and tracked
+#: down to the point.
+LINE_TOP_M_S = 75.0
+LINE_POINTS = 69
+ROUTES = ("kernel", "fused")
+
+#: Newton's settings on the host: those of :func:`~motovg_jax.analysis.trim`'s defaults
+NEWTON_RTOL, NEWTON_ATOL, NEWTON_MAX_STEPS = 1e-10, 1e-9, 60
+
+
+def _point_kernel(model, y, torques, inputs, comp):
+    """At the state ``y`` (model layout) and ``inputs`` with the steering and drive torques
+    ``torques`` (N m): the trim rows of the vector field (every state but the distances),
+    their scaled residual (``_trim._scaled_residual``), the linearisation's A and B, and
+    the state matrix of the loop closed with ``comp``."""
+    inputs = eqx.tree_at(lambda i: (i.steer_torque_Nm, i.drive_torque_Nm), inputs,
+                         (torques[0], torques[1]))
+    rows = jnp.array(kept_indices(model))
+    f = model.vector_field(0.0, y, inputs)[rows]
+    lin = linearise(model, y, inputs)
+    return {"f": f, "residual": _scaled_residual(model, y, f, rows), "A": lin.A,
+            "B": lin.B, "A_cl": closed_loop_matrix(lin, comp)}
+
+
+_kernel_program = exported_program(_point_kernel)
+
+
+def _array_leaves(tree):
+    return [x for x in jax.tree.leaves(tree) if eqx.is_array(x)]
+
+
+class _Line:
+    """The host side of the kernel route for one model: the point kernel as a function of
+    NumPy arrays, and the state indices the continuation needs (looked up once)."""
+
+    def __init__(self, model, inputs, comp):
+        self.model, self.inputs, self.comp = model, inputs, comp
+        self.calls = 0
+        names = model.state_names
+        self.at = {n: names.index(n) for n in names}
+        self.rescaled = [self.at[n] for n in ("rear_spin_rate", "front_spin_rate", "v")
+                         if n in names]
+        kept = [names[i] for i in kept_indices(model)]
+        unknowns = trim_unknowns(model)
+        self.idx = np.array([self.at[n] for n in unknowns])
+        self.cols = np.array([kept.index(n) for n in unknowns])  # A's unknown columns
+
+    def kernel(self, y, torques):
+        y, torques = jnp.asarray(y, dtype=jnp.float64), jnp.asarray(torques, jnp.float64)
+        if self.calls == 0:  # the program, its arguments' array leaves around y, torques
+            args = (self.model, y, torques, self.inputs, self.comp)
+            self.program = _kernel_program.specialise(*args)
+            before = len(_array_leaves(self.model))
+            arrays = _array_leaves(args)
+            self.head, self.tail = arrays[:before], arrays[before + 2:]
+        self.calls += 1
+        out = self.program(self.head + [y, torques] + self.tail)
+        return {k: np.asarray(v) for k, v in out.items()}
+
+    def trim(self, speed, roll, y_prev, td0):
+        """One trim of the continuation from ``y_prev`` (model layout), as
+        :func:`~motovg_jax.analysis.trim` makes it from ``y_guess=y_prev``: returns ``(y,
+        torques, kernel output at the result)``."""
+        at, idx = self.at, self.idx
+        y = np.array(y_prev, dtype=float)
+        ratio = speed / max(y[at["u"]], 0.1)
+        y[self.rescaled] *= ratio
+        y[at["yaw_rate"]] /= ratio
+        y[at["u"]], y[at["roll"]] = speed, roll
+        x = np.concatenate([y[idx], [0.0, td0]])
+        for _ in range(NEWTON_MAX_STEPS):
+            y[idx] = x[:-2]
+            out = self.kernel(y, x[-2:])
+            f = out["f"]
+            J = np.concatenate([out["A"][:, self.cols], out["B"][:, :2]], axis=1)
+            if not (np.all(np.isfinite(f)) and np.all(np.isfinite(J))):
+                break
+            try:
+                dx = np.linalg.solve(J, f)
+            except np.linalg.LinAlgError:  # a singular Jacobian: optimistix stops there too
+                break
+            x = x - dx
+            if (np.max(np.abs(dx) / (NEWTON_ATOL + NEWTON_RTOL * np.abs(x))) < 1
+                    and np.max(np.abs(f)) < NEWTON_ATOL):
+                break
+        y[idx] = x[:-2]
+        return y, x[-2:], self.kernel(y, x[-2:])
+
+
+def _kernel_line(model, speeds, roll, da0_m, comp):
+    """The line by the kernel route: per-point results (arrays ``[1, speed, ...]``, at
+    increasing speed) as :func:`~motovg_jax.analysis.sweep_grid` returns them, and the
+    number of kernel calls."""
+    inputs = Inputs(da_m=jnp.asarray(da0_m, dtype=jnp.float64))
+    line = _Line(model, inputs, comp)
+    path_v, path_f, n_steps, _ = _path(speeds)
+    y = np.asarray(_JIT_GUESS(model, jnp.asarray(path_v[0], dtype=jnp.float64),
+                              jnp.array(0.0)))
+    steps = []
+    nan = np.nan + 0j
+    for v, frac in zip(path_v[:n_steps], path_f[:n_steps], strict=True):
+        td0 = float(feedforward_drive_torque(model, float(v)))
+        yt, tq, out = line.trim(float(v), float(roll * frac), y, td0)
+        res = float(out["residual"])
+        ok = bool(np.isfinite(res) and res < TRIM_TOL)
+        n = out["A"].shape[0]
+        A = out["A"] if ok else -np.eye(n)
+        B = out["B"] if ok else np.zeros_like(out["B"])
+        en, vn = np.linalg.eig(A)  # a failed point: -I, never NaN handed to LAPACK
+        ec, vc = np.linalg.eig(out["A_cl"] if ok else -np.eye(out["A_cl"].shape[0]))
+        if not ok:
+            en, ec = np.full(en.shape, nan), np.full(ec.shape, nan)
+        steps.append(dict(y=yt, steer=tq[0], drive=tq[1], residual=res, converged=ok, A=A,
+                          B=B, en=en, vn=vn, ec=ec, vc=vc))
+        if ok:
+            y = yt
+    keep = np.arange(N_ROLL_STEPS - 1, n_steps)[::-1]  # increasing speed
+    out = {k: jnp.asarray(np.stack([steps[i][k] for i in keep])[None]) for k in steps[0]}
+    return out, line.calls
+
+
+def point_line(model, speed_m_s, roll_rad, da0_m=0.015, comp=None, route="kernel"):
+    """Trim, linearisation and eigenvalues (nominal and with K(s)) on the tracking line of
+    one operating point: :data:`LINE_POINTS` speeds from ``speed_m_s`` up to
+    max(:data:`LINE_TOP_M_S`, speed + 1) at ``roll_rad``, the actuator held at ``da0_m``
+    (m), ``comp`` the compensator (paper defaults if None). Index ``[0, 0]`` is the point
+    itself; name the modes with :func:`~motovg_jax.analysis.grid_modes` (tracked from the
+    top speed down to the point).
+
+    ``route``: ``"kernel"`` (one small compiled point kernel, Newton on the host: the
+    cheaper first call, for a process that analyses one point) or ``"fused"``
+    (:func:`~motovg_jax.analysis.sweep_grid`'s segment program: the faster warm call, for
+    many lines in one process). The two give the same trims and eigenvalues to round-off
+    (module docstring of ``motovg_jax.analysis._line``; docs/analysis.md).
+
+    Returns:
+        A one-line :class:`~motovg_jax.analysis.GridResult` (arrays ``[0, speed]``).
+    """
+    if route not in ROUTES:
+        raise ValueError(f"`route` must be one of {ROUTES}, got {route!r}")
+    top = max(LINE_TOP_M_S, float(speed_m_s) + 1.0)
+    speeds = np.linspace(float(speed_m_s), top, LINE_POINTS)
+    if route == "fused":
+        return sweep_grid(model, speeds, [roll_rad], da0_m, comp)
+    speeds, rolls = _check_grid(speeds, [roll_rad])
+    comp = CompensatorParams() if comp is None else comp
+    with traced_checks("nan"):
+        out, _ = _kernel_line(model, speeds, float(rolls[0]), da0_m, comp)
+    return _result(model, speeds, rolls, out)
