@@ -442,14 +442,11 @@ def _matched(a, b):
                for x, y in zip(a, b, strict=True))
 
 
-def test_point_line_routes_agree(model):
-    """The kernel route (one compiled point kernel, Newton on the host) and the fused route
-    (the grid's segment program) give the same tracking line: trims, A, B, eigenvalues and
-    the mode names."""
-    k = point_line(model, 75.0, ROLL15, route="kernel")
-    f = point_line(model, 75.0, ROLL15, route="fused")
+def _same_lines(model, k, f, pair=()):
+    """``pair``: two modes whose names may swap below a crossing where their tracking cost
+    ties (they must then agree as a pair)."""
     assert np.all(np.asarray(k.converged)) and np.all(np.asarray(f.converged))
-    assert k.y.shape == f.y.shape == (1, 69, len(model.state_names))
+    assert k.y.shape == f.y.shape
     for name in ("y", "steer_torque_Nm", "drive_torque_Nm", "A", "B"):
         a, b = np.asarray(getattr(k, name)), np.asarray(getattr(f, name))
         assert np.max(np.abs(a - b)) <= 1e-9 * np.max(np.abs(b)), name
@@ -458,13 +455,36 @@ def test_point_line_routes_agree(model):
         assert _matched(a, b) <= 1e-9 * np.max(np.abs(b)), name
     assert np.max(np.asarray(k.residual)) < 1e-7
     gk, gf = grid_modes(k, model.params), grid_modes(f, model.params)
-    assert gk["names_nominal"] == gf["names_nominal"]
-    assert gk["names_controlled"] == gf["names_controlled"]
+    for kind in ("names_nominal", "names_controlled"):  # the same names at every point
+        assert ([sorted(n) for n in gk[kind][0]] == [sorted(n) for n in gf[kind][0]]), kind
     for kind in ("nominal", "controlled"):
-        for mode, lam in gf[kind][0].items():
-            assert np.max(np.abs(gk[kind][0][mode] - lam)) < 1e-9, (kind, mode)
-    with pytest.raises(ValueError, match="`route` must be one of"):
-        point_line(model, 75.0, ROLL15, route="fast")
+        tk, tf = gk[kind][0], gf[kind][0]
+        assert set(tk) == set(tf), kind
+        for mode, lam in tf.items():
+            if mode not in pair:
+                assert np.max(np.abs(tk[mode] - lam)) < 1e-9, (kind, mode)
+        if pair:
+            a, b = (np.sort(np.stack([t[m] for m in pair]), axis=0) for t in (tk, tf))
+            assert np.max(np.abs(a - b)) < 1e-9, (kind, pair)
+
+
+def test_point_line_routes_agree(model, line15):
+    """The kernel route (one compiled point kernel, Newton on the host) and the fused route
+    (the grid's segment program) give the same lines: trims, A, B, eigenvalues and the mode
+    names, on the tracking line of 75 m/s and on the 7 -> 75 m/s line of Fig. 9."""
+    k = point_line(model, 75.0, ROLL15, route="kernel")
+    f = point_line(model, 75.0, ROLL15, route="fused")
+    assert k.y.shape == (1, 69, len(model.state_names))
+    _same_lines(model, k, f)
+    # at 33-34 m/s the rear wheel hop and the rear drive line, both real, cross with
+    # tracking costs that tie to round-off: below it either route may swap their names
+    _same_lines(model, sweep_grid(model, SPEEDS, [ROLL15], route="kernel"), line15,
+                pair=("rear wheel hop", "rear drive line"))
+    for call in (lambda: point_line(model, 75.0, ROLL15, route="fast"),
+                 lambda: sweep_grid(model, SPEEDS, [ROLL15], route="fast"),
+                 lambda: mv.root_loci(model, SPEEDS, [ROLL15], route="fast")):
+        with pytest.raises(ValueError, match="`route` must be one of"):
+            call()
 
 
 def test_point_line_routes_flag_the_same_failures(model, capsys):

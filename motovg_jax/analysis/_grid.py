@@ -36,6 +36,9 @@ from ._linearise import linearise
 from ._loop import closed_loop_matrix
 from ._trim import EXCLUDED, TRIM_TOL, initial_guess, trim
 
+#: how a grid is computed: the segment program (Newton, linearisation and eig compiled
+#: together) or the point kernel with Newton on the host (``analysis._line``)
+ROUTES = ("fused", "kernel")
 N_ROLL_STEPS = 20  # roll continuation at the top speed: <= 0.053 rad per step up to 60 deg
 BATCH = 16
 
@@ -235,7 +238,8 @@ def _result(model, speeds, rolls, out, n_devices=1):
         n_devices=n_devices)
 
 
-def sweep_grid(model, speeds_m_s, rolls_rad, da0_m=0.015, comp=None, devices=None):
+def sweep_grid(model, speeds_m_s, rolls_rad, da0_m=0.015, comp=None, devices=None,
+               route="fused"):
     """Trim, linearise and eigen-analyse ``model`` on every (roll, speed) point.
 
     One compiled program of SEGMENT continuation steps, called as often as the grid needs
@@ -250,11 +254,22 @@ def sweep_grid(model, speeds_m_s, rolls_rad, da0_m=0.015, comp=None, devices=Non
         devices: the devices the roll lines are split over (``motovg_jax._shard``;
             default every device, ``jax.devices()``; one device: the exported
             single-device program). The numbers do not depend on it (docs/scale.md).
+        route: ``"fused"`` (the segment program above: the faster warm call, for many
+            grids in one process) or ``"kernel"`` (one small compiled point kernel with
+            the continuation and Newton on the host, roll line after roll line on the
+            default device, ``devices`` unused: about a third of the compile, several
+            times the warm run time; the same numbers to round-off, docs/analysis.md).
 
     Returns:
         :class:`GridResult`; ``converged`` flags each point, failed points carry NaN
         eigenvalues. Name the modes with :func:`motovg_jax.analysis.track_modes`.
     """
+    if route not in ROUTES:
+        raise ValueError(f"`route` must be one of {ROUTES}, got {route!r}")
+    if route == "kernel":
+        from ._line import kernel_grid
+
+        return kernel_grid(model, speeds_m_s, rolls_rad, da0_m, comp)
     return _run("grid", model, speeds_m_s, rolls_rad, da0_m, comp, devices=devices)
 
 
@@ -301,7 +316,7 @@ def line_of(res, i):
 
 
 def root_loci(model, speeds_m_s, rolls_rad, da0_m=0.015, comp=None, progress=False,
-              devices=None):
+              devices=None, route="fused"):
     """Root loci along speed at each roll angle, nominal and controlled, with named and
     tracked modes: :func:`sweep_grid` on as many roll lines at a time as there are devices
     (one line per call on one device: the same compiled program for every line), then
@@ -310,7 +325,8 @@ def root_loci(model, speeds_m_s, rolls_rad, da0_m=0.015, comp=None, progress=Fal
     Returns a dict: ``speeds_m_s``, ``rolls_rad``, ``lines`` (one :class:`GridResult`
     with a single roll per roll angle), ``nominal`` / ``controlled`` (per roll: ``{mode
     name: eigenvalue (S,) complex}``), ``converged`` (R, S), ``theta_rad`` (R, S),
-    the trim swing-arm angle, and ``n_devices``.
+    the trim swing-arm angle, and ``n_devices``. ``route``: :func:`sweep_grid`'s
+    (``"kernel"``: one line at a time on the default device).
     """
     from tqdm.auto import tqdm
 
@@ -318,11 +334,13 @@ def root_loci(model, speeds_m_s, rolls_rad, da0_m=0.015, comp=None, progress=Fal
     from ._modes import grid_modes
 
     speeds, rolls = _check_grid(speeds_m_s, rolls_rad)
-    devs = batch_devices(devices)
+    if route not in ROUTES:
+        raise ValueError(f"`route` must be one of {ROUTES}, got {route!r}")
+    devs = batch_devices(devices) if route == "fused" else jax.local_devices()[:1]
     groups = [rolls[i:i + len(devs)] for i in range(0, rolls.size, len(devs))]
     lines, nom, ctl = [], [], []
     for g in tqdm(groups, desc="root loci (roll lines)", disable=not progress):
-        res = sweep_grid(model, speeds, g, da0_m, comp, devices=devs)
+        res = sweep_grid(model, speeds, g, da0_m, comp, devices=devs, route=route)
         for i in range(g.size):
             line = line_of(res, i)
             gm = grid_modes(line, model.params)

@@ -1,14 +1,17 @@
-"""The tracking line of one operating point (``motovg modes``/``nyquist``/``sensitivity``),
-by two routes that give the same numbers (docs/analysis.md, "The tracking line"):
+"""Grids by the kernel route, and the tracking line of one operating point (``motovg
+modes``/``nyquist``/``sensitivity``). The two routes give the same numbers (docs/analysis.md,
+"The tracking line"):
 
-- ``"kernel"`` (the default): one small compiled program, the *point kernel* (the trim rows
-  of the vector field, their scaled residual, A, B and the closed loop's A at a state),
-  with the continuation and Newton's iteration on the host (NumPy solves and eig). The
-  kernel is a third of the fused line's size, so a process that analyses one point pays
-  a third of the compile; each Newton step is then one host call of the kernel;
-- ``"fused"``: :func:`~motovg_jax.analysis.sweep_grid` on the line, the grid's segment
-  program (Newton, linearisation and eig inside one compiled program): the route for a
-  process that runs many lines warm (its warm line is several times faster).
+- ``"kernel"``: one small compiled program, the *point kernel* (the trim rows of the vector
+  field, their scaled residual, A, B and the closed loop's A at a state), with the
+  continuation and Newton's iteration on the host (NumPy solves) and the eigenvalues from a
+  second small program (``jnp.linalg.eig``, the fused route's call). The kernel is a third
+  of the fused line's size, so a process that analyses one point pays a third of the
+  compile; each Newton step is then one host call of the kernel. The default of
+  :func:`point_line`;
+- ``"fused"``: :func:`~motovg_jax.analysis.sweep_grid`'s segment program (Newton,
+  linearisation and eig inside one compiled program): the route for a process that runs
+  many grids warm (its warm line is several times faster). The default of ``sweep_grid``.
 
 The kernel route follows the fused one step by step: the same path (N_ROLL_STEPS roll
 steps at the top speed from the upright initial guess, then the speeds downwards, each
@@ -39,7 +42,6 @@ from ._trim import _JIT_GUESS, TRIM_TOL, _scaled_residual, feedforward_drive_tor
 #: down to the point.
 LINE_TOP_M_S = 75.0
 LINE_POINTS = 69
-ROUTES = ("kernel", "fused")
 
 #: Newton's settings on the host: those of :func:`~motovg_jax.analysis.trim`'s defaults
 NEWTON_RTOL, NEWTON_ATOL, NEWTON_MAX_STEPS = 1e-10, 1e-9, 60
@@ -60,6 +62,18 @@ def _point_kernel(model, y, torques, inputs, comp):
 
 
 _kernel_program = exported_program(_point_kernel)
+
+
+def _eigen(A, A_cl):
+    """Eigenvalues and right eigenvectors of A and of the closed loop's A, by
+    ``jnp.linalg.eig`` as the fused route computes them (the same LAPACK call: the same
+    order of the eigenvalues, on which the tracking's tie-breaks depend)."""
+    en, vn = jnp.linalg.eig(A)
+    ec, vc = jnp.linalg.eig(A_cl)
+    return en, vn, ec, vc
+
+
+_eigen_program = exported_program(_eigen)
 
 
 def _array_leaves(tree):
@@ -143,8 +157,9 @@ def _kernel_line(model, speeds, roll, da0_m, comp):
         n = out["A"].shape[0]
         A = out["A"] if ok else -np.eye(n)
         B = out["B"] if ok else np.zeros_like(out["B"])
-        en, vn = np.linalg.eig(A)  # a failed point: -I, never NaN handed to LAPACK
-        ec, vc = np.linalg.eig(out["A_cl"] if ok else -np.eye(out["A_cl"].shape[0]))
+        A_cl = out["A_cl"] if ok else -np.eye(out["A_cl"].shape[0])  # never NaN to LAPACK
+        en, vn, ec, vc = (np.asarray(x) for x in _eigen_program(jnp.asarray(A),
+                                                                jnp.asarray(A_cl)))
         if not ok:
             en, ec = np.full(en.shape, nan), np.full(ec.shape, nan)
         steps.append(dict(y=yt, steer=tq[0], drive=tq[1], residual=res, converged=ok, A=A,
@@ -154,6 +169,22 @@ def _kernel_line(model, speeds, roll, da0_m, comp):
     keep = np.arange(N_ROLL_STEPS - 1, n_steps)[::-1]  # increasing speed
     out = {k: jnp.asarray(np.stack([steps[i][k] for i in keep])[None]) for k in steps[0]}
     return out, line.calls
+
+
+def kernel_grid(model, speeds_m_s, rolls_rad, da0_m=0.015, comp=None, progress=False):
+    """:func:`~motovg_jax.analysis.sweep_grid` by the kernel route (``route="kernel"``):
+    the roll lines one after the other on the host around the point kernel (on the
+    default device). Same arguments and result as ``sweep_grid``."""
+    from tqdm.auto import tqdm
+
+    speeds, rolls = _check_grid(speeds_m_s, rolls_rad)
+    comp = CompensatorParams() if comp is None else comp
+    lines = []
+    with traced_checks("nan"):
+        for r in tqdm(rolls, desc="roll lines", disable=not progress):
+            lines.append(_kernel_line(model, speeds, float(r), da0_m, comp)[0])
+    out = {k: jnp.concatenate([ln[k] for ln in lines], axis=0) for k in lines[0]}
+    return _result(model, speeds, rolls, out)
 
 
 def point_line(model, speed_m_s, roll_rad, da0_m=0.015, comp=None, route="kernel"):
@@ -173,14 +204,6 @@ def point_line(model, speed_m_s, roll_rad, da0_m=0.015, comp=None, route="kernel
     Returns:
         A one-line :class:`~motovg_jax.analysis.GridResult` (arrays ``[0, speed]``).
     """
-    if route not in ROUTES:
-        raise ValueError(f"`route` must be one of {ROUTES}, got {route!r}")
     top = max(LINE_TOP_M_S, float(speed_m_s) + 1.0)
     speeds = np.linspace(float(speed_m_s), top, LINE_POINTS)
-    if route == "fused":
-        return sweep_grid(model, speeds, [roll_rad], da0_m, comp)
-    speeds, rolls = _check_grid(speeds, [roll_rad])
-    comp = CompensatorParams() if comp is None else comp
-    with traced_checks("nan"):
-        out, _ = _kernel_line(model, speeds, float(rolls[0]), da0_m, comp)
-    return _result(model, speeds, rolls, out)
+    return sweep_grid(model, speeds, [roll_rad], da0_m, comp, route=route)

@@ -100,7 +100,10 @@ def cmd_sweep(args):
     check_out(args)
     model, src = model_from_args(args)
     speeds = np.linspace(args.speed_min, args.speed_max, args.n)
-    loci = root_loci(model, speeds, np.deg2rad(args.roll), args.da0, progress=not args.json)
+    # the kernel route: one small program, compiled in a third of the fused grid's time;
+    # a process runs this grid once (docs/analysis.md, "The tracking line")
+    loci = root_loci(model, speeds, np.deg2rad(args.roll), args.da0, progress=not args.json,
+                     route="kernel")
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     from ...analysis import loci_data
