@@ -88,6 +88,20 @@ def setup_nyquist():
                 os.path.join(_tmp(), "nyquist.png"), "--json")
 
 
+def setup_modes_fused():
+    return _cli("modes", "--speed", "75", "--roll", "15", "--route", "fused", "--json")
+
+
+def setup_sweep_kernel():
+    return _cli("sweep", "--roll", "15", "30", "45", "--n", "69", "--route", "kernel",
+                "--out", _tmp(), "--json")
+
+
+def setup_nyquist_fused():
+    return _cli("nyquist", "--speed", "75", "--roll", "15", "--route", "fused", "--out",
+                os.path.join(_tmp(), "nyquist.png"), "--json")
+
+
 def setup_force():
     return _cli("force", "--speed", "75", "--roll", "15", "--out", _tmp(), "--json")
 
@@ -151,8 +165,11 @@ PROGRAMS = {
     "trim": (setup_trim, "motovg trim --speed 75 --roll 15 --json"),
     "modes": (setup_modes, "motovg modes --speed 75 --roll 15 --json"),
     "modes_controlled": (setup_modes_controlled, "motovg modes ... --controlled --json"),
+    "modes_fused": (setup_modes_fused, "motovg modes ... --route fused --json"),
     "sweep": (setup_sweep, "motovg sweep --roll 15 30 45 --n 69 (the grid program)"),
+    "sweep_kernel": (setup_sweep_kernel, "motovg sweep ... --route kernel"),
     "nyquist": (setup_nyquist, "motovg nyquist --speed 75 --roll 15"),
+    "nyquist_fused": (setup_nyquist_fused, "motovg nyquist ... --route fused"),
     "force": (setup_force, "motovg force --speed 75 --roll 15 (Figs 12-13)"),
     "simulate": (setup_simulate, "motovg simulate --speed 30 --duration 1"),
     "sensitivity": (setup_sensitivity, "motovg sensitivity --speed 75 --roll 15 (forward)"),

@@ -395,6 +395,12 @@ def test_cli_modes_sweep_nyquist(capsys, tmp_path, modes15):
     assert abs(names["weave"]["imag_rad_s"] - w.imag) < 1e-6
     assert abs(names["weave"]["frequency_hz"] - w.imag / (2 * np.pi)) < 1e-6
     assert "wobble" in names and "damping_ratio" in names["wobble"]
+    rc, out, _ = _run(capsys, "modes", "--speed", "75", "--roll", "15", "--route", "fused",
+                      "--json")  # the other route: the same modes
+    assert rc == 0
+    for m in strict_loads(out)["modes"]:
+        assert abs(m["real_1_s"] - names[m["name"]]["real_1_s"]) < 1e-9, m["name"]
+        assert abs(m["imag_rad_s"] - names[m["name"]]["imag_rad_s"]) < 1e-9, m["name"]
     rc, out, _ = _run(capsys, "modes", "--speed", "75", "--roll", "15", "--controlled",
                       "--json")
     assert rc == 0 and "compensator" in {m["name"] for m in strict_loads(out)["modes"]}

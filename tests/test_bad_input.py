@@ -219,6 +219,17 @@ def test_cli_bad_input(case, files, capsys, tmp_path):
     assert not list(tmp_path.glob("**/.*.tmp"))
 
 
+def test_cli_unknown_route_is_a_usage_error(capsys):
+    """argparse's own refusal: exit 2, the allowed routes named."""
+    for cmd in ("modes --speed 75", "nyquist --speed 75 --out x.png", "sweep --out x",
+                "sensitivity --speed 75"):
+        with pytest.raises(SystemExit) as e:
+            main(f"{cmd} --route fast".split())
+        assert e.value.code == 2
+        err = capsys.readouterr().err
+        assert "argument --route: invalid choice: 'fast'" in err and "kernel" in err, err
+
+
 def _model():
     from motovg_jax.models import SELModel
 

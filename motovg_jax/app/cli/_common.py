@@ -120,6 +120,15 @@ def enable_compilation_cache():
     enable_compilation_cache()
 
 
+def add_route_option(p, default):
+    """``--route``: how the trims, linearisations and eigenvalues of the command's speed
+    line(s) are computed (``analysis.sweep_grid``'s ``route``; the same numbers)."""
+    p.add_argument("--route", choices=("kernel", "fused"), default=default,
+                   help="kernel: one small compiled point kernel, Newton on the host (the "
+                        "faster first run); fused: the grid's one program (the faster "
+                        f"warm run); default {default} (docs/analysis.md)")
+
+
 def add_model_options(p, speed=True, da0=True):
     """The options every subcommand that builds the model shares: the operating point
     (``speed``), the actuator offset (``da0``), the parameter set (one way of choosing it:

@@ -7,6 +7,7 @@ import numpy as np
 
 from ._common import (
     add_model_options,
+    add_route_option,
     check_out,
     check_speed_roll,
     emit,
@@ -26,7 +27,8 @@ def cmd_sensitivity(args):
         raise ValueError(f"`--top` must lie in [1, 500], got {args.top}")
     check_out(args)
     model, src = model_from_args(args)
-    tr, named = named_modes_at(model, args.speed, np.deg2rad(args.roll), args.da0)
+    tr, named = named_modes_at(model, args.speed, np.deg2rad(args.roll), args.da0,
+                               route=args.route)
     if args.mode not in named:
         raise ValueError(f"`--mode` {args.mode!r} was not found at {args.speed} m/s, "
                          f"{args.roll} deg; named modes there: {sorted(named)}")
@@ -151,6 +153,7 @@ def add_parsers(sub):
                    choices=("real_1_s", "frequency_rad_s", "damping_ratio"),
                    help="what is ranked (default the real part, 1/s)")
     p.add_argument("--top", type=int, default=20, help="rows shown / in the chart")
+    add_route_option(p, "kernel")
     p.add_argument("--out", type=Path, default=None,
                    help="directory for the CSV (all parameters), tornado PNG and JSON")
     p.set_defaults(fn=cmd_sensitivity)

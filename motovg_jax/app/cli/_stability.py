@@ -7,6 +7,7 @@ import numpy as np
 
 from ._common import (
     add_model_options,
+    add_route_option,
     check_out,
     check_speed_roll,
     emit,
@@ -39,10 +40,10 @@ def cmd_trim(args):
     emit(args, out, text)
 
 
-def _line(model, speed, roll_rad, da0):
+def _line(model, speed, roll_rad, da0, route):
     from ...analysis import point_line
 
-    return point_line(model, speed, roll_rad, da0)
+    return point_line(model, speed, roll_rad, da0, route=route)
 
 
 def cmd_modes(args):
@@ -52,7 +53,7 @@ def cmd_modes(args):
 
     check_speed_roll(args.speed, args.roll, args.da0)
     model, src = model_from_args(args)
-    res = _line(model, args.speed, np.deg2rad(args.roll), args.da0)
+    res = _line(model, args.speed, np.deg2rad(args.roll), args.da0, args.route)
     if not bool(res.converged[0, 0]):
         from ..._errors import ComputationError
 
@@ -100,10 +101,8 @@ def cmd_sweep(args):
     check_out(args)
     model, src = model_from_args(args)
     speeds = np.linspace(args.speed_min, args.speed_max, args.n)
-    # the kernel route: one small program, compiled in a third of the fused grid's time;
-    # a process runs this grid once (docs/analysis.md, "The tracking line")
     loci = root_loci(model, speeds, np.deg2rad(args.roll), args.da0, progress=not args.json,
-                     route="kernel")
+                     route=args.route)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     from ...analysis import loci_data
@@ -157,7 +156,7 @@ def cmd_nyquist(args):
     check_speed_roll(args.speed, args.roll, args.da0)
     check_out(args, "file")
     model, src = model_from_args(args)
-    res = _line(model, args.speed, np.deg2rad(args.roll), args.da0)
+    res = _line(model, args.speed, np.deg2rad(args.roll), args.da0, args.route)
     if not bool(res.converged[0, 0]):
         from ..._errors import ComputationError
 
@@ -188,6 +187,7 @@ def add_parsers(sub):
     p = sub.add_parser("modes", help="named modes at a trim (nominal or with K(s))")
     add_model_options(p)
     p.add_argument("--controlled", action="store_true", help="with the linear K(s) loop")
+    add_route_option(p, "kernel")
     p.set_defaults(fn=cmd_modes)
     p = sub.add_parser("sweep", help="root loci over speed at several roll angles")
     add_model_options(p, speed=False)
@@ -195,10 +195,12 @@ def add_parsers(sub):
     p.add_argument("--speed-min", type=float, default=7.0, help="m/s")
     p.add_argument("--speed-max", type=float, default=75.0, help="m/s")
     p.add_argument("--n", type=int, default=69, help="number of speeds")
+    add_route_option(p, "fused")
     p.add_argument("--out", type=Path, required=True, help="output directory")
     p.set_defaults(fn=cmd_sweep)
     p = sub.add_parser("nyquist", help="da -> yaw-rate Nyquist diagram (Fig. 6)")
     add_model_options(p)
     p.add_argument("--out", type=Path, required=True, help="output file (.png; .csv beside)")
+    add_route_option(p, "kernel")
     p.set_defaults(fn=cmd_nyquist)
 
