@@ -20,8 +20,8 @@ at 15 deg; trim, linearisation, open- and closed-loop eigenvalues per speed):
 - ``line_whole``: :func:`motovg_jax.analysis.point_line` with ``route="fused"`` (the
   grid's segment program);
 - ``line_kernel``: the same with ``route="kernel"`` (one compiled point kernel giving the
-  field, A, B and the closed loop's A at a state, Newton on the host along the line from
-  each speed's neighbour, NumPy's eig).
+  field, A and B at a state, Newton on the host along the line from each speed's
+  neighbour, the eigenvalues of A and of the closed loop from a second small program).
 
 Usage: python benchmarks/bench_shared_kernel.py [--out FILE]
 """

@@ -25,6 +25,7 @@ from motovg_jax.analysis import (
     sweep_parameter_sets,
     track_modes,
     trim_continuation,
+    trim_unknowns,
 )
 from motovg_jax.analysis._trim_sim import compare_trims, trim_by_simulation
 from motovg_jax.app.cli import main
@@ -448,9 +449,18 @@ def _matched(a, b):
                for x, y in zip(a, b, strict=True))
 
 
-def _same_lines(model, k, f, pair=()):
-    """``pair``: two modes whose names may swap below a crossing where their tracking cost
-    ties (they must then agree as a pair)."""
+#: The real modes whose names the tracking decides by exact ties on the 15 deg line below
+#: 51 m/s (where two of them meet and form a complex pair): reversing the order of eig's
+#: eigenvalues swaps capsize / speed at 7-51 m/s, front wheel hop / rear lateral lag at
+#: 7-35 m/s and rear wheel hop / rear drive line at 7-33 m/s (docs/analysis.md)
+TIED = ("capsize", "speed", "front wheel hop", "rear wheel hop", "rear drive line",
+        "rear lateral lag")
+
+
+def _same_lines(model, k, f, tied=()):
+    """Two GridResults are the same line: trims, A, B, eigenvalues, names and named modes;
+    the modes in ``tied`` must agree as a set at every point (their names may swap where
+    the tracking ties)."""
     assert np.all(np.asarray(k.converged)) and np.all(np.asarray(f.converged))
     assert k.y.shape == f.y.shape
     for name in ("y", "steer_torque_Nm", "drive_torque_Nm", "A", "B"):
@@ -467,11 +477,12 @@ def _same_lines(model, k, f, pair=()):
         tk, tf = gk[kind][0], gf[kind][0]
         assert set(tk) == set(tf), kind
         for mode, lam in tf.items():
-            if mode not in pair:
+            if mode not in tied:
                 assert np.max(np.abs(tk[mode] - lam)) < 1e-9, (kind, mode)
-        if pair:
-            a, b = (np.sort(np.stack([t[m] for m in pair]), axis=0) for t in (tk, tf))
-            assert np.max(np.abs(a - b)) < 1e-9, (kind, pair)
+        group = [m for m in tied if m in tf]
+        if group:
+            a, b = (np.sort(np.stack([t[m] for m in group]), axis=0) for t in (tk, tf))
+            assert np.max(np.abs(a - b)) < 1e-9, (kind, group)
 
 
 def test_point_line_routes_agree(model, line15):
@@ -481,11 +492,9 @@ def test_point_line_routes_agree(model, line15):
     k = point_line(model, 75.0, ROLL15, route="kernel")
     f = point_line(model, 75.0, ROLL15, route="fused")
     assert k.y.shape == (1, 69, len(model.state_names))
-    _same_lines(model, k, f)
-    # at 33-34 m/s the rear wheel hop and the rear drive line, both real, cross with
-    # tracking costs that tie to round-off: below it either route may swap their names
+    _same_lines(model, k, f)  # 75-76 m/s: no ties, every name checked
     _same_lines(model, sweep_grid(model, SPEEDS, [ROLL15], route="kernel"), line15,
-                pair=("rear wheel hop", "rear drive line"))
+                tied=TIED)
     for call in (lambda: point_line(model, 75.0, ROLL15, route="fast"),
                  lambda: sweep_grid(model, SPEEDS, [ROLL15], route="fast"),
                  lambda: mv.root_loci(model, SPEEDS, [ROLL15], route="fast")):
@@ -494,8 +503,34 @@ def test_point_line_routes_agree(model, line15):
 
 
 def test_point_line_routes_flag_the_same_failures(model, capsys):
-    """At 59.9 deg no trim of the 30 -> 75 m/s line holds: both routes flag every point
-    and give NaN eigenvalues, and ``motovg modes`` exits 1 naming the point."""
+    """Failures by both routes: at 56 deg on an 18-speed 7 -> 75 m/s line the tyres hold
+    the middle speeds only (7 m/s and 67-75 m/s fail, the continuation carrying the last
+    good trim past them); both routes flag the same points, agree on the converged ones,
+    and give a failed point the same values (NaN trim and eigenvalues, A = -I, B = 0 and
+    the eigenvectors of that plant). At 59.9 deg no trim of the 30 -> 75 m/s tracking line
+    holds, and ``motovg modes`` exits 1 naming the point."""
+    speeds = np.linspace(7.0, 75.0, 18)
+    k, f = (sweep_grid(model, speeds, [np.deg2rad(56.0)], route=r) for r in ("kernel", "fused"))
+    ok = np.asarray(f.converged[0])
+    np.testing.assert_array_equal(np.asarray(k.converged[0]), ok)
+    assert 0 < ok.sum() < ok.size and not ok[0] and not ok[-1]  # a mixed line
+    for name in ("y", "steer_torque_Nm", "drive_torque_Nm", "A", "B"):
+        a, b = np.asarray(getattr(k, name))[0], np.asarray(getattr(f, name))[0]
+        assert np.max(np.abs(a[ok] - b[ok])) <= 1e-9 * np.max(np.abs(b[ok])), name
+    for name in ("steer_torque_Nm", "drive_torque_Nm", "residual"):
+        assert np.all(np.isnan(np.asarray(getattr(k, name))[0][~ok])), name
+        assert np.all(np.isnan(np.asarray(getattr(f, name))[0][~ok])), name
+    unknowns = [model.index(n) for n in trim_unknowns(model)]  # NaN; speed, roll held
+    for r in (k, f):
+        assert np.all(np.isnan(np.asarray(r.y)[0][~ok][:, unknowns]))
+    for name in ("y", "A", "B", "vec_nominal", "vec_controlled"):
+        a, b = np.asarray(getattr(k, name))[0], np.asarray(getattr(f, name))[0]
+        np.testing.assert_allclose(a[~ok], b[~ok], rtol=0, atol=1e-12, equal_nan=True,
+                                   err_msg=name)
+    for name in ("eig_nominal", "eig_controlled"):
+        a, b = np.asarray(getattr(k, name))[0], np.asarray(getattr(f, name))[0]
+        assert np.all(np.isnan(a[~ok])) and np.all(np.isnan(b[~ok])), name
+        assert _matched(a[ok], b[ok]) <= 1e-9 * np.max(np.abs(b[ok])), name
     for route in ("kernel", "fused"):
         res = point_line(model, 30.0, np.deg2rad(59.9), route=route)
         assert not np.any(np.asarray(res.converged)), route

@@ -257,8 +257,8 @@ def sweep_grid(model, speeds_m_s, rolls_rad, da0_m=0.015, comp=None, devices=Non
         route: ``"fused"`` (the segment program above: the faster warm call, for many
             grids in one process) or ``"kernel"`` (one small compiled point kernel with
             the continuation and Newton on the host, roll line after roll line on the
-            default device, ``devices`` unused: about a third of the compile, several
-            times the warm run time; the same numbers to round-off, docs/analysis.md).
+            default device, ``devices`` unused: the smaller compile, the longer run). The
+            same numbers to round-off (docs/analysis.md, "The tracking line").
 
     Returns:
         :class:`GridResult`; ``converged`` flags each point, failed points carry NaN

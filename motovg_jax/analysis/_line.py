@@ -1,26 +1,27 @@
 """Grids by the kernel route, and the tracking line of one operating point (``motovg
 modes``/``nyquist``/``sensitivity``). The two routes give the same numbers (docs/analysis.md,
-"The tracking line"):
+"The tracking line"; their costs: docs/performance.md, "The kernel route, built"):
 
 - ``"kernel"``: one small compiled program, the *point kernel* (the trim rows of the vector
   field, their scaled residual, A, B and the closed loop's A at a state), with the
-  continuation and Newton's iteration on the host (NumPy solves) and the eigenvalues from a
-  second small program (``jnp.linalg.eig``, the fused route's call). The kernel is a third
-  of the fused line's size, so a process that analyses one point pays a third of the
-  compile; each Newton step is then one host call of the kernel. The default of
-  :func:`point_line`;
+  continuation and Newton's iteration on the host (NumPy solves) and the eigenvalues from
+  a second small program (``jnp.linalg.eig``, the fused route's call). Its compile
+  is smaller than the fused program's; each Newton step is one host call of the kernel, so
+  its run is longer. The default of :func:`point_line`;
 - ``"fused"``: :func:`~motovg_jax.analysis.sweep_grid`'s segment program (Newton,
   linearisation and eig inside one compiled program): the route for a process that runs
-  many grids warm (its warm line is several times faster). The default of ``sweep_grid``.
+  many grids warm. The default of ``sweep_grid``.
 
 The kernel route follows the fused one step by step: the same path (N_ROLL_STEPS roll
 steps at the top speed from the upright initial guess, then the speeds downwards, each
 trim from its neighbour's, the speed-proportional states rescaled), the same start of
 the torques (zero steering torque, the feed-forward drive torque), the same Newton
-iteration and stopping rule as :func:`~motovg_jax.analysis.trim` (optimistix's Cauchy
-test: step below ``atol + rtol |x|`` and max |f| below ``atol``, at most ``max_steps``),
-the same per-point status (``converged``: the scaled residual is finite and below
-TRIM_TOL; a failed point's eigenvalues are NaN and the last good trim is carried past it).
+iteration and stopping rule as :func:`~motovg_jax.analysis.trim` (optimistix's: the step
+is taken, then the Cauchy test, every |step| below ``atol + rtol |x|`` with x the iterate
+before the step and max |f| below ``atol``; a linear solve without a finite solution ends
+it with the non-finite iterate; at most ``max_steps``), the same per-point status
+(``converged``: the scaled residual is finite and below TRIM_TOL; a failed point gets NaN
+eigenvalues, A = -I and B = 0 and the last good trim is carried past it).
 """
 
 import equinox as eqx
@@ -33,9 +34,18 @@ from .._programs import exported_program
 from ..control import CompensatorParams
 from ..models import Inputs
 from ._grid import N_ROLL_STEPS, _check_grid, _path, _result, sweep_grid
-from ._linearise import kept_indices, linearise
-from ._loop import closed_loop_matrix
-from ._trim import _JIT_GUESS, TRIM_TOL, _scaled_residual, feedforward_drive_torque, trim_unknowns
+from ._linearise import INPUT_NAMES, kept_indices, linearise
+from ._loop import PlantMatrices, closed_loop_matrix
+from ._trim import (
+    _JIT_GUESS,
+    NEWTON_ATOL,
+    NEWTON_MAX_STEPS,
+    NEWTON_RTOL,
+    TRIM_TOL,
+    _scaled_residual,
+    feedforward_drive_torque,
+    trim_unknowns,
+)
 
 #: The line every single-point analysis uses: LINE_POINTS speeds from the point up to
 #: max(LINE_TOP_M_S, speed + 1), so that the modes are named at the top speed and tracked
@@ -43,8 +53,6 @@ from ._trim import _JIT_GUESS, TRIM_TOL, _scaled_residual, feedforward_drive_tor
 LINE_TOP_M_S = 75.0
 LINE_POINTS = 69
 
-#: Newton's settings on the host: those of :func:`~motovg_jax.analysis.trim`'s defaults
-NEWTON_RTOL, NEWTON_ATOL, NEWTON_MAX_STEPS = 1e-10, 1e-9, 60
 
 
 def _point_kernel(model, y, torques, inputs, comp):
@@ -73,7 +81,16 @@ def _eigen(A, A_cl):
     return en, vn, ec, vc
 
 
+def _failed_closed_loop(B, comp, state_names):
+    """The closed loop's A of a failed point, as the fused route forms it: the plant
+    A = -I, B = 0 (``B`` zeros of the plant's shape) closed with ``comp``."""
+    plant = PlantMatrices(A=-jnp.eye(B.shape[0]), B=B, state_names=state_names,
+                          input_names=INPUT_NAMES)
+    return closed_loop_matrix(plant, comp)
+
+
 _eigen_program = exported_program(_eigen)
+_failed_closed_loop_program = exported_program(_failed_closed_loop)
 
 
 def _array_leaves(tree):
@@ -124,15 +141,17 @@ class _Line:
             out = self.kernel(y, x[-2:])
             f = out["f"]
             J = np.concatenate([out["A"][:, self.cols], out["B"][:, :2]], axis=1)
-            if not (np.all(np.isfinite(f)) and np.all(np.isfinite(J))):
-                break
             try:
                 dx = np.linalg.solve(J, f)
-            except np.linalg.LinAlgError:  # a singular Jacobian: optimistix stops there too
-                break
+            except np.linalg.LinAlgError:  # exactly singular
+                dx = np.full_like(f, np.nan)
+            # optimistix: the step is taken, then the Cauchy test on the step and on f
+            # (scaled by the iterate before the step); a linear solve that fails (a
+            # non-finite solution) ends the iteration with the non-finite iterate
+            done = (np.max(np.abs(dx) / (NEWTON_ATOL + NEWTON_RTOL * np.abs(x))) < 1
+                    and np.max(np.abs(f)) < NEWTON_ATOL)
             x = x - dx
-            if (np.max(np.abs(dx) / (NEWTON_ATOL + NEWTON_RTOL * np.abs(x))) < 1
-                    and np.max(np.abs(f)) < NEWTON_ATOL):
+            if done or not np.all(np.isfinite(dx)):
                 break
         y[idx] = x[:-2]
         return y, x[-2:], self.kernel(y, x[-2:])
@@ -144,6 +163,8 @@ def _kernel_line(model, speeds, roll, da0_m, comp):
     number of kernel calls."""
     inputs = Inputs(da_m=jnp.asarray(da0_m, dtype=jnp.float64))
     line = _Line(model, inputs, comp)
+    names = tuple(model.state_names[i] for i in kept_indices(model))
+    failed_cl = None
     path_v, path_f, n_steps, _ = _path(speeds)
     y = np.asarray(_JIT_GUESS(model, jnp.asarray(path_v[0], dtype=jnp.float64),
                               jnp.array(0.0)))
@@ -157,7 +178,14 @@ def _kernel_line(model, speeds, roll, da0_m, comp):
         n = out["A"].shape[0]
         A = out["A"] if ok else -np.eye(n)
         B = out["B"] if ok else np.zeros_like(out["B"])
-        A_cl = out["A_cl"] if ok else -np.eye(out["A_cl"].shape[0])  # never NaN to LAPACK
+        # a failed point: A = -I, B = 0, never NaN handed to LAPACK (as the fused route)
+        if ok:
+            A_cl = out["A_cl"]
+        else:
+            if failed_cl is None:
+                failed_cl = np.asarray(_failed_closed_loop_program(jnp.asarray(B), comp,
+                                                                   names))
+            A_cl = failed_cl
         en, vn, ec, vc = (np.asarray(x) for x in _eigen_program(jnp.asarray(A),
                                                                 jnp.asarray(A_cl)))
         if not ok:

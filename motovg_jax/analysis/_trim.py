@@ -12,6 +12,8 @@ from ..models import ROAD_STATES, Inputs
 
 #: max |f| (the scaled residual, see :func:`trim`) accepted as a converged trim
 TRIM_TOL = 1e-7
+#: Newton's default relative and absolute step tolerances and step limit (see :func:`trim`)
+NEWTON_RTOL, NEWTON_ATOL, NEWTON_MAX_STEPS = 1e-10, 1e-9, 60
 #: the states a trim holds (with the distances); the others and the steering and drive
 #: torques are its unknowns
 GIVEN = ("u", "roll")
@@ -124,8 +126,8 @@ def _scaled_residual(model, y, f_rows, rows):
     return jax.lax.stop_gradient(jnp.max(jnp.abs(f_rows / scale)))  # a diagnostic
 
 
-def trim(model, speed, roll=0.0, inputs=None, y_guess=None, rtol=1e-10, atol=1e-9,
-         max_steps=60, check_result=True):
+def trim(model, speed, roll=0.0, inputs=None, y_guess=None, rtol=NEWTON_RTOL,
+         atol=NEWTON_ATOL, max_steps=NEWTON_MAX_STEPS, check_result=True):
     """Steady running at forward speed ``speed`` (m/s) and roll angle ``roll`` (rad).
 
     Solves ``f(y, inputs) = 0`` for every reduced state except the distances (speed and roll
