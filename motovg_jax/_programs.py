@@ -405,12 +405,21 @@ class ExportedProgram:
             self._jits[mode] = eqx.filter_jit(self._fn)
         return self._jits[mode](*args, **kwargs)
 
-    def _resolve(self, args, kwargs):
-        """``(entry, arrays, rebuild)``: the exported ``(call, output tree)`` for these
-        arguments (None where the plain jit runs instead), their array leaves, and
-        ``rebuild(arrays)``, the arguments back from the array leaves."""
+    @staticmethod
+    def _exporting():
+        """The folder programs are exported to, or None: no folder, or checks that raise
+        (they trace host callbacks, which neither jax.export nor the persistent cache
+        store: only programs traced under traced_checks("nan") are exported)."""
         from . import _errors
 
+        folder = _folder()
+        return None if folder is None or _errors._ON_ERROR != "nan" else folder
+
+    def _resolve(self, args, kwargs, folder):
+        """``(entry, arrays, rebuild)``: the exported ``(call, output tree)`` for these
+        arguments (None where the plain jit runs instead), their array leaves, and
+        ``rebuild(arrays)``, the arguments back from the array leaves. ``folder``:
+        :meth:`_exporting`'s."""
         leaves, treedef = jax.tree.flatten((args, kwargs))
         mask = [bool(eqx.is_array(x)) for x in leaves]
         arrays = [x for x, m in zip(leaves, mask, strict=True) if m]
@@ -420,10 +429,7 @@ class ExportedProgram:
             it_a, it_s = iter(arr), iter(statics)
             return jax.tree.unflatten(treedef, [next(it_a) if m else next(it_s) for m in mask])
 
-        folder = _folder()
-        if folder is None or _errors._ON_ERROR != "nan":
-            # checks that raise trace host callbacks, which neither jax.export nor the
-            # persistent cache store: only programs traced under traced_checks("nan")
+        if folder is None:
             return None, arrays, rebuild
         if any(isinstance(x, jax.core.Tracer) for x in leaves) or not all(
                 _on_default_device(x) for x in arrays):
@@ -457,7 +463,10 @@ class ExportedProgram:
         return entry, arrays, rebuild
 
     def __call__(self, *args, **kwargs):
-        entry, arrays, rebuild = self._resolve(args, kwargs)
+        folder = self._exporting()
+        if folder is None:
+            return self._jit(*args, **kwargs)
+        entry, arrays, rebuild = self._resolve(args, kwargs, folder)
         if entry is None:
             a, k = rebuild(arrays)
             return self._jit(*a, **k)
@@ -472,7 +481,7 @@ class ExportedProgram:
         arguments are not flattened and the file key not computed again per call. The
         caller keeps the structure, static values and dtypes fixed (the exported call
         refuses other shapes; without an exported program the plain jit runs)."""
-        entry, arrays, rebuild = self._resolve(args, kwargs)
+        entry, arrays, rebuild = self._resolve(args, kwargs, self._exporting())
         n = len(arrays)
 
         def g(new):

@@ -39,6 +39,13 @@ from ._trim import EXCLUDED, TRIM_TOL, initial_guess, trim
 #: how a grid is computed: the segment program (Newton, linearisation and eig compiled
 #: together) or the point kernel with Newton on the host (``analysis._line``)
 ROUTES = ("fused", "kernel")
+
+
+def _check_route(route):
+    if route not in ROUTES:
+        raise ValueError(f"`route` must be one of {ROUTES}, got {route!r}")
+
+
 N_ROLL_STEPS = 20  # roll continuation at the top speed: <= 0.053 rad per step up to 60 deg
 BATCH = 16
 
@@ -264,8 +271,7 @@ def sweep_grid(model, speeds_m_s, rolls_rad, da0_m=0.015, comp=None, devices=Non
         :class:`GridResult`; ``converged`` flags each point, failed points carry NaN
         eigenvalues. Name the modes with :func:`motovg_jax.analysis.track_modes`.
     """
-    if route not in ROUTES:
-        raise ValueError(f"`route` must be one of {ROUTES}, got {route!r}")
+    _check_route(route)
     if route == "kernel":
         from ._line import kernel_grid
 
@@ -334,8 +340,7 @@ def root_loci(model, speeds_m_s, rolls_rad, da0_m=0.015, comp=None, progress=Fal
     from ._modes import grid_modes
 
     speeds, rolls = _check_grid(speeds_m_s, rolls_rad)
-    if route not in ROUTES:
-        raise ValueError(f"`route` must be one of {ROUTES}, got {route!r}")
+    _check_route(route)
     devs = batch_devices(devices) if route == "fused" else jax.local_devices()[:1]
     groups = [rolls[i:i + len(devs)] for i in range(0, rolls.size, len(devs))]
     lines, nom, ctl = [], [], []

@@ -103,7 +103,7 @@ class _Line:
 
     def __init__(self, model, inputs, comp):
         self.model, self.inputs, self.comp = model, inputs, comp
-        self.calls = 0
+        self.program = None  # specialised on the first call
         names = model.state_names
         self.at = {n: names.index(n) for n in names}
         self.rescaled = [self.at[n] for n in ("rear_spin_rate", "front_spin_rate", "v")
@@ -115,13 +115,12 @@ class _Line:
 
     def kernel(self, y, torques):
         y, torques = jnp.asarray(y, dtype=jnp.float64), jnp.asarray(torques, jnp.float64)
-        if self.calls == 0:  # the program, its arguments' array leaves around y, torques
+        if self.program is None:  # the program, its arguments' array leaves around y, torques
             args = (self.model, y, torques, self.inputs, self.comp)
             self.program = _kernel_program.specialise(*args)
             before = len(_array_leaves(self.model))
             arrays = _array_leaves(args)
             self.head, self.tail = arrays[:before], arrays[before + 2:]
-        self.calls += 1
         out = self.program(self.head + [y, torques] + self.tail)
         return {k: np.asarray(v) for k, v in out.items()}
 
@@ -158,9 +157,8 @@ class _Line:
 
 
 def _kernel_line(model, speeds, roll, da0_m, comp):
-    """The line by the kernel route: per-point results (arrays ``[1, speed, ...]``, at
-    increasing speed) as :func:`~motovg_jax.analysis.sweep_grid` returns them, and the
-    number of kernel calls."""
+    """The line by the kernel route: per-point results (NumPy arrays ``[1, speed, ...]``,
+    at increasing speed) as :func:`~motovg_jax.analysis.sweep_grid` returns them."""
     inputs = Inputs(da_m=jnp.asarray(da0_m, dtype=jnp.float64))
     line = _Line(model, inputs, comp)
     names = tuple(model.state_names[i] for i in kept_indices(model))
@@ -168,11 +166,12 @@ def _kernel_line(model, speeds, roll, da0_m, comp):
     path_v, path_f, n_steps, _ = _path(speeds)
     y = np.asarray(_JIT_GUESS(model, jnp.asarray(path_v[0], dtype=jnp.float64),
                               jnp.array(0.0)))
+    # every step's starting drive torque at once (trim's start: the feed-forward torque)
+    td0s = np.asarray(feedforward_drive_torque(model, jnp.asarray(path_v[:n_steps])))
     steps = []
     nan = np.nan + 0j
-    for v, frac in zip(path_v[:n_steps], path_f[:n_steps], strict=True):
-        td0 = float(feedforward_drive_torque(model, float(v)))
-        yt, tq, out = line.trim(float(v), float(roll * frac), y, td0)
+    for v, frac, td0 in zip(path_v[:n_steps], path_f[:n_steps], td0s, strict=True):
+        yt, tq, out = line.trim(float(v), float(roll * frac), y, float(td0))
         res = float(out["residual"])
         ok = bool(np.isfinite(res) and res < TRIM_TOL)
         n = out["A"].shape[0]
@@ -195,8 +194,7 @@ def _kernel_line(model, speeds, roll, da0_m, comp):
         if ok:
             y = yt
     keep = np.arange(N_ROLL_STEPS - 1, n_steps)[::-1]  # increasing speed
-    out = {k: jnp.asarray(np.stack([steps[i][k] for i in keep])[None]) for k in steps[0]}
-    return out, line.calls
+    return {k: np.stack([steps[i][k] for i in keep])[None] for k in steps[0]}
 
 
 def kernel_grid(model, speeds_m_s, rolls_rad, da0_m=0.015, comp=None, progress=False):
@@ -210,8 +208,8 @@ def kernel_grid(model, speeds_m_s, rolls_rad, da0_m=0.015, comp=None, progress=F
     lines = []
     with traced_checks("nan"):
         for r in tqdm(rolls, desc="roll lines", disable=not progress):
-            lines.append(_kernel_line(model, speeds, float(r), da0_m, comp)[0])
-    out = {k: jnp.concatenate([ln[k] for ln in lines], axis=0) for k in lines[0]}
+            lines.append(_kernel_line(model, speeds, float(r), da0_m, comp))
+    out = {k: jnp.asarray(np.concatenate([ln[k] for ln in lines], axis=0)) for k in lines[0]}
     return _result(model, speeds, rolls, out)
 
 
