@@ -6,7 +6,9 @@ better of the two; then the comparison table (studies/design_table.py).
 
 Usage: python studies/design_studies.py --actuator-path spring --out results/design_spring
        [--random-starts 2] [--steps 200] [--robust 8] [--held-out 24] [--no-robust]
-       [--actuator-limits {absolute,relative}] [--forced-weave] [--method {adam,slsqp}]
+       [--actuator-limits {envelope,relative,absolute}] [--no-forced-weave]
+       [--method {slsqp,adam}]
+(defaults: the default protocol of docs/design.md)
 """
 
 import argparse
@@ -23,18 +25,22 @@ if __name__ == "__main__":
     ap.add_argument("--actuator-path", choices=("spring", "unit"), default="spring")
     ap.add_argument("--out", default="results/design")
     ap.add_argument("--random-starts", type=int, default=2)
-    ap.add_argument("--steps", type=int, default=200)
+    ap.add_argument("--steps", type=int, default=None,
+                    help="budget per start (default 30 with slsqp, 200 with adam)")
     ap.add_argument("--robust", type=int, default=8)
     ap.add_argument("--held-out", type=int, default=24)
     ap.add_argument("--robust-steps", type=int, default=200)
     ap.add_argument("--no-robust", action="store_true")
     ap.add_argument("--studies", default="compensator,blended")
     ap.add_argument("--actuator-limits", choices=mv.design.ACTUATOR_LIMITS,
-                    default="absolute")
-    ap.add_argument("--method", choices=mv.design.OPTIMISE_METHODS, default="adam")
-    ap.add_argument("--forced-weave", action="store_true",
-                    help="the weave damping at 75 m/s, 15 deg at least the paper design's")
+                    default="envelope")
+    ap.add_argument("--method", choices=mv.design.OPTIMISE_METHODS, default="slsqp")
+    ap.add_argument("--no-forced-weave", dest="forced_weave", action="store_false",
+                    help="drop the design-point constraint (the weave damping at 75 m/s, "
+                         "15 deg at least the paper design's)")
     a = ap.parse_args()
+    if a.steps is None:
+        a.steps = 30 if a.method == "slsqp" else 200
     mv.enable_compilation_cache()
     out = Path(a.out)
     opts = {"actuator_limits": a.actuator_limits, "forced_weave": a.forced_weave}

@@ -355,8 +355,8 @@ def test_absolute_limits():
     the outputs and in x (da0 enters the travel) against central differences."""
     import jax.numpy as jnp
 
-    cfg = D.LossConfig(forcing_index=1, force_ref_N=100.0, power_ref_W=50.0)
-    assert cfg.actuator_limits == "absolute"
+    cfg = D.LossConfig(forcing_index=1, force_ref_N=100.0, power_ref_W=50.0,
+                       actuator_limits="absolute")
     spec = D.GridSpec(speeds_m_s=jnp.array([60.0, 75.0]), rolls_rad=jnp.array([0.3, 0.3]),
                       y=jnp.zeros((2, 3)), refs=jnp.zeros((2, 3), complex),
                       zeta_wobble_nominal=jnp.array([0.05, 0.05]))
@@ -390,6 +390,75 @@ def test_absolute_limits():
                                                rel=1e-4)
 
 
+def test_default_protocol_configuration():
+    """The default protocol's configuration (docs/design.md "The default protocol"): the
+    envelope demand budget, the design-point constraint, the 0.002 wobble margin and the
+    mirror-free offset box [0, 20] mm."""
+    cfg = D.LossConfig()
+    assert (cfg.actuator_limits, cfg.forced_weave, cfg.wobble_margin) == (
+        "envelope", True, 0.002)
+    assert D.BOUNDS["da0_m"] == (0.0, 0.020)
+    lo, hi = D.bounds_arrays()
+    xp = D.design_vector()
+    assert np.all((lo <= xp) & (xp <= hi))  # the baseline is inside the design space
+    with pytest.raises(ValueError, match="da0_m=-0.005 not in"):
+        D.check_design(D.design_vector(da0_m=-0.005))
+
+
+def test_envelope_limits():
+    """``actuator_limits="envelope"``: each proxy at *every* point against its budget
+    (normalised by 5 %); a demand over the budget away from the forced point is a
+    violation that the forced-point-only ``"relative"`` mode does not see."""
+    import jax.numpy as jnp
+
+    spec = D.GridSpec(speeds_m_s=jnp.array([60.0, 75.0]), rolls_rad=jnp.array([0.3, 0.3]),
+                      y=jnp.zeros((2, 3)), refs=jnp.zeros((2, 3), complex),
+                      zeta_wobble_nominal=jnp.array([0.05, 0.05]))
+    out = jnp.array([[0.03, 0.06, 0.4, 0.08, 0.015, 0.4, 80.0, 30.0],
+                     [0.04, 0.06, 0.4, 0.08, 0.010, 0.6, 90.0, 45.0]])
+    x, sref = jnp.asarray(D.design_vector()), jnp.full(2, 0.08)
+    ref = dict(forcing_index=1, da_ref_m=0.012, va_ref_m_s=0.5, force_ref_N=100.0,
+               power_ref_W=50.0)
+    g = D.constraint_values(out, x, spec, D.LossConfig(**ref), sref)
+    np.testing.assert_allclose(g["actuator_travel"], [(0.015 / 0.012 - 1) / 0.05,
+                                                      (0.010 / 0.012 - 1) / 0.05])
+    np.testing.assert_allclose(g["actuator_speed"], [(0.4 / 0.5 - 1) / 0.05,
+                                                     (0.6 / 0.5 - 1) / 0.05])
+    np.testing.assert_allclose(g["actuator_force"], [-4.0, -2.0])
+    np.testing.assert_allclose(g["actuator_power"], [(0.6 - 1) / 0.05, (0.9 - 1) / 0.05])
+    assert float(g["actuator_travel"][0]) > 0  # over budget at 60 m/s ...
+    rel = D.constraint_values(out, x, spec, D.LossConfig(**ref, actuator_limits="relative"),
+                              sref)
+    assert rel["actuator_travel"].shape == (1,) and float(rel["actuator_travel"][0]) < 0
+    # ratios scale the budget
+    g2 = D.constraint_values(out, x, spec, D.LossConfig(**ref, da_ratio=2.0), sref)
+    np.testing.assert_allclose(g2["actuator_travel"], [(0.015 / 0.024 - 1) / 0.05,
+                                                       (0.010 / 0.024 - 1) / 0.05])
+
+
+def test_make_config_baseline_feasible(monkeypatch):
+    """``make_config``: with the envelope budget the references are the paper design's
+    largest proxies over the grid; the wobble margin is raised to the paper design's own
+    largest drop where that exceeds 0.002 (``baseline_feasible``), so that the paper's
+    design is feasible (every g <= 0) at its own demand; without it, it is not."""
+    import jax.numpy as jnp
+
+    from motovg_jax.design import _optimise
+
+    spec, _, _ = _analytic_problem(monkeypatch)
+    spec = D.GridSpec(speeds_m_s=spec.speeds_m_s, rolls_rad=spec.rolls_rad, y=spec.y,
+                      refs=spec.refs, zeta_wobble_nominal=jnp.array([0.07, 0.05]))
+    cfg, sref = D.make_config(None, spec, forcing_index=1)
+    assert cfg.actuator_limits == "envelope"
+    assert cfg.wobble_margin == pytest.approx(0.07 - 0.06, abs=1e-11)  # the paper's drop
+    xp = D.design_vector()
+    ev = _optimise.evaluate_design(xp, None, spec, cfg, sref)  # the analytic stand-in
+    assert ev.feasible and ev.max_violation <= 0
+    strict, _ = D.make_config(None, spec, forcing_index=1, baseline_feasible=False)
+    assert strict.wobble_margin == 0.002
+    assert not _optimise.evaluate_design(xp, None, spec, strict, sref).feasible
+
+
 def test_forced_weave_constraint():
     """``forced_weave``: the weave damping at the forced point (and only there) at least the
     reference, normalised by 0.01; absent unless asked for; the loss gradient in that
@@ -404,7 +473,8 @@ def test_forced_weave_constraint():
     out = jnp.array([[0.01, 0.06, 0.4, 0.08, 0.002, 0.1, 50.0, 5.0],
                      [0.03, 0.06, 0.4, 0.08, 0.002, 0.1, 50.0, 5.0]])
     x, sref = jnp.asarray(D.design_vector(da0_m=0.0)), jnp.full(2, 0.08)
-    base = D.LossConfig(forcing_index=1, force_ref_N=100.0, power_ref_W=50.0)
+    base = D.LossConfig(forcing_index=1, force_ref_N=100.0, power_ref_W=50.0,
+                        forced_weave=False)
     assert "forced_weave" not in D.constraint_values(out, x, spec, base, sref)
     cfg = dataclasses.replace(base, forced_weave=True, forced_weave_ref=0.035)
     g = D.constraint_values(out, x, spec, cfg, sref)

@@ -332,17 +332,19 @@ def test_reproduce_writes_figures_and_summary(tmp_path, capsys):
 @pytest.mark.slow
 @pytest.mark.timeout(1800)
 def test_reproduce_quick_with_design(tmp_path, capsys):
-    """``motovg reproduce --quick`` with the design studies: 3 + 2 optimiser steps on the
-    12-point grid, verification on 36 points, a 5 x 5 landscape."""
+    """``motovg reproduce --quick`` with the design studies of the default protocol: K(s)
+    and the blended family, 3 trust-region iterations per start on the 12-point grid,
+    verification on 36 points, a 5 x 5 landscape."""
     rc = main(["reproduce", "--out", str(tmp_path), "--json", "--quick"])
     assert rc == 0
     d = strict_loads(capsys.readouterr().out)
     assert d["quick"] is True
-    h = strict_loads((tmp_path / "compensator_history.json").read_text())["history"]
-    assert len(h) == 4  # the start and 3 steps
-    s = strict_loads((tmp_path / "geometry_summary.json").read_text())
-    assert s["steps"] == 2 and len(s["verification_grid"]["speeds_m_s"]) == 12
-    assert s["optimised"]["verification"]["of"] == 36
+    for study in ("compensator", "blended"):
+        s = strict_loads((tmp_path / f"{study}_summary.json").read_text())
+        assert s["steps"] == 3 and s["method"] == "slsqp" and len(s["starts"]) == 4
+        assert s["actuator_limits"]["mode"] == "envelope" and s["config"]["forced_weave"]
+        assert len(s["verification_grid"]["speeds_m_s"]) == 12
+        assert s["optimised"]["verification"]["of"] == 36
     land = strict_loads((tmp_path / "landscape.json").read_text())
     assert np.shape(land["kc_omega"]["worst"]) == (5, 5) and land["n_points"] == 12
 
@@ -358,11 +360,11 @@ def test_reproduce_complete_with_design(tmp_path, capsys):
     des = [r for r in d["summary"] if r["paper_source"].startswith("design study")]
     assert len(des) >= 8
     for stem in ("compensator_convergence", "compensator_root_loci", "compensator_forced",
-                 "geometry_convergence", "geometry_root_loci", "geometry_forced",
+                 "blended_convergence", "blended_root_loci", "blended_forced",
                  "landscape"):
         assert (tmp_path / f"{stem}.png").stat().st_size > 0
-    for stem in ("compensator_history", "compensator_summary", "geometry_history",
-                 "geometry_summary", "landscape"):
+    for stem in ("compensator_history", "compensator_summary", "blended_history",
+                 "blended_summary", "landscape"):
         assert strict_loads((tmp_path / f"{stem}.json").read_text())
 
 
@@ -372,7 +374,7 @@ def test_cli_optimise(tmp_path, capsys):
     """`motovg optimise` (after the reproduce test in the same process, the design program
     is already compiled)."""
     rc = main(["optimise", "--study", "compensator", "--out", str(tmp_path), "--steps", "2",
-               "--no-forced", "--json"])
+               "--no-forced", "--json", "--method", "adam"])
     assert rc == 0
     d = strict_loads(capsys.readouterr().out)
     assert d["study"] == "compensator" and d["steps"] == 2

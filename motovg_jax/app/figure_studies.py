@@ -296,53 +296,43 @@ def run_forced(out_dir, params=None, actuator_path=None):
 
 
 #: ``motovg reproduce --quick``: the root loci on 12 speeds per line instead of 69, the
-#: design studies on :data:`design.QUICK_GRID` with 3 + 2 optimiser steps, a 5 x 5
-#: landscape and 3 da0 values. For a first look: the numbers are those of the small grids.
-QUICK = {"n_speeds": 12, "steps_compensator": 3, "steps_geometry": 2, "n_landscape": 5,
-         "n_da0": 3}
+#: design studies on :data:`design.QUICK_GRID` with 3 trust-region iterations per start, a
+#: 5 x 5 landscape and 3 da0 values. For a first look: the numbers are those of the small
+#: grids.
+QUICK = {"n_speeds": 12, "steps": 3, "n_landscape": 5, "n_da0": 3}
 
 
-def run_design(out_dir, params=None, steps_compensator=200, steps_geometry=40, quick=False,
-               actuator_path=None):
-    """The design studies: optimise the compensator (the multi-start study of
-    docs/design.md: the paper's design, no control and two random starts, each to the
-    stationarity test or ``steps_compensator`` steps), then
-    compensator + geometry (from the compensator optimum and its mode references, with a
-    smaller step, 0.01, so that Adam's first full-size steps do not throw the warm start
-    away); verify both on the 207-point grid and in the forced simulation; the kc x omega
-    landscape (docs/design.md). ``quick``: the small grids and step counts of :data:`QUICK`.
-    ``actuator_path``: the model's (default the models' default)."""
-    from ..design import DEFAULT_GRID, QUICK_GRID, continuation_of
+def run_design(out_dir, params=None, steps=30, quick=False, actuator_path=None):
+    """The design studies of the default protocol (docs/design.md "The default
+    protocol"): the paper's K(s) (study ``compensator``) and the blended family (study
+    ``blended``), each a multi-start minimax by SLSQP (the paper's design, no control and
+    two random starts, each to its KKT stop or ``steps`` trust-region iterations) at equal
+    demand over the envelope; each winner verified on the 207-point grid and in the
+    forced simulation; then the kc x omega landscape. ``quick``: the small grids and
+    budgets of :data:`QUICK`. ``actuator_path``: the model's (default the models'
+    default)."""
+    from ..design import BOUNDS, DEFAULT_GRID, QUICK_GRID, StopRule
     from .studies import run_landscape, run_study
 
     out = Path(out_dir)
     grid, n_land, da0s = DEFAULT_GRID, 15, None
     if quick:
-        grid, n_land = QUICK_GRID, QUICK["n_landscape"]
-        steps_compensator, steps_geometry = QUICK["steps_compensator"], QUICK["steps_geometry"]
-        da0s = np.linspace(-0.015, 0.015, QUICK["n_da0"])
-    from ..design import StopRule
-
-    sc = run_study("compensator", out, steps=steps_compensator, params=params, grid=grid,
-                   actuator_path=actuator_path, starts=2, stop=StopRule())
-    lp, fp = sc.pop("_loci_paper"), sc.pop("_forced_paper")
-    from ..design import DESIGN_VARS
-
-    x_c = [sc["optimised"]["x"][k] for k in DESIGN_VARS]
-    sg = run_study("geometry", out, steps=steps_geometry, params=params, loci_paper=lp,
-                   forced_paper=fp, x0=x_c, continuation=continuation_of(sc),
-                   learning_rate=0.01, grid=grid, actuator_path=actuator_path,
-                   stop=StopRule())
-    sg.pop("_loci_paper"), sg.pop("_forced_paper")
-    land = run_landscape(out, params=params, loci_paper=lp, n_kc=n_land, n_omega=n_land,
-                         da0_values_m=da0s, grid=grid, actuator_path=actuator_path)
-    for s_ in (sc, sg):
+        grid, n_land, steps = QUICK_GRID, QUICK["n_landscape"], QUICK["steps"]
+        da0s = np.linspace(*BOUNDS["da0_m"], QUICK["n_da0"])
+    res, lp, fp = {}, None, None
+    for study in ("compensator", "blended"):
+        s_ = run_study(study, out, steps=steps, params=params, grid=grid,
+                       actuator_path=actuator_path, starts=2, stop=StopRule(),
+                       loci_paper=lp, forced_paper=fp, method="slsqp")
+        lp, fp = s_.pop("_loci_paper"), s_.pop("_forced_paper")
         s_.pop("continuation", None)
         for tag in ("paper", "optimised"):
             s_[tag]["verification"].pop("zeta_weave", None)
             s_[tag]["verification"].pop("zeta_wobble", None)
-    return {"design": {"compensator": sc, "geometry": sg,
-                       "landscape_best_cell": float(np.max(land["kc_omega"]["worst"]))}}
+        res[study] = s_
+    land = run_landscape(out, params=params, loci_paper=lp, n_kc=n_land, n_omega=n_land,
+                         da0_values_m=da0s, grid=grid, actuator_path=actuator_path)
+    return {"design": dict(res, landscape_best_cell=float(np.max(land["kc_omega"]["worst"])))}
 
 
 STUDIES = {"fig3": run_fig3, "fig4": run_fig4, "fig5": run_fig5, "fig7": run_fig7,

@@ -114,3 +114,21 @@ def save_parameters(params, path, source="motovg", note=None, provenance_from=No
 
     write_text(path, parameters_toml(params, source, note, provenance_from))
     return Path(path)
+
+
+def source_commit():
+    """The git commit of the package's source tree (``"<sha>"``, ``"<sha>+dirty"`` when it
+    has uncommitted changes), or None outside a git checkout: recorded in results files so
+    that a quoted number names the tree it ran on."""
+    import subprocess
+
+    root = Path(__file__).resolve().parents[2]
+    try:
+        sha = subprocess.run(["git", "-C", str(root), "rev-parse", "HEAD"], capture_output=True,
+                             text=True, timeout=10, check=True).stdout.strip()
+        dirty = subprocess.run(["git", "-C", str(root), "status", "--porcelain",
+                                "--untracked-files=no"], capture_output=True, text=True,
+                               timeout=10, check=True).stdout.strip()
+    except (OSError, subprocess.SubprocessError):
+        return None
+    return sha + ("+dirty" if dirty else "") if sha else None

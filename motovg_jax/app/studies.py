@@ -33,7 +33,7 @@ from ..design import (
     setup_problem,
     start_designs,
 )
-from .io import save_figure, save_npz, write_json
+from .io import save_figure, save_npz, source_commit, write_json
 
 
 def _study_model(out_dir, params, actuator_path):
@@ -48,10 +48,10 @@ def _study_model(out_dir, params, actuator_path):
                          actuator_path=actuator_path or DEFAULT_ACTUATOR_PATH)
 
 
-def run_study(study, out_dir, steps=60, params=None, learning_rate=0.03, forced=True,
+def run_study(study, out_dir, steps=30, params=None, learning_rate=0.03, forced=True,
               progress=True, loci_paper=None, forced_paper=None, x0=None, continuation=None,
               grid=DEFAULT_GRID, actuator_path=None, starts=None, stop=None, seed=0,
-              loss_options=None, method="adam"):
+              loss_options=None, method="slsqp"):
     """Optimise ``study`` ("compensator": kc, zeta, omega, da0; "geometry": those and the
     p13, p21 offsets) from ``x0`` (the paper's design if None; the geometry study in
     ``motovg reproduce`` starts from the compensator study's optimum); write
@@ -76,8 +76,10 @@ def run_study(study, out_dir, steps=60, params=None, learning_rate=0.03, forced=
     :class:`~motovg_jax.design.StopRule` (``steps`` is then each start's budget); the
     summary's ``convergence`` says whether the verified optimum met it, and in how many
     steps. ``loss_options``: keyword arguments of :class:`~motovg_jax.design.LossConfig`
-    (e.g. ``{"actuator_limits": "relative"}``). ``method``: "adam" (projected Adam on the
-    penalised loss) or "slsqp" (the minimax by SLSQP, :func:`~motovg_jax.design.optimise`)."""
+    (e.g. ``{"actuator_limits": "relative"}``; the defaults are the default protocol of
+    docs/design.md). ``method``: "slsqp" (the minimax by SLSQP,
+    :func:`~motovg_jax.design.optimise`; ``steps`` its trust-region iterations) or "adam"
+    (projected Adam on the penalised loss)."""
     from .plots import plot_design_convergence, plot_design_forced, plot_design_loci
 
     if study not in STUDIES:
@@ -124,7 +126,7 @@ def run_study(study, out_dir, steps=60, params=None, learning_rate=0.03, forced=
     ev_p = evaluate_design(xp, model, spec, cfg, sref, free=free)
     x_opt = best.x
     loci_opt = design_loci(model, x_opt, progress, grid)
-    summ = {"study": study, "actuator_path": model.actuator_path,
+    summ = {"study": study, "actuator_path": model.actuator_path, "commit": source_commit(),
             "free": list(STUDIES[study]), "steps": steps,
             "learning_rate": learning_rate, "method": method, "setup_s": t_setup,
             "optimise_s": t_opt,
@@ -150,6 +152,8 @@ def run_study(study, out_dir, steps=60, params=None, learning_rate=0.03, forced=
             opt_grid_max_violation=ev.max_violation,
             opt_grid_violations={g: float(np.max(v)) for g, v in ev.constraints.items()},
             proxies_75_15={n: float(ev.outputs[k, j]) for j, n in enumerate(OUTPUT_NAMES)},
+            proxies_max={n: float(np.nanmax(np.asarray(ev.outputs)[:, j]))
+                         for j, n in enumerate(OUTPUT_NAMES) if j >= 4},
             verification=loci_metrics(lo, loci_paper, grid))
     if forced:
         if forced_paper is None:
@@ -212,7 +216,7 @@ def run_landscape(out_dir, params=None, loci_paper=None, n_kc=15, n_omega=15,
                               np.geomspace(*BOUNDS["omega_rad_s"], n_omega),
                               groups=np.repeat(np.arange(len(lines)), len(idx)))
     t_land = time.perf_counter() - t0
-    da0s = np.linspace(-0.015, 0.015, 7) if da0_values_m is None else da0_values_m
+    da0s = np.linspace(*BOUNDS["da0_m"], 5) if da0_values_m is None else da0_values_m
     line = da0_line(model, spec, cfg, sref, xp, da0s)
     res = {"actuator_path": model.actuator_path,
            "kc_omega": {k: np.asarray(v).tolist() for k, v in land.items() if k != "zeta"},

@@ -268,72 +268,82 @@ def _forced_rows(f, f_other=None):
     return rows + out
 
 
+#: the families of the main job's design studies and their labels
+_FAMILIES = (("compensator", "K(s) optimum"), ("blended", "blended optimum"))
+
+
 def _design_rows(d):
-    """Design-study rows: the paper's design vs the optimised designs, all in our model, on
-    the actuator path of the studies."""
-    sc, sg = d["compensator"], d["geometry"]
-    p = sc["paper"]
-    src = (f"design study (beyond the paper; our model for both designs, actuator path "
-           f"{sc.get('actuator_path', '-')})")
+    """Design-study rows: each family's optimum against the paper's design and no control,
+    all in our model, on the actuator path of the studies, by the criteria of the default
+    protocol (docs/design.md "The default protocol"): one row per criterion and family."""
+    fams = [(k, lab, d[k]) for k, lab in _FAMILIES if k in d]
+    p = fams[0][2]["paper"]
     rows = []
-    wp = p["verification"]["worst_weave_zeta"]
-    wc = sc["optimised"]["verification"]["worst_weave_zeta"]
-    wg = sg["optimised"]["verification"]["worst_weave_zeta"]
-    n = p["verification"]["of"]
-    rows.append(_claim(f"worst-case weave damping ratio, 15-45 deg x 20-75 m/s ({n} points)",
-                       f"compensator-opt {wc:.4f}, +geometry {wg:.4f}",
-                       f"paper design {wp:.4f}", min(wc, wg) > wp, src,
-                       "optimised on 21 of the points, verified on all with fresh trims"))
-    m = sc["config"]["wobble_margin"]
-    mp = p["verification"]["wobble_margin_min"]
-    mc = sc["optimised"]["verification"]["wobble_margin_min"]
-    mg = sg["optimised"]["verification"]["wobble_margin_min"]
-    rows.append(_claim(f"wobble damping not below the uncontrolled machine's by more than "
-                       f"{m:g} (min margin over the grid)",
-                       f"compensator-opt {mc:+.4f}, +geometry {mg:+.4f}",
-                       f"paper design {mp:+.4f}", min(mc, mg) >= -m - 1e-9, src))
-    for key, lab, sc_ in (("da_amp_m", "da amplitude (mm)", 1e3),
-                          ("va_amp_m_s", "da_dot amplitude (m/s)", 1.0),
-                          ("force_peak_N", "actuator force peak (N)", 1.0),
-                          ("power_peak_W", "actuator power bound (W)", 1.0)):
-        vp = p["proxies_75_15"][key] * sc_
-        vc = sc["optimised"]["proxies_75_15"][key] * sc_
-        vg = sg["optimised"]["proxies_75_15"][key] * sc_
-        rows.append(_claim(f"linear actuator proxy at 75 m/s 15 deg: {lab}, <= paper design",
-                           f"compensator-opt {vc:.3g}, +geometry {vg:.3g}",
-                           f"paper design {vp:.3g}", max(vc, vg) <= vp * (1 + 1e-6), src,
-                           "steady state of the 5 mm / 27.7 rad/s road, linear loop"))
-    if "forced" in sc["optimised"]:
-        fa = [s_["optimised"]["forced"]["actuator"] for s_ in (sc, sg)]
-        fpa = p["forced"]["actuator"]
-        ok = all(a["da_peak_m"] <= 0.025 + 1e-9 and a["va_peak_m_s"] <= 1.15 + 1e-9
-                 for a in fa)
-        rows.append(_claim("nonlinear forced run 75 m/s 15 deg: actuator within +-25 mm and "
-                           "+-1.15 m/s",
-                           "; ".join(f"{t} {1e3 * a['da_peak_m']:.2f} mm, "
-                                     f"{a['va_peak_m_s']:.3f} m/s, "
-                                     f"{a['time_at_da_limit_s']:.2f} s at the da limit"
-                                     for t, a in zip(("compensator-opt", "+geometry"), fa,
-                                                     strict=True)),
-                           f"paper design {1e3 * fpa['da_peak_m']:.2f} mm, "
-                           f"{fpa['va_peak_m_s']:.3f} m/s, "
-                           f"{fpa['time_at_da_limit_s']:.2f} s at the da limit", ok, src,
-                           "saturating Fig. 8 compensator"))
-        sig = [s_["optimised"]["forced"]["ctl_sigma_1_s"] for s_ in (sc, sg)]
-        rows.append(_claim("nonlinear forced run: yaw-rate envelope decay rate after the "
-                           "forcing (1/s, > 0 decays)",
-                           f"compensator-opt {sig[0]:+.3f}, +geometry {sig[1]:+.3f}",
-                           f"paper design {p['forced']['ctl_sigma_1_s']:+.3f}",
-                           min(sig) > p["forced"]["ctl_sigma_1_s"], src))
+    for _key, lab, s_ in fams:
+        lim = s_.get("actuator_limits", {}).get("mode", "-")
+        src = (f"design study (beyond the paper; our model for every design, actuator path "
+               f"{s_.get('actuator_path', '-')}, demand budget '{lim}': "
+               + ("equal demand over the envelope" if lim == "envelope" else
+                  "docs/design.md") + ")")
+        o = s_["optimised"]
+        ver, pv = o["verification"], p["verification"]
+        w, wp, wn = (ver["worst_weave_zeta"], pv["worst_weave_zeta"],
+                     pv["worst_weave_zeta_uncontrolled"])
+        rows.append(_claim(f"{lab}: worst-case weave damping ratio, 15-45 deg x 20-75 m/s "
+                           f"({pv['of']} points), above the paper design's and no control's",
+                           f"{w:.4f} (at {ver['worst_weave_at']['roll_deg']:g} deg, "
+                           f"{ver['worst_weave_at']['speed_m_s']:g} m/s)",
+                           f"paper design {wp:.4f}, no control {wn:.4f}",
+                           w > wp and w > wn, src,
+                           "optimised on the optimisation grid, verified on all points with "
+                           "fresh trims"))
+        m = s_["config"]["wobble_margin"]
+        rows.append(_claim(f"{lab}: wobble damping at most {m:.4g} below the uncontrolled "
+                           "machine's (least margin over the grid)",
+                           f"{ver['wobble_margin_min']:+.4f}",
+                           f"paper design {pv['wobble_margin_min']:+.4f}",
+                           ver["wobble_margin_min"] >= -m - 1e-9, src))
+        if "proxies_max" in o and lim == "envelope":
+            ok = all(o["proxies_max"][k] <= p["proxies_max"][k] * (1 + 1e-6)
+                     for k in p["proxies_max"])
+            fmt = lambda q: (f"da {1e3 * q['da_amp_m']:.1f} mm, da_dot "  # noqa: E731
+                             f"{q['va_amp_m_s']:.3f} m/s, force {q['force_peak_N']:.0f} N, "
+                             f"power {q['power_peak_W']:.0f} W")
+            rows.append(_claim(f"{lab}: linear actuator demand (largest over the "
+                               "optimisation grid) within the paper design's",
+                               fmt(o["proxies_max"]), "paper design " + fmt(p["proxies_max"]),
+                               ok, src, "steady state of the 5 mm / 27.7 rad/s road, linear "
+                               "loop: the budget of the comparison"))
+        if "forced" in o:
+            fa, fpa = o["forced"]["actuator"], p["forced"]["actuator"]
+            rows.append(_claim(f"{lab}: nonlinear forced run 75 m/s 15 deg: no more time at "
+                               "the da limit than the paper design",
+                               f"{fa['time_at_da_limit_s']:.3f} s "
+                               f"(peak {1e3 * fa['da_peak_m']:.2f} mm, "
+                               f"{fa['va_peak_m_s']:.3f} m/s)",
+                               f"paper design {fpa['time_at_da_limit_s']:.3f} s",
+                               fa["time_at_da_limit_s"] <= fpa["time_at_da_limit_s"] + 1e-9,
+                               src, "saturating Fig. 8 compensator"))
+            h, hp, hn = (o["forced"]["ctl_half_time_s"], p["forced"]["ctl_half_time_s"],
+                         p["forced"]["unc_half_time_s"])
+            ok = all(v is not None and np.isfinite(v) for v in (h, hp, hn)) and h < min(hp, hn)
+            rows.append(_claim(f"{lab}: nonlinear forced run: yaw-rate half time below the "
+                               "paper design's and no control's",
+                               _num(h, "s"), f"paper design {_num(hp, 's')}, no control "
+                               f"{_num(hn, 's')}", ok, src))
     for r in rows:  # the design studies run on one actuator path only
         r["other_ours"], r["other_verdict"] = "not computed", ""
     xs = lambda x: ", ".join(f"{k}={v:.4g}" for k, v in x.items())  # noqa: E731
-    rows.append({"quantity": "optimised designs", "ours": f"compensator-opt: "
-                 f"{xs(sc['optimised']['x'])}; +geometry: {xs(sg['optimised']['x'])}",
+    rows.append({"quantity": "optimised designs",
+                 "ours": "; ".join(f"{lab}: {xs(s_['optimised']['x'])}" for _, lab, s_ in fams),
                  "paper": xs(p["x"]), "unit": "-", "diff": None, "rel_diff_pct": None,
-                 "tolerance_pct": None, "verdict": "", "paper_source": src,
+                 "tolerance_pct": None, "verdict": "", "paper_source": "design study",
                  "note": "docs/design.md", "other_ours": "not computed", "other_verdict": ""})
     return rows
+
+
+def _num(v, unit):
+    return "n/a" if v is None or not np.isfinite(v) else f"{v:.3f} {unit}"
 
 
 def _fmt(x, unit):

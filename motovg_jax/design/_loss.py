@@ -15,9 +15,13 @@ class LossConfig(eqx.Module):
     tau ln(N) below the true minimum. wobble_margin: allowed drop of the wobble damping
     ratio below the uncontrolled machine's, at every point. zeta_comp_min: least damping of
     the compensator's own closed-loop mode. ride_tol_rad: allowed change of the trimmed
-    swing-arm angle from the starting design's. Actuator demands at the forced condition
-    (grid point ``forcing_index``, 75 m/s and 15 deg in the studies), from the linear
-    steady-state proxies: with ``actuator_limits="absolute"`` (default) the travel
+    swing-arm angle from the starting design's. Actuator demands from the linear
+    steady-state proxies under the road forcing: with ``actuator_limits="envelope"``
+    (default) each of the four (da - da0 amplitude, da_dot amplitude, force peak, power
+    bound) at *every* grid point at most ``*_ratio`` times ``*_ref``, which
+    :func:`make_config` sets to the paper design's largest value over the grid (equal
+    demand: the paper's design is feasible). At the forced condition only (grid point
+    ``forcing_index``, 75 m/s and 15 deg in the studies): with ``"absolute"`` the travel
     |da0| + |da - da0| <= ``da_limit_m`` and the rate |da_dot| <= ``va_limit_m_s`` (the
     actuator's stroke and speed, Fig. 8's saturations), and the force and power at most
     ``force_ratio`` / ``power_ratio`` times the paper design's (``*_ref``, set by
@@ -25,12 +29,12 @@ class LossConfig(eqx.Module):
     all four relative to the paper design's proxies (da_ratio, va_ratio too). With
     ``forced_weave=True`` the weave damping ratio at the forced condition must also be at
     least ``forced_weave_ref`` (the paper design's there, set by :func:`make_config`): the
-    forced run's decay follows it. penalty: weight of the squared, softplus-smoothed
+    forced run's decay follows it (the default). penalty: weight of the squared, softplus-smoothed
     normalised violations.
     """
 
     tau: float = 0.003
-    wobble_margin: float = 0.03
+    wobble_margin: float = 0.002
     zeta_comp_min: float = 0.2
     ride_tol_rad: float = 0.01
     da_ratio: float = 1.0
@@ -43,10 +47,10 @@ class LossConfig(eqx.Module):
     power_ref_W: float = 1.0
     forcing_index: int = eqx.field(static=True, default=-1)
     penalty: float = 0.1
-    actuator_limits: str = eqx.field(static=True, default="absolute")
+    actuator_limits: str = eqx.field(static=True, default="envelope")
     da_limit_m: float = 0.025
     va_limit_m_s: float = 1.15
-    forced_weave: bool = eqx.field(static=True, default=False)
+    forced_weave: bool = eqx.field(static=True, default=True)
     forced_weave_ref: float = 0.0
 
     def __check_init__(self):
@@ -56,7 +60,7 @@ class LossConfig(eqx.Module):
 
 
 #: how the actuator's travel and rate are limited (:class:`LossConfig`)
-ACTUATOR_LIMITS = ("absolute", "relative")
+ACTUATOR_LIMITS = ("envelope", "relative", "absolute")
 
 
 def soft_min(z, tau):
@@ -76,8 +80,10 @@ def constraint_values(outputs, x, spec, cfg, swingarm_ref):
     o = outputs
     k = cfg.forcing_index
 
+    rows = slice(None) if cfg.actuator_limits == "envelope" else k
+
     def rel(j, ratio, ref):
-        return jnp.atleast_1d(o[k, j] / (ratio * ref) - 1.0) / 0.05
+        return jnp.atleast_1d(o[rows, j] / (ratio * ref) - 1.0) / 0.05
 
     if cfg.actuator_limits == "absolute":
         da0 = jnp.sqrt(x[DESIGN_VARS.index("da0_m")] ** 2 + 1e-12)  # smooth |da0|, m

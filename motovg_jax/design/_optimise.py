@@ -256,18 +256,32 @@ def evaluate_design(x, model, spec, cfg, swingarm_ref, forcing=ForcingSpec(), co
 
 
 def make_config(model, spec, forcing_index, x_paper=None, forcing=ForcingSpec(),
-                free=DESIGN_VARS, mode="forward", **kw):
-    """A :class:`LossConfig` whose actuator references are the paper design's linear proxies
-    at the forced condition, and the paper design's trimmed swing-arm angles (the
-    ride-height reference)."""
+                free=DESIGN_VARS, mode="forward", baseline_feasible=True, **kw):
+    """A :class:`LossConfig` whose references are the paper design's (``x_paper``, default
+    :data:`PAPER_DESIGN`): its linear actuator proxies (with ``actuator_limits="envelope"``
+    their largest values over the grid, else their values at the forced condition), its
+    weave damping at the forced condition and its trimmed swing-arm angles (the
+    ride-height reference, returned beside the configuration).
+
+    ``baseline_feasible`` (default): the wobble margin is raised to the paper design's own
+    largest drop of the wobble damping below the uncontrolled machine's over the grid
+    where that is larger (plus 1e-12 for round-off), so that the baseline the designs are
+    compared with is feasible (docs/design.md "The default protocol")."""
     cfg0 = LossConfig(forcing_index=forcing_index, **kw)
     xp = design_vector() if x_paper is None else x_paper
     ev = evaluate_design(xp, model, spec, cfg0, jnp.zeros(spec.n_points), forcing,
                          free=free, mode=mode)
-    o = ev.outputs[forcing_index]
+    out = np.asarray(ev.outputs)
+    o = (np.nanmax(out, axis=0) if cfg0.actuator_limits == "envelope"
+         else out[forcing_index])
+    margin = cfg0.wobble_margin
+    if baseline_feasible:
+        drop = np.asarray(spec.zeta_wobble_nominal) - out[:, 1]
+        margin = max(margin, float(np.nanmax(drop)) + 1e-12)
     cfg = dataclasses.replace(cfg0, da_ref_m=float(o[4]), va_ref_m_s=float(o[5]),
                               force_ref_N=float(o[6]), power_ref_W=float(o[7]),
-                              forced_weave_ref=float(o[0]))
+                              forced_weave_ref=float(out[forcing_index, 0]),
+                              wobble_margin=margin)
     return cfg, jnp.asarray(ev.outputs[:, 3])
 
 

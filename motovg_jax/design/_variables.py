@@ -26,7 +26,10 @@ BOUNDS = {
     "kc_m_rad": (-12.0, 12.0),  # either sign: the sign sets K's phase (docs/design.md)
     "zeta": (0.1, 1.5),
     "omega_rad_s": (2.0, 40.0),
-    "da0_m": (-0.015, 0.015),  # leaves >= 10 mm of the +-25 mm travel for control
+    # >= 0: (kc, da0) and (-kc, -da0) are the same closed loop (the spring length depends
+    # on da**2, eqs 2-4), so the box holds one copy; <= 20 mm keeps 5 mm of the +-25 mm
+    # travel on the short side (docs/design.md "The default protocol")
+    "da0_m": (0.0, 0.020),
     "p13_dx_m": (-0.02, 0.02),
     "p13_dz_m": (-0.02, 0.02),
     "p21_dx_m": (-0.015, 0.015),

@@ -16,6 +16,10 @@ from ._common import (
 def cmd_optimise(args):
     from ..studies import run_landscape, run_study
 
+    if args.method is None:  # the protocol's solver; the robust design's is Adam
+        args.method = "adam" if args.robust is not None else "slsqp"
+    if args.steps is None:  # the budget of the protocol's solver
+        args.steps = 30 if args.method == "slsqp" else 200
     if not 1 <= args.steps <= 10_000:
         raise ValueError(f"`--steps` must lie in [1, 10000], got {args.steps}")
     if not 0 < args.lr <= 0.5:
@@ -163,8 +167,10 @@ def add_parsers(sub):
                         "the roll- and steer-rate gains (control.BlendedCompensator); "
                         "geometry: K(s) + the p13, p21 mounts")
     p.add_argument("--out", type=Path, required=True, help="output directory")
-    p.add_argument("--steps", type=int, default=200,
-                   help="Adam iterations per start at most (the budget; see --no-stop)")
+    p.add_argument("--steps", type=int, default=None,
+                   help="iterations per start at most (the budget; see --no-stop): "
+                        "trust-region iterations with --method slsqp (default 30), Adam "
+                        "steps with --method adam (default 200)")
     p.add_argument("--starts", type=int, default=None, metavar="N",
                    help="multi-start study: the paper's design, no control (K = 0) and N "
                         "random starts (seeded by --seed); default: one start")
@@ -173,18 +179,24 @@ def add_parsers(sub):
                    help="run every step instead of stopping on the stationarity test "
                         "(projected gradient < 1e-4, or over 10 steps both the worst case "
                         "gaining and the loss falling < 1e-4)")
-    p.add_argument("--actuator-limits", choices=("absolute", "relative"),
-                   default="absolute",
-                   help="absolute: travel |da0| + |da - da0| <= 25 mm and rate <= 1.15 m/s "
-                        "(linear proxies at 75 m/s, 15 deg), force and power <= the paper "
-                        "design's; relative: all four <= the paper design's")
-    p.add_argument("--forced-weave", action="store_true",
-                   help="also require the weave damping ratio at 75 m/s, 15 deg (the forced "
-                        "run's condition) to be at least the paper design's there")
-    p.add_argument("--method", choices=("adam", "slsqp"), default="adam",
-                   help="adam: projected Adam on the penalised loss; slsqp: the true worst "
-                        "case maximised under the constraints by SLSQP in trust regions "
-                        "(--steps: its trust-region iterations)")
+    p.add_argument("--actuator-limits", choices=("envelope", "relative", "absolute"),
+                   default="envelope",
+                   help="the demand budget (linear steady-state proxies under the 5 mm / "
+                        "27.7 rad/s road): envelope (default): travel, rate, force and "
+                        "power amplitude at every grid point <= the paper design's largest; "
+                        "relative: at 75 m/s, 15 deg <= the paper design's there; absolute: "
+                        "at 75 m/s, 15 deg travel |da0| + |da - da0| <= 25 mm and rate <= "
+                        "1.15 m/s, force and power <= the paper design's")
+    p.add_argument("--forced-weave", dest="forced_weave", action="store_true", default=True,
+                   help="require the weave damping ratio at 75 m/s, 15 deg (the forced "
+                        "run's condition) to be at least the paper design's there (default)")
+    p.add_argument("--no-forced-weave", dest="forced_weave", action="store_false",
+                   help="drop that design-point constraint")
+    p.add_argument("--method", choices=("slsqp", "adam"), default=None,
+                   help="slsqp (default): the true worst case maximised under the "
+                        "constraints by SLSQP in trust regions, stopped on the KKT "
+                        "residual; adam (the default with --robust): projected Adam on "
+                        "the penalised loss")
     p.add_argument("--penalty", type=float, default=0.1,
                    help="weight of the squared constraint violations in the loss (> 0)")
     p.add_argument("--start", type=Path, default=None,
