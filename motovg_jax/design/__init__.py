@@ -8,6 +8,7 @@ from ._drivers import (
     grid_outputs_and_jacobian,
     plant_directions,
 )
+from ._file import DesignFile, read_design_file
 from ._landscape import continue_spec, da0_line, kc_omega_landscape
 from ._loss import (
     ACTUATOR_LIMITS,
@@ -80,6 +81,7 @@ from ._variables import (
 )
 
 __all__ = [
+    "DesignFile", "read_design_file",
     "BLEND_VARS", "design_compensator", "ProblemSet", "RobustEvaluation", "RobustReport",
     "continue_to_model", "robust_report", "robust_sets", "sample_models",
     "ACTUATOR_LIMITS", "CONVERGED_REASONS", "NO_CONTROL_DESIGN", "OPTIMISE_METHODS",

@@ -9,7 +9,7 @@ import argparse
 import sys
 
 from . import _design, _mechanism, _parameters, _reproduce, _response, _stability
-from ._common import check_reason, enable_compilation_cache
+from ._common import check_reason, enable_compilation_cache, resolve_design
 
 #: the subcommands, by concept, in the order ``motovg --help`` lists them
 GROUPS = (_mechanism, _response, _stability, _parameters, _design, _reproduce)
@@ -71,6 +71,7 @@ def main(argv=None):
 
     try:
         enable_compilation_cache()  # a cache folder another user can write: exit 2
+        resolve_design(args)  # --compensator FILE and --da0
         args.fn(args)
     except ComputationError as e:  # asked for correctly, did not succeed
         print(f"motovg {args.command}: error: {_one_line(e)}", file=sys.stderr)

@@ -16,7 +16,46 @@ def model_from_args(args):
 
     path = actuator_path_from_args(args)
     params, src = params_from_args(args)
-    return SELModel(params, actuator_path=path), src
+    model = SELModel(params, actuator_path=path)
+    d = getattr(args, "design", None)
+    if d is not None and d.moves_geometry():  # the design's p13 / p21 mounts
+        model = d.apply(model)[0]
+    return model, src
+
+
+#: the actuator offset of a command run without ``--da0`` or a design file, m
+DEFAULT_DA0_M = 0.015
+
+
+def resolve_design(args):
+    """Read ``--compensator FILE`` (``args.design``: a
+    :class:`~motovg_jax.design.DesignFile`, or None) and settle ``--da0``: the design's
+    offset, or 0.015 m without a design; a ``--da0`` that differs from the design's is a
+    usage error (one-line, naming both)."""
+    if not hasattr(args, "compensator"):
+        return
+    args.design = None
+    if args.compensator is not None:
+        from ...design import read_design_file
+
+        args.design = read_design_file(args.compensator)
+        da0 = args.design.da0_m
+        if args.da0 is not None and args.da0 != da0:
+            raise ValueError(f"`--da0` {args.da0:g} m differs from the design's da0_m "
+                             f"{da0:g} m in `--compensator` {args.compensator}: leave "
+                             "`--da0` out")
+        args.da0 = da0
+    elif args.da0 is None:
+        args.da0 = DEFAULT_DA0_M
+
+
+def compensator_from_args(args):
+    """The compensator a command runs: the design file's (in its family) or the paper's
+    K(s) at ``--da0``."""
+    from ...control import CompensatorParams
+
+    d = getattr(args, "design", None)
+    return CompensatorParams(da0_m=args.da0) if d is None else d.apply_compensator()
 
 
 def actuator_path_from_args(args):
@@ -110,6 +149,11 @@ def check_reason(err):
 def emit(args, obj, text):
     from ..io import dumps
 
+    d = getattr(args, "design", None)
+    if d is not None and isinstance(obj, dict):  # every output names the design it ran
+        obj = {**obj, "design": d.summary()}
+        text = (f"{text}\ndesign: {d.path} ({d.family}: "
+                + ", ".join(f"{k}={v:g}" for k, v in d.values.items()) + ")")
     print(dumps(obj) if args.json else text)  # strict JSON: a non-finite number is null
 
 
@@ -129,15 +173,24 @@ def add_route_option(p, default):
                         f"warm run); default {default} (docs/analysis.md)")
 
 
-def add_model_options(p, speed=True, da0=True):
+def add_model_options(p, speed=True, da0=True, design=True):
     """The options every subcommand that builds the model shares: the operating point
-    (``speed``), the actuator offset (``da0``), the parameter set (one way of choosing it:
-    :func:`params_from_args`), ``--set``, ``--actuator-path`` and ``--json``."""
+    (``speed``), the actuator offset (``da0``), the design file (``design``:
+    ``--compensator FILE``, :func:`resolve_design`), the parameter set (one way of choosing
+    it: :func:`params_from_args`), ``--set``, ``--actuator-path`` and ``--json``."""
     if speed:
         p.add_argument("--speed", type=float, required=True, help="forward speed, m/s")
         p.add_argument("--roll", type=float, default=0.0, help="roll angle, deg")
     if da0:
-        p.add_argument("--da0", type=float, default=0.015, help="actuator offset, m")
+        p.add_argument("--da0", type=float, default=None,
+                       help=f"actuator offset, m (default {DEFAULT_DA0_M:g}, or the design's "
+                            "with --compensator)")
+    if design:
+        p.add_argument("--compensator", type=Path, default=None, metavar="FILE",
+                       help="a design to run instead of the paper's K(s): the "
+                            "*_summary.json of `motovg optimise` or a TOML file with a "
+                            "[design] table (docs/design.md, \"Design files\"); sets the "
+                            "compensator, its offset da0 and the p13 / p21 mounts")
     p.add_argument("--params", type=Path, default=None, help="parameter TOML file")
     p.add_argument("--no-calibration", action="store_true",
                    help="the reconstructed set as shipped: without the calibrated free "

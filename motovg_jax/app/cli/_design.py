@@ -161,7 +161,7 @@ def _robust(args, model, src):
 
 def add_parsers(sub):
     p = sub.add_parser("optimise", help="gradient-based design optimisation (optax)")
-    add_model_options(p, speed=False)
+    add_model_options(p, speed=False, da0=False, design=False)
     p.add_argument("--study", choices=("compensator", "blended", "geometry"), required=True,
                    help="compensator: K(s)'s kc, zeta, omega and da0; blended: those + "
                         "the roll- and steer-rate gains (control.BlendedCompensator); "

@@ -104,7 +104,7 @@ def add_parsers(sub):
     p.add_argument("--da", type=float, default=0.0, help="actuator displacement, m")
     p.add_argument("--theta-dot", type=float, default=0.0, help="swing-arm rate, rad/s")
     p.add_argument("--da-dot", type=float, default=0.0, help="actuator rate, m/s")
-    add_model_options(p, speed=False, da0=False)
+    add_model_options(p, speed=False, da0=False, design=False)
     p.set_defaults(fn=cmd_linkage)
     p = sub.add_parser("compensator", help="frequency response of K(s) (eq 8)")
     p.add_argument("--freq", type=float, nargs="+", required=True, help="rad/s")

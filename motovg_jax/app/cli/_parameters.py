@@ -10,6 +10,7 @@ from ._common import (
     add_route_option,
     check_out,
     check_speed_roll,
+    compensator_from_args,
     emit,
     model_from_args,
 )
@@ -100,11 +101,14 @@ def cmd_uncertainty(args):
     check_out(args)
     model, src = model_from_args(args)
     res = uncertainty(model, args.speed, np.deg2rad(args.roll), args.samples, args.seed,
-                      args.scale, args.controlled, da0_m=args.da0, n_speeds=args.n_speeds,
+                      args.scale, args.controlled, comp=compensator_from_args(args),
+                      da0_m=args.da0, n_speeds=args.n_speeds,
                       fixed=tuple(DEFAULT_FIXED) + tuple(args.fix), progress=not args.json,
                       parameter_file=getattr(args, "params", None) or None)
     res["parameters"] = src
     res["actuator_path"] = model.actuator_path
+    if args.design is not None:  # the results file names the design too
+        res["design"] = args.design.summary()
     res["fixed"] = sorted(set(DEFAULT_FIXED) | set(args.fix))
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)

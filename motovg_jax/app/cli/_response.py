@@ -10,6 +10,7 @@ from ._common import (
     add_model_options,
     check_out,
     check_speed_roll,
+    compensator_from_args,
     emit,
     model_from_args,
 )
@@ -23,7 +24,6 @@ def cmd_force(args):
         check_range,
     )
     from ...analysis import forced_pair
-    from ...control import CompensatorParams
     from ..plots import plot_forced
 
     check_speed_roll(args.speed, args.roll, args.da0)
@@ -33,7 +33,7 @@ def cmd_force(args):
     check_out(args)
     model, src = model_from_args(args)
     res, unc, ctl = forced_pair(model, args.speed, args.roll, args.amplitude, args.freq,
-                                args.duration, CompensatorParams(da0_m=args.da0))
+                                args.duration, compensator_from_args(args))
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     runs = {"uncontrolled": unc} if args.uncontrolled else {"uncontrolled": unc,

@@ -10,6 +10,7 @@ from ._common import (
     add_route_option,
     check_out,
     check_speed_roll,
+    compensator_from_args,
     emit,
     model_from_args,
 )
@@ -40,10 +41,15 @@ def cmd_trim(args):
     emit(args, out, text)
 
 
-def _line(model, speed, roll_rad, da0, route):
+def _line(model, speed, roll_rad, da0, route, comp=None):
     from ...analysis import point_line
 
-    return point_line(model, speed, roll_rad, da0, route=route)
+    return point_line(model, speed, roll_rad, da0, comp=comp, route=route)
+
+
+def _loop_name(args):
+    d = getattr(args, "design", None)
+    return "K(s)" if d is None else f"the {d.family} design of {Path(d.path).name}"
 
 
 def cmd_modes(args):
@@ -53,7 +59,8 @@ def cmd_modes(args):
 
     check_speed_roll(args.speed, args.roll, args.da0)
     model, src = model_from_args(args)
-    res = _line(model, args.speed, np.deg2rad(args.roll), args.da0, args.route)
+    res = _line(model, args.speed, np.deg2rad(args.roll), args.da0, args.route,
+                compensator_from_args(args))
     if not bool(res.converged[0, 0]):
         from ..._errors import ComputationError
 
@@ -74,7 +81,7 @@ def cmd_modes(args):
            "naming": f"tracked from {max(TOP_SPEED_M_S, args.speed + 1):.0f} m/s along "
                      f"{LINE_POINTS} speeds (docs/analysis.md)"}
     lines = [f"modes at {args.speed} m/s, {args.roll} deg ("
-             f"{'with K(s)' if args.controlled else 'nominal'}; actuator path "
+             f"{('with ' + _loop_name(args)) if args.controlled else 'nominal'}; actuator path "
              f"{model.actuator_path}):",
              f"  {'mode':20s} {'Re (1/s)':>10s} {'Im (rad/s)':>11s} {'f (Hz)':>8s} "
              f"{'zeta':>8s}"]
@@ -101,7 +108,8 @@ def cmd_sweep(args):
     check_out(args)
     model, src = model_from_args(args)
     speeds = np.linspace(args.speed_min, args.speed_max, args.n)
-    loci = root_loci(model, speeds, np.deg2rad(args.roll), args.da0, progress=not args.json,
+    loci = root_loci(model, speeds, np.deg2rad(args.roll), args.da0,
+                     comp=compensator_from_args(args), progress=not args.json,
                      route=args.route)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
@@ -110,6 +118,8 @@ def cmd_sweep(args):
     data = loci_data(loci)
     data["parameters"] = src
     data["actuator_path"] = model.actuator_path
+    if args.design is not None:
+        data["design"] = args.design.summary()
     from ..io import save_figure, save_npz, write_json
 
     write_json(out / "sweep.json", data)  # strict JSON: a non-converged point's values are null
@@ -121,7 +131,7 @@ def cmd_sweep(args):
     save_npz(out / "sweep.npz", **arrays)  # atomic: an interrupted write leaves no file
     from ..plots import plot_root_loci
 
-    fig = plot_root_loci(loci, title="motovg sweep: nominal (x) and with K(s) (o)")
+    fig = plot_root_loci(loci, title=f"motovg sweep: nominal (x) and with {_loop_name(args)} (o)")
     save_figure(fig, out / "root_loci.png", dpi=110)
     summary = {"out_dir": str(out), "files": ["sweep.json", "sweep.npz", "root_loci.png"],
                "points": int(loci["converged"].size),
@@ -155,14 +165,19 @@ def cmd_nyquist(args):
 
     check_speed_roll(args.speed, args.roll, args.da0)
     check_out(args, "file")
+    comp = compensator_from_args(args)
+    if args.design is not None and args.design.family != "K(s)":
+        raise ValueError(f"`--compensator` {args.compensator}: nyquist draws the da -> yaw "
+                         "rate loop of the K(s) family; this design is blended (roll- and "
+                         "steer-rate gains): use modes --controlled or sweep")
     model, src = model_from_args(args)
-    res = _line(model, args.speed, np.deg2rad(args.roll), args.da0, args.route)
+    res = _line(model, args.speed, np.deg2rad(args.roll), args.da0, args.route, comp)
     if not bool(res.converged[0, 0]):
         from ..._errors import ComputationError
 
         raise ComputationError(f"trim did not converge at speed {args.speed} m/s, roll "
                                f"{args.roll} deg; try a lower roll angle or speed")
-    ny = nyquist_data(res, model.params, 0, 0)
+    ny = nyquist_data(res, model.params, 0, 0, comp=comp)
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
     fig = plot_nyquist(ny, f"Fig. 6: G(jω), {args.speed:g} m/s, {args.roll:g} deg")
