@@ -795,3 +795,44 @@ def test_minimax_constraint_jacobian_against_differences():
         np.testing.assert_allclose(d_x[:, D.DESIGN_VARS.index("da0_m")], fd, rtol=1e-6,
                                    atol=1e-6)
         assert g.shape == (d_out.shape[0],)
+
+
+def test_demand_front_on_the_analytic_problem(monkeypatch):
+    """``demand_front``: at each demand ratio the travel budget r x 0.01 binds
+    (0.002 |kc| <= 0.01 r, so kc = 5 r), the worst case rises with the budget, every point
+    stops on its KKT test, and each budget after the pivot starts at its neighbour's
+    optimum (continuation)."""
+    import jax.numpy as jnp
+
+    spec, cfg, _ = _analytic_problem(monkeypatch, limits="envelope")
+    free = ("kc_m_rad", "zeta", "omega_rad_s")
+    x0 = D.design_vector(kc_m_rad=0.0, zeta=0.5, omega_rad_s=8.0)
+    pts = D.demand_front(None, spec, cfg, jnp.full(2, 0.08), (2.0, 0.5, 1.0), x0=x0,
+                         free=free, steps=40)
+    assert [p.ratio for p in pts] == [0.5, 1.0, 2.0]
+    ik = D.DESIGN_VARS.index("kc_m_rad")
+    for p in pts:
+        assert p.feasible and D.convergence(p.history)["stop_reason"] == "kkt"
+        assert p.budget_da_amp_m == pytest.approx(0.01 * p.ratio)
+        assert p.best.x[ik] == pytest.approx(5.0 * p.ratio, abs=3e-3)
+    z = [p.best.worst_weave_zeta for p in pts]
+    assert z[0] < z[1] < z[2]
+    np.testing.assert_allclose(np.diff(z), [0.0005 * 2.5, 0.0005 * 5.0], atol=5e-6)
+    # continuation: the r = 2 and r = 0.5 runs start where the r = 1 run ended
+    def start(p):
+        return np.array([p.history[0]["x"][k] for k in D.DESIGN_VARS])
+
+    np.testing.assert_allclose(start(pts[2]), pts[1].best.x)
+    np.testing.assert_allclose(start(pts[0]), pts[1].best.x)
+    assert pts[1].summary()["opt_grid_worst_weave_zeta"] == pytest.approx(z[1])
+    with pytest.raises(ValueError, match="actuator_limits='envelope'"):
+        D.demand_front(None, spec, dataclasses_replace(cfg, "relative"), jnp.full(2, 0.08),
+                       (1.0,), x0=x0, free=free)
+    with pytest.raises(ValueError, match="`ratios` must be finite and > 0"):
+        D.demand_front(None, spec, cfg, jnp.full(2, 0.08), (1.0, -1.0), x0=x0, free=free)
+
+
+def dataclasses_replace(cfg, limits):
+    import dataclasses
+
+    return dataclasses.replace(cfg, actuator_limits=limits)

@@ -299,7 +299,7 @@ def run_forced(out_dir, params=None, actuator_path=None):
 #: design studies on :data:`design.QUICK_GRID` with 3 trust-region iterations per start, a
 #: 5 x 5 landscape and 3 da0 values. For a first look: the numbers are those of the small
 #: grids.
-QUICK = {"n_speeds": 12, "steps": 3, "n_landscape": 5, "n_da0": 3}
+QUICK = {"n_speeds": 12, "steps": 3, "n_landscape": 5, "n_da0": 3, "front_ratios": (0.5, 1.0)}
 
 
 def run_design(out_dir, params=None, steps=30, quick=False, actuator_path=None):
@@ -308,16 +308,19 @@ def run_design(out_dir, params=None, steps=30, quick=False, actuator_path=None):
     ``blended``), each a multi-start minimax by SLSQP (the paper's design, no control and
     two random starts, each to its KKT stop or ``steps`` trust-region iterations) at equal
     demand over the envelope; each winner verified on the 207-point grid and in the
-    forced simulation; then the kc x omega landscape. ``quick``: the small grids and
+    forced simulation; then the Pareto fronts of both families with the full-state
+    reference (:func:`~motovg_jax.app.run_front`) and the kc x omega landscape. ``quick``:
+    the small grids and
     budgets of :data:`QUICK`. ``actuator_path``: the model's (default the models'
     default)."""
     from ..design import BOUNDS, DEFAULT_GRID, QUICK_GRID, StopRule
-    from .studies import run_landscape, run_study
+    from .studies import FRONT_RATIOS, run_front, run_landscape, run_study
 
     out = Path(out_dir)
-    grid, n_land, da0s = DEFAULT_GRID, 15, None
+    grid, n_land, da0s, ratios = DEFAULT_GRID, 15, None, FRONT_RATIOS
     if quick:
         grid, n_land, steps = QUICK_GRID, QUICK["n_landscape"], QUICK["steps"]
+        ratios = QUICK["front_ratios"]
         da0s = np.linspace(*BOUNDS["da0_m"], QUICK["n_da0"])
     res, lp, fp = {}, None, None
     for study in ("compensator", "blended"):
@@ -330,9 +333,12 @@ def run_design(out_dir, params=None, steps=30, quick=False, actuator_path=None):
             s_[tag]["verification"].pop("zeta_weave", None)
             s_[tag]["verification"].pop("zeta_wobble", None)
         res[study] = s_
+    front = run_front(out, ratios=ratios, params=params, loci_paper=lp, grid=grid,
+                      actuator_path=actuator_path, steps=steps)
     land = run_landscape(out, params=params, loci_paper=lp, n_kc=n_land, n_omega=n_land,
                          da0_values_m=da0s, grid=grid, actuator_path=actuator_path)
-    return {"design": dict(res, landscape_best_cell=float(np.max(land["kc_omega"]["worst"])))}
+    return {"design": dict(res, front=front,
+                           landscape_best_cell=float(np.max(land["kc_omega"]["worst"])))}
 
 
 STUDIES = {"fig3": run_fig3, "fig4": run_fig4, "fig5": run_fig5, "fig7": run_fig7,

@@ -11,6 +11,7 @@ import equinox as eqx
 import jax.numpy as jnp
 import numpy as np
 
+from ..analysis import damping_ratio
 from ..design import (
     BOUNDS,
     DEFAULT_GRID,
@@ -93,6 +94,7 @@ def run_study(study, out_dir, steps=30, params=None, learning_rate=0.03, forced=
         raise ValueError(f"`starts` (random starts beside the paper's design and no "
                          f"control) must lie in [0, 64], got {starts}")
     out, model = _study_model(out_dir, params, actuator_path)
+    commit = source_commit()  # the tree this process runs
     t0 = time.perf_counter()
     xp = design_vector()
     if loci_paper is None:
@@ -126,7 +128,7 @@ def run_study(study, out_dir, steps=30, params=None, learning_rate=0.03, forced=
     ev_p = evaluate_design(xp, model, spec, cfg, sref, free=free)
     x_opt = best.x
     loci_opt = design_loci(model, x_opt, progress, grid)
-    summ = {"study": study, "actuator_path": model.actuator_path, "commit": source_commit(),
+    summ = {"study": study, "actuator_path": model.actuator_path, "commit": commit,
             "free": list(STUDIES[study]), "steps": steps,
             "learning_rate": learning_rate, "method": method, "setup_s": t_setup,
             "optimise_s": t_opt,
@@ -190,6 +192,80 @@ def run_study(study, out_dir, steps=30, params=None, learning_rate=0.03, forced=
     plt.close("all")
     summ["_loci_paper"], summ["_forced_paper"] = loci_paper, forced_paper
     return summ
+
+
+#: the demand ratios of the fronts (of the paper design's largest proxies over the grid):
+#: 25 mm of d amplitude on the default machine (the demand that never saturates under the
+#: road), half the paper's, the paper's and twice it
+FRONT_RATIOS = (0.238, 0.5, 1.0, 2.0)
+
+
+def run_front(out_dir, studies=("compensator", "blended"), ratios=FRONT_RATIOS, params=None,
+              loci_paper=None, progress=True, grid=DEFAULT_GRID, actuator_path=None,
+              steps=30, starts=None, reference=True):
+    """Pareto fronts (docs/design.md "Pareto fronts"): for each family in ``studies`` the
+    minimax optimum at each demand ratio (:func:`~motovg_jax.design.demand_front`, from
+    ``starts[study]`` — an ``x`` — or the paper's design, by continuation), each verified
+    on the verification grid with fresh trims; and the full-state reference
+    (:func:`~motovg_jax.design.full_state_reference`) on the optimisation grid's points at
+    the same budgets. Writes ``front.json`` and ``pareto.png``; returns the dict."""
+    from ..design import StopRule, demand_front, full_state_reference
+    from .plots import plot_pareto
+
+    out, model = _study_model(out_dir, params, actuator_path)
+    commit = source_commit()
+    if loci_paper is None:
+        loci_paper = design_loci(model, design_vector(), progress, grid)
+    idx = list(grid.opt_speed_index)
+    z0 = float(np.nanmin([damping_ratio(np.asarray(t["weave"])[idx])
+                          for t in loci_paper["nominal"]]))
+    res = {"commit": commit, "actuator_path": model.actuator_path, "ratios": list(ratios),
+           "no_control_opt_grid_worst_weave_zeta": z0, "families": {}}
+    t0 = time.perf_counter()
+    budgets = None
+    for study in studies:
+        free = STUDIES[study]
+        spec, cfg, sref = setup_problem(model, loci_paper, free, grid=grid)
+        x0 = None if not starts or study not in starts else np.asarray(starts[study], float)
+        if x0 is not None:
+            from ..design import continue_spec
+
+            spec = continue_spec(model, spec, cfg, sref, design_vector(), x0, free=free)
+        pts = demand_front(model, spec, cfg, sref, ratios, x0=x0, free=free, steps=steps,
+                           stop=StopRule(), progress=progress)
+        rows = []
+        for fp in pts:
+            row = fp.summary()
+            row["verification"] = {k: v for k, v in loci_metrics(
+                design_loci(model, fp.best.x, progress, grid), loci_paper, grid).items()
+                if k not in ("zeta_weave", "zeta_wobble")}
+            rows.append(row)
+        res["families"][study] = rows
+        budgets = [fp.budget_da_amp_m for fp in pts]
+        res["paper_demand"] = {"da_amp_m": cfg.da_ref_m, "va_amp_m_s": cfg.va_ref_m_s,
+                               "force_peak_N": cfg.force_ref_N, "power_peak_W": cfg.power_ref_W}
+    res["families_s"] = time.perf_counter() - t0
+    if reference:
+        t1 = time.perf_counter()
+        if budgets is None:
+            _, cfg, _ = setup_problem(model, loci_paper, STUDIES["compensator"], grid=grid)
+            budgets = [r * cfg.da_ref_m for r in ratios]
+        ref = full_state_reference(model, grid.speeds_m_s, np.deg2rad(ROLLS_DEG),
+                                   BOUNDS["da0_m"][1], speed_index=grid.opt_speed_index,
+                                   progress=progress)
+        res["reference"] = ref.summary(budgets)
+        res["reference_s"] = time.perf_counter() - t1
+        for rows in res["families"].values():  # the fraction of the reference's gain
+            for row, rr in zip(rows, res["reference"]["front"], strict=True):
+                gain = rr["worst_weave_zeta"] - z0
+                row["fraction_of_reference"] = ((row["opt_grid_worst_weave_zeta"] - z0) / gain
+                                                if gain > 0 else None)
+    write_json(out / "front.json", res, indent=1)
+    save_figure(plot_pareto(res), out / "pareto.png", dpi=120)
+    import matplotlib.pyplot as plt
+
+    plt.close("all")
+    return res
 
 
 def run_landscape(out_dir, params=None, loci_paper=None, n_kc=15, n_omega=15,

@@ -331,6 +331,7 @@ def _design_rows(d):
                                "paper design's and no control's",
                                _num(h, "s"), f"paper design {_num(hp, 's')}, no control "
                                f"{_num(hn, 's')}", ok, src))
+    rows += _front_rows(d.get("front"))
     for r in rows:  # the design studies run on one actuator path only
         r["other_ours"], r["other_verdict"] = "not computed", ""
     xs = lambda x: ", ".join(f"{k}={v:.4g}" for k, v in x.items())  # noqa: E731
@@ -340,6 +341,38 @@ def _design_rows(d):
                  "tolerance_pct": None, "verdict": "", "paper_source": "design study",
                  "note": "docs/design.md", "other_ours": "not computed", "other_verdict": ""})
     return rows
+
+
+def _front_rows(front):
+    """One row per demand budget of the Pareto fronts: the best family's worst case on the
+    optimisation grid within 90 % of the full-state reference's (the design issue's goal),
+    with each family's fraction of the reference's gain over no control."""
+    if not front or "reference" not in front:
+        return []
+    out = []
+    fams = front["families"]
+    lab = {"compensator": "K(s)", "blended": "blended", "scheduled": "scheduled"}
+    src = ("design study (beyond the paper; Pareto fronts at equal demand budgets, "
+           "full-state LQR reference on the optimisation grid)")
+    for k, rr in enumerate(front["reference"]["front"]):
+        zr = rr["worst_weave_zeta"]
+        best = max(fams[f][k]["opt_grid_worst_weave_zeta"] for f in fams)
+        def cell(f):
+            r = fams[f][k]
+            fr = r.get("fraction_of_reference")
+            return (f"{lab.get(f, f)} {r['opt_grid_worst_weave_zeta']:.4f} ("
+                    + ("n/a" if fr is None else f"{fr:.0%}") + " of the reference's gain"
+                    + ("" if r["feasible"] else ", infeasible") + ")")
+
+        txt = "; ".join(cell(f) for f in fams)
+        out.append(_claim(f"Pareto front, d budget {1e3 * rr['budget_da_amp_m']:.0f} mm "
+                          f"({front['ratios'][k]:g} x the paper design's demand): best family "
+                          "within 90 % of the full-state reference's worst case", txt,
+                          f"reference {zr:.4f} (worst at {rr['worst_at']['roll_deg']:g} deg, "
+                          f"{rr['worst_at']['speed_m_s']:g} m/s); no control "
+                          f"{front['no_control_opt_grid_worst_weave_zeta']:.4f}",
+                          best >= 0.9 * zr, src, "worst case over the optimisation grid"))
+    return out
 
 
 def _num(v, unit):

@@ -9,6 +9,7 @@ from ._drivers import (
     plant_directions,
 )
 from ._file import DesignFile, read_design_file
+from ._front import FrontPoint, demand_cfg, demand_front
 from ._landscape import continue_spec, da0_line, kc_omega_landscape
 from ._loss import (
     ACTUATOR_LIMITS,
@@ -40,6 +41,12 @@ from ._optimise import (
     start_designs,
 )
 from ._point import OUTPUT_NAMES, point_outputs
+from ._reference import (
+    REFERENCE_Q,
+    REFERENCE_RHO,
+    FullStateReference,
+    full_state_reference,
+)
 from ._robust import (
     RobustReport,
     continue_to_model,
@@ -81,7 +88,8 @@ from ._variables import (
 )
 
 __all__ = [
-    "DesignFile", "read_design_file",
+    "DesignFile", "read_design_file", "FrontPoint", "demand_cfg", "demand_front",
+    "REFERENCE_Q", "REFERENCE_RHO", "FullStateReference", "full_state_reference",
     "BLEND_VARS", "design_compensator", "ProblemSet", "RobustEvaluation", "RobustReport",
     "continue_to_model", "robust_report", "robust_sets", "sample_models",
     "ACTUATOR_LIMITS", "CONVERGED_REASONS", "NO_CONTROL_DESIGN", "OPTIMISE_METHODS",

@@ -14,7 +14,7 @@ from ._common import (
 
 
 def cmd_optimise(args):
-    from ..studies import run_landscape, run_study
+    from ..studies import run_front, run_landscape, run_study
 
     if args.method is None:  # the protocol's solver; the robust design's is Adam
         args.method = "adam" if args.robust is not None else "slsqp"
@@ -33,11 +33,14 @@ def cmd_optimise(args):
         if not 1 <= args.robust <= 256 or not 1 <= args.held_out <= 1024:
             raise ValueError(f"`--robust` must lie in [1, 256] and `--held-out` in "
                              f"[1, 1024], got {args.robust}, {args.held_out}")
-        if args.starts is not None or args.landscape or args.no_stop:
-            raise ValueError("`--robust` takes neither `--starts`, `--landscape` nor "
-                             "`--no-stop`")
+        if args.starts is not None or args.landscape or args.no_stop or args.front:
+            raise ValueError("`--robust` takes neither `--starts`, `--landscape`, "
+                             "`--front` nor `--no-stop`")
         if args.method != "adam":
             raise ValueError("`--robust` optimises by `--method adam` only")
+    if args.front and args.actuator_limits != "envelope":
+        raise ValueError("`--front` scales the envelope budget: use it with "
+                         "--actuator-limits envelope")
     if args.starts is not None and args.start is not None:
         raise ValueError("`--starts` (the multi-start study) and `--start` exclude each other")
     if args.starts is not None and not 0 <= args.starts <= 64:
@@ -83,6 +86,10 @@ def cmd_optimise(args):
     lp = s.pop("_loci_paper")
     s.pop("_forced_paper")
     s.pop("continuation", None)
+    if args.front:
+        s["front"] = run_front(args.out, studies=(args.study,), params=model.params,
+                               loci_paper=lp, progress=not args.json,
+                               actuator_path=model.actuator_path)
     if args.landscape:
         s["landscape"] = run_landscape(args.out, params=model.params, loci_paper=lp,
                                        progress=not args.json,
@@ -210,6 +217,10 @@ def add_parsers(sub):
                    help="Adam step, fraction of each variable's bound range")
     p.add_argument("--no-forced", action="store_true",
                    help="skip the nonlinear forced runs of both designs")
+    p.add_argument("--front", action="store_true",
+                   help="also the Pareto front of the study's family (worst-case weave "
+                        "damping against the demand budget, 0.238-2 x the paper design's) "
+                        "with the full-state reference: front.json, pareto.png")
     p.add_argument("--landscape", action="store_true",
                    help="also the kc x omega heat map and the da0 line")
     p.set_defaults(fn=cmd_optimise)

@@ -5,6 +5,7 @@ from ._design import plot_design_convergence as plot_design_convergence
 from ._design import plot_design_forced as plot_design_forced
 from ._design import plot_design_loci as plot_design_loci
 from ._design import plot_landscape as plot_landscape
+from ._design import plot_pareto as plot_pareto
 from ._design import plot_robust_report as plot_robust_report
 from ._figures import plot_actuator_force as plot_actuator_force
 from ._figures import plot_bode as plot_bode

@@ -169,3 +169,38 @@ def plot_robust_report(worst, title=""):
     ax.set_title(title or "robust design: held-out parameter sets")
     fig.tight_layout()
     return fig
+
+
+def plot_pareto(front):
+    """Worst-case weave damping ratio against the actuator demand budget (d amplitude
+    under the road, mm): each family's front (optimisation grid, and verified on the
+    verification grid), the full-state reference and no control (``run_front``'s dict)."""
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(7, 4.5))
+    marks = {"compensator": ("o", "K(s)"), "blended": ("s", "blended"),
+             "scheduled": ("^", "scheduled")}
+    z0 = None
+    for study, rows in front["families"].items():
+        m, lab = marks.get(study, ("d", study))
+        b = [1e3 * r["budget_da_amp_m"] for r in rows]
+        ax.plot(b, [r["opt_grid_worst_weave_zeta"] for r in rows], m + "-", label=lab)
+        ax.plot(b, [r["verification"]["worst_weave_zeta"] for r in rows], m + ":",
+                mfc="none", color=ax.lines[-1].get_color(), label=f"{lab}, verified")
+        z0 = rows[0]["verification"]["worst_weave_zeta_uncontrolled"]
+    ref = front.get("reference")
+    if ref:
+        ax.plot([1e3 * r["budget_da_amp_m"] for r in ref["front"]],
+                [r["worst_weave_zeta"] for r in ref["front"]], "k*-",
+                label="full-state reference (LQR)")
+    if z0 is not None:
+        ax.axhline(z0, color="0.5", ls="--", lw=1, label="no control")
+    pd = front.get("paper_demand")
+    if pd:
+        ax.axvline(1e3 * pd["da_amp_m"], color="0.7", lw=1, label="paper design's demand")
+    ax.set_xlabel("demand budget: d amplitude under the road, largest over the grid (mm)")
+    ax.set_ylabel("worst-case weave damping ratio")
+    ax.set_title(f"Pareto fronts ({front.get('actuator_path', '')} path)")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    return fig

@@ -1,0 +1,173 @@
+"""The full-state reference: at each operating point, the weave damping that linear
+feedback of the *whole* plant state through this actuator reaches at a given actuator
+demand, by LQR swept over its weights (docs/design.md "The full-state reference").
+
+A reference, not a proof of a limit: what a controller that measures everything (and may
+change its gain at every operating point) reaches with a quadratic design, against which
+a family's damping gain is reported as a fraction.
+
+At a point the plant (A, B) is augmented with the actuator as an integrator of its rate,
+z = (x, d = da - da0), v = da_dot:
+
+    z' = [[A, b_da], [0, 0]] z + [b_dadot; 1] v,
+
+and v = -K z is the LQR gain for the cost integral of q |eta|^2 + rho d^2 + v^2, with eta
+= l^T x the weave's modal coordinate (l its left eigenvector, scaled so that the right
+eigenvector's largest entry is 1) plus 1e-9 |x|^2 (so that the Riccati equation is
+well-posed). For each travel weight rho, q is swept upwards and the weave followed from
+the open loop's by the nearest eigenvalue; each (rho, q) gives the closed-loop weave
+damping ratio and the demand: the steady-state amplitudes of d and v under the road
+forcing (the design's proxies ``da_amp_m`` and ``va_amp_m_s``). The reference at a
+budget B (m of d amplitude) is, per point, the best weave damping over the weights whose
+demand is at most B; its worst case over the points is what a family's worst case is
+compared with.
+"""
+
+import dataclasses
+
+import numpy as np
+
+from ..analysis import ForcingSpec, damping_ratio, grid_modes, road_input
+
+#: LQR weights of the sweep: the weave weight q (per unit of the modal coordinate) and
+#: the travel weight rho (per m^2 of d; the rate weight is 1 per (m/s)^2)
+REFERENCE_Q = tuple(np.logspace(-4.0, 8.0, 49))
+REFERENCE_RHO = (1e-2, 1.0, 1e2, 1e4)
+
+
+@dataclasses.dataclass(frozen=True)
+class FullStateReference:
+    """The LQR sweep at each point (arrays indexed [point, rho, q]): the closed-loop weave
+    and wobble damping ratios and the demand (d and v amplitudes under the road, m and
+    m/s); ``zeta0`` (P,) the open-loop weave damping ratio."""
+
+    speeds_m_s: np.ndarray
+    rolls_rad: np.ndarray
+    da0_m: float
+    q: np.ndarray
+    rho: np.ndarray
+    zeta0: np.ndarray
+    zeta_weave: np.ndarray
+    zeta_wobble: np.ndarray
+    da_amp_m: np.ndarray
+    va_amp_m_s: np.ndarray
+
+    def best_at(self, budget_m):
+        """(P,) the best weave damping ratio per point over the weights whose d amplitude
+        is at most ``budget_m`` (the open loop's where none is)."""
+        z = np.where(self.da_amp_m <= budget_m, self.zeta_weave, -np.inf)
+        return np.maximum(np.max(z.reshape(z.shape[0], -1), axis=1), self.zeta0)
+
+    def worst_at(self, budget_m):
+        """The reference's worst case over the points at a demand budget (m)."""
+        return float(np.min(self.best_at(budget_m)))
+
+    def front(self, budgets_m):
+        """The worst case at each budget (m)."""
+        return np.array([self.worst_at(b) for b in np.atleast_1d(budgets_m)])
+
+    def summary(self, budgets_m):
+        """JSON-ready: the front and, per budget, the point that sets the worst case."""
+        rows = []
+        for b in np.atleast_1d(budgets_m):
+            best = self.best_at(b)
+            k = int(np.argmin(best))
+            rows.append({"budget_da_amp_m": float(b), "worst_weave_zeta": float(best[k]),
+                         "worst_at": {"speed_m_s": float(self.speeds_m_s[k]),
+                                      "roll_deg": float(np.rad2deg(self.rolls_rad[k]))},
+                         "mean_weave_zeta": float(np.mean(best))})
+        return {"da0_m": self.da0_m, "points": int(self.speeds_m_s.size),
+                "open_loop_worst_weave_zeta": float(np.min(self.zeta0)),
+                "q": self.q.tolist(), "rho": self.rho.tolist(), "front": rows}
+
+
+def _nearest(lams, target):
+    up = np.where(lams.imag > 0, lams, np.inf)
+    return lams[np.argmin(np.abs(up - target))]
+
+
+def _point_sweep(A, B, input_names, lam_w, l_w, lam_b, b_road, q, rho, omega):
+    import scipy.linalg
+
+    n = A.shape[0]
+    b_da = B[:, input_names.index("da_m")]
+    b_dd = B[:, input_names.index("da_dot_m_s")]
+    Ah = np.zeros((n + 1, n + 1))
+    Ah[:n, :n], Ah[:n, n] = A, b_da
+    bh = np.concatenate([b_dd, [1.0]])[:, None]
+    Qw = np.real(np.outer(l_w.conj(), l_w))
+    rhs = np.concatenate([b_road, [0.0]])
+    out = np.full((4, len(rho), len(q)), np.nan)
+    for i, r in enumerate(rho):
+        lw, lb = lam_w, lam_b
+        for j, qq in enumerate(q):
+            Q = np.zeros((n + 1, n + 1))
+            Q[:n, :n] = qq * Qw + 1e-9 * np.eye(n)
+            Q[n, n] = r
+            try:
+                P = scipy.linalg.solve_continuous_are(Ah, bh, Q, np.eye(1))
+            except (np.linalg.LinAlgError, ValueError):
+                continue
+            K = bh.T @ P
+            Acl = Ah - bh @ K
+            lams = np.linalg.eigvals(Acl)
+            lw, lb = _nearest(lams, lw), _nearest(lams, lb)
+            Z = np.linalg.solve(1j * omega * np.eye(n + 1) - Acl, rhs)
+            out[:, i, j] = (damping_ratio(lw), damping_ratio(lb), abs(Z[n]),
+                            abs((K @ Z)[0]))
+    return out
+
+
+def full_state_reference(model, speeds_m_s, rolls_rad, da0_m=0.020, speed_index=None,
+                         forcing=ForcingSpec(), q=REFERENCE_Q, rho=REFERENCE_RHO,
+                         progress=False):
+    """The :class:`FullStateReference` of ``model`` with the actuator offset ``da0_m`` (m;
+    default the design box's largest, the most leverage a design can have) on the
+    speed lines ``speeds_m_s`` x ``rolls_rad`` (:func:`~motovg_jax.analysis.root_loci`,
+    the weave and wobble named and tracked along each line), at the speeds
+    ``speed_index`` of each line (default all). ``forcing``: the road whose steady
+    response is the demand. Raises ``ValueError`` where a point did not trim or its weave
+    or wobble is not named."""
+    from tqdm.auto import tqdm
+
+    from ..analysis import root_loci
+
+    q, rho = np.asarray(q, float), np.asarray(rho, float)
+    loci = root_loci(model, speeds_m_s, rolls_rad, da0_m, progress=progress)
+    jobs = []
+    for line in loci["lines"]:
+        gm = grid_modes(line, model.params)
+        en, vn = np.asarray(line.eig_nominal), np.asarray(line.vec_nominal)
+        A, B, Y = np.asarray(line.A), np.asarray(line.B), np.asarray(line.y)
+        ok = np.asarray(line.converged)
+        js = range(en.shape[1]) if speed_index is None else speed_index
+        for i in range(en.shape[0]):
+            for j in js:
+                where = (f"{float(line.speeds_m_s[j]):g} m/s, "
+                         f"{np.rad2deg(float(line.rolls_rad[i])):g} deg")
+                if not bool(ok[i, j]):
+                    raise ValueError(f"full-state reference: the trim failed at {where}")
+                names = gm["names_nominal"][i][j]
+                kw = [k for k, nm in enumerate(names) if nm == "weave" and en[i, j, k].imag > 0]
+                kb = [k for k, nm in enumerate(names) if nm == "wobble" and en[i, j, k].imag > 0]
+                if not kw or not kb:
+                    raise ValueError(f"full-state reference: weave or wobble not named at "
+                                     f"{where}")
+                jobs.append((float(line.speeds_m_s[j]), float(line.rolls_rad[i]), kw[0],
+                             kb[0], A[i, j], B[i, j], Y[i, j], en[i, j], vn[i, j],
+                             line.input_names))
+    sp, ro, z0, res = [], [], [], []
+    for v_, r_, kw, kb, A_, B_, y, e, v, inames in tqdm(jobs, desc="full-state reference",
+                                                        disable=not progress):
+        lw = np.linalg.inv(v)[kw] * np.max(np.abs(v[:, kw]))  # eta ~ the states' scale
+        b_road = B_ @ np.asarray(road_input(model, y, forcing))
+        res.append(_point_sweep(A_, B_, inames, e[kw], lw, e[kb], b_road, q, rho,
+                                forcing.freq_rad_s))
+        sp.append(v_)
+        ro.append(r_)
+        z0.append(damping_ratio(e[kw]))
+    r = np.stack(res)
+    return FullStateReference(speeds_m_s=np.array(sp), rolls_rad=np.array(ro),
+                              da0_m=float(da0_m), q=q, rho=rho, zeta0=np.array(z0),
+                              zeta_weave=r[:, 0], zeta_wobble=r[:, 1], da_amp_m=r[:, 2],
+                              va_amp_m_s=r[:, 3])
