@@ -28,6 +28,10 @@ POINTS = [(75.0, np.deg2rad(15.0)), (65.0, np.deg2rad(30.0))]
 MAX_FAILED_DRAWS = 0
 
 
+#: the heavy tests' loss configuration (see ``problem``)
+FIXTURE_CFG = {"actuator_limits": "relative", "forced_weave": False, "wobble_margin": 0.03}
+
+
 @pytest.fixture(scope="module")
 def problem():
     model = SELModel(mv.calibrated_parameters())
@@ -36,7 +40,10 @@ def problem():
     # and the random designs around it are feasible starts (with the absolute limits the
     # paper design exceeds the travel); the outputs and their derivatives do not depend
     # on the choice, the absolute terms of the loss are checked in test_absolute_limits
-    cfg, sref = D.make_config(model, spec, forcing_index=0, actuator_limits="relative")
+    # (these tests check gradients, the optimiser's mechanics and the programs, not the
+    # default protocol: the configuration they were written for, without the design-point
+    # constraint and with the 0.03 wobble margin, keeps enough random draws feasible)
+    cfg, sref = D.make_config(model, spec, forcing_index=0, **FIXTURE_CFG)
     return model, spec, cfg, sref
 
 
@@ -179,7 +186,7 @@ def test_one_program_for_every_number_of_points(problem):
     ev = D.evaluate_design(x, model, spec, cfg, sref)
     D.evaluate_design(x, model, spec, cfg, sref, mode="reverse")
     one = jax.tree.map(lambda a: a[1:], spec)
-    cfg1, _ = D.make_config(model, one, forcing_index=0)
+    cfg1, _ = D.make_config(model, one, forcing_index=0, **FIXTURE_CFG)
     with BackendCompiles() as c:
         e1 = D.evaluate_design(x, model, one, cfg1, sref[1:])
         r1 = D.evaluate_design(x, model, one, cfg1, sref[1:], mode="reverse")
@@ -595,6 +602,32 @@ def test_public_names_resolve():
     assert callable(motovg_app.run_study) and callable(motovg_app.run_landscape)
 
 
+@pytest.mark.timeout(1500)
+@pytest.mark.heavy
+def test_default_protocol_beats_the_paper_and_no_control(tmp_path):
+    """The default protocol (docs/design.md "The default protocol") on the small grid
+    (12 optimisation points, 36 verification points): from the paper's design and from no
+    control, the K(s) minimax stops on its KKT test at a feasible design whose worst-case
+    weave damping, verified with fresh trims, is above both the paper design's and no
+    control's, with the wobble within its margin and every linear demand within the
+    paper design's at every optimisation point (equal demand)."""
+    s = motovg_app.run_study("compensator", tmp_path, grid=D.QUICK_GRID, starts=0,
+                             steps=10, stop=D.StopRule(), forced=False, progress=False)
+    assert s["method"] == "slsqp" and s["actuator_limits"]["mode"] == "envelope"
+    assert s["config"]["forced_weave"] and s["config"]["wobble_margin"] >= 0.002
+    assert s["convergence"]["stop_reason"] == "kkt"
+    p, o = s["paper"], s["optimised"]
+    assert p["opt_grid_max_violation"] <= 0 and o["opt_grid_max_violation"] <= 0
+    w, wp, w0 = (o["verification"]["worst_weave_zeta"], p["verification"]["worst_weave_zeta"],
+                 p["verification"]["worst_weave_zeta_uncontrolled"])
+    print(f"default protocol, small grid: optimum {w:.4f}, paper {wp:.4f}, no control {w0:.4f}")
+    assert w > wp and w > w0
+    assert o["verification"]["wobble_margin_min"] >= -s["config"]["wobble_margin"] - 1e-9
+    for k, v in p["proxies_max"].items():
+        assert o["proxies_max"][k] <= v * (1 + 1e-6), k
+    assert o["x"]["da0_m"] >= 0.0  # the box holds no mirror image
+
+
 @pytest.mark.full
 @pytest.mark.xdist_group("compile_heavy")  # see tests/conftest.py
 @pytest.mark.timeout(3300)
@@ -615,7 +648,7 @@ def test_heavy_design_tests_in_a_fresh_process():
     base = [sys.executable, "-m", "pytest", "-o", "addopts=", "-q", "-s", "-m", "heavy", "-p",
             "no:cacheprovider", here, "-k"]
     grad = "test_gradients_match_central_differences"
-    for sel, n, timeout in ((grad, 1, 1700), (f"not {grad}", 6, 1500)):
+    for sel, n, timeout in ((grad, 1, 1700), (f"not {grad}", 7, 1800)):
         r = subprocess.run(base + [sel], capture_output=True, text=True, timeout=timeout,
                            cwd=root)
         tail = r.stdout[-6000:] + r.stderr[-3000:]

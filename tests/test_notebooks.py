@@ -83,22 +83,26 @@ assert abs(ev.outputs[0, _j] - 0.0794) < 1e-6  # the calibration point is point 
 # notebook's `v` is reused by its last cell)
 _g = ev.jacobian[:, 0, D.DESIGN_VARS.index('p13_dz_m')]
 assert _np.allclose(_g, fd, rtol=2e-8, atol=0), (_g, fd)  # measured 8.2e-9
-# the multi-start: four starts per family (paper, no control, two random), each either
-# stationary or on its budget, never an error; the K(s) optimum beats no control and is
-# feasible, the paper's design is not (the notebook asserts it too)
+# the multi-start of the default protocol: four starts per family (paper, no control, two
+# random), each ending on its KKT test, its budget or a collapsed trust region, never an
+# error; the paper's design is feasible (equal demand) and the K(s) optimum beats it and
+# no control (the notebook asserts it too)
 assert all(len(r) == 4 and all(x.error is None for x in r) for r in runs.values())
 assert [x.name for x in runs['compensator']] == ['paper', 'no_control', 'random_0', 'random_1']
 # only the last row of a run has a stop reason; the budget's reason only at its last step
 assert all(h['stop_reason'] is None for r in runs.values() for x in r for h in x.history[:-1])
-assert all(x.history[-1]['stop_reason'] != 'max_steps' or x.history[-1]['iteration'] == 40
+assert all(x.history[-1]['stop_reason'] != 'max_steps' or x.history[-1]['iteration'] == 15
            for r in runs.values() for x in r)
-assert ks > z['no control'] and not feas['paper'], (z, feas)
+assert feas['paper'] and ks > z['paper'] and ks > z['no control'], (z, feas)
+assert D.convergence(best['compensator'].history)['stop_reason'] == 'kkt'
 # the start at no control begins at the uncontrolled machine's worst weave damping
 _nc = runs['compensator'][1].history[0]['worst_weave_zeta']
 assert abs(_nc - z['no control']) < 1e-9, (_nc, z)
-# the landscape over both signs of kc (no actuator constraint), per operating point: its
-# best cell better than the K(s) optimum
-assert land['worst'].max() > ks and land['worst_by_group'].shape[0] == 2
+# the front: one feasible optimum per budget; a larger budget, started from the smaller
+# one's optimum, is no worse
+assert [fp.ratio for fp in front] == [0.5, 1.0, 2.0] and all(fp.feasible for fp in front)
+assert front[2].best.worst_weave_zeta >= front[1].best.worst_weave_zeta - 1e-12
+assert land['worst_by_group'].shape[0] == 2
 print('jacobian vs fd', _np.abs(_g / fd - 1).max(), 'table', z,
       'landscape best', land['worst'].max())
 print({DONE!r})
