@@ -869,3 +869,32 @@ def dataclasses_replace(cfg, limits):
     import dataclasses
 
     return dataclasses.replace(cfg, actuator_limits=limits)
+
+
+def test_problem_solver_and_family_objects(monkeypatch):
+    """``DesignProblem`` with a solver object gives what the functions give on the same
+    problem (the analytic stand-in): the SLSQP minimax, Adam's steps, the multi-start's
+    four starts and the front; a new family is a ``Family``."""
+    import jax.numpy as jnp
+
+    spec, cfg, _ = _analytic_problem(monkeypatch, limits="envelope")
+    fam = D.Family("test", ("kc_m_rad", "zeta", "omega_rad_s"))
+    prob = D.DesignProblem(None, spec, cfg, jnp.full(2, 0.08), fam)
+    x0 = D.design_vector(kc_m_rad=0.0, zeta=0.5, omega_rad_s=8.0)
+    best, hist = prob.optimise(x0, D.SLSQP(steps=40))
+    ref, _ = D.optimise(None, spec, cfg, jnp.full(2, 0.08), x0=x0, free=fam.free, steps=40,
+                        method="slsqp", progress=False, stop=D.StopRule())
+    np.testing.assert_allclose(best.x, ref.x)
+    assert D.convergence(hist)["stop_reason"] == "kkt"
+    _, ha = prob.optimise(x0, D.Adam(steps=3, stop=None))
+    assert len(ha) == 4 and ha[-1]["stop_reason"] == "max_steps"
+    runs = prob.multistart(n_random=1, solver=D.SLSQP(steps=40))
+    assert [r.name for r in runs] == ["paper", "no_control", "random_0"]
+    assert all(r.error is None and r.best.feasible for r in runs)
+    front = prob.front((1.0, 2.0), x0=x0, solver=D.SLSQP(steps=40))
+    assert [p.ratio for p in front] == [1.0, 2.0]
+    assert front[0].best.x[D.DESIGN_VARS.index("kc_m_rad")] == pytest.approx(5.0, abs=3e-3)
+    with pytest.raises(ValueError, match="pass an SLSQP solver"):
+        prob.front((1.0,), solver=D.Adam())
+    assert D.STUDIES == {k: f.free for k, f in D.FAMILIES.items()}
+    assert D.FAMILIES["blended"].free[-2:] == D.BLEND_VARS

@@ -41,6 +41,16 @@ from ._optimise import (
     start_designs,
 )
 from ._point import OUTPUT_NAMES, point_outputs
+from ._problem import (
+    BLENDED_FAMILY,
+    FAMILIES,
+    GEOMETRY_FAMILY,
+    KS_FAMILY,
+    SLSQP,
+    Adam,
+    DesignProblem,
+    Family,
+)
 from ._reference import (
     REFERENCE_Q,
     REFERENCE_RHO,
@@ -88,6 +98,8 @@ from ._variables import (
 )
 
 __all__ = [
+    "BLENDED_FAMILY", "FAMILIES", "GEOMETRY_FAMILY", "KS_FAMILY", "SLSQP", "Adam",
+    "DesignProblem", "Family",
     "DesignFile", "read_design_file", "FrontPoint", "demand_cfg", "demand_front",
     "REFERENCE_Q", "REFERENCE_RHO", "FullStateReference", "full_state_reference",
     "BLEND_VARS", "design_compensator", "ProblemSet", "RobustEvaluation", "RobustReport",

@@ -18,11 +18,10 @@ import numpy as np
 from ..analysis import damping_ratio
 from ..control import CompensatorParams
 from ._optimise import make_config
+from ._problem import FAMILIES
 from ._spec import spec_from_grid
 from ._variables import (
-    BLEND_VARS,
     COMPENSATOR_VARS,
-    GEOMETRY_VARS,
     DesignVariables,
     apply_design,
     design_compensator,
@@ -37,10 +36,10 @@ ROLLS_DEG = (15.0, 30.0, 45.0)
 OPT_SPEED_INDEX = (0, 12, 24, 36, 48, 56, 68)
 
 
-#: the studies' free variables: the paper's K(s) (kc, zeta, omega, da0); the blended
-#: family (those and the roll- and steer-rate gains); K(s) with the linkage mounts
-STUDIES = {"compensator": COMPENSATOR_VARS, "blended": COMPENSATOR_VARS + BLEND_VARS,
-           "geometry": COMPENSATOR_VARS + GEOMETRY_VARS}
+#: the studies' free variables, by family (:data:`FAMILIES`): the paper's K(s) (kc, zeta,
+#: omega, da0); the blended family (those and the roll- and steer-rate gains); K(s) with
+#: the linkage mounts
+STUDIES = {name: f.free for name, f in FAMILIES.items()}
 
 
 @dataclasses.dataclass(frozen=True, eq=False)

@@ -1,0 +1,178 @@
+"""Design problems, solvers and families as objects (docs/design.md "The design API").
+
+A :class:`DesignProblem` holds what every design function takes positionally (the model,
+the operating points with their mode references, the loss configuration, the ride-height
+reference) and the family whose variables are free; a solver (:class:`SLSQP`,
+:class:`Adam`) says how to optimise it; a :class:`Family` says which variables a
+controller family frees and how a design of it becomes a compensator. A new family is
+one more :class:`Family`; a new solver one more class with a ``run`` method.
+"""
+
+import dataclasses
+
+from ..analysis import ForcingSpec
+from ._optimise import (
+    StopRule,
+    evaluate_design,
+    make_config,
+    optimise,
+    start_designs,
+)
+from ._variables import (
+    BLEND_VARS,
+    COMPENSATOR_VARS,
+    GEOMETRY_VARS,
+    design_compensator,
+    design_vector,
+)
+
+
+@dataclasses.dataclass(frozen=True)
+class Family:
+    """A controller family: its ``name`` (the study's), the design variables it frees
+    (the others stay at the paper's values) and a one-line description."""
+
+    name: str
+    free: tuple
+    description: str = ""
+
+    def compensator(self, x, comp=None):
+        """The compensator of design ``x`` (K(s) or blended by its values)."""
+        return design_compensator(x, comp)
+
+
+#: the families of the studies
+KS_FAMILY = Family("compensator", COMPENSATOR_VARS, "the paper's K(s): kc, zeta, omega, da0")
+BLENDED_FAMILY = Family("blended", COMPENSATOR_VARS + BLEND_VARS,
+                        "K1(s) driven by the yaw, roll and steer rates")
+GEOMETRY_FAMILY = Family("geometry", COMPENSATOR_VARS + GEOMETRY_VARS,
+                         "K(s) and the p13, p21 mounts")
+FAMILIES = {f.name: f for f in (KS_FAMILY, BLENDED_FAMILY, GEOMETRY_FAMILY)}
+
+
+@dataclasses.dataclass(frozen=True)
+class SLSQP:
+    """The minimax by SLSQP in trust regions, stopped on the KKT residual
+    (:func:`optimise_minimax`): the default protocol's solver. ``steps``: trust-region
+    iterations."""
+
+    steps: int = 30
+    trust_radius: float = 0.05
+    max_radius: float = 0.2
+    stop: StopRule | None = StopRule()
+
+    def run(self, problem, x0=None, progress=False, callback=None):
+        from ._minimax import optimise_minimax
+
+        return optimise_minimax(problem.model, problem.spec, problem.cfg,
+                                problem.swingarm_ref, x0=x0, free=problem.family.free,
+                                steps=self.steps, trust_radius=self.trust_radius,
+                                max_radius=self.max_radius, forcing=problem.forcing,
+                                progress=progress, callback=callback,
+                                jacobian_free=problem.jacobian_free, stop=self.stop)
+
+
+@dataclasses.dataclass(frozen=True)
+class Adam:
+    """Projected Adam on the penalised loss (:func:`optimise`); ``learning_rate`` in
+    normalised units, ``mode`` the gradient's ("forward" or "reverse")."""
+
+    steps: int = 200
+    learning_rate: float = 0.03
+    mode: str = "forward"
+    stop: StopRule | None = StopRule()
+
+    def run(self, problem, x0=None, progress=False, callback=None):
+        return optimise(problem.model, problem.spec, problem.cfg, problem.swingarm_ref,
+                        x0=x0, free=problem.family.free, steps=self.steps,
+                        learning_rate=self.learning_rate, forcing=problem.forcing,
+                        progress=progress, callback=callback,
+                        jacobian_free=problem.jacobian_free, mode=self.mode, stop=self.stop)
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class DesignProblem:
+    """One design problem: ``model``, the operating points ``spec``
+    (:class:`GridSpec`), the loss configuration ``cfg`` (:class:`LossConfig`), the
+    ride-height reference ``swingarm_ref`` (P,), the ``family`` optimised and the road
+    ``forcing``. ``jacobian_free`` (default the family's variables): the Jacobian columns
+    the compiled program computes (a superset reuses a program compiled for it)."""
+
+    model: object
+    spec: object
+    cfg: object
+    swingarm_ref: object
+    family: Family = KS_FAMILY
+    forcing: ForcingSpec = ForcingSpec()
+    jacobian_free: tuple | None = None
+
+    @classmethod
+    def from_loci(cls, model, loci_paper, family=KS_FAMILY, grid=None, **cfg_kw):
+        """The studies' problem from the paper design's root loci on ``grid`` (default
+        :data:`DEFAULT_GRID`): :func:`setup_problem`, the default protocol's configuration
+        unless ``cfg_kw`` says otherwise."""
+        from ._studies import DEFAULT_GRID, setup_problem
+
+        spec, cfg, sref = setup_problem(model, loci_paper, family.free,
+                                        grid=DEFAULT_GRID if grid is None else grid, **cfg_kw)
+        return cls(model, spec, cfg, sref, family)
+
+    @classmethod
+    def at_points(cls, model, points, family=KS_FAMILY, forcing_index=0, **cfg_kw):
+        """A problem on a few operating points ``[(speed m/s, roll rad), ...]``
+        (:func:`spec_at_points`; the forced condition at ``forcing_index``)."""
+        from ._spec import spec_at_points
+
+        spec = spec_at_points(model, points)
+        cfg, sref = make_config(model, spec, forcing_index, free=family.free, **cfg_kw)
+        return cls(model, spec, cfg, sref, family)
+
+    def with_family(self, family):
+        return dataclasses.replace(self, family=family)
+
+    def evaluate(self, x, mode="forward"):
+        """:func:`evaluate_design` of ``x`` on this problem."""
+        return evaluate_design(x, self.model, self.spec, self.cfg, self.swingarm_ref,
+                               self.forcing, free=self.jacobian_free or self.family.free,
+                               mode=mode)
+
+    def optimise(self, x0=None, solver=SLSQP(), progress=False, callback=None):
+        """``(best, history)`` from ``x0`` (default the paper's design) by ``solver``."""
+        return solver.run(self, design_vector() if x0 is None else x0, progress, callback)
+
+    def multistart(self, n_random=2, seed=0, solver=SLSQP(), progress=False):
+        """The multi-start study (:func:`start_designs`: the paper's design, no control
+        and ``n_random`` random designs), each start's mode references continued onto it
+        from the paper's design, each run by ``solver``; a list of :class:`StartResult` in
+        the order of the starts (a start whose continuation or first evaluation fails is
+        kept with its error; :func:`best_start` picks the winner)."""
+        import numpy as np
+
+        from ._landscape import continue_spec
+        from ._optimise import StartResult
+
+        xp, out = design_vector(), []
+        for name, x0 in start_designs(self.family.free, n_random, seed).items():
+            try:
+                sp = self.spec if np.array_equal(x0, xp) else continue_spec(
+                    self.model, self.spec, self.cfg, self.swingarm_ref, xp, x0,
+                    forcing=self.forcing, free=self.jacobian_free or self.family.free)
+                best, hist = solver.run(dataclasses.replace(self, spec=sp), x0, progress)
+            except ValueError as e:
+                out.append(StartResult(name, x0, None, None, str(e).splitlines()[0]))
+                continue
+            out.append(StartResult(name, x0, best, hist))
+        return out
+
+    def front(self, ratios, x0=None, solver=SLSQP(), progress=False):
+        """The Pareto front over demand ``ratios`` (:func:`demand_front`, by the minimax;
+        ``solver`` gives its budget and stop)."""
+        from ._front import demand_front
+
+        if not isinstance(solver, SLSQP):
+            raise ValueError("a demand front is computed by the minimax: pass an SLSQP "
+                             f"solver, got {type(solver).__name__}")
+        return demand_front(self.model, self.spec, self.cfg, self.swingarm_ref, ratios,
+                            x0=x0, free=self.family.free, steps=solver.steps,
+                            stop=solver.stop, progress=progress, forcing=self.forcing,
+                            jacobian_free=self.jacobian_free)
