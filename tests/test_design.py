@@ -898,3 +898,17 @@ def test_problem_solver_and_family_objects(monkeypatch):
         prob.front((1.0,), solver=D.Adam())
     assert D.STUDIES == {k: f.free for k, f in D.FAMILIES.items()}
     assert D.FAMILIES["blended"].free[-2:] == D.BLEND_VARS
+
+
+def test_feasibility_tolerance():
+    """A design on its constraints up to round-off (the default protocol's baseline, g = 0,
+    evaluated by another compiled program) is feasible; one over them by 1e-6 is not."""
+    def ev(g):
+        return D.DesignEvaluation(
+            x=D.design_vector(), outputs=np.zeros((1, 8)), jacobian=None,
+            eigenvalues=np.zeros((1, 3), complex), trim_y=np.zeros((1, 3)), loss=0.0,
+            grad=np.zeros(len(D.DESIGN_VARS)), constraints={"wobble": np.array([g])},
+            worst_weave_zeta=0.0, soft_worst_weave_zeta=0.0)
+
+    assert ev(0.0).feasible and ev(3e-15).feasible
+    assert not ev(1e-6).feasible

@@ -36,6 +36,13 @@ def _loss_value_and_grad(outputs, jac, x, spec, cfg, swingarm_ref):
     return loss, grad
 
 
+#: the largest normalised constraint value that counts as feasible: round-off between
+#: compiled programs (the same design evaluated by programs with different Jacobian
+#: directions differs by ~1e-16 in its outputs), which matters because the default
+#: protocol's baseline sits exactly on its constraints (g = 0)
+FEASIBILITY_TOL = 1e-9
+
+
 @dataclasses.dataclass
 class DesignEvaluation:
     """Outputs of one design on a grid: ``outputs`` (n_points, 8) named by
@@ -62,7 +69,7 @@ class DesignEvaluation:
 
     @property
     def feasible(self):
-        return self.max_violation <= 0.0
+        return self.max_violation <= FEASIBILITY_TOL
 
     def output(self, name):
         return self.outputs[:, OUTPUT_NAMES.index(name)]
@@ -109,7 +116,7 @@ class RobustEvaluation:
 
     @property
     def feasible(self):
-        return self.max_violation <= 0.0
+        return self.max_violation <= FEASIBILITY_TOL
 
     @property
     def worst_per_set(self):
