@@ -61,8 +61,8 @@ cells = [
        "within 0.002 of the uncontrolled machine's (or the paper design's own drop), "
        "da0 ∈ [0, 20] mm. The paper's design is feasible by construction."),
     code("cfg_def, sref = D.make_config(model, spec, forcing_index=0)\n"
-         "print(cfg_def.actuator_limits, 'forced_weave', cfg_def.forced_weave, 'wobble margin', "
-         "round(cfg_def.wobble_margin, 4))\n"
+         "print(cfg_def.actuator_limits, 'forced_weave', cfg_def.forced_weave,\n"
+         "      'wobble margin', round(cfg_def.wobble_margin, 4))\n"
          "runs = {}\n"
          "for study in ('compensator', 'blended'):\n"
          "    free = D.STUDIES[study]\n"
@@ -106,12 +106,12 @@ cells = [
        "fronts on the 21 optimisation points with the full-state (LQR) reference, from its "
        "committed results file (`benchmarks/results/design/spring/front.json`, the command "
        "in docs/design.md)."),
-    code("front = D.demand_front(model, spec, cfg_def, sref, (0.5, 1.0, 2.0),\n"
+    code("import json\nimport pathlib\n\n"
+         "front = D.demand_front(model, spec, cfg_def, sref, (0.5, 1.0, 2.0),\n"
          "                       free=D.STUDIES['compensator'], steps=15, stop=D.StopRule())\n"
          "for fp in front:\n"
          "    print(f'ratio {fp.ratio:4.2f}: budget {1e3 * fp.budget_da_amp_m:6.1f} mm, worst weave zeta '\n"
          "          f'{fp.best.worst_weave_zeta:.4f}, {D.convergence(fp.history)[\"stop_reason\"]}')\n"
-         "import json, pathlib\n"
          "main_front = pathlib.Path('../benchmarks/results/design/spring/front.json')\n"
          "if main_front.exists():\n"
          "    display(plots.plot_pareto(json.loads(main_front.read_text())))"),
