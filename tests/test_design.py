@@ -794,8 +794,8 @@ def test_minimax_refusals(monkeypatch):
 
 def test_minimax_constraint_jacobian_against_differences():
     """The minimax driver's constraint Jacobians (autodiff of the pure-jnp constraints, in
-    the outputs and in x) against central differences, on relative and absolute limits
-    with the design-point constraint."""
+    the outputs and in x) against central differences, on the envelope, relative and
+    absolute limits with the design-point constraint."""
     import jax.numpy as jnp
 
     from motovg_jax.design._minimax import _constraints_and_jacobian
@@ -808,7 +808,7 @@ def test_minimax_constraint_jacobian_against_differences():
     out[:, 4:] = [0.012, 0.5, 90.0, 40.0]
     x = D.design_vector(da0_m=0.012)
     sref = jnp.full(2, 0.08)
-    for limits in ("relative", "absolute"):
+    for limits in ("envelope", "relative", "absolute"):
         cfg = D.LossConfig(forcing_index=1, actuator_limits=limits, da_ref_m=0.02,
                            va_ref_m_s=1.0, force_ref_N=100.0, power_ref_W=50.0,
                            forced_weave=True, forced_weave_ref=0.04)
@@ -817,7 +817,7 @@ def test_minimax_constraint_jacobian_against_differences():
         f = lambda o, xx: np.asarray(_constraints_and_jacobian(  # noqa: E731
             jnp.asarray(o), jnp.asarray(xx), spec, cfg, sref)[0])
         h = 1e-7
-        for p, o in ((1, 0), (0, 1), (1, 3), (1, 4), (1, 6)):
+        for p, o in ((1, 0), (0, 1), (1, 3), (1, 4), (0, 4), (1, 6), (0, 7)):
             e = np.zeros_like(out)
             e[p, o] = h
             fd = (f(out + e, x) - f(out - e, x)) / (2 * h)
