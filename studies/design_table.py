@@ -12,6 +12,14 @@ import json
 from pathlib import Path
 
 
+def _short(commit):
+    """A results file's commit as 7 hex digits, with its "+dirty" marker if it has one."""
+    if not commit:
+        return "–"
+    sha, _, rest = commit.partition("+")
+    return sha[:7] + ("+" + rest if rest else "")
+
+
 def _fmt(v, f="{:.4f}"):
     return "–" if v is None else f.format(v)
 
@@ -65,7 +73,7 @@ def table(folder):
                                       f"({c['stop_reason']}, {c['steps']} steps)")
         tag = "robust" if s["study"] == "robust" else s.get("best_start", "start")
         cols.append((f"{s['study']} optimum ({tag})",
-                     col(s["optimised"], conv, (s.get("commit") or "–")[:7])))
+                     col(s["optimised"], conv, _short(s.get("commit")))))
     rows = [("worst weave ζ, 207 points", "worst", "{:.4f}"),
             ("mean weave ζ", "mean", "{:.4f}"),
             ("least wobble margin (ζ − uncontrolled)", "wobble", "{:+.4f}"),
@@ -115,7 +123,7 @@ def front_table(front):
     for f in fams:
         head += [f"{f}: worst ζ 21 / 207 points", f"{f}: fraction"]
     head += ["reference (LQR, 21 points)"] if ref else []
-    out = [f"Pareto fronts (commit {(front.get('commit') or '–')[:7]}; no control "
+    out = [f"Pareto fronts (commit {_short(front.get('commit'))}; no control "
            f"{front['no_control_opt_grid_worst_weave_zeta']:.4f} on the 21 points)", "",
            "| " + " | ".join(head) + " |", "|---|" + "---|" * (len(head) - 1)]
     for k, r in enumerate(front["ratios"]):
