@@ -617,7 +617,8 @@ def test_default_protocol_beats_the_paper_and_no_control(tmp_path):
     assert s["config"]["forced_weave"] and s["config"]["wobble_margin"] >= 0.002
     assert s["convergence"]["stop_reason"] == "kkt"
     p, o = s["paper"], s["optimised"]
-    assert p["opt_grid_max_violation"] <= 0 and o["opt_grid_max_violation"] <= 0
+    assert p["opt_grid_max_violation"] <= D.FEASIBILITY_TOL
+    assert o["opt_grid_max_violation"] <= D.FEASIBILITY_TOL
     w, wp, w0 = (o["verification"]["worst_weave_zeta"], p["verification"]["worst_weave_zeta"],
                  p["verification"]["worst_weave_zeta_uncontrolled"])
     print(f"default protocol, small grid: optimum {w:.4f}, paper {wp:.4f}, no control {w0:.4f}")
@@ -840,22 +841,24 @@ def test_demand_front_on_the_analytic_problem(monkeypatch):
     spec, cfg, _ = _analytic_problem(monkeypatch, limits="envelope")
     free = ("kc_m_rad", "zeta", "omega_rad_s")
     x0 = D.design_vector(kc_m_rad=0.0, zeta=0.5, omega_rad_s=8.0)
-    pts = D.demand_front(None, spec, cfg, jnp.full(2, 0.08), (2.0, 0.5, 1.0), x0=x0,
+    pts = D.demand_front(None, spec, cfg, jnp.full(2, 0.08), (2.0, 0.5, 1.0, 2.4), x0=x0,
                          free=free, steps=40)
-    assert [p.ratio for p in pts] == [0.5, 1.0, 2.0]
+    assert [p.ratio for p in pts] == [0.5, 1.0, 2.0, 2.4]
     ik = D.DESIGN_VARS.index("kc_m_rad")
     for p in pts:
         assert p.feasible and D.convergence(p.history)["stop_reason"] == "kkt"
         assert p.budget_da_amp_m == pytest.approx(0.01 * p.ratio)
         assert p.best.x[ik] == pytest.approx(5.0 * p.ratio, abs=3e-3)
     z = [p.best.worst_weave_zeta for p in pts]
-    assert z[0] < z[1] < z[2]
-    np.testing.assert_allclose(np.diff(z), [0.0005 * 2.5, 0.0005 * 5.0], atol=5e-6)
+    assert z[0] < z[1] < z[2] < z[3]
+    np.testing.assert_allclose(np.diff(z), [0.0005 * 2.5, 0.0005 * 5.0, 0.0005 * 2.0],
+                               atol=5e-6)
     # continuation: the r = 2 and r = 0.5 runs start where the r = 1 run ended
     def start(p):
         return np.array([p.history[0]["x"][k] for k in D.DESIGN_VARS])
 
     np.testing.assert_allclose(start(pts[2]), pts[1].best.x)
+    np.testing.assert_allclose(start(pts[3]), pts[2].best.x)  # chained, not from the pivot
     np.testing.assert_allclose(start(pts[0]), pts[1].best.x)
     assert pts[1].summary()["opt_grid_worst_weave_zeta"] == pytest.approx(z[1])
     with pytest.raises(ValueError, match="actuator_limits='envelope'"):

@@ -122,3 +122,11 @@ def test_cli_modes_with_a_design_file(tmp_path, capsys):
     assert "design" not in paper
     pw = next(m for m in paper["modes"] if m["name"] == "weave")
     assert abs(pw["real_1_s"] - weave["real_1_s"]) > 1e-3
+
+
+def test_mirrored_offset_is_named(tmp_path):
+    """A design with a negative offset (the old box's mirror image) is refused with the
+    way to write it in the box."""
+    p = _toml(tmp_path, "[design]\nkc_m_rad = 3.3\nda0_m = -0.015\n")
+    with pytest.raises(ValueError, match=r"same closed loop: write the design with da0_m"):
+        D.read_design_file(p)

@@ -73,3 +73,8 @@ def test_front_rows():
     d2["front"]["families"]["blended"][0]["opt_grid_worst_weave_zeta"] = 0.0399
     rows = [r for r in _design_rows(d2) if r["quantity"].startswith("Pareto front")]
     assert rows[0]["verdict"] == "does not hold"  # 0.0399 < 0.03996
+    # an infeasible front point (it holds its start) does not count, however high
+    d2["front"]["families"]["blended"][0].update(opt_grid_worst_weave_zeta=0.06,
+                                                 feasible=False)
+    rows = [r for r in _design_rows(d2) if r["quantity"].startswith("Pareto front")]
+    assert rows[0]["verdict"] == "does not hold" and "infeasible" in rows[0]["ours"]

@@ -2,6 +2,8 @@
 on a one-mode plant with known answers, the demand against an independent time-domain
 run, and the front's bookkeeping on synthetic sweeps."""
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -11,11 +13,14 @@ from motovg_jax.design._reference import _point_sweep
 OMEGA_N, ZETA_N = 10.0, 0.02  # the toy "weave": rad/s, damping ratio
 
 
+B_RATE = 0.3  # the toy's actuator-rate input (as the damper sees da_dot on `unit`)
+
+
 def _toy():
-    """x = (y, y'), y'' + 2 zeta w y' + w^2 y = d + road: the actuator displacement d as a
-    force, the road the same, no rate input."""
+    """x = (y, y'), y'' + 2 zeta w y' + w^2 y = d + B_RATE d' + road: the actuator
+    displacement d and its rate as forces, the road as a force."""
     A = np.array([[0.0, 1.0], [-OMEGA_N**2, -2 * ZETA_N * OMEGA_N]])
-    B = np.array([[0.0, 0.0, 0.0], [1.0, 0.0, 0.0]])  # columns: da_m, da_dot_m_s, other
+    B = np.array([[0.0, 0.0, 0.0], [1.0, B_RATE, 0.0]])  # columns: da_m, da_dot_m_s, other
     lam, V = np.linalg.eig(A)
     k = int(np.argmax(lam.imag))
     lw = np.linalg.inv(V)[k] * np.max(np.abs(V[:, k]))
@@ -55,7 +60,7 @@ def test_demand_against_a_time_domain_run():
     # the same loop built here: z = (y, y', d), v = d'
     Ah = np.zeros((3, 3))
     Ah[:2, :2], Ah[:2, 2] = A, B[:, 0]
-    bh = np.array([[0.0], [0.0], [1.0]])
+    bh = np.array([[0.0], [B_RATE], [1.0]])  # d' = v drives the plant through B_RATE too
     Q = np.zeros((3, 3))
     Q[:2, :2] = q[0] * np.real(np.outer(lw.conj(), lw)) + 1e-9 * np.eye(2)
     Q[2, 2] = rho[0]
@@ -74,11 +79,13 @@ def test_front_bookkeeping():
     loop's where none is; ``worst_at`` its minimum; ``front`` non-decreasing."""
     zw = np.array([[[0.03, 0.05, 0.08]], [[0.02, 0.04, 0.09]]])  # [point, rho, q]
     da = np.array([[[0.01, 0.05, 0.2]], [[0.02, 0.03, 0.1]]])
+    zb = np.full_like(zw, 0.03)  # the wobble untouched (open loop 0.03)
     ref = D.FullStateReference(speeds_m_s=np.array([75.0, 60.0]),
                                rolls_rad=np.deg2rad([15.0, 45.0]), da0_m=0.02,
                                q=np.array([1.0, 10.0, 100.0]), rho=np.array([1.0]),
                                zeta0=np.array([0.025, 0.015]), zeta_weave=zw,
-                               zeta_wobble=zw, da_amp_m=da, va_amp_m_s=da)
+                               zeta_wobble=zb, da_amp_m=da, va_amp_m_s=da,
+                               zeta_wobble0=np.array([0.03, 0.03]))
     np.testing.assert_allclose(ref.best_at(0.005), [0.025, 0.015])  # nothing fits
     np.testing.assert_allclose(ref.best_at(0.05), [0.05, 0.04])
     assert ref.worst_at(0.05) == 0.04 and ref.worst_at(1.0) == 0.08
@@ -87,3 +94,11 @@ def test_front_bookkeeping():
     s = ref.summary([0.05])
     assert s["front"][0]["worst_at"]["roll_deg"] == pytest.approx(45.0)
     assert s["open_loop_worst_weave_zeta"] == 0.015
+    # a weight that drops the wobble more than the margin does not count
+    zb2 = zb.copy()
+    zb2[0, 0, 1] = 0.03 - 0.0021
+    ref2 = dataclasses.replace(ref, zeta_wobble=zb2)
+    np.testing.assert_allclose(ref2.best_at(0.05), [0.03, 0.04])
+    zb2[0, 0, 1] = 0.03 - 0.0019
+    np.testing.assert_allclose(dataclasses.replace(ref, zeta_wobble=zb2).best_at(0.05),
+                               [0.05, 0.04])

@@ -219,7 +219,8 @@ def run_front(out_dir, studies=("compensator", "blended"), ratios=FRONT_RATIOS, 
     idx = list(grid.opt_speed_index)
     z0 = float(np.nanmin([damping_ratio(np.asarray(t["weave"])[idx])
                           for t in loci_paper["nominal"]]))
-    res = {"commit": commit, "actuator_path": model.actuator_path, "ratios": list(ratios),
+    res = {"commit": commit, "actuator_path": model.actuator_path,
+           "ratios": sorted(float(r) for r in ratios),
            "no_control_opt_grid_worst_weave_zeta": z0, "families": {}}
     t0 = time.perf_counter()
     budgets = None
@@ -259,7 +260,7 @@ def run_front(out_dir, studies=("compensator", "blended"), ratios=FRONT_RATIOS, 
             for row, rr in zip(rows, res["reference"]["front"], strict=True):
                 gain = rr["worst_weave_zeta"] - z0
                 row["fraction_of_reference"] = ((row["opt_grid_worst_weave_zeta"] - z0) / gain
-                                                if gain > 0 else None)
+                                                if gain > 0 and row["feasible"] else None)
     write_json(out / "front.json", res, indent=1)
     save_figure(plot_pareto(res), out / "pareto.png", dpi=120)
     import matplotlib.pyplot as plt

@@ -356,7 +356,9 @@ def _front_rows(front):
            "full-state LQR reference on the optimisation grid)")
     for k, rr in enumerate(front["reference"]["front"]):
         zr = rr["worst_weave_zeta"]
-        best = max(fams[f][k]["opt_grid_worst_weave_zeta"] for f in fams)
+        # an infeasible front point holds its start (a neighbour's optimum): not a result
+        best = max((fams[f][k]["opt_grid_worst_weave_zeta"] for f in fams
+                    if fams[f][k]["feasible"]), default=-np.inf)
         def cell(f):
             r = fams[f][k]
             fr = r.get("fraction_of_reference")

@@ -22,6 +22,7 @@ from ._loss import (
 from ._minimax import design_kkt_residual, optimise_minimax
 from ._optimise import (
     CONVERGED_REASONS,
+    FEASIBILITY_TOL,
     OPTIMISE_METHODS,
     STOP_REASONS,
     DesignEvaluation,
@@ -100,7 +101,7 @@ from ._variables import (
 __all__ = [
     "BLENDED_FAMILY", "FAMILIES", "GEOMETRY_FAMILY", "KS_FAMILY", "SLSQP", "Adam",
     "DesignProblem", "Family",
-    "DesignFile", "read_design_file", "FrontPoint", "demand_cfg", "demand_front",
+    "DesignFile", "read_design_file", "FEASIBILITY_TOL", "FrontPoint", "demand_cfg", "demand_front",
     "REFERENCE_Q", "REFERENCE_RHO", "FullStateReference", "full_state_reference",
     "BLEND_VARS", "design_compensator", "ProblemSet", "RobustEvaluation", "RobustReport",
     "continue_to_model", "robust_report", "robust_sets", "sample_models",

@@ -115,5 +115,9 @@ def read_design_file(path):
     try:
         x = check_design(design_vector(values))
     except ValueError as e:
-        raise ValueError(f"{where}: {e}") from None
+        hint = ""
+        if float(values.get("da0_m", 0.0)) < 0:
+            hint = ("; (kc, da0) and (-kc, -da0) are the same closed loop: write the design "
+                    "with da0_m and the gains' signs flipped")
+        raise ValueError(f"{where}: {e}{hint}") from None
     return DesignFile(x=x, path=str(p))

@@ -58,12 +58,14 @@ def demand_cfg(cfg, ratio):
 
 
 def demand_front(model, spec, cfg, swingarm_ref, ratios, x0=None, free=None, steps=30,
-                 stop=None, progress=False, **kw):
+                 stop=None, progress=False, solver_run=None, **kw):
     """The front of the family ``free`` over the demand ``ratios`` (each > 0; 1 is the
     paper design's demand): one minimax (:func:`optimise`, ``method="slsqp"``) per ratio,
     from ``x0`` (default the paper's design, with ``spec``'s references valid there) at
     the ratio nearest 1, then by continuation to the larger and the smaller ratios. ``kw``
-    go to :func:`optimise`. Returns the :class:`FrontPoint` list in ascending ratio."""
+    go to :func:`optimise`; ``solver_run(spec, cfg, x_start)`` -> ``(best, history)``, if
+    given, runs each budget instead (a solver object's own settings). Returns the
+    :class:`FrontPoint` list in ascending ratio."""
     from ._studies import STUDIES
 
     free = STUDIES["compensator"] if free is None else tuple(free)
@@ -78,8 +80,12 @@ def demand_front(model, spec, cfg, swingarm_ref, ratios, x0=None, free=None, ste
 
     def run(r, x_start, sp):
         c = demand_cfg(cfg, r)
-        best, hist = optimise(model, sp, c, swingarm_ref, x0=x_start, free=free, steps=steps,
-                              stop=stop, progress=progress, method="slsqp", **kw)
+        if solver_run is not None:
+            best, hist = solver_run(sp, c, x_start)
+        else:
+            best, hist = optimise(model, sp, c, swingarm_ref, x0=x_start, free=free,
+                                  steps=steps, stop=stop, progress=progress, method="slsqp",
+                                  **kw)
         pts[r] = FrontPoint(r, float(r * cfg.da_ref_m), best, hist)
         return best.x, sp.moved_to(best)
 

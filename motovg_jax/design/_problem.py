@@ -172,7 +172,9 @@ class DesignProblem:
         if not isinstance(solver, SLSQP):
             raise ValueError("a demand front is computed by the minimax: pass an SLSQP "
                              f"solver, got {type(solver).__name__}")
+        def run(spec, cfg, x_start):  # the solver's own settings at each budget
+            return solver.run(dataclasses.replace(self, spec=spec, cfg=cfg), x_start,
+                              progress)
+
         return demand_front(self.model, self.spec, self.cfg, self.swingarm_ref, ratios,
-                            x0=x0, free=self.family.free, steps=solver.steps,
-                            stop=solver.stop, progress=progress, forcing=self.forcing,
-                            jacobian_free=self.jacobian_free)
+                            x0=x0, free=self.family.free, solver_run=run)

@@ -19,8 +19,9 @@ the open loop's by the nearest eigenvalue; each (rho, q) gives the closed-loop w
 damping ratio and the demand: the steady-state amplitudes of d and v under the road
 forcing (the design's proxies ``da_amp_m`` and ``va_amp_m_s``). The reference at a
 budget B (m of d amplitude) is, per point, the best weave damping over the weights whose
-demand is at most B; its worst case over the points is what a family's worst case is
-compared with.
+demand is at most B and whose wobble damping ratio is at most ``wobble_margin`` below the
+open loop's (the families' wobble constraint); its worst case over the points is what a
+family's worst case is compared with.
 """
 
 import dataclasses
@@ -39,7 +40,9 @@ REFERENCE_RHO = (1e-2, 1.0, 1e2, 1e4)
 class FullStateReference:
     """The LQR sweep at each point (arrays indexed [point, rho, q]): the closed-loop weave
     and wobble damping ratios and the demand (d and v amplitudes under the road, m and
-    m/s); ``zeta0`` (P,) the open-loop weave damping ratio."""
+    m/s); ``zeta0`` and ``zeta_wobble0`` (P,) the open loop's weave and wobble damping
+    ratios; ``wobble_margin`` the drop of the wobble damping a weight may cause and still
+    count (as in the families' wobble constraint)."""
 
     speeds_m_s: np.ndarray
     rolls_rad: np.ndarray
@@ -51,11 +54,16 @@ class FullStateReference:
     zeta_wobble: np.ndarray
     da_amp_m: np.ndarray
     va_amp_m_s: np.ndarray
+    zeta_wobble0: np.ndarray
+    wobble_margin: float = 0.002
 
     def best_at(self, budget_m):
         """(P,) the best weave damping ratio per point over the weights whose d amplitude
-        is at most ``budget_m`` (the open loop's where none is)."""
-        z = np.where(self.da_amp_m <= budget_m, self.zeta_weave, -np.inf)
+        is at most ``budget_m`` and whose wobble stays within ``wobble_margin`` of the open
+        loop's (the open loop's weave where none is)."""
+        ok = ((self.da_amp_m <= budget_m)
+              & (self.zeta_wobble >= self.zeta_wobble0[:, None, None] - self.wobble_margin))
+        z = np.where(ok, self.zeta_weave, -np.inf)
         return np.maximum(np.max(z.reshape(z.shape[0], -1), axis=1), self.zeta0)
 
     def worst_at(self, budget_m):
@@ -77,6 +85,7 @@ class FullStateReference:
                                       "roll_deg": float(np.rad2deg(self.rolls_rad[k]))},
                          "mean_weave_zeta": float(np.mean(best))})
         return {"da0_m": self.da0_m, "points": int(self.speeds_m_s.size),
+                "wobble_margin": self.wobble_margin,
                 "open_loop_worst_weave_zeta": float(np.min(self.zeta0)),
                 "q": self.q.tolist(), "rho": self.rho.tolist(), "front": rows}
 
@@ -120,14 +129,14 @@ def _point_sweep(A, B, input_names, lam_w, l_w, lam_b, b_road, q, rho, omega):
 
 def full_state_reference(model, speeds_m_s, rolls_rad, da0_m=0.020, speed_index=None,
                          forcing=ForcingSpec(), q=REFERENCE_Q, rho=REFERENCE_RHO,
-                         progress=False):
+                         wobble_margin=0.002, progress=False):
     """The :class:`FullStateReference` of ``model`` with the actuator offset ``da0_m`` (m;
     default the design box's largest, the most leverage a design can have) on the
     speed lines ``speeds_m_s`` x ``rolls_rad`` (:func:`~motovg_jax.analysis.root_loci`,
     the weave and wobble named and tracked along each line), at the speeds
     ``speed_index`` of each line (default all). ``forcing``: the road whose steady
-    response is the demand. Raises ``ValueError`` where a point did not trim or its weave
-    or wobble is not named."""
+    response is the demand; ``wobble_margin``: see :class:`FullStateReference`. Raises
+    ``ValueError`` where a point did not trim or its weave or wobble is not named."""
     from tqdm.auto import tqdm
 
     from ..analysis import root_loci
@@ -156,7 +165,7 @@ def full_state_reference(model, speeds_m_s, rolls_rad, da0_m=0.020, speed_index=
                 jobs.append((float(line.speeds_m_s[j]), float(line.rolls_rad[i]), kw[0],
                              kb[0], A[i, j], B[i, j], Y[i, j], en[i, j], vn[i, j],
                              line.input_names))
-    sp, ro, z0, res = [], [], [], []
+    sp, ro, z0, zb0, res = [], [], [], [], []
     for v_, r_, kw, kb, A_, B_, y, e, v, inames in tqdm(jobs, desc="full-state reference",
                                                         disable=not progress):
         lw = np.linalg.inv(v)[kw] * np.max(np.abs(v[:, kw]))  # eta ~ the states' scale
@@ -166,8 +175,10 @@ def full_state_reference(model, speeds_m_s, rolls_rad, da0_m=0.020, speed_index=
         sp.append(v_)
         ro.append(r_)
         z0.append(damping_ratio(e[kw]))
+        zb0.append(damping_ratio(e[kb]))
     r = np.stack(res)
     return FullStateReference(speeds_m_s=np.array(sp), rolls_rad=np.array(ro),
                               da0_m=float(da0_m), q=q, rho=rho, zeta0=np.array(z0),
                               zeta_weave=r[:, 0], zeta_wobble=r[:, 1], da_amp_m=r[:, 2],
-                              va_amp_m_s=r[:, 3])
+                              va_amp_m_s=r[:, 3], zeta_wobble0=np.array(zb0),
+                              wobble_margin=float(wobble_margin))

@@ -40,9 +40,9 @@ def resolve_design(args):
 
         args.design = read_design_file(args.compensator)
         da0 = args.design.da0_m
-        if args.da0 is not None and args.da0 != da0:
-            raise ValueError(f"`--da0` {args.da0:g} m differs from the design's da0_m "
-                             f"{da0:g} m in `--compensator` {args.compensator}: leave "
+        if args.da0 is not None and abs(args.da0 - da0) > 1e-12:
+            raise ValueError(f"`--da0` {args.da0!r} m differs from the design's da0_m "
+                             f"{da0!r} m in `--compensator` {args.compensator}: leave "
                              "`--da0` out")
         args.da0 = da0
     elif args.da0 is None:

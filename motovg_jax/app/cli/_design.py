@@ -87,9 +87,12 @@ def cmd_optimise(args):
     s.pop("_forced_paper")
     s.pop("continuation", None)
     if args.front:
+        # the front's protocol: from the paper's design at the paper's demand, the
+        # minimax with this run's budget (docs/design.md "Pareto fronts")
         s["front"] = run_front(args.out, studies=(args.study,), params=model.params,
                                loci_paper=lp, progress=not args.json,
-                               actuator_path=model.actuator_path)
+                               actuator_path=model.actuator_path,
+                               steps=args.steps if args.method == "slsqp" else 30)
     if args.landscape:
         s["landscape"] = run_landscape(args.out, params=model.params, loci_paper=lp,
                                        progress=not args.json,

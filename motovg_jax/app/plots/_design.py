@@ -186,7 +186,8 @@ def plot_pareto(front):
         ax.plot(b, [r["opt_grid_worst_weave_zeta"] for r in rows], m + "-", label=lab)
         ax.plot(b, [r["verification"]["worst_weave_zeta"] for r in rows], m + ":",
                 mfc="none", color=ax.lines[-1].get_color(), label=f"{lab}, verified")
-        z0 = rows[0]["verification"]["worst_weave_zeta_uncontrolled"]
+        z0 = front.get("no_control_opt_grid_worst_weave_zeta",
+                       rows[0]["verification"]["worst_weave_zeta_uncontrolled"])
     ref = front.get("reference")
     if ref:
         ax.plot([1e3 * r["budget_da_amp_m"] for r in ref["front"]],
