@@ -42,16 +42,7 @@ from ._optimise import (
     start_designs,
 )
 from ._point import OUTPUT_NAMES, point_outputs
-from ._problem import (
-    BLENDED_FAMILY,
-    FAMILIES,
-    GEOMETRY_FAMILY,
-    KS_FAMILY,
-    SLSQP,
-    Adam,
-    DesignProblem,
-    Family,
-)
+from ._problem import SLSQP, Adam, DesignProblem
 from ._reference import (
     REFERENCE_Q,
     REFERENCE_RHO,
@@ -83,13 +74,18 @@ from ._studies import (
 )
 from ._variables import (
     BLEND_VARS,
+    BLENDED_FAMILY,
     BOUNDS,
     COMPENSATOR_VARS,
     DESIGN_VARS,
+    FAMILIES,
+    GEOMETRY_FAMILY,
     GEOMETRY_VARS,
+    KS_FAMILY,
     NO_CONTROL_DESIGN,
     PAPER_DESIGN,
     DesignVariables,
+    Family,
     apply_design,
     bounds_arrays,
     check_design,

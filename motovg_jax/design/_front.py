@@ -13,8 +13,8 @@ import dataclasses
 
 import numpy as np
 
-from ._optimise import optimise
-from ._variables import check_design, design_vector
+from ._optimise import convergence, optimise
+from ._variables import KS_FAMILY, check_design, design_dict, design_vector
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -33,9 +33,6 @@ class FrontPoint:
         return bool(self.best.feasible)
 
     def summary(self):
-        from ._optimise import convergence
-        from ._variables import design_dict
-
         out = np.asarray(self.best.outputs)
         return {"ratio": self.ratio, "budget_da_amp_m": self.budget_da_amp_m,
                 "feasible": self.feasible,
@@ -66,9 +63,7 @@ def demand_front(model, spec, cfg, swingarm_ref, ratios, x0=None, free=None, ste
     go to :func:`optimise`; ``solver_run(spec, cfg, x_start)`` -> ``(best, history)``, if
     given, runs each budget instead (a solver object's own settings). Returns the
     :class:`FrontPoint` list in ascending ratio."""
-    from ._studies import STUDIES
-
-    free = STUDIES["compensator"] if free is None else tuple(free)
+    free = KS_FAMILY.free if free is None else tuple(free)
     rs = sorted(float(r) for r in np.atleast_1d(ratios))
     if not rs or len(set(rs)) != len(rs):
         raise ValueError(f"`ratios` must be distinct and non-empty, got {ratios}")

@@ -10,44 +10,23 @@ one more :class:`Family`; a new solver one more class with a ``run`` method.
 
 import dataclasses
 
+import numpy as np
+
 from ..analysis import ForcingSpec
+from ._front import demand_front
+from ._landscape import continue_spec
+from ._minimax import optimise_minimax
 from ._optimise import (
+    StartResult,
     StopRule,
     evaluate_design,
     make_config,
     optimise,
     start_designs,
 )
-from ._variables import (
-    BLEND_VARS,
-    COMPENSATOR_VARS,
-    GEOMETRY_VARS,
-    design_compensator,
-    design_vector,
-)
-
-
-@dataclasses.dataclass(frozen=True)
-class Family:
-    """A controller family: its ``name`` (the study's), the design variables it frees
-    (the others stay at the paper's values) and a one-line description."""
-
-    name: str
-    free: tuple
-    description: str = ""
-
-    def compensator(self, x, comp=None):
-        """The compensator of design ``x`` (K(s) or blended by its values)."""
-        return design_compensator(x, comp)
-
-
-#: the families of the studies
-KS_FAMILY = Family("compensator", COMPENSATOR_VARS, "the paper's K(s): kc, zeta, omega, da0")
-BLENDED_FAMILY = Family("blended", COMPENSATOR_VARS + BLEND_VARS,
-                        "K1(s) driven by the yaw, roll and steer rates")
-GEOMETRY_FAMILY = Family("geometry", COMPENSATOR_VARS + GEOMETRY_VARS,
-                         "K(s) and the p13, p21 mounts")
-FAMILIES = {f.name: f for f in (KS_FAMILY, BLENDED_FAMILY, GEOMETRY_FAMILY)}
+from ._spec import spec_at_points
+from ._studies import DEFAULT_GRID, setup_problem
+from ._variables import KS_FAMILY, Family, design_vector
 
 
 @dataclasses.dataclass(frozen=True)
@@ -62,8 +41,6 @@ class SLSQP:
     stop: StopRule | None = StopRule()
 
     def run(self, problem, x0=None, progress=False, callback=None):
-        from ._minimax import optimise_minimax
-
         return optimise_minimax(problem.model, problem.spec, problem.cfg,
                                 problem.swingarm_ref, x0=x0, free=problem.family.free,
                                 steps=self.steps, trust_radius=self.trust_radius,
@@ -111,8 +88,6 @@ class DesignProblem:
         """The studies' problem from the paper design's root loci on ``grid`` (default
         :data:`DEFAULT_GRID`): :func:`setup_problem`, the default protocol's configuration
         unless ``cfg_kw`` says otherwise."""
-        from ._studies import DEFAULT_GRID, setup_problem
-
         spec, cfg, sref = setup_problem(model, loci_paper, family.free,
                                         grid=DEFAULT_GRID if grid is None else grid, **cfg_kw)
         return cls(model, spec, cfg, sref, family)
@@ -121,8 +96,6 @@ class DesignProblem:
     def at_points(cls, model, points, family=KS_FAMILY, forcing_index=0, **cfg_kw):
         """A problem on a few operating points ``[(speed m/s, roll rad), ...]``
         (:func:`spec_at_points`; the forced condition at ``forcing_index``)."""
-        from ._spec import spec_at_points
-
         spec = spec_at_points(model, points)
         cfg, sref = make_config(model, spec, forcing_index, free=family.free, **cfg_kw)
         return cls(model, spec, cfg, sref, family)
@@ -146,11 +119,6 @@ class DesignProblem:
         from the paper's design, each run by ``solver``; a list of :class:`StartResult` in
         the order of the starts (a start whose continuation or first evaluation fails is
         kept with its error; :func:`best_start` picks the winner)."""
-        import numpy as np
-
-        from ._landscape import continue_spec
-        from ._optimise import StartResult
-
         xp, out = design_vector(), []
         for name, x0 in start_designs(self.family.free, n_random, seed).items():
             try:
@@ -167,8 +135,6 @@ class DesignProblem:
     def front(self, ratios, x0=None, solver=SLSQP(), progress=False):
         """The Pareto front over demand ``ratios`` (:func:`demand_front`, by the minimax;
         ``solver`` gives its budget and stop)."""
-        from ._front import demand_front
-
         if not isinstance(solver, SLSQP):
             raise ValueError("a demand front is computed by the minimax: pass an SLSQP "
                              f"solver, got {type(solver).__name__}")

@@ -28,7 +28,8 @@ import dataclasses
 
 import numpy as np
 
-from ..analysis import ForcingSpec, damping_ratio, grid_modes, road_input
+from ..analysis import ForcingSpec, damping_ratio, grid_modes, road_input, root_loci
+from ._spec import named_index
 
 #: LQR weights of the sweep: the weave weight q (per unit of the modal coordinate) and
 #: the travel weight rho (per m^2 of d; the rate weight is 1 per (m/s)^2)
@@ -139,8 +140,6 @@ def full_state_reference(model, speeds_m_s, rolls_rad, da0_m=0.020, speed_index=
     ``ValueError`` where a point did not trim or its weave or wobble is not named."""
     from tqdm.auto import tqdm
 
-    from ..analysis import root_loci
-
     q, rho = np.asarray(q, float), np.asarray(rho, float)
     loci = root_loci(model, speeds_m_s, rolls_rad, da0_m, progress=progress)
     jobs = []
@@ -157,13 +156,12 @@ def full_state_reference(model, speeds_m_s, rolls_rad, da0_m=0.020, speed_index=
                 if not bool(ok[i, j]):
                     raise ValueError(f"full-state reference: the trim failed at {where}")
                 names = gm["names_nominal"][i][j]
-                kw = [k for k, nm in enumerate(names) if nm == "weave" and en[i, j, k].imag > 0]
-                kb = [k for k, nm in enumerate(names) if nm == "wobble" and en[i, j, k].imag > 0]
-                if not kw or not kb:
+                kw, kb = (named_index(names, en[i, j], m) for m in ("weave", "wobble"))
+                if kw is None or kb is None:
                     raise ValueError(f"full-state reference: weave or wobble not named at "
                                      f"{where}")
-                jobs.append((float(line.speeds_m_s[j]), float(line.rolls_rad[i]), kw[0],
-                             kb[0], A[i, j], B[i, j], Y[i, j], en[i, j], vn[i, j],
+                jobs.append((float(line.speeds_m_s[j]), float(line.rolls_rad[i]), kw, kb,
+                             A[i, j], B[i, j], Y[i, j], en[i, j], vn[i, j],
                              line.input_names))
     sp, ro, z0, zb0, res = [], [], [], [], []
     for v_, r_, kw, kb, A_, B_, y, e, v, inames in tqdm(jobs, desc="full-state reference",

@@ -36,6 +36,15 @@ class GridSpec(eqx.Module):
                            (jnp.asarray(ev.eigenvalues), jnp.asarray(ev.trim_y)))
 
 
+def named_index(names, eigenvalues, name):
+    """The index of the first upper-half-plane eigenvalue named ``name`` (None if none):
+    how a grid point's named modes are picked as references."""
+    for k, nm in enumerate(names):
+        if nm == name and eigenvalues[k].imag > 0:
+            return k
+    return None
+
+
 def spec_from_grid(res, params, speed_index=None):
     """A :class:`GridSpec` from :class:`~motovg_jax.analysis.GridResult` (or a list of
     them, e.g. the ``lines`` of :func:`~motovg_jax.analysis.root_loci`) computed with the
@@ -59,16 +68,14 @@ def spec_from_grid(res, params, speed_index=None):
                          f"{np.rad2deg(float(line.rolls_rad[i])):g} deg")
                 row = []
                 for name in REF_NAMES:
-                    ks = [k for k, nm in enumerate(gm["names_controlled"][i][j])
-                          if nm == name and ec[i, j, k].imag > 0]
-                    if not ks:
+                    k = named_index(gm["names_controlled"][i][j], ec[i, j], name)
+                    if k is None:
                         raise ValueError(f"mode {name!r} not found at {where}")
-                    row.append(ec[i, j, ks[0]])
-                kn = [k for k, nm in enumerate(gm["names_nominal"][i][j])
-                      if nm == "wobble" and en[i, j, k].imag > 0]
-                if not kn:
+                    row.append(ec[i, j, k])
+                k = named_index(gm["names_nominal"][i][j], en[i, j], "wobble")
+                if k is None:
                     raise ValueError(f"uncontrolled wobble not found at {where}")
-                lw = en[i, j, kn[0]]
+                lw = en[i, j, k]
                 sp.append(float(line.speeds_m_s[j]))
                 ro.append(float(line.rolls_rad[i]))
                 ys.append(np.asarray(line.y[i, j]))

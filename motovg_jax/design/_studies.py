@@ -18,10 +18,10 @@ import numpy as np
 from ..analysis import damping_ratio
 from ..control import CompensatorParams
 from ._optimise import make_config
-from ._problem import FAMILIES
 from ._spec import spec_from_grid
 from ._variables import (
     COMPENSATOR_VARS,
+    FAMILIES,
     DesignVariables,
     apply_design,
     design_compensator,

@@ -6,6 +6,8 @@ steps on); :class:`DesignVariables` is the same design with a name per value, an
 :func:`apply_design` reads the vector through it, never by position.
 """
 
+import dataclasses
+
 import equinox as eqx
 import jax.numpy as jnp
 import numpy as np
@@ -175,3 +177,26 @@ def design_compensator(x, comp=None):
         return base
     return BlendedCompensator(gains=jnp.array([d["kc_m_rad"], d["k_roll_m_rad"],
                                                d["k_steer_m_rad"]]), base=base)
+
+
+@dataclasses.dataclass(frozen=True)
+class Family:
+    """A controller family: its ``name`` (the study's), the design variables it frees
+    (the others stay at the paper's values) and a one-line description."""
+
+    name: str
+    free: tuple
+    description: str = ""
+
+    def compensator(self, x, comp=None):
+        """The compensator of design ``x`` (K(s) or blended by its values)."""
+        return design_compensator(x, comp)
+
+
+#: the families of the studies (``design.STUDIES`` is their free variables)
+KS_FAMILY = Family("compensator", COMPENSATOR_VARS, "the paper's K(s): kc, zeta, omega, da0")
+BLENDED_FAMILY = Family("blended", COMPENSATOR_VARS + BLEND_VARS,
+                        "K1(s) driven by the yaw, roll and steer rates")
+GEOMETRY_FAMILY = Family("geometry", COMPENSATOR_VARS + GEOMETRY_VARS,
+                         "K(s) and the p13, p21 mounts")
+FAMILIES = {f.name: f for f in (KS_FAMILY, BLENDED_FAMILY, GEOMETRY_FAMILY)}
