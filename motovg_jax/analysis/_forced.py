@@ -28,10 +28,12 @@ import numpy as np
 from .._errors import traced_checks
 from .._programs import exported_program
 from ..control import (
+    block_at,
     compensator_drive,
     compensator_equilibrium,
     compensator_outputs,
     compensator_vector_field,
+    offset_at,
 )
 from ..forces import rear_suspension
 from ._simulate import simulate
@@ -50,22 +52,31 @@ def sine_road(distance_m, args):
 
 class _CompensatorLoop(eqx.Module):
     """The Fig. 8 block ``block`` fed with ``weights @ y[idx]`` (control.compensator_drive:
-    the paper's yaw rate for K(s), a blend of rates for the blended compensator)."""
+    the paper's yaw rate for K(s), a blend of rates for the blended compensator); a
+    scheduled block's parameters read at the simulated state (control.block_at)."""
 
     block: object
     weights: jnp.ndarray
     idx: tuple = eqx.field(static=True)
+    state_names: tuple = eqx.field(static=True)
 
     def signal(self, y):
         return jnp.dot(self.weights, y[jnp.array(self.idx)])
 
+    def params(self, y):
+        return block_at(self.block, self.state_names, y)
+
+    def outputs(self, y, c):
+        return compensator_outputs(self.params(y), c, self.signal(y))
+
     def __call__(self, t, y, c, inputs):
         r = self.signal(y)
-        out = compensator_outputs(self.block, c, r)
+        blk = self.params(y)
+        out = compensator_outputs(blk, c, r)
         inp = eqx.tree_at(lambda i: (i.da_m, i.da_dot_m_s), inputs,
                           (out.da_m * jnp.ones_like(inputs.da_m),
                            out.da_dot_m_s * jnp.ones_like(inputs.da_dot_m_s)))
-        return inp, compensator_vector_field(self.block, c, r)
+        return inp, compensator_vector_field(blk, c, r)
 
 
 def wheelbase_on_ground(model, y):
@@ -88,7 +99,9 @@ def forced_simulation(model, trim, comp=None, amplitude_m=0.005, freq_rad_s=27.7
     ``comp``: :class:`~motovg_jax.control.CompensatorParams` (K(s), fed with the paper's
     yaw rate ``YAW_RATE_SIGN * yaw_rate``, SEL's z-down axes) or
     :class:`~motovg_jax.control.BlendedCompensator` (the same block fed with its blend of
-    rates); the plant sees the actuator position da and its true rate da_dot (eq 7's
+    rates) or :class:`~motovg_jax.control.ScheduledCompensator` (the block's parameters
+    read at the simulated speed and roll; the trim must be at its offset there); the
+    plant sees the actuator position da and its true rate da_dot (eq 7's
     damper term), not the saturated velocity command va (they differ at the displacement
     limits; docs/compensator.md).
 
@@ -112,9 +125,11 @@ def forced_simulation(model, trim, comp=None, amplitude_m=0.005, freq_rad_s=27.7
         ctl, c0 = None, None
     else:
         block, idx, w = compensator_drive(comp, model.state_names)
-        ctl = _CompensatorLoop(block=block, weights=w, idx=idx)
-        c0 = compensator_equilibrium(block, ctl.signal(trim.y))
-        trim_inputs = eqx.tree_at(lambda i: i.da_m, trim.inputs, comp.da0_m)
+        ctl = _CompensatorLoop(block=block, weights=w, idx=idx,
+                               state_names=tuple(model.state_names))
+        c0 = compensator_equilibrium(ctl.params(trim.y), ctl.signal(trim.y))
+        trim_inputs = eqx.tree_at(lambda i: i.da_m, trim.inputs,
+                                  offset_at(comp, trim["u"], trim["roll"]))
     inputs = trim.inputs if comp is None else trim_inputs
     sim = simulate(forced, y0, t1_s, ts, inputs=inputs, controller=ctl, controller_state0=c0,
                    road_args=road_args, rtol=rtol, atol=atol, max_steps=max_steps,
@@ -127,7 +142,7 @@ def forced_simulation(model, trim, comp=None, amplitude_m=0.005, freq_rad_s=27.7
         da = jnp.full_like(sim.ts, trim.inputs.da_m)
         va = dd = jnp.zeros_like(sim.ts)
     else:
-        co = jax.vmap(lambda y: compensator_outputs(ctl.block, y[n:], ctl.signal(y)))(sim.ys)
+        co = jax.vmap(lambda y: ctl.outputs(y[:n], y[n:]))(sim.ys)
         da, va, dd = co.da_m, co.va_m_s, co.da_dot_m_s
     st = rear_suspension(model.params, out["swingarm_angle"], da, out["swingarm_rate"], dd,
                          model.damper_coupling)
@@ -223,7 +238,8 @@ def forced_pair(model, speed_m_s=75.0, roll_deg=15.0, amplitude_m=0.005, freq_ra
     # linkage range, diffrax's save-time checks) it gives NaN, reported below as
     # `*_finite` = False
     with traced_checks("nan"):
-        tr = trim_continuation(model, speed_m_s, np.deg2rad(roll_deg), Inputs(da_m=comp.da0_m))
+        tr = trim_continuation(model, speed_m_s, np.deg2rad(roll_deg),
+                               Inputs(da_m=offset_at(comp, speed_m_s, np.deg2rad(roll_deg))))
         unc, ctl = (run(model, tr, c, amplitude_m, freq_rad_s, t1_s, throw=False,
                         max_steps=max_steps) for c in (None, comp))
     t_end = 2.75 * 2 * np.pi / freq_rad_s

@@ -30,7 +30,7 @@ from .._errors import traced_checks
 from .._limits import GRID_MARGIN_M_S, ROLL_MAX_DEG, SPEED_MAX_M_S, SPEED_MIN_M_S
 from .._programs import exported_program
 from .._shard import local_batch
-from ..control import CompensatorParams
+from ..control import CompensatorParams, ScheduledCompensator, compensator_at
 from ..models import Inputs
 from ._linearise import linearise
 from ._loop import closed_loop_matrix
@@ -98,7 +98,10 @@ def _step(model, inputs, comp):
 
     def step(y, vr):
         v, r = vr
-        tr = trim(model, v, r, inputs, y_guess=y, check_result=False)
+        inp = inputs
+        if isinstance(comp, ScheduledCompensator):  # the actuator at the scheduled offset
+            inp = eqx.tree_at(lambda i: i.da_m, inputs, comp.offset_at(v, r))
+        tr = trim(model, v, r, inp, y_guess=y, check_result=False)
         ok = jnp.isfinite(tr.residual) & (tr.residual < TRIM_TOL)
         lin = linearise(model, tr.y, tr.inputs)
         n = lin.A.shape[0]
@@ -106,7 +109,8 @@ def _step(model, inputs, comp):
         B = jnp.where(ok, lin.B, 0.0)
         lin = eqx.tree_at(lambda q: (q.A, q.B), lin, (A, B))
         en, vn = jnp.linalg.eig(A)
-        ec, vc = jnp.linalg.eig(closed_loop_matrix(lin, comp))
+        ec, vc = jnp.linalg.eig(closed_loop_matrix(
+            lin, compensator_at(comp, model.state_names, tr.y)))
         nan = jnp.nan + 0j
         out = dict(y=tr.y, steer=tr.inputs.steer_torque_Nm, drive=tr.inputs.drive_torque_Nm,
                    residual=tr.residual, converged=ok, A=A, B=B,
@@ -275,6 +279,9 @@ def sweep_grid(model, speeds_m_s, rolls_rad, da0_m=0.015, comp=None, devices=Non
     if route == "kernel":
         from ._line import kernel_grid
 
+        if isinstance(comp, ScheduledCompensator):
+            raise ValueError("`route='kernel'` does not take a scheduled compensator (its "
+                             "offset moves the trim point by point); use route='fused'")
         return kernel_grid(model, speeds_m_s, rolls_rad, da0_m, comp)
     return _run("grid", model, speeds_m_s, rolls_rad, da0_m, comp, devices=devices)
 

@@ -31,7 +31,7 @@ import numpy as np
 
 from .._errors import traced_checks
 from .._programs import exported_program
-from ..control import CompensatorParams
+from ..control import CompensatorParams, ScheduledCompensator
 from ..models import Inputs
 from ._grid import N_ROLL_STEPS, _check_grid, _path, _result, sweep_grid
 from ._linearise import INPUT_NAMES, kept_indices, linearise
@@ -102,6 +102,9 @@ class _Line:
     NumPy arrays, and the state indices the continuation needs (looked up once)."""
 
     def __init__(self, model, inputs, comp):
+        if isinstance(comp, ScheduledCompensator):
+            raise ValueError("the kernel route does not take a scheduled compensator (its "
+                             "offset moves the trim point by point); use route='fused'")
         self.model, self.inputs, self.comp = model, inputs, comp
         self.program = None  # specialised on the first call
         names = model.state_names

@@ -14,7 +14,9 @@ parameter sensitivities, by :func:`mode_eigenvalue` and by everything built on t
 - the response to a sinusoidal road: ``dX = (j w I - A_cl)^-1 (dA_cl X + dB u + B du)``;
 
 where ``dA_cl z`` is one second-order directional derivative of the vector field (a JVP over
-the parameters and the trim state of the JVP along ``z``) plus the compensator's part: a few
+the parameters and the trim state of the JVP along ``z``) plus the compensator's part (its
+parameters' tangent and, for a compensator whose linearisation reads the trim, such as a
+scheduled one, the trim's): a few
 real directional derivatives per tangent direction instead of the JVP of the whole
 (n x n + m) Jacobian. The rule is linear in the tangents and transposes (reverse mode).
 Valid for simple eigenvalues (away from coalescence) at a converged trim.
@@ -25,6 +27,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from ..control import compensator_at
 from ..models import Inputs
 from ._freq import frequency_response
 from ._linearise import input_vector, kept_indices, linearise, state_input_field
@@ -104,7 +107,8 @@ def _primal(model, comp, y, inputs, refs, forcing, tangents):
     the derivative rule needs are formed too (``eig`` with vectors, ``lu_factor``); without,
     the eigenvalues alone (``eigvals``) and the road response by ``frequency_response``."""
     lin = linearise(model, y, inputs)
-    loop = feedback(lin, comp) if comp is not None else None
+    loop = (feedback(lin, compensator_at(comp, model.state_names, y)) if comp is not None
+            else None)
     A_cl = lin.A if loop is None else loop.A
     if tangents:
         ev, V = jnp.linalg.eig(A_cl)
@@ -198,8 +202,13 @@ def _modes_at_trim_jvp(primals, tangents, **kwargs):
         dA_comp = dCu = None
     else:
         cvals, ctans, cbuild = _differentiated(c, tc)
-        fb = lambda vals: feedback(lin, cbuild(vals))  # noqa: E731
-        _, dloop = jax.jvp(lambda vals: (fb(vals).A, fb(vals).C_u), (cvals,), (ctans,))
+        # a scheduled compensator's linearisation reads the trim (its yaw rate), so its
+        # part moves with the trim's tangent too
+        def fb(vals, yy):
+            return feedback(lin, compensator_at(cbuild(vals), m.state_names, yy))
+
+        _, dloop = jax.jvp(lambda vals, yy: (fb(vals, yy).A, fb(vals, yy).C_u), (cvals, y),
+                           (ctans, dy))
         dA_comp, dCu = dloop
     lams, Vk = ev[ks], V[:, ks]
     L = jnp.linalg.solve(V.T, jnp.eye(n_all, dtype=V.dtype)[:, ks])  # l_k^T v_k = 1

@@ -194,6 +194,143 @@ def run_study(study, out_dir, steps=30, params=None, learning_rate=0.03, forced=
     return summ
 
 
+def run_scheduled_study(out_dir, ks_summary=None, steps=30, params=None, progress=True,
+                        loci_paper=None, forced_paper=None, grid=DEFAULT_GRID,
+                        actuator_path=None, family=None):
+    """The scheduled family's study (docs/design.md "The scheduled family"): the minimax
+    over the schedule's coefficients from the paper's design and from the fixed K(s)
+    study's optimum (``ks_summary``: its ``compensator_summary.json`` dict or path; None:
+    the paper's start only), each as a constant schedule; the best feasible one verified
+    on the verification grid (fresh trims at the scheduled offsets) and in the nonlinear
+    forced run (the schedule reading the simulated speed and roll). Writes
+    ``scheduled_summary.json`` (the keys of :func:`run_study`'s summaries),
+    ``scheduled_history.json`` and the figures (``scheduled_schedule.png`` the schedule
+    per roll and speed); returns the summary."""
+    import json
+
+    from ..design import SCHEDULED_FAMILY, SLSQP, DesignProblem, StopRule, continue_spec
+    from .plots import (
+        plot_design_convergence,
+        plot_design_forced,
+        plot_design_loci,
+        plot_schedule,
+    )
+
+    fam = SCHEDULED_FAMILY if family is None else family
+    out, model = _study_model(out_dir, params, actuator_path)
+    commit = source_commit()
+    t0 = time.perf_counter()
+    xp = design_vector()
+    if loci_paper is None:
+        loci_paper = design_loci(model, xp, progress, grid)
+    prob = DesignProblem.from_loci(model, loci_paper, fam, grid=grid)
+    spec, cfg, sref = prob.spec, prob.cfg, prob.swingarm_ref
+    starts = {"paper": (fam.constant(xp), spec)}
+    if ks_summary is not None:
+        ks = (json.loads(Path(ks_summary).read_text()) if isinstance(ks_summary, (str, Path))
+              else ks_summary)
+        x_ks = np.array([ks["optimised"]["x"][k] for k in DESIGN_VARS])
+        sp = continue_spec(model, spec, cfg, sref, xp, x_ks, free=STUDIES["compensator"])
+        starts["compensator_optimum"] = (fam.constant(x_ks), sp)
+    t_setup = time.perf_counter() - t0
+    t1 = time.perf_counter()
+    solver = SLSQP(steps=steps, stop=StopRule())
+    results = []
+    for name, (th0, sp) in starts.items():
+        try:
+            best, hist = dataclasses.replace(prob, spec=sp).optimise(th0, solver, progress)
+        except ValueError as e:
+            results.append(StartResult(name, th0, None, None, str(e).splitlines()[0]))
+            continue
+        results.append(StartResult(name, th0, best, hist))
+    t_opt = time.perf_counter() - t1
+    win = best_start(results)
+    best, hist = win.best, win.history
+    names = fam.vector_names
+
+    def named(x):
+        return {n: float(v) for n, v in zip(names, x, strict=True)}
+
+    ev_p = prob.evaluate(fam.constant(xp))
+    loci_opt = design_loci(model, best.x, progress, grid, family=fam)
+    starts_summary = []
+    for r in results:
+        row = {"name": r.name, "start": named(r.x0), "error": r.error}
+        if r.best is not None:
+            row.update(x=named(r.best.x), opt_grid_worst_weave_zeta=r.best.worst_weave_zeta,
+                       feasible=r.best.feasible, max_violation=r.best.max_violation,
+                       start_worst_weave_zeta=r.history[0]["worst_weave_zeta"],
+                       **convergence(r.history))
+        starts_summary.append(row)
+    summ = {"study": "scheduled", "actuator_path": model.actuator_path, "commit": commit,
+            "family": {"name": fam.name, "degrees": list(fam.degrees),
+                       "coefficients": list(names)},
+            "free": list(names), "steps": steps, "method": "slsqp", "setup_s": t_setup,
+            "optimise_s": t_opt,
+            "optimisation_grid": {"rolls_deg": list(ROLLS_DEG),
+                                  "speeds_m_s": grid.speeds_m_s[list(grid.opt_speed_index)]
+                                  .tolist()},
+            "verification_grid": {"rolls_deg": list(ROLLS_DEG),
+                                  "speeds_m_s": grid.speeds_m_s.tolist()},
+            "config": {k: getattr(cfg, k) for k in (
+                "tau", "wobble_margin", "zeta_comp_min", "ride_tol_rad", "da_ratio",
+                "va_ratio", "force_ratio", "power_ratio", "da_ref_m", "va_ref_m_s",
+                "force_ref_N", "power_ref_W", "penalty", "forced_weave",
+                "forced_weave_ref")},
+            "start": named(win.x0), "best_start": win.name, "starts": starts_summary,
+            "convergence": convergence(hist),
+            "actuator_limits": {"mode": cfg.actuator_limits, "da_limit_m": cfg.da_limit_m,
+                                "va_limit_m_s": cfg.va_limit_m_s},
+            "paper": {"x": design_dict(xp)}, "optimised": {"x": named(best.x)}}
+    sp_pts = np.asarray(spec.speeds_m_s), np.asarray(spec.rolls_rad)
+    summ["optimised"]["values_at_points"] = {
+        "speeds_m_s": sp_pts[0].tolist(), "rolls_deg": np.rad2deg(sp_pts[1]).tolist(),
+        **{p: v.tolist() for p, v in zip(("kc_m_rad", "zeta", "omega_rad_s", "da0_m"),
+                                          fam.values(best.x, *sp_pts).T, strict=True)}}
+    for tag, ev, lo in (("paper", ev_p, loci_paper), ("optimised", best, loci_opt)):
+        k = cfg.forcing_index
+        summ[tag].update(
+            opt_grid_worst_weave_zeta=ev.worst_weave_zeta,
+            opt_grid_max_violation=ev.max_violation,
+            opt_grid_violations={g: float(np.max(v)) for g, v in ev.constraints.items()},
+            proxies_75_15={n: float(ev.outputs[k, j]) for j, n in enumerate(OUTPUT_NAMES)},
+            proxies_max={n: float(np.nanmax(np.asarray(ev.outputs)[:, j]))
+                         for j, n in enumerate(OUTPUT_NAMES) if j >= 4},
+            verification=loci_metrics(lo, loci_paper, grid))
+    if forced_paper is None:
+        forced_paper = forced_metrics(model, xp)
+    fo = forced_metrics(model, best.x, family=fam)
+    for tag, f, x, fm in (("paper", forced_paper, xp, None), ("optimised", fo, best.x, fam)):
+        summ[tag]["forced"] = {k: v for k, v in f[0].items() if k != "decay_error"}
+        summ[tag]["forced"]["forcing_window"] = forced_window_peaks(f, x, family=fm)
+    save_npz(out / "scheduled_forced.npz",
+             **{f"{tag}_{k}": np.asarray(f[2][k]) for tag, f in (("paper", forced_paper),
+                                                               ("optimised", fo))
+                for k in ("t_s", "roll", "steer", "yaw_rate", "u", "da_m", "va_m_s",
+                          "actuator_force_N", "actuator_power_W")},
+             uncontrolled_yaw_rate=np.asarray(forced_paper[1]["yaw_rate"]))
+    save_figure(plot_design_forced(forced_paper[2], fo[2], forced_paper[1],
+                                   forced_paper[0]["t_force_end_s"]),
+                out / "scheduled_forced.png", dpi=120)
+    hists = {r.name: r.history for r in results if r.history is not None}
+    save_figure(plot_design_convergence(hists, title="scheduled study"),
+                out / "scheduled_convergence.png", dpi=120)
+    save_figure(plot_design_loci(loci_paper, loci_opt), out / "scheduled_root_loci.png",
+                dpi=120)
+    save_figure(plot_schedule(fam, best.x, spec), out / "scheduled_schedule.png", dpi=120)
+    write_json(out / "scheduled_history.json",
+               {"study": "scheduled", "design_vars": list(names), "best_start": win.name,
+                "history": hist, "starts": hists}, indent=1)
+    summ["continuation"] = {"refs_re": best.eigenvalues.real.tolist(),
+                            "refs_im": best.eigenvalues.imag.tolist(),
+                            "y": best.trim_y.tolist()}
+    write_json(out / "scheduled_summary.json", summ, indent=1)
+    import matplotlib.pyplot as plt
+
+    plt.close("all")
+    return summ
+
+
 #: the demand ratios of the fronts (of the paper design's largest proxies over the grid):
 #: 25 mm of d amplitude on the default machine (the demand that never saturates under the
 #: road), half the paper's, the paper's and twice it

@@ -19,6 +19,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from ._compensator import YAW_RATE_SIGN, CompensatorParams, linear_compensator_ss
+from ._scheduled import SCHEDULE_STATES, ScheduledCompensator
 
 #: the measured rates of :class:`BlendedCompensator` (model state names)
 BLEND_MEASURED = ("yaw_rate", "roll_rate", "steer_rate")
@@ -99,7 +100,12 @@ def compensator_drive(comp, state_names):
     from a model state y: the Fig. 8 block (:class:`CompensatorParams`) fed with
     ``weights @ y[indices]``. The paper's K(s) (:class:`CompensatorParams`) is fed with
     ``YAW_RATE_SIGN * yaw_rate`` (its kc inside the block); a :class:`BlendedCompensator`
-    with the blend of its measured rates (unit gain inside the block)."""
+    with the blend of its measured rates (unit gain inside the block); a
+    :class:`~motovg_jax.control.ScheduledCompensator` is its own block, fed with the
+    paper's yaw rate, the loop reading its parameters at the state
+    (:func:`block_at`)."""
+    if isinstance(comp, ScheduledCompensator):  # the block itself: read at the state
+        return comp, (state_names.index("yaw_rate"),), jnp.array([YAW_RATE_SIGN])
     if isinstance(comp, BlendedCompensator):
         bad = [n for n in comp.measured if n not in state_names]
         if bad:
@@ -107,3 +113,12 @@ def compensator_drive(comp, state_names):
         return (comp.anti_windup(), tuple(state_names.index(n) for n in comp.measured),
                 comp.weights())
     return comp, (state_names.index("yaw_rate"),), jnp.array([YAW_RATE_SIGN])
+
+
+def block_at(block, state_names, y):
+    """The Fig. 8 block's parameters at the model state ``y``: a scheduled compensator's
+    at the state's speed and roll (its ``params_at``), any other block as it is."""
+    at = getattr(block, "params_at", None)
+    if at is None:
+        return block
+    return at(*(y[state_names.index(n)] for n in SCHEDULE_STATES))

@@ -19,7 +19,7 @@ from ._loss import (
     soft_min,
     weighted_mean,
 )
-from ._minimax import design_kkt_residual, optimise_minimax
+from ._minimax import design_kkt_residual, optimise_minimax, vector_space
 from ._optimise import (
     CONVERGED_REASONS,
     FEASIBILITY_TOL,
@@ -56,6 +56,7 @@ from ._robust import (
     robust_sets,
     sample_models,
 )
+from ._scheduled import LOCAL_VARS, SCHEDULED_FAMILY, ScheduledFamily
 from ._spec import GridSpec, spec_at_points, spec_from_grid
 from ._studies import (
     DEFAULT_GRID,
@@ -96,7 +97,8 @@ from ._variables import (
 
 __all__ = [
     "BLENDED_FAMILY", "FAMILIES", "GEOMETRY_FAMILY", "KS_FAMILY", "SLSQP", "Adam",
-    "DesignProblem", "Family",
+    "DesignProblem", "Family", "LOCAL_VARS", "SCHEDULED_FAMILY", "ScheduledFamily",
+    "vector_space",
     "DesignFile", "read_design_file", "FEASIBILITY_TOL", "FrontPoint", "demand_cfg", "demand_front",
     "REFERENCE_Q", "REFERENCE_RHO", "FullStateReference", "full_state_reference",
     "BLEND_VARS", "design_compensator", "ProblemSet", "RobustEvaluation", "RobustReport",

@@ -14,7 +14,7 @@ import dataclasses
 import numpy as np
 
 from ._optimise import convergence, optimise
-from ._variables import KS_FAMILY, check_design, design_dict, design_vector
+from ._variables import DESIGN_VARS, KS_FAMILY, check_design, design_dict, design_vector
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -27,6 +27,7 @@ class FrontPoint:
     budget_da_amp_m: float
     best: object
     history: list
+    names: tuple = DESIGN_VARS  # the design vector's (a scheduled family's coefficients)
 
     @property
     def feasible(self):
@@ -38,7 +39,9 @@ class FrontPoint:
                 "feasible": self.feasible,
                 "opt_grid_worst_weave_zeta": float(self.best.worst_weave_zeta),
                 "da_amp_max_m": float(np.nanmax(out[:, 4])),
-                "x": design_dict(self.best.x), "convergence": convergence(self.history)}
+                "x": (design_dict(self.best.x) if self.names is DESIGN_VARS else
+                      {n: float(v) for n, v in zip(self.names, self.best.x, strict=True)}),
+                "convergence": convergence(self.history)}
 
 
 def demand_cfg(cfg, ratio):
@@ -55,21 +58,30 @@ def demand_cfg(cfg, ratio):
 
 
 def demand_front(model, spec, cfg, swingarm_ref, ratios, x0=None, free=None, steps=30,
-                 stop=None, progress=False, solver_run=None, **kw):
+                 stop=None, progress=False, solver_run=None, family=None, **kw):
     """The front of the family ``free`` over the demand ``ratios`` (each > 0; 1 is the
     paper design's demand): one minimax (:func:`optimise`, ``method="slsqp"``) per ratio,
     from ``x0`` (default the paper's design, with ``spec``'s references valid there) at
     the ratio nearest 1, then by continuation to the larger and the smaller ratios. ``kw``
     go to :func:`optimise`; ``solver_run(spec, cfg, x_start)`` -> ``(best, history)``, if
     given, runs each budget instead (a solver object's own settings). Returns the
-    :class:`FrontPoint` list in ascending ratio."""
-    free = KS_FAMILY.free if free is None else tuple(free)
+    :class:`FrontPoint` list in ascending ratio. ``family``: a scheduled family
+    (``design.ScheduledFamily``; ``x0`` default its constant schedule of the paper's
+    design), run by ``solver_run``."""
+    scheduled = family is not None and hasattr(family, "vector_names")
+    if scheduled and solver_run is None:
+        raise ValueError("a scheduled family's front needs `solver_run` (DesignProblem.front)")
+    free = (family.free if scheduled else KS_FAMILY.free) if free is None else tuple(free)
     rs = sorted(float(r) for r in np.atleast_1d(ratios))
     if not rs or len(set(rs)) != len(rs):
         raise ValueError(f"`ratios` must be distinct and non-empty, got {ratios}")
     for r in rs:
         demand_cfg(cfg, r)  # checks
-    x = check_design(design_vector() if x0 is None else x0)
+    if scheduled:
+        x = family.check(family.constant() if x0 is None else x0)
+    else:
+        x = check_design(design_vector() if x0 is None else x0)
+    names = family.vector_names if scheduled else DESIGN_VARS
     pivot = int(np.argmin([abs(np.log(r)) for r in rs]))
     pts = {}
 
@@ -81,7 +93,7 @@ def demand_front(model, spec, cfg, swingarm_ref, ratios, x0=None, free=None, ste
             best, hist = optimise(model, sp, c, swingarm_ref, x0=x_start, free=free,
                                   steps=steps, stop=stop, progress=progress, method="slsqp",
                                   **kw)
-        pts[r] = FrontPoint(r, float(r * cfg.da_ref_m), best, hist)
+        pts[r] = FrontPoint(r, float(r * cfg.da_ref_m), best, hist, names)
         return best.x, sp.moved_to(best)
 
     xp, spp = run(rs[pivot], x, spec)

@@ -51,11 +51,20 @@ class _Failed(Exception):
     """An evaluation inside the trust region failed (a trim, a model check)."""
 
 
-def _derivatives(e, spec, cfg, swingarm_ref, fi):
+def vector_space(family=None):
+    """``(names, lo, hi)`` of the design vector a family optimises: the fixed vector
+    (:data:`DESIGN_VARS`, :data:`BOUNDS`) for None or a fixed-vector family, a scheduled
+    family's coefficients (``vector_names``, ``bounds_arrays()``) for it."""
+    if family is not None and hasattr(family, "vector_names"):
+        return (family.vector_names, *family.bounds_arrays())
+    return (DESIGN_VARS, *bounds_arrays())
+
+
+def _derivatives(e, spec, cfg, swingarm_ref, fi, family=None):
     """(constraints g (m,), their Jacobian (m, n_free) and the weave damping ratios'
-    (P, n_free)) in the normalised variables ``fi`` (indices into DESIGN_VARS), at the
-    forward-mode evaluation ``e``."""
-    lo, hi = bounds_arrays()
+    (P, n_free)) in the normalised variables ``fi`` (indices into the family's vector),
+    at the forward-mode evaluation ``e``."""
+    _, lo, hi = vector_space(family)
     scale = hi - lo
     g, d_out, d_x = _constraints_and_jacobian(
         jnp.asarray(e.outputs), jnp.asarray(e.x), spec, cfg, swingarm_ref)
@@ -64,16 +73,16 @@ def _derivatives(e, spec, cfg, swingarm_ref, fi):
     return np.asarray(g), jg, e.jacobian[:, 0, :][:, fi] * scale[fi]
 
 
-def design_kkt_residual(ev, spec, cfg, swingarm_ref, free):
+def design_kkt_residual(ev, spec, cfg, swingarm_ref, free, family=None):
     """The minimax problem's KKT residual (:func:`kkt_residual`) of a forward-mode
     :class:`DesignEvaluation` ``ev`` (from :func:`evaluate_design` on ``spec`` with
-    ``free``) over the variables ``free``: about 0 where the worst case cannot be raised
-    without breaking a constraint or a bound."""
-    fi = np.array([DESIGN_VARS.index(v) for v in free])
+    ``free``, or a scheduled ``family``'s ``evaluate``) over the variables ``free``: about
+    0 where the worst case cannot be raised without breaking a constraint or a bound."""
+    names, lo, hi = vector_space(family)
+    fi = np.array([names.index(v) for v in free])
     if ev.jacobian is None:
         raise ValueError("`ev` must be a forward-mode evaluation (with its Jacobian)")
-    lo, hi = bounds_arrays()
-    return kkt_residual(ev, *_derivatives(ev, spec, cfg, swingarm_ref, fi),
+    return kkt_residual(ev, *_derivatives(ev, spec, cfg, swingarm_ref, fi, family),
                         free_u=(ev.x[fi] - lo[fi]) / (hi - lo)[fi])
 
 
@@ -112,7 +121,7 @@ def _merit(ev):
 def optimise_minimax(model, spec, cfg, swingarm_ref, x0=None, free=DESIGN_VARS, steps=30,
                      trust_radius=0.05, max_radius=0.2, inner_steps=15,
                      kkt_tol=1e-2, forcing=ForcingSpec(), progress=True, callback=None,
-                     jacobian_free=None, stop=None):
+                     jacobian_free=None, stop=None, family=None):
     """Maximise the worst-case weave damping ratio on ``spec`` subject to the constraints
     of ``cfg`` (module docstring) over the variables ``free``.
 
@@ -131,15 +140,22 @@ def optimise_minimax(model, spec, cfg, swingarm_ref, x0=None, free=DESIGN_VARS, 
     (``learning_rate`` holds the trust radius, ``loss`` minus the worst case,
     ``projected_gradient_norm`` None) and ``kkt_residual``;
     ``stop_reason`` is one of "kkt", "worst_case_stalled", "trust_region_collapsed",
-    "max_steps", "steps_failing"."""
+    "max_steps", "steps_failing".
+
+    ``family``: a scheduled family (``design.ScheduledFamily``) optimises its coefficient
+    vector instead (``x0`` default: the paper's design as a constant schedule; ``free``
+    and ``jacobian_free`` then name its coefficients; every coefficient's Jacobian is
+    computed)."""
     from scipy.optimize import minimize
     from tqdm.auto import tqdm
 
     from ._optimise import _stop_reason, evaluate_design, history_row
 
-    bad = [v for v in free if v not in DESIGN_VARS]
+    names, lo, hi = vector_space(family)
+    scheduled = names is not DESIGN_VARS
+    bad = [v for v in free if v not in names]
     if bad or not free:
-        raise ValueError(f"`free` must be a non-empty subset of {DESIGN_VARS}, got {free}")
+        raise ValueError(f"`free` must be a non-empty subset of {names}, got {free}")
     jfree = free if jacobian_free is None else jacobian_free
     if steps < 1 or inner_steps < 1:
         raise ValueError(f"`steps` and `inner_steps` must be >= 1, got {steps}, "
@@ -151,12 +167,16 @@ def optimise_minimax(model, spec, cfg, swingarm_ref, x0=None, free=DESIGN_VARS, 
     if not 0 < trust_radius <= max_radius <= 1:
         raise ValueError(f"`trust_radius` and `max_radius` must satisfy 0 < trust_radius <= "
                          f"max_radius <= 1, got {trust_radius}, {max_radius}")
-    lo, hi = bounds_arrays()
     scale = hi - lo
-    fi = np.array([DESIGN_VARS.index(v) for v in free])
-    x = check_design(design_vector() if x0 is None else x0)
+    fi = np.array([names.index(v) for v in free])
+    if scheduled:
+        x = family.check(family.constant() if x0 is None else x0)
+    else:
+        x = check_design(design_vector() if x0 is None else x0)
 
     def evaluate(xx, sp):
+        if scheduled:
+            return family.evaluate(xx, model, sp, cfg, swingarm_ref, forcing)
         return evaluate_design(xx, model, sp, cfg, swingarm_ref, forcing, free=jfree)
 
     def local_problem(ev, sp, r):
@@ -174,7 +194,7 @@ def optimise_minimax(model, spec, cfg, swingarm_ref, x0=None, free=DESIGN_VARS, 
                     e = evaluate(xx, sp)
                 except ValueError as err:
                     raise _Failed(str(err)) from None
-                memo[key] = (e, *_derivatives(e, sp, cfg, swingarm_ref, fi))
+                memo[key] = (e, *_derivatives(e, sp, cfg, swingarm_ref, fi, family))
             return memo[key]
 
         def cons(w):
@@ -204,7 +224,7 @@ def optimise_minimax(model, spec, cfg, swingarm_ref, x0=None, free=DESIGN_VARS, 
     t0 = time.perf_counter()
     ev = ev0 = evaluate(x, spec)
     r, reason = trust_radius, None
-    kkt = design_kkt_residual(ev, spec, cfg, swingarm_ref, free)
+    kkt = design_kkt_residual(ev, spec, cfg, swingarm_ref, free, family)
     merit_hist = []
     it = tqdm(range(steps + 1), desc="minimax", disable=not progress)
     for k in it:
@@ -220,7 +240,7 @@ def optimise_minimax(model, spec, cfg, swingarm_ref, x0=None, free=DESIGN_VARS, 
         else:  # the stall test and the budget, as in optimise (no gradient test here)
             reason = _stop_reason(stop, np.inf, merit_hist, k, steps)
         row = history_row(k, ev, -ev.worst_weave_zeta, float(r), None, reason,
-                          reason == "kkt", failed > 0, t0)
+                          reason == "kkt", failed > 0, t0, names)
         row["kkt_residual"] = float(kkt)
         hist.append(row)
         if callback is not None:
@@ -238,7 +258,7 @@ def optimise_minimax(model, spec, cfg, swingarm_ref, x0=None, free=DESIGN_VARS, 
         if _merit(e) > _merit(ev):
             spec = spec.moved_to(e)
             ev = e
-            kkt = design_kkt_residual(ev, spec, cfg, swingarm_ref, free)
+            kkt = design_kkt_residual(ev, spec, cfg, swingarm_ref, free, family)
             if not interior:  # the step was held by the region: widen it
                 r = min(2.0 * r, max_radius)
         else:  # no better design in this region (ev and its residual stay): a smaller one

@@ -413,14 +413,15 @@ def optimise(model, spec, cfg, swingarm_ref, x0=None, free=DESIGN_VARS, steps=40
     return (ev0 if best is None else best), hist
 
 
-def history_row(k, ev, loss, learning_rate, pgn, reason, stationary, step_failed, t0):
+def history_row(k, ev, loss, learning_rate, pgn, reason, stationary, step_failed, t0,
+                names=DESIGN_VARS):
     """One row of an optimiser's history (the keys :func:`convergence` and the studies
-    read)."""
+    read); ``names``: the design vector's (a scheduled family's coefficients)."""
     return {"iteration": k, "loss": loss, "worst_weave_zeta": ev.worst_weave_zeta,
             "soft_worst_weave_zeta": ev.soft_worst_weave_zeta,
             "max_violation": ev.max_violation,
             "violations": {g: float(np.max(v)) for g, v in ev.constraints.items()},
-            "x": {n: float(v) for n, v in zip(DESIGN_VARS, ev.x, strict=True)},
+            "x": {n: float(v) for n, v in zip(names, ev.x, strict=True)},
             "learning_rate": learning_rate, "projected_gradient_norm": pgn,
             "stop_reason": reason, "stationary": stationary, "step_failed": step_failed,
             "wall_s": time.perf_counter() - t0}

@@ -29,6 +29,11 @@ from ._studies import DEFAULT_GRID, setup_problem
 from ._variables import KS_FAMILY, Family, design_vector
 
 
+def _base_free(family):
+    """The fixed-vector variables a family's problem configuration is evaluated with."""
+    return getattr(family, "base_free", family.free)
+
+
 @dataclasses.dataclass(frozen=True)
 class SLSQP:
     """The minimax by SLSQP in trust regions, stopped on the KKT residual
@@ -46,7 +51,8 @@ class SLSQP:
                                 steps=self.steps, trust_radius=self.trust_radius,
                                 max_radius=self.max_radius, forcing=problem.forcing,
                                 progress=progress, callback=callback,
-                                jacobian_free=problem.jacobian_free, stop=self.stop)
+                                jacobian_free=problem.jacobian_free, stop=self.stop,
+                                family=problem.family)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -60,6 +66,8 @@ class Adam:
     stop: StopRule | None = StopRule()
 
     def run(self, problem, x0=None, progress=False, callback=None):
+        if hasattr(problem.family, "vector_names"):
+            raise ValueError("a scheduled family is optimised by the minimax: use SLSQP()")
         return optimise(problem.model, problem.spec, problem.cfg, problem.swingarm_ref,
                         x0=x0, free=problem.family.free, steps=self.steps,
                         learning_rate=self.learning_rate, forcing=problem.forcing,
@@ -88,7 +96,7 @@ class DesignProblem:
         """The studies' problem from the paper design's root loci on ``grid`` (default
         :data:`DEFAULT_GRID`): :func:`setup_problem`, the default protocol's configuration
         unless ``cfg_kw`` says otherwise."""
-        spec, cfg, sref = setup_problem(model, loci_paper, family.free,
+        spec, cfg, sref = setup_problem(model, loci_paper, _base_free(family),
                                         grid=DEFAULT_GRID if grid is None else grid, **cfg_kw)
         return cls(model, spec, cfg, sref, family)
 
@@ -97,21 +105,34 @@ class DesignProblem:
         """A problem on a few operating points ``[(speed m/s, roll rad), ...]``
         (:func:`spec_at_points`; the forced condition at ``forcing_index``)."""
         spec = spec_at_points(model, points)
-        cfg, sref = make_config(model, spec, forcing_index, free=family.free, **cfg_kw)
+        cfg, sref = make_config(model, spec, forcing_index, free=_base_free(family), **cfg_kw)
         return cls(model, spec, cfg, sref, family)
 
     def with_family(self, family):
         return dataclasses.replace(self, family=family)
 
+    @property
+    def scheduled(self):
+        return hasattr(self.family, "vector_names")
+
     def evaluate(self, x, mode="forward"):
-        """:func:`evaluate_design` of ``x`` on this problem."""
+        """:func:`evaluate_design` of ``x`` on this problem (a scheduled family's own
+        ``evaluate``, forward mode)."""
+        if self.scheduled:
+            if mode != "forward":
+                raise ValueError("a scheduled design is evaluated in forward mode")
+            return self.family.evaluate(x, self.model, self.spec, self.cfg,
+                                        self.swingarm_ref, self.forcing)
         return evaluate_design(x, self.model, self.spec, self.cfg, self.swingarm_ref,
                                self.forcing, free=self.jacobian_free or self.family.free,
                                mode=mode)
 
     def optimise(self, x0=None, solver=SLSQP(), progress=False, callback=None):
-        """``(best, history)`` from ``x0`` (default the paper's design) by ``solver``."""
-        return solver.run(self, design_vector() if x0 is None else x0, progress, callback)
+        """``(best, history)`` from ``x0`` (default the paper's design; for a scheduled
+        family its constant schedule) by ``solver``."""
+        if x0 is None:
+            x0 = self.family.constant() if self.scheduled else design_vector()
+        return solver.run(self, x0, progress, callback)
 
     def multistart(self, n_random=2, seed=0, solver=SLSQP(), progress=False):
         """The multi-start study (:func:`start_designs`: the paper's design, no control
@@ -119,6 +140,9 @@ class DesignProblem:
         from the paper's design, each run by ``solver``; a list of :class:`StartResult` in
         the order of the starts (a start whose continuation or first evaluation fails is
         kept with its error; :func:`best_start` picks the winner)."""
+        if self.scheduled:
+            raise ValueError("the scheduled family's starts are constant schedules of "
+                             "fixed designs: call optimise(x0=family.constant(x)) per start")
         xp, out = design_vector(), []
         for name, x0 in start_designs(self.family.free, n_random, seed).items():
             try:
@@ -143,4 +167,5 @@ class DesignProblem:
                               progress)
 
         return demand_front(self.model, self.spec, self.cfg, self.swingarm_ref, ratios,
-                            x0=x0, free=self.family.free, solver_run=run)
+                            x0=x0, free=self.family.free, solver_run=run,
+                            family=self.family if self.scheduled else None)

@@ -69,10 +69,19 @@ DEFAULT_GRID = StudyGrid(VERIFY_SPEEDS_M_S, OPT_SPEED_INDEX)
 QUICK_GRID = StudyGrid(np.linspace(20.0, 75.0, 12), (0, 4, 8, 11))
 
 
-def design_loci(model, x, progress=False, grid=DEFAULT_GRID):
-    """Root loci of design ``x`` on the verification grid (:func:`root_loci`)."""
+def _scheduled(family):
+    return family is not None and hasattr(family, "vector_names")
+
+
+def design_loci(model, x, progress=False, grid=DEFAULT_GRID, family=None):
+    """Root loci of design ``x`` on the verification grid (:func:`root_loci`); with a
+    scheduled ``family``, ``x`` is its coefficient vector and every point is trimmed at
+    the scheduled offset there (the model's own mounts)."""
     from ..analysis import root_loci
 
+    if _scheduled(family):
+        return root_loci(model, grid.speeds_m_s, np.deg2rad(ROLLS_DEG), 0.0,
+                         family.compensator(x), progress=progress)
     m, _ = apply_design(model, CompensatorParams(), x)
     da0 = float(DesignVariables.from_vector(x).da0_m)
     return root_loci(m, grid.speeds_m_s, np.deg2rad(ROLLS_DEG), da0, design_compensator(x),
@@ -99,23 +108,30 @@ def loci_metrics(loci, loci_nominal, grid=DEFAULT_GRID):
             "zeta_weave": zw.tolist(), "zeta_wobble": zwob.tolist()}
 
 
-def forced_metrics(model, x):
-    """The §IV-B forced pair (analysis.forced_pair) for design ``x``; returns (metrics,
-    uncontrolled run, controlled run)."""
+def forced_metrics(model, x, family=None):
+    """The §IV-B forced pair (analysis.forced_pair) for design ``x`` (a scheduled
+    ``family``'s coefficients: the schedule reads the simulated speed and roll); returns
+    (metrics, uncontrolled run, controlled run)."""
     from ..analysis import forced_pair
 
+    if _scheduled(family):
+        return forced_pair(model, comp=family.compensator(x))
     m, _ = apply_design(model, CompensatorParams(), x)
     return forced_pair(m, comp=design_compensator(x))
 
 
-def forced_window_peaks(f, x):
+def forced_window_peaks(f, x, family=None):
     """Peaks of |da - da0| and |va| while the road forcing lasts (the linear proxies'
-    correspondence: docs/design.md)."""
+    correspondence: docs/design.md); da0 the offset at the trim (a schedule's at 75 m/s,
+    15 deg)."""
     res, _, ctl = f
     t = np.asarray(ctl["t_s"])
     w = t <= res["t_force_end_s"]
-    return {"da_dev_peak_m": float(np.max(np.abs(np.asarray(ctl["da_m"])[w]
-                                                 - float(DesignVariables.from_vector(x).da0_m)))),
+    if _scheduled(family):
+        da0 = float(family.compensator(x).offset_at(75.0, np.deg2rad(15.0)))
+    else:
+        da0 = float(DesignVariables.from_vector(x).da0_m)
+    return {"da_dev_peak_m": float(np.max(np.abs(np.asarray(ctl["da_m"])[w] - da0))),
             "va_peak_m_s": float(np.max(np.abs(np.asarray(ctl["va_m_s"])[w])))}
 
 

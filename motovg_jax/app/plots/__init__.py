@@ -7,6 +7,7 @@ from ._design import plot_design_loci as plot_design_loci
 from ._design import plot_landscape as plot_landscape
 from ._design import plot_pareto as plot_pareto
 from ._design import plot_robust_report as plot_robust_report
+from ._design import plot_schedule as plot_schedule
 from ._figures import plot_actuator_force as plot_actuator_force
 from ._figures import plot_bode as plot_bode
 from ._figures import plot_spring_vs_da as plot_spring_vs_da

@@ -205,3 +205,41 @@ def plot_pareto(front):
     ax.legend(fontsize=8)
     fig.tight_layout()
     return fig
+
+
+def plot_schedule(family, x, spec=None):
+    """A scheduled design's kc, zeta, omega and da0 (mm) against speed, one line per roll
+    (15, 30, 45 deg and between), and against roll at 20, 47.5 and 75 m/s; the
+    optimisation points' values marked where ``spec`` (a :class:`GridSpec`) is given."""
+    plt = _plt()
+    labels = ("kc (m/rad)", "zeta", "omega (rad/s)", "da0 (mm)")
+    scale = (1.0, 1.0, 1.0, 1e3)
+    fig, axs = plt.subplots(2, 4, figsize=(15, 6.5))
+    v = np.linspace(20.0, 75.0, 56)
+    for roll in (15.0, 22.5, 30.0, 37.5, 45.0):
+        vals = family.values(x, v, np.full_like(v, np.deg2rad(roll)))
+        for k in range(4):
+            axs[0, k].plot(v, scale[k] * vals[:, k], label=f"{roll:g}°")
+    r = np.linspace(15.0, 45.0, 31)
+    for speed in (20.0, 47.5, 75.0):
+        vals = family.values(x, np.full_like(r, speed), np.deg2rad(r))
+        for k in range(4):
+            axs[1, k].plot(r, scale[k] * vals[:, k], label=f"{speed:g} m/s")
+    if spec is not None:
+        sp, ro = np.asarray(spec.speeds_m_s), np.asarray(spec.rolls_rad)
+        vals = family.values(x, sp, ro)
+        for k in range(4):
+            axs[0, k].plot(sp, scale[k] * vals[:, k], "k.", ms=4)
+            axs[1, k].plot(np.rad2deg(ro), scale[k] * vals[:, k], "k.", ms=4)
+    for k in range(4):
+        axs[0, k].set_title(labels[k])
+        axs[0, k].set_xlabel("speed (m/s)")
+        axs[1, k].set_xlabel("roll (deg)")
+        for a in axs[:, k]:
+            a.grid(alpha=0.3)
+    axs[0, 0].legend(fontsize=7, title="roll")
+    axs[1, 0].legend(fontsize=7, title="speed")
+    fig.suptitle("scheduled compensator: the parameters over the envelope "
+                 "(dots: the optimisation points)")
+    fig.tight_layout()
+    return fig

@@ -1,0 +1,36 @@
+"""The scheduled family's study of docs/design.md ("The scheduled family") on one actuator
+path: the minimax over the schedule's coefficients from the paper's design and from the
+fixed K(s) study's optimum (its compensator_summary.json in --out), the winner verified
+on the 207-point grid and in the nonlinear forced run; writes scheduled_summary.json,
+scheduled_history.json and the figures (scheduled_schedule.png: the schedule).
+
+Usage: python studies/design_scheduled.py --actuator-path spring \
+    --out benchmarks/results/design/spring
+"""
+
+import argparse
+import time
+from pathlib import Path
+
+import motovg_jax as mv
+from motovg_jax.app import run_scheduled_study
+
+if __name__ == "__main__":
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--actuator-path", choices=("spring", "unit"), default="spring")
+    ap.add_argument("--out", default="results/design")
+    ap.add_argument("--steps", type=int, default=30)
+    a = ap.parse_args()
+    mv.enable_compilation_cache()
+    t0 = time.perf_counter()
+    ks = Path(a.out) / "compensator_summary.json"
+    s = run_scheduled_study(a.out, ks_summary=ks if ks.exists() else None, steps=a.steps,
+                            actuator_path=a.actuator_path)
+    o, p = s["optimised"], s["paper"]
+    print(f"scheduled: worst weave zeta {o['opt_grid_worst_weave_zeta']:.4f} on the 21 points,"
+          f" {o['verification']['worst_weave_zeta']:.4f} on the 207 (paper "
+          f"{p['verification']['worst_weave_zeta']:.4f}); best start {s['best_start']}; "
+          f"{s['convergence']['stop_reason']} after {s['convergence']['steps']} steps; "
+          f"forced half time {o['forced']['ctl_half_time_s']:.3f} s (paper "
+          f"{p['forced']['ctl_half_time_s']:.3f} s)")
+    print(f"total {time.perf_counter() - t0:.0f} s")
