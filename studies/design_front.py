@@ -1,7 +1,8 @@
 """The Pareto fronts of docs/design.md ("The full-state reference and the Pareto fronts")
 on one actuator path: K(s) and the blended family at the demand ratios
 ``app.studies.FRONT_RATIOS``, each point verified on the 207-point grid, and the
-full-state (LQR) reference at the same budgets; writes front.json and pareto.png.
+full-state (LQR) reference at the same budgets; writes front.json and pareto.png
+(``--studies scheduled --extend``: the scheduled family added to an existing front.json).
 
 Usage: python studies/design_front.py --actuator-path spring --out benchmarks/results/design/spring
 """
@@ -16,12 +17,17 @@ if __name__ == "__main__":
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--actuator-path", choices=("spring", "unit"), default="spring")
     ap.add_argument("--out", default="results/design")
-    ap.add_argument("--studies", default="compensator,blended")
+    ap.add_argument("--studies", default="compensator,blended",
+                    help="families, comma-separated: compensator, blended, scheduled")
+    ap.add_argument("--extend", action="store_true",
+                    help="add the families to the front.json already in --out (its "
+                         "reference and other families kept)")
     a = ap.parse_args()
     mv.enable_compilation_cache()
     t0 = time.perf_counter()
-    r = run_front(a.out, studies=tuple(a.studies.split(",")), actuator_path=a.actuator_path)
-    for study, rows in r["families"].items():
+    studies = tuple(a.studies.split(","))
+    r = run_front(a.out, studies=studies, actuator_path=a.actuator_path, extend=a.extend)
+    for study, rows in ((k, v) for k, v in r["families"].items() if k in studies):
         for row, ref in zip(rows, r["reference"]["front"], strict=True):
             print(f"{study:11s} ratio {row['ratio']:5.3f} ({1e3 * row['budget_da_amp_m']:5.1f} mm):"
                   f" worst {row['opt_grid_worst_weave_zeta']:.4f} (verified "

@@ -190,7 +190,7 @@ def test_scheduled_jacobian_matches_central_differences(problem):
     chained with the basis; the coupling's dependence on the trim's yaw rate included) at
     a non-constant schedule against central differences of the outputs (weave, wobble
     and compensator damping, swing-arm angle, the four proxies), relative 1e-4 of each
-    output's scale."""
+    output's scale (measured: 5e-9; the issue's bar is 1e-4, held here to 1e-6)."""
     F = problem.family
     th = _random_coeffs(3).ravel()
     th[:6] = np.clip(th[:6], -6.0, 6.0)
@@ -209,7 +209,7 @@ def test_scheduled_jacobian_matches_central_differences(problem):
         fd = (op - om) / (2 * h)
         err = np.max(np.abs(fd - ev.jacobian[:, :, k]) / scale * (hi[k] - lo[k]))
         worst = max(worst, err)
-    assert worst < 1e-4, worst
+    assert worst < 1e-6, worst
 
 
 @pytest.mark.full
@@ -245,3 +245,27 @@ def test_grid_and_forced_run_take_a_schedule(model):
     yk, yc = np.asarray(f_k[2]["yaw_rate"]), np.asarray(f_c[2]["yaw_rate"])
     assert np.max(np.abs(yk - yc)) < 1e-8 * np.max(np.abs(yk))
     assert f_c[0]["ctl_half_time_s"] == pytest.approx(f_k[0]["ctl_half_time_s"], rel=1e-6)
+
+
+@pytest.mark.full
+@pytest.mark.xdist_group("compile_heavy")
+def test_derivative_rule_carries_the_trim_into_a_scheduled_linearisation(model):
+    """d(weave eigenvalue)/d(da0) through the pipeline's rule against central differences
+    (each a fresh trim) with a steep roll slope of kc (300 m/rad per rad): the coupling
+    column r0 dkc moves with the trim's yaw rate, whose tangent the rule must carry into
+    the compensator's part (without it the derivative is off by 4e-4 here; with it
+    within 3e-9)."""
+    v, r = 60.0, np.deg2rad(35.0)
+    tr = mv.trim_continuation(model, v, r, Inputs(da_m=0.012))
+    p = C.CompensatorParams(kc=-6.0, zeta=0.4, omega_rad_s=14.0, da0_m=0.012)
+    ref = -1.3283 + 23.413j  # the weave at this point (kc -6, zeta 0.4, omega 14)
+
+    def lam(da0):
+        c = C.LocalSchedule(p, jnp.array([0.0, 300.0]), jnp.array([0.0, 0.0]))
+        return mv.mode_eigenvalue(model, c, da0, v, r, tr.y, ref)
+
+    f = jax.jit(lam)
+    tangent = jax.jit(lambda d: jax.jvp(lam, (d,), (1.0,))[1])(0.012)
+    h = 1e-5
+    fd = (f(0.012 + h) - f(0.012 - h)) / (2 * h)
+    assert abs(complex(tangent) - complex(fd)) < 1e-6 * abs(complex(fd))

@@ -208,7 +208,14 @@ def run_scheduled_study(out_dir, ks_summary=None, steps=30, params=None, progres
     per roll and speed); returns the summary."""
     import json
 
-    from ..design import SCHEDULED_FAMILY, SLSQP, DesignProblem, StopRule, continue_spec
+    from ..design import (
+        SCHEDULED_FAMILY,
+        SLSQP,
+        DesignProblem,
+        StopRule,
+        continuation_of,
+        continue_spec,
+    )
     from .plots import (
         plot_design_convergence,
         plot_design_forced,
@@ -230,7 +237,12 @@ def run_scheduled_study(out_dir, ks_summary=None, steps=30, params=None, progres
         ks = (json.loads(Path(ks_summary).read_text()) if isinstance(ks_summary, (str, Path))
               else ks_summary)
         x_ks = np.array([ks["optimised"]["x"][k] for k in DESIGN_VARS])
-        sp = continue_spec(model, spec, cfg, sref, xp, x_ks, free=STUDIES["compensator"])
+        if "continuation" in ks:  # the references its own optimisation path ended with
+            c = continuation_of(ks)
+            sp = eqx.tree_at(lambda q: (q.refs, q.y), spec,
+                             (jnp.asarray(c["refs"]), jnp.asarray(c["y"])))
+        else:  # along the straight line from the paper's design
+            sp = continue_spec(model, spec, cfg, sref, xp, x_ks, free=STUDIES["compensator"])
         starts["compensator_optimum"] = (fam.constant(x_ks), sp)
     t_setup = time.perf_counter() - t0
     t1 = time.perf_counter()
@@ -339,14 +351,25 @@ FRONT_RATIOS = (0.238, 0.5, 1.0, 2.0)
 
 def run_front(out_dir, studies=("compensator", "blended"), ratios=FRONT_RATIOS, params=None,
               loci_paper=None, progress=True, grid=DEFAULT_GRID, actuator_path=None,
-              steps=30, starts=None, reference=True):
+              steps=30, starts=None, reference=True, extend=False):
     """Pareto fronts (docs/design.md "Pareto fronts"): for each family in ``studies`` the
     minimax optimum at each demand ratio (:func:`~motovg_jax.design.demand_front`, from
-    ``starts[study]`` — an ``x`` — or the paper's design, by continuation), each verified
+    ``starts[study]`` — an ``x`` — or the paper's design, by continuation; ``"scheduled"``
+    the scheduled family from the paper's design as a constant schedule), each verified
     on the verification grid with fresh trims; and the full-state reference
     (:func:`~motovg_jax.design.full_state_reference`) on the optimisation grid's points at
-    the same budgets. Writes ``front.json`` and ``pareto.png``; returns the dict."""
-    from ..design import StopRule, demand_front, full_state_reference
+    the same budgets. Writes ``front.json`` and ``pareto.png``; returns the dict.
+    ``extend``: add the families of ``studies`` to the ``front.json`` already in
+    ``out_dir`` (same ratios; its other families and its reference kept, each family's
+    commit in ``family_commits``) instead of starting a new one."""
+    from ..design import (
+        SCHEDULED_FAMILY,
+        SLSQP,
+        DesignProblem,
+        StopRule,
+        demand_front,
+        full_state_reference,
+    )
     from .plots import plot_pareto
 
     out, model = _study_model(out_dir, params, actuator_path)
@@ -359,26 +382,52 @@ def run_front(out_dir, studies=("compensator", "blended"), ratios=FRONT_RATIOS, 
     res = {"commit": commit, "actuator_path": model.actuator_path,
            "ratios": sorted(float(r) for r in ratios),
            "no_control_opt_grid_worst_weave_zeta": z0, "families": {}}
+    old_path = out / "front.json"
+    if extend and old_path.exists():
+        import json
+
+        old = json.loads(old_path.read_text())
+        if old["ratios"] != res["ratios"] or old["actuator_path"] != model.actuator_path:
+            raise ValueError(f"`extend`: {old_path} has ratios {old['ratios']} on the "
+                             f"{old['actuator_path']!r} path, not {res['ratios']} on "
+                             f"{model.actuator_path!r}")
+        fc = old.get("family_commits") or {f: old["commit"] for f in old["families"]}
+        res = dict(old, families=dict(old["families"]), family_commits=fc)
+        reference = reference and "reference" not in old
     t0 = time.perf_counter()
     budgets = None
+    bad = [s for s in studies if s not in STUDIES and s != SCHEDULED_FAMILY.name]
+    if bad:
+        raise ValueError(f"`studies` must name families of {sorted(STUDIES)} or "
+                         f"{SCHEDULED_FAMILY.name!r}, got {bad}")
     for study in studies:
-        free = STUDIES[study]
-        spec, cfg, sref = setup_problem(model, loci_paper, free, grid=grid)
-        x0 = None if not starts or study not in starts else np.asarray(starts[study], float)
-        if x0 is not None:
-            from ..design import continue_spec
+        fam = SCHEDULED_FAMILY if study == SCHEDULED_FAMILY.name else None
+        if fam is not None:  # the paper's design as a constant schedule, by continuation
+            prob = DesignProblem.from_loci(model, loci_paper, fam, grid=grid)
+            cfg = prob.cfg
+            pts = prob.front(ratios, solver=SLSQP(steps=steps, stop=StopRule()),
+                             progress=progress)
+        else:
+            free = STUDIES[study]
+            spec, cfg, sref = setup_problem(model, loci_paper, free, grid=grid)
+            x0 = (None if not starts or study not in starts
+                  else np.asarray(starts[study], float))
+            if x0 is not None:
+                from ..design import continue_spec
 
-            spec = continue_spec(model, spec, cfg, sref, design_vector(), x0, free=free)
-        pts = demand_front(model, spec, cfg, sref, ratios, x0=x0, free=free, steps=steps,
-                           stop=StopRule(), progress=progress)
+                spec = continue_spec(model, spec, cfg, sref, design_vector(), x0, free=free)
+            pts = demand_front(model, spec, cfg, sref, ratios, x0=x0, free=free,
+                               steps=steps, stop=StopRule(), progress=progress)
         rows = []
         for fp in pts:
             row = fp.summary()
             row["verification"] = {k: v for k, v in loci_metrics(
-                design_loci(model, fp.best.x, progress, grid), loci_paper, grid).items()
-                if k not in ("zeta_weave", "zeta_wobble")}
+                design_loci(model, fp.best.x, progress, grid, family=fam), loci_paper,
+                grid).items() if k not in ("zeta_weave", "zeta_wobble")}
             rows.append(row)
         res["families"][study] = rows
+        if "family_commits" in res:
+            res["family_commits"][study] = commit
         budgets = [fp.budget_da_amp_m for fp in pts]
         res["paper_demand"] = {"da_amp_m": cfg.da_ref_m, "va_amp_m_s": cfg.va_ref_m_s,
                                "force_peak_N": cfg.force_ref_N, "power_peak_W": cfg.power_ref_W}
@@ -393,6 +442,7 @@ def run_front(out_dir, studies=("compensator", "blended"), ratios=FRONT_RATIOS, 
                                    progress=progress)
         res["reference"] = ref.summary(budgets)
         res["reference_s"] = time.perf_counter() - t1
+    if "reference" in res:
         for rows in res["families"].values():  # the fraction of the reference's gain
             for row, rr in zip(rows, res["reference"]["front"], strict=True):
                 gain = rr["worst_weave_zeta"] - z0
