@@ -39,6 +39,9 @@ def resolve_design(args):
         from ...design import read_design_file
 
         args.design = read_design_file(args.compensator)
+        if args.design.scheduled:
+            _resolve_scheduled(args)
+            return
         da0 = args.design.da0_m
         if args.da0 is not None and abs(args.da0 - da0) > 1e-12:
             raise ValueError(f"`--da0` {args.da0!r} m differs from the design's da0_m "
@@ -47,6 +50,33 @@ def resolve_design(args):
         args.da0 = da0
     elif args.da0 is None:
         args.da0 = DEFAULT_DA0_M
+
+
+#: the commands a scheduled design file runs in (the others ask for one offset, gain or
+#: loop for the whole run)
+SCHEDULED_COMMANDS = ("trim", "modes", "sweep", "force", "simulate", "sensitivity")
+
+
+def _resolve_scheduled(args):
+    """A scheduled design: its offset at the command's operating point (``--da0`` not
+    allowed), the fused route (its offset moves the trim point by point, which the kernel
+    route does not take)."""
+    import numpy as np
+
+    cmd = getattr(args, "command", None)
+    if cmd not in SCHEDULED_COMMANDS:
+        raise ValueError(f"`--compensator` {args.compensator}: a scheduled design runs in "
+                         f"{', '.join(SCHEDULED_COMMANDS)}; `{cmd}` needs one offset, gain "
+                         "or loop for the whole run")
+    if args.da0 is not None:
+        raise ValueError(f"`--da0`: a scheduled design (`--compensator` {args.compensator}) "
+                         "sets its own offset at every speed and roll: leave `--da0` out")
+    if getattr(args, "speed", None) is not None:
+        args.da0 = args.design.offset_at(args.speed, float(np.deg2rad(args.roll)))
+    else:  # a sweep: every point at its own offset (the argument is not used)
+        args.da0 = args.design.offset_at(47.5, float(np.deg2rad(30.0)))
+    if getattr(args, "route", None) == "kernel":
+        args.route = "fused"
 
 
 def compensator_from_args(args):

@@ -168,8 +168,8 @@ def cmd_nyquist(args):
     comp = compensator_from_args(args)
     if args.design is not None and args.design.family != "K(s)":
         raise ValueError(f"`--compensator` {args.compensator}: nyquist draws the da -> yaw "
-                         "rate loop of the K(s) family; this design is blended (roll- and "
-                         "steer-rate gains): use modes --controlled or sweep")
+                         "rate loop of the K(s) family; this design is "
+                         f"{args.design.family}: use modes --controlled or sweep")
     model, src = model_from_args(args)
     res = _line(model, args.speed, np.deg2rad(args.roll), args.da0, args.route, comp)
     if not bool(res.converged[0, 0]):
