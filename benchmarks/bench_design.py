@@ -3,10 +3,13 @@ as a multiple of one objective evaluation (the value-only program), on the 21-po
 optimisation grid of the studies, measured in the same process: forward mode (per-point
 outputs + their Jacobian, chain rule through the penalised loss) for the compensator
 study's 4 variables (kc, zeta, omega, da0), the blended study's 6 (+ the roll- and
-steer-rate gains) and all of ``DESIGN_VARS`` (+ the mounts p13, p21), and reverse mode
-(one backward pass, all variables); and the wall time of the compensator optimisation.
+steer-rate gains), all of ``DESIGN_VARS`` (+ the mounts p13, p21) and the scheduled
+family's 24 coefficients (the per-point Jacobian in its 8 local values, chained with the
+basis), and reverse mode (one backward pass, all variables); and the wall time of the
+compensator optimisation.
 
-Usage: python benchmarks/bench_design.py [--steps 40] [--json out.json] [--reverse-only]
+Usage: python benchmarks/bench_design.py [--steps 40] [--json out.json]
+    [--reverse-only | --forward-only]
 """
 
 import argparse
@@ -31,6 +34,9 @@ def main():
     ap.add_argument("--json", default=None)
     ap.add_argument("--reverse-only", action="store_true",
                     help="only the objective and the reverse-mode gradient (no optimisation)")
+    ap.add_argument("--forward-only", action="store_true",
+                    help="only the objective and the forward-mode gradients (no reverse "
+                         "mode, no optimisation)")
     a = ap.parse_args()
     model = SELModel(mv.default_parameters())
     t0 = time.perf_counter()
@@ -54,13 +60,19 @@ def main():
         return D.grid_loss_and_gradient(x, model, comp, spec, cfg, sref)[1]
 
     v_first, v_warm = timed(value, n=5)
-    r_first, r_warm = timed(reverse, n=5)
-    g_first = g_warm = a_first = a_warm = b_first = b_warm = t_opt = float("nan")
+    nan = float("nan")
+    r_first, r_warm = (nan, nan) if a.forward_only else timed(reverse, n=5)
+    g_first = g_warm = a_first = a_warm = b_first = b_warm = t_opt = nan
+    s_first = s_warm = nan
     zs = None
     if not a.reverse_only:
         g_first, g_warm = timed(gradient, D.COMPENSATOR_VARS, n=5)
         b_first, b_warm = timed(gradient, D.STUDIES["blended"], n=5)
         a_first, a_warm = timed(gradient, D.DESIGN_VARS, n=5)
+        fam = D.SCHEDULED_FAMILY
+        s_first, s_warm = timed(lambda: fam.evaluate(fam.constant(x), model, spec, cfg,
+                                                     sref).grad, n=5)
+    if not (a.reverse_only or a.forward_only):
         t0 = time.perf_counter()
         best, hist = D.optimise(model, spec, cfg, sref, free=D.COMPENSATOR_VARS,
                                 steps=a.steps, progress=False)
@@ -76,6 +88,9 @@ def main():
            "gradient_blended_vars_over_objective": b_warm / v_warm,
            "gradient_all_vars_first_call_s": a_first, "gradient_all_vars_warm_s": a_warm,
            "gradient_all_vars_over_objective": a_warm / v_warm,
+           "gradient_scheduled_24_coefficients_first_call_s": s_first,
+           "gradient_scheduled_24_coefficients_warm_s": s_warm,
+           "gradient_scheduled_over_objective": s_warm / v_warm,
            "reverse_gradient_all_vars_first_call_s": r_first,
            "reverse_gradient_all_vars_warm_s": r_warm,
            "reverse_gradient_all_vars_over_objective": r_warm / v_warm,
