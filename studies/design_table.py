@@ -30,7 +30,8 @@ def table(folder):
     sums = [json.loads(p.read_text()) for p in sorted(Path(folder).glob("*_summary.json"))]
     if not sums:
         raise SystemExit(f"no *_summary.json in {folder}")
-    sums.sort(key=lambda s: ("compensator", "blended", "geometry", "robust").index(s["study"]))
+    sums.sort(key=lambda s: ("compensator", "blended", "scheduled", "geometry",
+                             "robust").index(s["study"]))
     s0 = next(s for s in sums if "paper" in s)
     ver_p, fp = s0["paper"]["verification"], s0["paper"].get("forced", {})
     fr = Path(folder) / "front.json"
@@ -123,7 +124,10 @@ def front_table(front):
     for f in fams:
         head += [f"{f}: worst ζ 21 / 207 points", f"{f}: fraction"]
     head += ["reference (LQR, 21 points)"] if ref else []
-    out = [f"Pareto fronts (commit {_short(front.get('commit'))}; no control "
+    fc = front.get("family_commits")
+    commits = (", ".join(f"{f} {_short(c)}" for f, c in fc.items()) if fc else
+               _short(front.get("commit")))
+    out = [f"Pareto fronts (commit {commits}; no control "
            f"{front['no_control_opt_grid_worst_weave_zeta']:.4f} on the 21 points)", "",
            "| " + " | ".join(head) + " |", "|---|" + "---|" * (len(head) - 1)]
     for k, r in enumerate(front["ratios"]):

@@ -269,3 +269,29 @@ def test_derivative_rule_carries_the_trim_into_a_scheduled_linearisation(model):
     h = 1e-5
     fd = (f(0.012 + h) - f(0.012 - h)) / (2 * h)
     assert abs(complex(tangent) - complex(fd)) < 1e-6 * abs(complex(fd))
+
+
+@pytest.mark.parametrize("extra, match", [
+    (["--starts", "2"], "it does not take --starts"),
+    (["--method", "adam"], "it does not take --method adam"),
+    (["--actuator-limits", "absolute"], "it does not take --actuator-limits absolute"),
+])
+def test_optimise_scheduled_takes_the_default_protocol_only(tmp_path, capsys, extra, match):
+    from motovg_jax.app.cli import main
+
+    assert main(["optimise", "--study", "scheduled", "--out", str(tmp_path / "o"),
+                 *extra]) == 2
+    err = capsys.readouterr().err
+    assert match in err and len(err.strip().splitlines()) == 1
+
+
+def test_optimise_scheduled_start_must_be_a_ks_summary(tmp_path, capsys):
+    import json
+
+    from motovg_jax.app.cli import main
+
+    p = tmp_path / "blended_summary.json"
+    p.write_text(json.dumps({"study": "blended", "optimised": {"x": {}}}))
+    assert main(["optimise", "--study", "scheduled", "--out", str(tmp_path / "o"),
+                 "--start", str(p)]) == 2
+    assert "must be the compensator_summary.json of a K(s) study" in capsys.readouterr().err

@@ -26,6 +26,8 @@ def cmd_optimise(args):
         raise ValueError(f"`--lr` must lie in (0, 0.5] (fraction of each bound range per "
                          f"step), got {args.lr}")
     check_out(args)
+    if args.study == "scheduled":
+        return _scheduled(args)
     if args.robust is not None:
         if args.start is None:
             raise ValueError("`--robust` starts from a nominal optimum: pass `--start` with "
@@ -125,6 +127,59 @@ def cmd_optimise(args):
     emit(args, s, text)
 
 
+def _scheduled(args):
+    """``--study scheduled``: app.run_scheduled_study (the default protocol only), from the
+    paper's design and from ``--start``'s K(s) optimum; ``--front`` adds its front."""
+    from ..studies import run_front, run_scheduled_study
+
+    off = [o for o, on in (("--robust", args.robust is not None),
+                           ("--starts", args.starts is not None),
+                           ("--landscape", args.landscape), ("--no-stop", args.no_stop),
+                           ("--no-forced", args.no_forced),
+                           ("--no-forced-weave", not args.forced_weave),
+                           ("--method adam", args.method != "slsqp"),
+                           ("--actuator-limits " + args.actuator_limits,
+                            args.actuator_limits != "envelope"),
+                           ("--penalty", args.penalty != 0.1)) if on]
+    if off:
+        raise ValueError(f"`--study scheduled` runs the default protocol (docs/design.md "
+                         f"\"The scheduled family\"); it does not take {', '.join(off)}")
+    model, src = model_from_args(args)
+    ks = None
+    if args.start is not None:
+        try:
+            ks = json.loads(Path(args.start).read_text())
+            ok = ks.get("study") == "compensator" and "x" in ks["optimised"]
+        except (OSError, KeyError, TypeError, AttributeError, UnicodeDecodeError,
+                json.JSONDecodeError):
+            ok = False
+        if not ok:
+            raise ValueError(f"`--start` with `--study scheduled` must be the "
+                             f"compensator_summary.json of a K(s) study, got {args.start}")
+        if ks.get("actuator_path") != model.actuator_path:
+            raise ValueError(f"`--start` {args.start} was optimised on actuator path "
+                             f"{ks.get('actuator_path')!r}, this run is on "
+                             f"{model.actuator_path!r}")
+    s = run_scheduled_study(args.out, ks_summary=ks, steps=args.steps, params=model.params,
+                            progress=not args.json, actuator_path=model.actuator_path)
+    if args.front:
+        s["front"] = run_front(args.out, studies=("scheduled",), params=model.params,
+                               progress=not args.json, actuator_path=model.actuator_path,
+                               steps=args.steps, extend=True)
+    s.pop("continuation", None)
+    cv = s["convergence"]
+    rows = [f"{tag:10s} worst weave zeta {s[tag]['verification']['worst_weave_zeta']:.4f} "
+            f"(opt grid {s[tag]['opt_grid_worst_weave_zeta']:.4f}), forced half time "
+            f"{s[tag]['forced']['ctl_half_time_s']:.3f} s" for tag in ("paper", "optimised")]
+    text = (f"study scheduled ({src}; actuator path {model.actuator_path}), best start "
+            f"{s['best_start']}: {cv['stop_reason']} after {cv['steps']} steps\n"
+            + "\n".join(rows) + f"\nwritten to {args.out}")
+    for tag in ("paper", "optimised"):
+        s[tag]["verification"].pop("zeta_weave", None)
+        s[tag]["verification"].pop("zeta_wobble", None)
+    emit(args, s, text)
+
+
 def _loss_options(args):
     if not (math.isfinite(args.penalty) and args.penalty > 0):
         raise ValueError(f"`--penalty` must be finite and > 0, got {args.penalty}")
@@ -172,10 +227,13 @@ def _robust(args, model, src):
 def add_parsers(sub):
     p = sub.add_parser("optimise", help="gradient-based design optimisation (optax)")
     add_model_options(p, speed=False, da0=False, design=False)
-    p.add_argument("--study", choices=("compensator", "blended", "geometry"), required=True,
+    p.add_argument("--study", choices=("compensator", "blended", "geometry", "scheduled"),
+                   required=True,
                    help="compensator: K(s)'s kc, zeta, omega and da0; blended: those + "
                         "the roll- and steer-rate gains (control.BlendedCompensator); "
-                        "geometry: K(s) + the p13, p21 mounts")
+                        "geometry: K(s) + the p13, p21 mounts; scheduled: K(s) with kc, "
+                        "zeta, omega, da0 scheduled on the measured speed and roll "
+                        "(--start: a K(s) study's summary as a second start)")
     p.add_argument("--out", type=Path, required=True, help="output directory")
     p.add_argument("--steps", type=int, default=None,
                    help="iterations per start at most (the budget; see --no-stop): "
