@@ -243,7 +243,8 @@ def test_grid_and_forced_run_take_a_schedule(model):
     f_k = mv.forced_pair(model, comp=k)
     f_c = mv.forced_pair(model, comp=const)
     yk, yc = np.asarray(f_k[2]["yaw_rate"]), np.asarray(f_c[2]["yaw_rate"])
-    assert np.max(np.abs(yk - yc)) < 1e-8 * np.max(np.abs(yk))
+    # two programs, two adaptive step sequences (rtol 1e-7): measured 1.1e-7 of the peak
+    assert np.max(np.abs(yk - yc)) < 1e-6 * np.max(np.abs(yk))
     assert f_c[0]["ctl_half_time_s"] == pytest.approx(f_k[0]["ctl_half_time_s"], rel=1e-6)
 
 
