@@ -18,9 +18,15 @@ from ..design import (
     DESIGN_VARS,
     OUTPUT_NAMES,
     ROLLS_DEG,
+    SCHEDULED_FAMILY,
+    SLSQP,
     STUDIES,
+    DesignProblem,
     StartResult,
+    StopRule,
     best_start,
+    continuation_of,
+    continue_spec,
     convergence,
     design_dict,
     design_loci,
@@ -110,8 +116,6 @@ def run_study(study, out_dir, steps=30, params=None, learning_rate=0.03, forced=
         spec = eqx.tree_at(lambda s: (s.refs, s.y), spec,
                            (jnp.asarray(continuation["refs"]), jnp.asarray(continuation["y"])))
     elif x0 is not None:  # references and trims continued from the paper's onto x0
-        from ..design import continue_spec
-
         spec = continue_spec(model, spec, cfg, sref, xp, x_start, free=free)
     opt_kw = dict(free=free, steps=steps, learning_rate=learning_rate, progress=progress,
                   stop=stop, method=method)
@@ -208,14 +212,6 @@ def run_scheduled_study(out_dir, ks_summary=None, steps=30, params=None, progres
     per roll and speed); returns the summary."""
     import json
 
-    from ..design import (
-        SCHEDULED_FAMILY,
-        SLSQP,
-        DesignProblem,
-        StopRule,
-        continuation_of,
-        continue_spec,
-    )
     from .plots import (
         plot_design_convergence,
         plot_design_forced,
@@ -362,14 +358,7 @@ def run_front(out_dir, studies=("compensator", "blended"), ratios=FRONT_RATIOS, 
     ``extend``: add the families of ``studies`` to the ``front.json`` already in
     ``out_dir`` (same ratios; its other families and its reference kept, each family's
     commit in ``family_commits``) instead of starting a new one."""
-    from ..design import (
-        SCHEDULED_FAMILY,
-        SLSQP,
-        DesignProblem,
-        StopRule,
-        demand_front,
-        full_state_reference,
-    )
+    from ..design import demand_front, full_state_reference
     from .plots import plot_pareto
 
     out, model = _study_model(out_dir, params, actuator_path)
@@ -413,8 +402,6 @@ def run_front(out_dir, studies=("compensator", "blended"), ratios=FRONT_RATIOS, 
             x0 = (None if not starts or study not in starts
                   else np.asarray(starts[study], float))
             if x0 is not None:
-                from ..design import continue_spec
-
                 spec = continue_spec(model, spec, cfg, sref, design_vector(), x0, free=free)
             pts = demand_front(model, spec, cfg, sref, ratios, x0=x0, free=free,
                                steps=steps, stop=StopRule(), progress=progress)

@@ -38,10 +38,12 @@ from pathlib import Path
 import numpy as np
 
 from ..control import SCHEDULED_PARAMS, CompensatorParams
+from ._scheduled import ScheduledFamily
 from ._variables import (
     BLEND_VARS,
     DESIGN_VARS,
     GEOMETRY_VARS,
+    PAPER_DESIGN,
     apply_design,
     check_design,
     design_compensator,
@@ -74,8 +76,6 @@ class DesignFile:
 
     @property
     def scheduled_family(self):
-        from ._scheduled import ScheduledFamily
-
         return ScheduledFamily(degrees=self.degrees) if self.scheduled else None
 
     @property
@@ -125,8 +125,6 @@ class DesignFile:
 
 def _scheduled_file(where, path, theta_of, degrees):
     """A scheduled :class:`DesignFile`: ``theta_of(family)`` gives the coefficients."""
-    from ._scheduled import ScheduledFamily
-
     try:
         fam = ScheduledFamily(degrees=tuple(int(d) for d in degrees))
     except (TypeError, ValueError):
@@ -144,8 +142,6 @@ def _scheduled_file(where, path, theta_of, degrees):
 
 
 def _from_schedule_table(where, table):
-    from ._variables import PAPER_DESIGN
-
     bad = sorted(k for k in table if k not in SCHEDULED_PARAMS + ("degrees",))
     if bad:
         raise ValueError(f"{where}: unknown [schedule] key(s) {bad}; allowed "

@@ -30,9 +30,10 @@ from ..control import (
     ScheduledCompensator,
 )
 from ._drivers import _point_args, _stack
-from ._loss import constraint_values, soft_min
+from ._loss import constraint_values, loss_and_grads, soft_min
+from ._optimise import DesignEvaluation
 from ._point import _point
-from ._variables import BOUNDS, COMPENSATOR_VARS, DESIGN_VARS, check_design
+from ._variables import BOUNDS, COMPENSATOR_VARS, DESIGN_VARS, check_design, design_vector
 
 #: the local values a scheduled design's point depends on, in the order of the per-point
 #: Jacobian: the four parameters, then d kc / d(u, roll) and d da0 / d(u, roll)
@@ -110,8 +111,6 @@ class ScheduledFamily:
     def constant(self, x=None):
         """The constant schedule of a fixed design vector ``x`` (:data:`DESIGN_VARS`,
         default the paper's): its kc, zeta, omega, da0 at every node."""
-        from ._variables import design_vector
-
         x = check_design(design_vector() if x is None else x)
         vals = [x[DESIGN_VARS.index(p)] for p in SCHEDULED_PARAMS]
         return np.repeat(np.array(vals), int(np.prod(self.shape[1:])))
@@ -148,9 +147,6 @@ class ScheduledFamily:
                  comp=None):
         """A :class:`~motovg_jax.design.DesignEvaluation` of the scheduled design ``theta``
         on ``spec`` (its ``x`` is ``theta``, its Jacobian (P, 8, n_coefficients))."""
-        from ._loss import loss_and_grads
-        from ._optimise import DesignEvaluation
-
         if cfg.actuator_limits == "absolute":
             raise ValueError("`actuator_limits='absolute'` (the travel da0 + |d| at the "
                              "forced point) is not defined for a scheduled design; use "
