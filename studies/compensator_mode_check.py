@@ -1,9 +1,10 @@
 """Which closed-loop mode is the compensator's? For every committed design summary of a
 results folder (the fixed K(s), blended and scheduled optima, and the paper's design), on
 the 21 optimisation points: the least damping ratio of the modes whose participation in
-the compensator's two states is above one half (participation factors |l_k,i v_k,i|,
-scale-free), beside the damping ratio of the mode the optimiser followed as the
-"compensator" reference (the summary's continuation) and that mode's compensator share.
+the compensator's two states is above one half (``design.compensator_mode_damping``:
+participation factors |l_k,i v_k,i|, scale-free), beside the damping ratio of the mode
+the optimiser followed as the "compensator" reference (the summary's continuation) and
+that mode's compensator share.
 A check of the design protocol's compensator-mode constraint (zeta >= 0.2), which is
 applied to the followed reference.
 
@@ -49,13 +50,10 @@ def check(folder):
             lin = mv.linearise(m, tr.y, tr.inputs)
             A = np.asarray(mv.feedback(lin, compensator_at(comp, m.state_names, tr.y)).A)
             ev, V = np.linalg.eig(A)
-            L = np.linalg.inv(V)
-            share = np.array([np.abs(L[k, -2:] * V[-2:, k]).sum()
-                              / np.abs(L[k] * V[:, k]).sum() for k in range(ev.size)])
+            share = D.compensator_shares(V)
             zeta = -ev.real / np.abs(ev)
-            cm = share > 0.5
             row = {"speed_m_s": float(v), "roll_deg": float(np.rad2deg(r)),
-                   "compensator_modes_zeta_min": float(zeta[cm].min()) if cm.any() else None}
+                   "compensator_modes_zeta_min": D.compensator_mode_damping(ev, V)}
             if refs is not None:
                 k = int(np.argmin(np.abs(ev - refs[i, 2])))
                 row.update(followed=[float(ev[k].real), float(ev[k].imag)],

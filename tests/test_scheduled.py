@@ -296,3 +296,25 @@ def test_optimise_scheduled_start_must_be_a_ks_summary(tmp_path, capsys):
     assert main(["optimise", "--study", "scheduled", "--out", str(tmp_path / "o"),
                  "--start", str(p)]) == 2
     assert "must be the compensator_summary.json of a K(s) study" in capsys.readouterr().err
+
+
+def test_compensator_mode_damping_reads_participation_not_position():
+    """A plant oscillator (zeta 0.3, 8 rad/s) beside a compensator oscillator (zeta 0.1,
+    2 rad/s), weakly coupled: the compensator's mode is found by its participation in the
+    last two states whatever the states' scales, and a mode without such a share is
+    not counted."""
+    def osc(z, w):
+        return np.array([[0.0, 1.0], [-w * w, -2 * z * w]])
+
+    A = np.zeros((4, 4))
+    A[:2, :2], A[2:, 2:] = osc(0.3, 8.0), osc(0.1, 2.0)
+    A[0, 2] = A[2, 1] = 0.05
+    S = np.diag([1.0, 1.0, 1e4, 1e4])  # scale the compensator's states
+    ev, V = np.linalg.eig(S @ A @ np.linalg.inv(S))
+    shares = D.compensator_shares(V)
+    assert np.sum(shares > 0.5) == 2  # the compensator's pair
+    assert D.compensator_mode_damping(ev, V) == pytest.approx(0.1, abs=2e-3)
+    # decoupled real poles: only the last state's mode is the compensator's (zeta 1)
+    ev3, V3 = np.linalg.eig(np.diag([-1.0, -2.0, -3.0]))
+    assert D.compensator_mode_damping(ev3, V3, n_compensator=1) == pytest.approx(1.0)
+    assert D.compensator_mode_damping(np.array([np.nan, 1.0]), np.eye(2)) is None

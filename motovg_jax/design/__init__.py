@@ -59,6 +59,7 @@ from ._robust import (
 from ._scheduled import LOCAL_VARS, SCHEDULED_FAMILY, ScheduledFamily
 from ._spec import GridSpec, spec_at_points, spec_from_grid
 from ._studies import (
+    COMPENSATOR_SHARE,
     DEFAULT_GRID,
     OPT_SPEED_INDEX,
     QUICK_GRID,
@@ -66,6 +67,8 @@ from ._studies import (
     STUDIES,
     VERIFY_SPEEDS_M_S,
     StudyGrid,
+    compensator_mode_damping,
+    compensator_shares,
     continuation_of,
     design_loci,
     forced_metrics,
@@ -98,7 +101,7 @@ from ._variables import (
 __all__ = [
     "BLENDED_FAMILY", "FAMILIES", "GEOMETRY_FAMILY", "KS_FAMILY", "SLSQP", "Adam",
     "DesignProblem", "Family", "LOCAL_VARS", "SCHEDULED_FAMILY", "ScheduledFamily",
-    "vector_space",
+    "vector_space", "COMPENSATOR_SHARE", "compensator_mode_damping", "compensator_shares",
     "DesignFile", "read_design_file", "FEASIBILITY_TOL", "FrontPoint", "demand_cfg", "demand_front",
     "REFERENCE_Q", "REFERENCE_RHO", "FullStateReference", "full_state_reference",
     "BLEND_VARS", "design_compensator", "ProblemSet", "RobustEvaluation", "RobustReport",

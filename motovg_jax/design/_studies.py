@@ -88,16 +88,54 @@ def design_loci(model, x, progress=False, grid=DEFAULT_GRID, family=None):
                      progress=progress)
 
 
+#: a closed-loop mode counts as the compensator's where its participation in the
+#: compensator's states (the last two of the loop) is above this share
+COMPENSATOR_SHARE = 0.5
+
+
+def compensator_shares(eigenvectors, n_compensator=2):
+    """(n_modes,) each closed-loop mode's share of its participation factors
+    (|l_k,i v_k,i|, scale-free; right eigenvectors as columns) in the last
+    ``n_compensator`` states, the compensator's."""
+    V = np.asarray(eigenvectors)
+    pf = np.abs(np.linalg.inv(V).T * V)  # [state, mode]
+    return pf[-n_compensator:].sum(axis=0) / pf.sum(axis=0)
+
+
+def compensator_mode_damping(eigenvalues, eigenvectors, n_compensator=2):
+    """Least damping ratio of the modes whose :func:`compensator_shares` exceed
+    :data:`COMPENSATOR_SHARE`, at one point (None if no such mode or a non-finite
+    eigenvalue): a check of the compensator-mode constraint that does not depend on a
+    followed reference."""
+    ev = np.asarray(eigenvalues)
+    V = np.asarray(eigenvectors)
+    if not np.all(np.isfinite(ev)) or not np.all(np.isfinite(V)):
+        return None
+    cm = compensator_shares(V, n_compensator) > COMPENSATOR_SHARE
+    return float(np.min(-ev[cm].real / np.abs(ev[cm]))) if cm.any() else None
+
+
 def loci_metrics(loci, loci_nominal, grid=DEFAULT_GRID):
     """Worst controlled weave damping over the grid, and the least wobble damping margin
-    (controlled minus the paper machine's uncontrolled) — both over converged points."""
+    (controlled minus the paper machine's uncontrolled) — both over converged points —
+    and the least damping of the compensator's own modes (:func:`compensator_mode_damping`
+    at every converged point of ``loci["lines"]``; None where no mode is the
+    compensator's)."""
     zw = np.stack([damping_ratio(t["weave"]) for t in loci["controlled"]])
     zwob = np.stack([damping_ratio(t["wobble"]) for t in loci["controlled"]])
     zwob_n = np.stack([damping_ratio(t["wobble"]) for t in loci_nominal["nominal"]])
     zw_n = np.stack([damping_ratio(t["weave"]) for t in loci_nominal["nominal"]])
     ok = np.isfinite(zw) & np.isfinite(zwob) & np.isfinite(zwob_n)
     k = np.unravel_index(np.argmin(np.where(ok, zw, np.inf)), zw.shape)
+    zc, zc_at = None, None
+    for i, line in enumerate(loci.get("lines", [])):
+        for j in range(np.asarray(line.eig_controlled).shape[1]):
+            z = compensator_mode_damping(line.eig_controlled[0, j], line.vec_controlled[0, j])
+            if z is not None and (zc is None or z < zc):
+                zc, zc_at = z, {"roll_deg": ROLLS_DEG[i],
+                                "speed_m_s": float(grid.speeds_m_s[j])}
     return {"worst_weave_zeta": float(np.min(zw[ok])),
+            "compensator_modes_zeta_min": zc, "compensator_modes_zeta_min_at": zc_at,
             "worst_weave_at": {"roll_deg": ROLLS_DEG[k[0]],
                                "speed_m_s": float(grid.speeds_m_s[k[1]])},
             "mean_weave_zeta": float(np.mean(zw[ok])),
