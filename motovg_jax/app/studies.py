@@ -55,6 +55,37 @@ def _study_model(out_dir, params, actuator_path):
                          actuator_path=actuator_path or DEFAULT_ACTUATOR_PATH)
 
 
+def _protocol_record(cfg, grid):
+    """A study summary's grids, loss configuration and actuator limits."""
+    return {"optimisation_grid": {"rolls_deg": list(ROLLS_DEG),
+                                  "speeds_m_s": grid.speeds_m_s[list(grid.opt_speed_index)]
+                                  .tolist()},
+            "verification_grid": {"rolls_deg": list(ROLLS_DEG),
+                                  "speeds_m_s": grid.speeds_m_s.tolist()},
+            "config": {k: getattr(cfg, k) for k in (
+                "tau", "wobble_margin", "zeta_comp_min", "ride_tol_rad", "da_ratio",
+                "va_ratio", "force_ratio", "power_ratio", "da_ref_m", "va_ref_m_s",
+                "force_ref_N", "power_ref_W", "penalty", "forced_weave",
+                "forced_weave_ref")},
+            "actuator_limits": {"mode": cfg.actuator_limits, "da_limit_m": cfg.da_limit_m,
+                                "va_limit_m_s": cfg.va_limit_m_s}}
+
+
+def _design_record(ev, loci, loci_paper, cfg, grid):
+    """A design's entries in a study summary: its evaluation on the optimisation grid
+    (worst case, violations, the proxies at the forced point and their largest) and its
+    verification on the verification grid."""
+    k = cfg.forcing_index
+    return dict(
+        opt_grid_worst_weave_zeta=ev.worst_weave_zeta,
+        opt_grid_max_violation=ev.max_violation,
+        opt_grid_violations={g: float(np.max(v)) for g, v in ev.constraints.items()},
+        proxies_75_15={n: float(ev.outputs[k, j]) for j, n in enumerate(OUTPUT_NAMES)},
+        proxies_max={n: float(np.nanmax(np.asarray(ev.outputs)[:, j]))
+                     for j, n in enumerate(OUTPUT_NAMES) if j >= 4},
+        verification=loci_metrics(loci, loci_paper, grid))
+
+
 def run_study(study, out_dir, steps=30, params=None, learning_rate=0.03, forced=True,
               progress=True, loci_paper=None, forced_paper=None, x0=None, continuation=None,
               grid=DEFAULT_GRID, actuator_path=None, starts=None, stop=None, seed=0,
@@ -136,31 +167,12 @@ def run_study(study, out_dir, steps=30, params=None, learning_rate=0.03, forced=
             "free": list(STUDIES[study]), "steps": steps,
             "learning_rate": learning_rate, "method": method, "setup_s": t_setup,
             "optimise_s": t_opt,
-            "optimisation_grid": {"rolls_deg": list(ROLLS_DEG),
-                                  "speeds_m_s": grid.speeds_m_s[list(grid.opt_speed_index)]
-                                  .tolist()},
-            "verification_grid": {"rolls_deg": list(ROLLS_DEG),
-                                  "speeds_m_s": grid.speeds_m_s.tolist()},
-            "config": {k: getattr(cfg, k) for k in (
-                "tau", "wobble_margin", "zeta_comp_min", "ride_tol_rad", "da_ratio",
-                "va_ratio", "force_ratio", "power_ratio", "da_ref_m", "va_ref_m_s",
-                "force_ref_N", "power_ref_W", "penalty", "forced_weave",
-                "forced_weave_ref")},
+            **_protocol_record(cfg, grid),
             "start": design_dict(win.x0), "best_start": win.name,
             "starts": [r.summary for r in results], "convergence": convergence(hist),
-            "actuator_limits": {"mode": cfg.actuator_limits, "da_limit_m": cfg.da_limit_m,
-                                "va_limit_m_s": cfg.va_limit_m_s},
             "paper": {"x": design_dict(xp)}, "optimised": {"x": design_dict(x_opt)}}
     for tag, ev, lo in (("paper", ev_p, loci_paper), ("optimised", best, loci_opt)):
-        k = cfg.forcing_index
-        summ[tag].update(
-            opt_grid_worst_weave_zeta=ev.worst_weave_zeta,
-            opt_grid_max_violation=ev.max_violation,
-            opt_grid_violations={g: float(np.max(v)) for g, v in ev.constraints.items()},
-            proxies_75_15={n: float(ev.outputs[k, j]) for j, n in enumerate(OUTPUT_NAMES)},
-            proxies_max={n: float(np.nanmax(np.asarray(ev.outputs)[:, j]))
-                         for j, n in enumerate(OUTPUT_NAMES) if j >= 4},
-            verification=loci_metrics(lo, loci_paper, grid))
+        summ[tag].update(_design_record(ev, lo, loci_paper, cfg, grid))
     if forced:
         if forced_paper is None:
             forced_paper = forced_metrics(model, xp)
@@ -275,20 +287,9 @@ def run_scheduled_study(out_dir, ks_summary=None, steps=30, params=None, progres
                        "coefficients": list(names)},
             "free": list(names), "steps": steps, "method": "slsqp", "setup_s": t_setup,
             "optimise_s": t_opt,
-            "optimisation_grid": {"rolls_deg": list(ROLLS_DEG),
-                                  "speeds_m_s": grid.speeds_m_s[list(grid.opt_speed_index)]
-                                  .tolist()},
-            "verification_grid": {"rolls_deg": list(ROLLS_DEG),
-                                  "speeds_m_s": grid.speeds_m_s.tolist()},
-            "config": {k: getattr(cfg, k) for k in (
-                "tau", "wobble_margin", "zeta_comp_min", "ride_tol_rad", "da_ratio",
-                "va_ratio", "force_ratio", "power_ratio", "da_ref_m", "va_ref_m_s",
-                "force_ref_N", "power_ref_W", "penalty", "forced_weave",
-                "forced_weave_ref")},
+            **_protocol_record(cfg, grid),
             "start": named(win.x0), "best_start": win.name, "starts": starts_summary,
             "convergence": convergence(hist),
-            "actuator_limits": {"mode": cfg.actuator_limits, "da_limit_m": cfg.da_limit_m,
-                                "va_limit_m_s": cfg.va_limit_m_s},
             "paper": {"x": design_dict(xp)}, "optimised": {"x": named(best.x)}}
     sp_pts = np.asarray(spec.speeds_m_s), np.asarray(spec.rolls_rad)
     summ["optimised"]["values_at_points"] = {
@@ -296,15 +297,7 @@ def run_scheduled_study(out_dir, ks_summary=None, steps=30, params=None, progres
         **{p: v.tolist() for p, v in zip(("kc_m_rad", "zeta", "omega_rad_s", "da0_m"),
                                           fam.values(best.x, *sp_pts).T, strict=True)}}
     for tag, ev, lo in (("paper", ev_p, loci_paper), ("optimised", best, loci_opt)):
-        k = cfg.forcing_index
-        summ[tag].update(
-            opt_grid_worst_weave_zeta=ev.worst_weave_zeta,
-            opt_grid_max_violation=ev.max_violation,
-            opt_grid_violations={g: float(np.max(v)) for g, v in ev.constraints.items()},
-            proxies_75_15={n: float(ev.outputs[k, j]) for j, n in enumerate(OUTPUT_NAMES)},
-            proxies_max={n: float(np.nanmax(np.asarray(ev.outputs)[:, j]))
-                         for j, n in enumerate(OUTPUT_NAMES) if j >= 4},
-            verification=loci_metrics(lo, loci_paper, grid))
+        summ[tag].update(_design_record(ev, lo, loci_paper, cfg, grid))
     if forced_paper is None:
         forced_paper = forced_metrics(model, xp)
     fo = forced_metrics(model, best.x, family=fam)

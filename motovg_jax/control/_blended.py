@@ -19,7 +19,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from ._compensator import YAW_RATE_SIGN, CompensatorParams, linear_compensator_ss
-from ._scheduled import SCHEDULE_STATES, ScheduledCompensator
+from ._scheduled import SCHEDULE_STATES, BaseLimits, ScheduledCompensator
 
 #: the measured rates of :class:`BlendedCompensator` (model state names)
 BLEND_MEASURED = ("yaw_rate", "roll_rate", "steer_rate")
@@ -31,7 +31,7 @@ def measurement_sign(name):
     return YAW_RATE_SIGN if name == "yaw_rate" else 1.0
 
 
-class BlendedCompensator(eqx.Module):
+class BlendedCompensator(BaseLimits, eqx.Module):
     """The compensator of the module docstring.
 
     Attributes:
@@ -62,22 +62,6 @@ class BlendedCompensator(eqx.Module):
     @property
     def omega_rad_s(self):
         return self.base.omega_rad_s
-
-    @property
-    def da_min_m(self):
-        return self.base.da_min_m
-
-    @property
-    def da_max_m(self):
-        return self.base.da_max_m
-
-    @property
-    def va_min_m_s(self):
-        return self.base.va_min_m_s
-
-    @property
-    def va_max_m_s(self):
-        return self.base.va_max_m_s
 
     def anti_windup(self):
         """The Fig. 8 block with unit gain, driven by :meth:`blend`'s signal."""

@@ -158,7 +158,28 @@ class LocalSchedule(eqx.Module):
         return _LinearAtTrim(A=A, B=B, C=C, measured=("yaw_rate",) + SCHEDULE_STATES)
 
 
-class ScheduledCompensator(eqx.Module):
+class BaseLimits:
+    """The displacement and velocity limits of a compensator that holds its Fig. 8
+    saturations in a ``base`` :class:`CompensatorParams`."""
+
+    @property
+    def da_min_m(self):
+        return self.base.da_min_m
+
+    @property
+    def da_max_m(self):
+        return self.base.da_max_m
+
+    @property
+    def va_min_m_s(self):
+        return self.base.va_min_m_s
+
+    @property
+    def va_max_m_s(self):
+        return self.base.va_max_m_s
+
+
+class ScheduledCompensator(BaseLimits, eqx.Module):
     """The Fig. 8 compensator (eqs 8-9) with kc, zeta, omega and da0 scheduled on the
     measured speed and roll (module docstring).
 
@@ -207,22 +228,6 @@ class ScheduledCompensator(eqx.Module):
         if not np.all((c[3] > lo) & (c[3] < hi)):
             raise ValueError(f"`schedule`: every da0_m coefficient must lie in ({lo}, {hi})"
                              f" m, got {c[3].ravel().tolist()}")
-
-    @property
-    def da_min_m(self):
-        return self.base.da_min_m
-
-    @property
-    def da_max_m(self):
-        return self.base.da_max_m
-
-    @property
-    def va_min_m_s(self):
-        return self.base.va_min_m_s
-
-    @property
-    def va_max_m_s(self):
-        return self.base.va_max_m_s
 
 
 def offset_at(comp, speed_m_s, roll_rad):

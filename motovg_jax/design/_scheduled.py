@@ -12,6 +12,7 @@ basis, which is linear in the coefficients.
 """
 
 import dataclasses
+import functools
 
 import equinox as eqx
 import jax
@@ -52,6 +53,21 @@ def _point_jac_local(local, model, comp, v, r, yg, rf, forcing):
 
     jac, (out, aux) = jax.jacfwd(f, has_aux=True)(local)
     return out, jac, aux
+
+
+@functools.lru_cache(maxsize=4096)
+def _local_map(shape, speed_m_s, roll_rad):
+    """:meth:`ScheduledFamily.local_map`, once per point (every evaluation of a study
+    visits the same points)."""
+
+    def local(theta):
+        s = Schedule(jnp.reshape(theta, shape))
+        d = s.slopes(speed_m_s, roll_rad)
+        return jnp.concatenate([s(speed_m_s, roll_rad), d[0], d[3]])
+
+    m = np.asarray(jax.jacfwd(local)(jnp.zeros(int(np.prod(shape)))))
+    m.setflags(write=False)
+    return m
 
 
 @dataclasses.dataclass(frozen=True)
@@ -134,14 +150,7 @@ class ScheduledFamily:
     def local_map(self, speed_m_s, roll_rad):
         """(8, n_coefficients): the linear map from the coefficients to the local values
         :data:`LOCAL_VARS` at one point (the schedule is linear in its coefficients)."""
-        n = len(self.vector_names)
-
-        def local(theta):
-            s = self.schedule(theta)
-            d = s.slopes(speed_m_s, roll_rad)
-            return jnp.concatenate([s(speed_m_s, roll_rad), d[0], d[3]])
-
-        return np.asarray(jax.jacfwd(local)(jnp.zeros(n)))
+        return _local_map(self.shape, float(speed_m_s), float(roll_rad))
 
     def evaluate(self, theta, model, spec, cfg, swingarm_ref, forcing=ForcingSpec(),
                  comp=None):
