@@ -50,7 +50,7 @@ def check(folder):
             lin = mv.linearise(m, tr.y, tr.inputs)
             A = np.asarray(mv.feedback(lin, compensator_at(comp, m.state_names, tr.y)).A)
             ev, V = np.linalg.eig(A)
-            share = D.compensator_shares(V)
+            share = np.asarray(mv.analysis.compensator_shares(V))
             zeta = -ev.real / np.abs(ev)
             row = {"speed_m_s": float(v), "roll_deg": float(np.rad2deg(r)),
                    "compensator_modes_zeta_min": D.compensator_mode_damping(ev, V)}

@@ -22,11 +22,17 @@ if __name__ == "__main__":
     ap.add_argument("--extend", action="store_true",
                     help="add the families to the front.json already in --out (its "
                          "reference and other families kept)")
+    ap.add_argument("--compensator-mode", choices=mv.design.COMPENSATOR_MODES,
+                    default="dominant",
+                    help="the compensator-mode constraint's mode (docs/design.md \"The "
+                         "compensator mode\"): the one its states dominate, or the followed "
+                         "reference")
     a = ap.parse_args()
     mv.enable_compilation_cache()
     t0 = time.perf_counter()
     studies = tuple(a.studies.split(","))
-    r = run_front(a.out, studies=studies, actuator_path=a.actuator_path, extend=a.extend)
+    r = run_front(a.out, studies=studies, actuator_path=a.actuator_path, extend=a.extend,
+                  compensator_mode=a.compensator_mode)
     for study, rows in ((k, v) for k, v in r["families"].items() if k in studies):
         for row, ref in zip(rows, r["reference"]["front"], strict=True):
             print(f"{study:11s} ratio {row['ratio']:5.3f} ({1e3 * row['budget_da_amp_m']:5.1f} mm):"

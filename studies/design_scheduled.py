@@ -20,12 +20,17 @@ if __name__ == "__main__":
     ap.add_argument("--actuator-path", choices=("spring", "unit"), default="spring")
     ap.add_argument("--out", default="results/design")
     ap.add_argument("--steps", type=int, default=30)
+    ap.add_argument("--compensator-mode", choices=mv.design.COMPENSATOR_MODES,
+                    default="dominant",
+                    help="the compensator-mode constraint's mode (docs/design.md \"The "
+                         "compensator mode\"): the one its states dominate, or the followed "
+                         "reference")
     a = ap.parse_args()
     mv.enable_compilation_cache()
     t0 = time.perf_counter()
     ks = Path(a.out) / "compensator_summary.json"
     s = run_scheduled_study(a.out, ks_summary=ks if ks.exists() else None, steps=a.steps,
-                            actuator_path=a.actuator_path)
+                            actuator_path=a.actuator_path, compensator_mode=a.compensator_mode)
     o, p = s["optimised"], s["paper"]
     print(f"scheduled: worst weave zeta {o['opt_grid_worst_weave_zeta']:.4f} on the 21 points,"
           f" {o['verification']['worst_weave_zeta']:.4f} on the 207 (paper "

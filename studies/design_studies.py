@@ -38,12 +38,18 @@ if __name__ == "__main__":
     ap.add_argument("--no-forced-weave", dest="forced_weave", action="store_false",
                     help="drop the design-point constraint (the weave damping at 75 m/s, "
                          "15 deg at least the paper design's)")
+    ap.add_argument("--compensator-mode", choices=mv.design.COMPENSATOR_MODES,
+                    default="dominant",
+                    help="the compensator-mode constraint's mode (docs/design.md \"The "
+                         "compensator mode\"): the one its states dominate, or the followed "
+                         "reference")
     a = ap.parse_args()
     if a.steps is None:
         a.steps = 30 if a.method == "slsqp" else 200
     mv.enable_compilation_cache()
     out = Path(a.out)
-    opts = {"actuator_limits": a.actuator_limits, "forced_weave": a.forced_weave}
+    opts = {"actuator_limits": a.actuator_limits, "forced_weave": a.forced_weave,
+            "compensator_mode": a.compensator_mode}
     t0 = time.perf_counter()
     lp = fp = None
     summ = {}

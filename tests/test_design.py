@@ -255,6 +255,64 @@ def test_point_jvp_in_model_parameters(problem):
 
 @pytest.mark.timeout(1800)
 @pytest.mark.heavy
+def test_compensator_mode_is_the_one_its_states_dominate(problem):
+    """The compensator-mode output (docs/design.md "The compensator mode"): at a slow,
+    lightly damped compensator (omega 2.5 rad/s, zeta 0.12) it is the damping ratio of the
+    closed-loop eigenvalue whose participation factors lie mostly in the compensator's two
+    states (recomputed here by NumPy from a fresh trim and linearisation), which the
+    followed reference (named at the paper's design) misses; its derivatives in zeta and
+    omega against Richardson central differences."""
+    import jax.numpy as jnp
+
+    from motovg_jax.analysis import closed_loop_matrix
+    from motovg_jax.analysis._trim import trim
+    from motovg_jax.control import CompensatorParams
+
+    model, spec, cfg, sref = problem
+    assert spec.compensator_mode == "dominant"
+    x = D.design_vector(zeta=0.12, omega_rad_s=2.5)
+    ev = D.evaluate_design(x, model, spec, cfg, sref)
+    m, c = D.apply_design(model, CompensatorParams(), jnp.asarray(x))
+    j = D.OUTPUT_NAMES.index("zeta_compensator")
+    for i, (v, r) in enumerate(POINTS):
+        tr = trim(m, v, r, mv.models.Inputs(da_m=float(c.da0_m)), y_guess=ev.trim_y[i])
+        A = np.asarray(closed_loop_matrix(linearise(m, tr.y, tr.inputs), c))
+        lam, V = np.linalg.eig(A)
+        pf = np.abs(np.linalg.inv(V).T * V)
+        share = pf[-2:].sum(axis=0) / pf.sum(axis=0)
+        k = np.argmax(share)
+        assert share[k] > 0.9, share[k]
+        assert ev.outputs[i, j] == pytest.approx(-lam[k].real / abs(lam[k]), abs=1e-9)
+        assert ev.outputs[i, j] < 0.2  # the pole the constraint is there to see
+    followed = D.GridSpec(speeds_m_s=spec.speeds_m_s, rolls_rad=spec.rolls_rad, y=spec.y,
+                          refs=spec.refs, zeta_wobble_nominal=spec.zeta_wobble_nominal,
+                          compensator_mode="followed")
+    ef = D.evaluate_design(x, model, followed, cfg, sref)
+    np.testing.assert_allclose(ef.outputs[:, :2], ev.outputs[:, :2], rtol=1e-12)
+    assert np.all(ef.outputs[:, j] > ev.outputs[:, j] + 0.05)  # it watched another mode
+    with pytest.raises(ValueError, match="compensator_mode"):
+        D.GridSpec(speeds_m_s=spec.speeds_m_s, rolls_rad=spec.rolls_rad, y=spec.y,
+                   refs=spec.refs, zeta_wobble_nominal=spec.zeta_wobble_nominal,
+                   compensator_mode="nearest")
+    for name in ("zeta", "omega_rad_s"):
+        vi = D.DESIGN_VARS.index(name)
+
+        def cd(h, vi=vi):
+            xp, xm = np.array(x), np.array(x)
+            xp[vi] += h
+            xm[vi] -= h
+            op = D.evaluate_design(xp, model, spec, cfg, sref).outputs[:, j]
+            om = D.evaluate_design(xm, model, spec, cfg, sref).outputs[:, j]
+            return (op - om) / (2 * h)
+
+        h = 1e-4 * max(1.0, abs(x[vi]))
+        fd = (4 * cd(h / 2) - cd(h)) / 3
+        e = np.max(np.abs(ev.jacobian[:, j, vi] - fd)) / np.max(np.abs(fd))
+        assert e < 1e-5, (name, ev.jacobian[:, j, vi], fd)
+
+
+@pytest.mark.timeout(1800)
+@pytest.mark.heavy
 def test_compensator_variables_do_not_move_the_trim(problem):
     model, spec, cfg, sref = problem
     ev = D.evaluate_design(D.design_vector(), model, spec, cfg, sref)
@@ -649,7 +707,7 @@ def test_heavy_design_tests_in_a_fresh_process():
     base = [sys.executable, "-m", "pytest", "-o", "addopts=", "-q", "-s", "-m", "heavy", "-p",
             "no:cacheprovider", here, "-k"]
     grad = "test_gradients_match_central_differences"
-    for sel, n, timeout in ((grad, 1, 1700), (f"not {grad}", 7, 1800)):
+    for sel, n, timeout in ((grad, 1, 1700), (f"not {grad}", 8, 1800)):
         r = subprocess.run(base + [sel], capture_output=True, text=True, timeout=timeout,
                            cwd=root)
         tail = r.stdout[-6000:] + r.stderr[-3000:]

@@ -311,7 +311,7 @@ def test_compensator_mode_damping_reads_participation_not_position():
     A[0, 2] = A[2, 1] = 0.05
     S = np.diag([1.0, 1.0, 1e4, 1e4])  # scale the compensator's states
     ev, V = np.linalg.eig(S @ A @ np.linalg.inv(S))
-    shares = D.compensator_shares(V)
+    shares = np.asarray(mv.analysis.compensator_shares(V))
     assert np.sum(shares > 0.5) == 2  # the compensator's pair
     assert D.compensator_mode_damping(ev, V) == pytest.approx(0.1, abs=2e-3)
     # decoupled real poles: only the last state's mode is the compensator's (zeta 1)

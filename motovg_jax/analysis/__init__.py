@@ -53,6 +53,8 @@ from ._pipeline import DISTANCE_STATES as DISTANCE_STATES
 from ._pipeline import TRIM_TOL as TRIM_TOL
 from ._pipeline import ForcingSpec as ForcingSpec
 from ._pipeline import ModesAtTrim as ModesAtTrim
+from ._pipeline import compensator_dominant as compensator_dominant
+from ._pipeline import compensator_shares as compensator_shares
 from ._pipeline import damping_ratio as damping_ratio
 from ._pipeline import mode_eigenvalue as mode_eigenvalue
 from ._pipeline import modes_at_trim as modes_at_trim

@@ -102,20 +102,52 @@ def _differentiated(tree, tangent):
     return [leaves[i] for i in idx], [tl[i] for i in idx], rebuild
 
 
-def _primal(model, comp, y, inputs, refs, forcing, tangents):
-    """The pipeline after the trim. With ``tangents`` the eigenvectors and the LU factors
-    the derivative rule needs are formed too (``eig`` with vectors, ``lu_factor``); without,
+def compensator_shares(eigenvectors, n_compensator=2):
+    """(n_modes,) each closed-loop mode's share of its participation factors
+    |l_k,i v_k,i| (scale-free; right eigenvectors as the columns of ``eigenvectors``, left
+    ones the rows of their inverse) in the last ``n_compensator`` states, the
+    compensator's."""
+    V = jnp.asarray(eigenvectors)
+    pf = jnp.abs(jnp.linalg.inv(V).T * V)  # [state, mode]
+    return pf[-n_compensator:].sum(axis=0) / pf.sum(axis=0)
+
+
+def compensator_dominant(ev, V, n_compensator):
+    """Index of the eigenvalue (of ``ev``, right eigenvectors the columns of ``V``) with the
+    largest :func:`compensator_shares`, the upper half-plane member of a conjugate pair:
+    the compensator mode of docs/design.md ("The compensator mode")."""
+    share = compensator_shares(jax.lax.stop_gradient(V), n_compensator)
+    # a pair's two shares agree to round-off; the margin picks Im >= 0 without moving
+    # any other choice
+    return jnp.argmax(jnp.where(jax.lax.stop_gradient(ev).imag >= 0, share, share - 1e-9))
+
+
+def _selected(ev, V, refs, n_compensator, compensator_ref):
+    """Indices of the eigenvalues nearest ``refs``, the ``compensator_ref``-th (if not
+    None) replaced by :func:`compensator_dominant`'s (selection not differentiated)."""
+    ks = [jnp.argmin(jnp.abs(ev - jax.lax.stop_gradient(refs[i])))
+          for i in range(refs.shape[0])]
+    if compensator_ref is not None:
+        ks[compensator_ref] = compensator_dominant(ev, V, n_compensator)
+    return jnp.stack(ks)
+
+
+def _primal(model, comp, y, inputs, refs, forcing, tangents, compensator_ref=None):
+    """The pipeline after the trim. With ``tangents`` (or a ``compensator_ref``, whose
+    selection reads them) the eigenvectors are formed (``eig`` with vectors); with
+    ``tangents`` the LU factors the derivative rule needs too (``lu_factor``); without,
     the eigenvalues alone (``eigvals``) and the road response by ``frequency_response``."""
     lin = linearise(model, y, inputs)
     loop = (feedback(lin, compensator_at(comp, model.state_names, y)) if comp is not None
             else None)
+    if compensator_ref is not None and loop is None:
+        raise ValueError("`compensator_ref` selects a compensator mode: pass a compensator")
     A_cl = lin.A if loop is None else loop.A
-    if tangents:
+    if tangents or compensator_ref is not None:
         ev, V = jnp.linalg.eig(A_cl)
     else:
         ev, V = jnp.linalg.eigvals(A_cl), None
-    ks = jnp.stack([jnp.argmin(jnp.abs(ev - jax.lax.stop_gradient(refs[i])))
-                    for i in range(refs.shape[0])])
+    ks = _selected(ev, V, refs, A_cl.shape[0] - lin.A.shape[0], compensator_ref)
     X = U = lu = ur = None
     if forcing is not None:
         ur = road_input(model, y, forcing)
@@ -142,11 +174,13 @@ def trim_jacobian(model, lin):
 
 
 @eqx.filter_custom_jvp
-def modes_at_trim(model, comp, y, inputs, refs, forcing=None):
+def modes_at_trim(model, comp, y, inputs, refs, forcing=None, *, compensator_ref=None):
     """The eigenvalues nearest ``refs`` (k,) of the machine linearised at the trim
     ``(y, inputs)``, closed with the compensator ``comp`` (None: open loop), and with a
     :class:`ForcingSpec` the closed loop's steady response to that road. Returns
-    :class:`ModesAtTrim`.
+    :class:`ModesAtTrim`. ``compensator_ref`` (keyword, an index into ``refs`` or None):
+    that entry is instead the compensator mode, the eigenvalue its states dominate
+    (:func:`compensator_dominant`; needs ``comp``).
 
     ``y`` must be a converged trim of ``model`` (e.g. from :func:`trim`, held by
     ``stop_gradient``): the derivative treats it as the solution of the trim equations,
@@ -155,7 +189,7 @@ def modes_at_trim(model, comp, y, inputs, refs, forcing=None):
     the compensator's and the actuator offset ``inputs.da_m``; not in the speed, the roll,
     ``refs`` or the forcing."""
     lin, loop, ev, V, ks, X, U, lu, ur = _primal(model, comp, y, inputs, refs, forcing,
-                                                  False)
+                                                  False, compensator_ref)
     return ModesAtTrim(eigenvalues=ev[ks], y=y, road_response=X, actuator_response=U)
 
 
@@ -168,7 +202,8 @@ def _modes_at_trim_jvp(primals, tangents, **kwargs):
     if jax.tree_util.tree_leaves(tf):
         raise NotImplementedError("modes_at_trim is differentiable in the model, the "
                                   "compensator and the actuator offset, not in the forcing")
-    lin, loop, ev, V, ks, X, U, lu, ur = _primal(m, c, y, inp, rf, forcing, True)
+    lin, loop, ev, V, ks, X, U, lu, ur = _primal(m, c, y, inp, rf, forcing, True,
+                                                  kwargs.get("compensator_ref"))
     A, B = lin.A, lin.B
     inames = lin.input_names
     n = A.shape[0]

@@ -55,9 +55,11 @@ def _study_model(out_dir, params, actuator_path):
                          actuator_path=actuator_path or DEFAULT_ACTUATOR_PATH)
 
 
-def _protocol_record(cfg, grid):
-    """A study summary's grids, loss configuration and actuator limits."""
-    return {"optimisation_grid": {"rolls_deg": list(ROLLS_DEG),
+def _protocol_record(cfg, grid, spec):
+    """A study summary's grids, loss configuration, actuator limits and compensator-mode
+    selection."""
+    return {"compensator_mode": spec.compensator_mode,
+            "optimisation_grid": {"rolls_deg": list(ROLLS_DEG),
                                   "speeds_m_s": grid.speeds_m_s[list(grid.opt_speed_index)]
                                   .tolist()},
             "verification_grid": {"rolls_deg": list(ROLLS_DEG),
@@ -114,8 +116,9 @@ def run_study(study, out_dir, steps=30, params=None, learning_rate=0.03, forced=
     :class:`~motovg_jax.design.StopRule` (``steps`` is then each start's budget); the
     summary's ``convergence`` says whether the verified optimum met it, and in how many
     steps. ``loss_options``: keyword arguments of :class:`~motovg_jax.design.LossConfig`
-    (e.g. ``{"actuator_limits": "relative"}``; the defaults are the default protocol of
-    docs/design.md). ``method``: "slsqp" (the minimax by SLSQP,
+    (e.g. ``{"actuator_limits": "relative"}``) and ``compensator_mode`` (the spec's,
+    docs/design.md "The compensator mode"); the defaults are the default protocol of
+    docs/design.md. ``method``: "slsqp" (the minimax by SLSQP,
     :func:`~motovg_jax.design.optimise`; ``steps`` its trust-region iterations) or "adam"
     (projected Adam on the penalised loss)."""
     from .plots import plot_design_convergence, plot_design_forced, plot_design_loci
@@ -167,7 +170,7 @@ def run_study(study, out_dir, steps=30, params=None, learning_rate=0.03, forced=
             "free": list(STUDIES[study]), "steps": steps,
             "learning_rate": learning_rate, "method": method, "setup_s": t_setup,
             "optimise_s": t_opt,
-            **_protocol_record(cfg, grid),
+            **_protocol_record(cfg, grid, spec),
             "start": design_dict(win.x0), "best_start": win.name,
             "starts": [r.summary for r in results], "convergence": convergence(hist),
             "paper": {"x": design_dict(xp)}, "optimised": {"x": design_dict(x_opt)}}
@@ -212,7 +215,7 @@ def run_study(study, out_dir, steps=30, params=None, learning_rate=0.03, forced=
 
 def run_scheduled_study(out_dir, ks_summary=None, steps=30, params=None, progress=True,
                         loci_paper=None, forced_paper=None, grid=DEFAULT_GRID,
-                        actuator_path=None, family=None):
+                        actuator_path=None, family=None, compensator_mode="dominant"):
     """The scheduled family's study (docs/design.md "The scheduled family"): the minimax
     over the schedule's coefficients from the paper's design and from the fixed K(s)
     study's optimum (``ks_summary``: its ``compensator_summary.json`` dict or path; None:
@@ -221,7 +224,8 @@ def run_scheduled_study(out_dir, ks_summary=None, steps=30, params=None, progres
     forced run (the schedule reading the simulated speed and roll). Writes
     ``scheduled_summary.json`` (the keys of :func:`run_study`'s summaries),
     ``scheduled_history.json`` and the figures (``scheduled_schedule.png`` the schedule
-    per roll and speed); returns the summary."""
+    per roll and speed); returns the summary. ``compensator_mode``: the problem's
+    (docs/design.md "The compensator mode")."""
     import json
 
     from .plots import (
@@ -238,7 +242,8 @@ def run_scheduled_study(out_dir, ks_summary=None, steps=30, params=None, progres
     xp = design_vector()
     if loci_paper is None:
         loci_paper = design_loci(model, xp, progress, grid)
-    prob = DesignProblem.from_loci(model, loci_paper, fam, grid=grid)
+    prob = DesignProblem.from_loci(model, loci_paper, fam, grid=grid,
+                                   compensator_mode=compensator_mode)
     spec, cfg, sref = prob.spec, prob.cfg, prob.swingarm_ref
     starts = {"paper": (fam.constant(xp), spec)}
     if ks_summary is not None:
@@ -287,7 +292,7 @@ def run_scheduled_study(out_dir, ks_summary=None, steps=30, params=None, progres
                        "coefficients": list(names)},
             "free": list(names), "steps": steps, "method": "slsqp", "setup_s": t_setup,
             "optimise_s": t_opt,
-            **_protocol_record(cfg, grid),
+            **_protocol_record(cfg, grid, spec),
             "start": named(win.x0), "best_start": win.name, "starts": starts_summary,
             "convergence": convergence(hist),
             "paper": {"x": design_dict(xp)}, "optimised": {"x": named(best.x)}}
@@ -340,7 +345,8 @@ FRONT_RATIOS = (0.238, 0.5, 1.0, 2.0)
 
 def run_front(out_dir, studies=("compensator", "blended"), ratios=FRONT_RATIOS, params=None,
               loci_paper=None, progress=True, grid=DEFAULT_GRID, actuator_path=None,
-              steps=30, starts=None, reference=True, extend=False):
+              steps=30, starts=None, reference=True, extend=False,
+              compensator_mode="dominant"):
     """Pareto fronts (docs/design.md "Pareto fronts"): for each family in ``studies`` the
     minimax optimum at each demand ratio (:func:`~motovg_jax.design.demand_front`, from
     ``starts[study]`` — an ``x`` — or the paper's design, by continuation; ``"scheduled"``
@@ -350,7 +356,9 @@ def run_front(out_dir, studies=("compensator", "blended"), ratios=FRONT_RATIOS, 
     the same budgets. Writes ``front.json`` and ``pareto.png``; returns the dict.
     ``extend``: add the families of ``studies`` to the ``front.json`` already in
     ``out_dir`` (same ratios; its other families and its reference kept, each family's
-    commit in ``family_commits``) instead of starting a new one."""
+    commit in ``family_commits``) instead of starting a new one. ``compensator_mode``:
+    the families' problems' (docs/design.md "The compensator mode"; recorded per family
+    in ``compensator_modes``)."""
     from ..design import demand_front, full_state_reference
     from .plots import plot_pareto
 
@@ -385,13 +393,15 @@ def run_front(out_dir, studies=("compensator", "blended"), ratios=FRONT_RATIOS, 
     for study in studies:
         fam = SCHEDULED_FAMILY if study == SCHEDULED_FAMILY.name else None
         if fam is not None:  # the paper's design as a constant schedule, by continuation
-            prob = DesignProblem.from_loci(model, loci_paper, fam, grid=grid)
+            prob = DesignProblem.from_loci(model, loci_paper, fam, grid=grid,
+                                           compensator_mode=compensator_mode)
             cfg = prob.cfg
             pts = prob.front(ratios, solver=SLSQP(steps=steps, stop=StopRule()),
                              progress=progress)
         else:
             free = STUDIES[study]
-            spec, cfg, sref = setup_problem(model, loci_paper, free, grid=grid)
+            spec, cfg, sref = setup_problem(model, loci_paper, free, grid=grid,
+                                            compensator_mode=compensator_mode)
             x0 = (None if not starts or study not in starts
                   else np.asarray(starts[study], float))
             if x0 is not None:
@@ -406,6 +416,7 @@ def run_front(out_dir, studies=("compensator", "blended"), ratios=FRONT_RATIOS, 
                 grid).items() if k not in ("zeta_weave", "zeta_wobble")}
             rows.append(row)
         res["families"][study] = rows
+        res.setdefault("compensator_modes", {})[study] = compensator_mode
         if "family_commits" in res:
             res["family_commits"][study] = commit
         budgets = [fp.budget_da_amp_m for fp in pts]

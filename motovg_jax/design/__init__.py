@@ -41,7 +41,7 @@ from ._optimise import (
     random_designs,
     start_designs,
 )
-from ._point import OUTPUT_NAMES, point_outputs
+from ._point import COMPENSATOR_MODES, OUTPUT_NAMES, point_outputs
 from ._problem import SLSQP, Adam, DesignProblem
 from ._reference import (
     REFERENCE_Q,
@@ -68,7 +68,6 @@ from ._studies import (
     VERIFY_SPEEDS_M_S,
     StudyGrid,
     compensator_mode_damping,
-    compensator_shares,
     continuation_of,
     design_loci,
     forced_metrics,
@@ -101,7 +100,7 @@ from ._variables import (
 __all__ = [
     "BLENDED_FAMILY", "FAMILIES", "GEOMETRY_FAMILY", "KS_FAMILY", "SLSQP", "Adam",
     "DesignProblem", "Family", "LOCAL_VARS", "SCHEDULED_FAMILY", "ScheduledFamily",
-    "vector_space", "COMPENSATOR_SHARE", "compensator_mode_damping", "compensator_shares",
+    "vector_space", "COMPENSATOR_SHARE", "compensator_mode_damping",
     "DesignFile", "read_design_file", "FEASIBILITY_TOL", "FrontPoint", "demand_cfg", "demand_front",
     "REFERENCE_Q", "REFERENCE_RHO", "FullStateReference", "full_state_reference",
     "BLEND_VARS", "design_compensator", "ProblemSet", "RobustEvaluation", "RobustReport",
@@ -118,7 +117,7 @@ __all__ = [
     "design_loci", "design_loss", "design_vector", "evaluate_design", "grid_loss_and_gradient",
     "grid_outputs", "grid_outputs_and_jacobian", "kc_omega_landscape",
     "loci_metrics", "make_config", "optimise", "project_to_box", "plant_directions",
-    "point_outputs",
+    "point_outputs", "COMPENSATOR_MODES",
     "random_designs", "setup_problem", "forced_metrics", "forced_window_peaks", "soft_min",
     "spec_at_points", "spec_from_grid", "weighted_mean",
 ]

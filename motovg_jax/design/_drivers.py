@@ -32,13 +32,14 @@ def plant_directions(free):
 
 
 def _point_args(spec):
-    """Per-point arguments (speed, roll, trim guess, references) as host arrays, so every
-    call of a per-point program sees the same argument types and shapes."""
+    """Per-point arguments (speed, roll, trim guess, references as host arrays, so every
+    call of a per-point program sees the same argument types and shapes; the spec's
+    compensator-mode selection)."""
     sp, ro = np.asarray(spec.speeds_m_s), np.asarray(spec.rolls_rad)
     ys, rf = np.asarray(spec.y), np.asarray(spec.refs)
     if sp.ndim != 1 or sp.size < 1:
         raise ValueError(f"`spec` must hold at least one operating point, got {sp.size}")
-    return [(sp[i], ro[i], ys[i], rf[i]) for i in range(sp.shape[0])]
+    return [(sp[i], ro[i], ys[i], rf[i], spec.compensator_mode) for i in range(sp.shape[0])]
 
 
 def _stack(results):
@@ -48,16 +49,16 @@ def _stack(results):
 
 
 @exported_program
-def _point_val(x, model, comp, v, r, yg, rf, forcing):
-    return point_outputs(x, model, comp, v, r, yg, rf, forcing)
+def _point_val(x, model, comp, v, r, yg, rf, sel, forcing):
+    return point_outputs(x, model, comp, v, r, yg, rf, forcing, sel)
 
 
 @exported_program
-def _point_jac(x, model, comp, v, r, yg, rf, forcing, plant_idx):
+def _point_jac(x, model, comp, v, r, yg, rf, sel, forcing, plant_idx):
     cols = jnp.array(index_of(*LOOP_VARS) + tuple(plant_idx), dtype=int)
 
     def f(xf):
-        out, aux = point_outputs(x.at[cols].set(xf), model, comp, v, r, yg, rf, forcing)
+        out, aux = point_outputs(x.at[cols].set(xf), model, comp, v, r, yg, rf, forcing, sel)
         return out, (out, aux)
 
     jac_f, (out, aux) = jax.jacfwd(f, has_aux=True)(x[cols])
@@ -66,9 +67,10 @@ def _point_jac(x, model, comp, v, r, yg, rf, forcing, plant_idx):
 
 
 @exported_program
-def _point_vjp(x, model, comp, v, r, yg, rf, forcing, cot):
+def _point_vjp(x, model, comp, v, r, yg, rf, sel, forcing, cot):
     out, pull, aux = jax.vjp(
-        lambda xx: point_outputs(xx, model, comp, v, r, yg, rf, forcing), x, has_aux=True)
+        lambda xx: point_outputs(xx, model, comp, v, r, yg, rf, forcing, sel), x,
+        has_aux=True)
     (g,) = pull(cot)
     return out, g, aux
 

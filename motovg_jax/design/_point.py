@@ -28,6 +28,18 @@ from ._variables import apply_design
 OUTPUT_NAMES = ("zeta_weave", "zeta_wobble", "zeta_compensator", "swingarm_angle_rad",
                 "da_amp_m", "va_amp_m_s", "force_peak_N", "power_peak_W")
 REF_NAMES = ("weave", "wobble", "compensator")
+#: how the compensator mode is selected (docs/design.md "The compensator mode"):
+#: "dominant" the eigenvalue the compensator's states dominate, "followed" the eigenvalue
+#: nearest the followed reference
+COMPENSATOR_MODES = ("dominant", "followed")
+
+
+def check_compensator_mode(compensator_mode):
+    """``compensator_mode`` itself, or a one-line error naming :data:`COMPENSATOR_MODES`."""
+    if compensator_mode not in COMPENSATOR_MODES:
+        raise ValueError(f"`compensator_mode` must be one of {COMPENSATOR_MODES}, got "
+                         f"{compensator_mode!r}")
+    return compensator_mode
 
 
 
@@ -57,12 +69,14 @@ def _proxies(X, U, force0, force_grad, state_names):
     return smooth_abs(da), smooth_abs(va), fpk, fpk * smooth_abs(va)
 
 
-def _point(m, c, speed_m_s, roll_rad, y_guess, refs, forcing):
+def _point(m, c, speed_m_s, roll_rad, y_guess, refs, forcing, compensator_mode="dominant"):
     """(outputs, selected eigenvalues, trim state, trim residual) of the designed model
     ``m`` and compensator ``c`` at one point: the trim, then :func:`modes_at_trim` (whose
     derivative rule gives every tangent), then the damping ratios and the proxies."""
     tr = operating_point(m, speed_m_s, roll_rad, Inputs(da_m=c.da0_m), y_guess)
-    r = modes_at_trim(m, c, tr.y, tr.inputs, refs, forcing)
+    cref = REF_NAMES.index("compensator") if check_compensator_mode(
+        compensator_mode) == "dominant" else None
+    r = modes_at_trim(m, c, tr.y, tr.inputs, refs, forcing, compensator_ref=cref)
     th0 = r.y[m.index("swingarm_angle")]
     f0, gf = _force_terms(m, th0, c.da0_m)
     names = tuple(n for n in m.state_names if n not in DISTANCE_STATES)
@@ -72,13 +86,17 @@ def _point(m, c, speed_m_s, roll_rad, y_guess, refs, forcing):
     return jnp.where(tr.residual < TRIM_TOL, out, jnp.nan), lams, r.y, tr.residual
 
 
-def point_outputs(x, model, comp, speed_m_s, roll_rad, y_guess, refs, forcing=ForcingSpec()):
+def point_outputs(x, model, comp, speed_m_s, roll_rad, y_guess, refs, forcing=ForcingSpec(),
+                  compensator_mode="dominant"):
     """:data:`OUTPUT_NAMES` at one operating point for design ``x``, and an aux tuple
     (selected eigenvalues (3,) complex, trim state, trim residual).
 
     ``refs``: reference eigenvalues (weave, wobble, compensator) of the closed loop at this
     point (from the previous design, or named by :func:`motovg_jax.analysis.grid_modes`);
     the nearest eigenvalue is taken, the choice held fixed under differentiation.
+    ``compensator_mode`` (:data:`COMPENSATOR_MODES`): "dominant" (default) takes as the
+    compensator mode the eigenvalue the compensator's states dominate instead of the one
+    nearest ``refs[2]`` ("followed"; docs/design.md "The compensator mode").
     Failed trims (residual >= TRIM_TOL) give NaN outputs. Differentiable (forward and
     reverse) in ``x`` and in the model's and compensator's float parameters, by the rule of
     :func:`~motovg_jax.analysis.modes_at_trim` (implicit trim tangent, eigenvalue
@@ -86,5 +104,6 @@ def point_outputs(x, model, comp, speed_m_s, roll_rad, y_guess, refs, forcing=Fo
     """
     x = jnp.asarray(x, dtype=jnp.float64)
     m, c = apply_design(model, comp, x)
-    out, lams, y, res = _point(m, c, speed_m_s, roll_rad, y_guess, refs, forcing)
+    out, lams, y, res = _point(m, c, speed_m_s, roll_rad, y_guess, refs, forcing,
+                               compensator_mode)
     return out, (lams, y, res)

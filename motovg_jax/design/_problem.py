@@ -92,19 +92,24 @@ class DesignProblem:
     jacobian_free: tuple | None = None
 
     @classmethod
-    def from_loci(cls, model, loci_paper, family=KS_FAMILY, grid=None, **cfg_kw):
+    def from_loci(cls, model, loci_paper, family=KS_FAMILY, grid=None,
+                  compensator_mode="dominant", **cfg_kw):
         """The studies' problem from the paper design's root loci on ``grid`` (default
         :data:`DEFAULT_GRID`): :func:`setup_problem`, the default protocol's configuration
-        unless ``cfg_kw`` says otherwise."""
+        unless ``cfg_kw`` says otherwise (``compensator_mode``: the spec's,
+        docs/design.md "The compensator mode")."""
         spec, cfg, sref = setup_problem(model, loci_paper, _base_free(family),
-                                        grid=DEFAULT_GRID if grid is None else grid, **cfg_kw)
+                                        grid=DEFAULT_GRID if grid is None else grid,
+                                        compensator_mode=compensator_mode, **cfg_kw)
         return cls(model, spec, cfg, sref, family)
 
     @classmethod
-    def at_points(cls, model, points, family=KS_FAMILY, forcing_index=0, **cfg_kw):
+    def at_points(cls, model, points, family=KS_FAMILY, forcing_index=0,
+                  compensator_mode="dominant", **cfg_kw):
         """A problem on a few operating points ``[(speed m/s, roll rad), ...]``
-        (:func:`spec_at_points`; the forced condition at ``forcing_index``)."""
-        spec = spec_at_points(model, points)
+        (:func:`spec_at_points`; the forced condition at ``forcing_index``;
+        ``compensator_mode`` the spec's)."""
+        spec = spec_at_points(model, points, compensator_mode=compensator_mode)
         cfg, sref = make_config(model, spec, forcing_index, free=_base_free(family), **cfg_kw)
         return cls(model, spec, cfg, sref, family)
 

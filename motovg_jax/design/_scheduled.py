@@ -42,13 +42,13 @@ LOCAL_VARS = SCHEDULED_PARAMS + ("dkc_du", "dkc_droll", "dda0_du", "dda0_droll")
 
 
 @exported_program
-def _point_jac_local(local, model, comp, v, r, yg, rf, forcing):
+def _point_jac_local(local, model, comp, v, r, yg, rf, sel, forcing):
     def f(loc):
         c = LocalSchedule(
             params=eqx.tree_at(lambda c: (c.kc, c.zeta, c.omega_rad_s, c.da0_m), comp,
                                (loc[0], loc[1], loc[2], loc[3])),
             dkc=loc[4:6], dda0=loc[6:8])
-        out, lams, y, res = _point(model, c, v, r, yg, rf, forcing)
+        out, lams, y, res = _point(model, c, v, r, yg, rf, forcing, sel)
         return out, (out, (lams, y, res))
 
     jac, (out, aux) = jax.jacfwd(f, has_aux=True)(local)
@@ -163,7 +163,7 @@ class ScheduledFamily:
         comp = CompensatorParams() if comp is None else comp
         theta = self.check(theta)
         args = _point_args(spec)
-        maps = [self.local_map(v, r) for v, r, _, _ in args]
+        maps = [self.local_map(v, r) for v, r, *_ in args]
         with traced_checks("nan"):
             res = [_point_jac_local(jnp.asarray(m @ theta), model, comp, *a, forcing)
                    for m, a in zip(maps, args, strict=True)]

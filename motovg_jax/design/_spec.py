@@ -8,7 +8,7 @@ import numpy as np
 from ..analysis import closed_loop_matrix, damping_ratio, linearise
 from ..control import CompensatorParams
 from ..models import Inputs
-from ._point import REF_NAMES
+from ._point import REF_NAMES, check_compensator_mode
 from ._variables import apply_design, check_design, design_vector, index_of
 
 _LINEARISE = eqx.filter_jit(linearise)
@@ -17,13 +17,21 @@ class GridSpec(eqx.Module):
     """Operating points of a design objective: flat arrays of speeds (m/s) and rolls (rad),
     trim guesses ``y`` (n_points, n_states) and reference eigenvalues ``refs``
     (n_points, 3) complex (weave, wobble, compensator), plus the uncontrolled machine's
-    wobble damping ``zeta_wobble_nominal`` (n_points,) for the wobble constraint."""
+    wobble damping ``zeta_wobble_nominal`` (n_points,) for the wobble constraint, and
+    ``compensator_mode`` (static, :data:`~motovg_jax.design.COMPENSATOR_MODES`): how the
+    compensator mode is selected ("dominant": the eigenvalue the compensator's states
+    dominate, the reference unused; "followed": the eigenvalue nearest ``refs[:, 2]``;
+    docs/design.md "The compensator mode")."""
 
     speeds_m_s: jnp.ndarray
     rolls_rad: jnp.ndarray
     y: jnp.ndarray
     refs: jnp.ndarray
     zeta_wobble_nominal: jnp.ndarray
+    compensator_mode: str = eqx.field(static=True, default="dominant")
+
+    def __check_init__(self):
+        check_compensator_mode(self.compensator_mode)
 
     @property
     def n_points(self):
@@ -45,14 +53,15 @@ def named_index(names, eigenvalues, name):
     return None
 
 
-def spec_from_grid(res, params, speed_index=None):
+def spec_from_grid(res, params, speed_index=None, compensator_mode="dominant"):
     """A :class:`GridSpec` from :class:`~motovg_jax.analysis.GridResult` (or a list of
     them, e.g. the ``lines`` of :func:`~motovg_jax.analysis.root_loci`) computed with the
     controlled eigenvalues of the starting design: references named by
     :func:`~motovg_jax.analysis.grid_modes` (tracked along each full speed line, then the
     speeds ``speed_index`` kept; upper half-plane members), the nominal wobble damping from
-    the uncontrolled eigenvalues of the same grid. Points are ordered roll-major. A point
-    where a mode is not named raises ``ValueError``."""
+    the uncontrolled eigenvalues of the same grid; ``compensator_mode`` as
+    :class:`GridSpec`'s. Points are ordered roll-major. A point where a mode is not named
+    raises ``ValueError``."""
     from ..analysis import grid_modes
 
     lines = res if isinstance(res, (list, tuple)) else [res]
@@ -83,15 +92,16 @@ def spec_from_grid(res, params, speed_index=None):
                 zwn.append(damping_ratio(lw))
     return GridSpec(speeds_m_s=jnp.asarray(sp), rolls_rad=jnp.asarray(ro),
                     y=jnp.asarray(np.stack(ys)), refs=jnp.asarray(np.array(refs)),
-                    zeta_wobble_nominal=jnp.asarray(zwn))
+                    zeta_wobble_nominal=jnp.asarray(zwn), compensator_mode=compensator_mode)
 
 
-def spec_at_points(model, points, x0=None):
+def spec_at_points(model, points, x0=None, compensator_mode="dominant"):
     """A :class:`GridSpec` for a few operating points ``[(speed m/s, roll rad), ...]``
     without a grid sweep (notebooks, tests): trim by continuation, name the uncontrolled
     modes by templates (:func:`~motovg_jax.analysis.identify_modes`), then take as
     references the closed-loop eigenvalues nearest the uncontrolled weave and wobble and
-    nearest the compensator's own pole -zeta omega + j omega sqrt(1 - zeta^2). Prefer
+    nearest the compensator's own pole -zeta omega + j omega sqrt(1 - zeta^2);
+    ``compensator_mode`` as :class:`GridSpec`'s. Prefer
     :func:`spec_from_grid` on grids (modes tracked along speed)."""
     from ..analysis import identify_modes, trim_continuation
 
@@ -122,4 +132,4 @@ def spec_at_points(model, points, x0=None):
         refs.append(row)
     return GridSpec(speeds_m_s=jnp.asarray(sp), rolls_rad=jnp.asarray(ro),
                     y=jnp.asarray(np.stack(ys)), refs=jnp.asarray(np.array(refs)),
-                    zeta_wobble_nominal=jnp.asarray(zwn))
+                    zeta_wobble_nominal=jnp.asarray(zwn), compensator_mode=compensator_mode)

@@ -15,7 +15,7 @@ import dataclasses
 
 import numpy as np
 
-from ..analysis import damping_ratio
+from ..analysis import compensator_shares, damping_ratio
 from ..control import CompensatorParams
 from ._optimise import make_config
 from ._spec import spec_from_grid
@@ -93,17 +93,9 @@ def design_loci(model, x, progress=False, grid=DEFAULT_GRID, family=None):
 COMPENSATOR_SHARE = 0.5
 
 
-def compensator_shares(eigenvectors, n_compensator=2):
-    """(n_modes,) each closed-loop mode's share of its participation factors
-    (|l_k,i v_k,i|, scale-free; right eigenvectors as columns) in the last
-    ``n_compensator`` states, the compensator's."""
-    V = np.asarray(eigenvectors)
-    pf = np.abs(np.linalg.inv(V).T * V)  # [state, mode]
-    return pf[-n_compensator:].sum(axis=0) / pf.sum(axis=0)
-
-
 def compensator_mode_damping(eigenvalues, eigenvectors, n_compensator=2):
-    """Least damping ratio of the modes whose :func:`compensator_shares` exceed
+    """Least damping ratio of the modes whose
+    :func:`~motovg_jax.analysis.compensator_shares` exceed
     :data:`COMPENSATOR_SHARE`, at one point (None if no such mode or a non-finite
     eigenvalue): a check of the compensator-mode constraint that does not depend on a
     followed reference."""
@@ -111,7 +103,7 @@ def compensator_mode_damping(eigenvalues, eigenvectors, n_compensator=2):
     V = np.asarray(eigenvectors)
     if not np.all(np.isfinite(ev)) or not np.all(np.isfinite(V)):
         return None
-    cm = compensator_shares(V, n_compensator) > COMPENSATOR_SHARE
+    cm = np.asarray(compensator_shares(V, n_compensator)) > COMPENSATOR_SHARE
     return float(np.min(-ev[cm].real / np.abs(ev[cm]))) if cm.any() else None
 
 
@@ -174,11 +166,12 @@ def forced_window_peaks(f, x, family=None):
 
 
 def setup_problem(model, loci_paper, free=COMPENSATOR_VARS, mode="forward", grid=DEFAULT_GRID,
-                  **cfg_kw):
+                  compensator_mode="dominant", **cfg_kw):
     """(spec, cfg, swingarm_ref) for the studies from the paper design's root loci (``free``
-    and ``mode`` select the compiled program the configuration is evaluated with)."""
+    and ``mode`` select the compiled program the configuration is evaluated with;
+    ``compensator_mode`` the spec's, docs/design.md "The compensator mode")."""
     idx = grid.opt_speed_index
-    spec = spec_from_grid(loci_paper["lines"], model.params, idx)
+    spec = spec_from_grid(loci_paper["lines"], model.params, idx, compensator_mode)
     forcing_index = ROLLS_DEG.index(15.0) * len(idx) + len(idx) - 1  # 75 m/s, 15 deg
     cfg, sref = make_config(model, spec, forcing_index, free=free, mode=mode, **cfg_kw)
     return spec, cfg, sref
