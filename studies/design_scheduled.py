@@ -9,11 +9,14 @@ Usage: python studies/design_scheduled.py --actuator-path spring \
 """
 
 import argparse
+import json
 import time
 from pathlib import Path
 
 import motovg_jax as mv
-from motovg_jax.app import run_scheduled_study
+from motovg_jax.app import run_study
+from motovg_jax.design import SLSQP, StopRule, continuation_of, design_vector
+from motovg_jax.models import SELModel
 
 if __name__ == "__main__":
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -29,8 +32,15 @@ if __name__ == "__main__":
     mv.enable_compilation_cache()
     t0 = time.perf_counter()
     ks = Path(a.out) / "compensator_summary.json"
-    s = run_scheduled_study(a.out, ks_summary=ks if ks.exists() else None, steps=a.steps,
-                            actuator_path=a.actuator_path, compensator_mode=a.compensator_mode)
+    starts = {"paper": (design_vector(), None)}
+    if ks.exists():  # the K(s) optimum as a constant schedule, on its own path's modes
+        k = json.loads(ks.read_text())
+        starts["compensator_optimum"] = (design_vector(k["optimised"]["x"]),
+                                         continuation_of(k))
+    s = run_study("scheduled", a.out,
+                  model=SELModel(mv.calibrated_parameters(), actuator_path=a.actuator_path),
+                  solver=SLSQP(steps=a.steps, stop=StopRule()), starts=starts,
+                  options={"compensator_mode": a.compensator_mode})
     o, p = s["optimised"], s["paper"]
     print(f"scheduled: worst weave zeta {o['opt_grid_worst_weave_zeta']:.4f} on the 21 points,"
           f" {o['verification']['worst_weave_zeta']:.4f} on the 207 (paper "

@@ -18,7 +18,8 @@ from pathlib import Path
 
 import motovg_jax as mv
 from motovg_jax.app import run_landscape, run_robust_study, run_study
-from motovg_jax.design import StopRule
+from motovg_jax.design import SLSQP, Adam, StopRule
+from motovg_jax.models import SELModel
 
 if __name__ == "__main__":
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -51,25 +52,26 @@ if __name__ == "__main__":
     opts = {"actuator_limits": a.actuator_limits, "forced_weave": a.forced_weave,
             "compensator_mode": a.compensator_mode}
     t0 = time.perf_counter()
-    lp = fp = None
+    model = SELModel(mv.calibrated_parameters(), actuator_path=a.actuator_path)
+    solver = (SLSQP(steps=a.steps, stop=StopRule()) if a.method == "slsqp" else
+              Adam(steps=a.steps, stop=StopRule()))
+    shared = {}
     summ = {}
     for study in a.studies.split(","):
-        s = run_study(study, out, steps=a.steps, actuator_path=a.actuator_path,
-                      starts=a.random_starts, stop=StopRule(), loci_paper=lp,
-                      forced_paper=fp, loss_options=opts, method=a.method)
-        lp, fp = s.pop("_loci_paper"), s.pop("_forced_paper")
+        s = run_study(study, out, model=model, solver=solver, starts=a.random_starts,
+                      options=opts, shared=shared)
         summ[study] = s
         print(f"{study}: best start {s['best_start']}, verified worst weave zeta "
               f"{s['optimised']['verification']['worst_weave_zeta']:.4f} "
               f"({time.perf_counter() - t0:.0f} s)", flush=True)
-    land = run_landscape(out, loci_paper=lp, actuator_path=a.actuator_path)
+    land = run_landscape(out, loci_paper=shared["loci_paper"], actuator_path=a.actuator_path)
     print(f"landscape done ({time.perf_counter() - t0:.0f} s)", flush=True)
     if not a.no_robust:
         best = max(summ.values(), key=lambda s: s["optimised"]["verification"]
                    ["worst_weave_zeta"])
         nominal = json.loads((out / f"{best['study']}_summary.json").read_text())
         r = run_robust_study(out, nominal, n_train=a.robust, n_test=a.held_out,
-                             steps=a.robust_steps, loci_paper=lp,
+                             steps=a.robust_steps, loci_paper=shared["loci_paper"],
                              actuator_path=a.actuator_path,
                              loss_options=opts)
         print(f"robust done ({time.perf_counter() - t0:.0f} s)", flush=True)

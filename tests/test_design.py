@@ -407,8 +407,20 @@ def test_structural_errors():
     with pytest.raises(ValueError, match="`free`"):
         D.plant_directions(("mass",))
     assert D.plant_directions(D.COMPENSATOR_VARS) == (3,)
-    with pytest.raises(ValueError, match="`study`"):
+    with pytest.raises(ValueError, match="`family`"):
         motovg_app.run_study("everything", "/tmp/unused")
+    with pytest.raises(ValueError, match="`family`"):
+        motovg_app.run_study(42, "/tmp/unused")
+    with pytest.raises(ValueError, match="`solver`"):
+        motovg_app.run_study("compensator", "/tmp/unused", solver="slsqp")
+    with pytest.raises(ValueError, match="`starts`"):
+        motovg_app.run_study("compensator", "/tmp/unused", starts=65)
+    with pytest.raises(ValueError, match="`starts` for a scheduled"):
+        motovg_app.run_study("scheduled", "/tmp/unused", starts=2)
+    with pytest.raises(ValueError, match="`starts` must map"):
+        motovg_app.run_study("compensator", "/tmp/unused", starts={"a": D.design_vector()})
+    with pytest.raises(ValueError, match="minimax"):
+        motovg_app.run_study("scheduled", "/tmp/unused", solver=D.Adam())
     with pytest.raises(ValueError, match="omega"):
         D.kc_omega_landscape(np.zeros((1, 2, 2)), np.zeros((1, 2, 8)), np.zeros(1),
                              ("a", "yaw_rate"), mv.analysis.INPUT_NAMES, [-5.0], [-1.0])
@@ -670,7 +682,8 @@ def test_default_protocol_beats_the_paper_and_no_control(tmp_path):
     control's, with the wobble within its margin and every linear demand within the
     paper design's at every optimisation point (equal demand)."""
     s = motovg_app.run_study("compensator", tmp_path, grid=D.QUICK_GRID, starts=0,
-                             steps=10, stop=D.StopRule(), forced=False, progress=False)
+                             solver=D.SLSQP(steps=10, stop=D.StopRule()), forced=False,
+                             progress=False)
     assert s["method"] == "slsqp" and s["actuator_limits"]["mode"] == "envelope"
     assert s["config"]["forced_weave"] and s["config"]["wobble_margin"] >= 0.002
     assert s["convergence"]["stop_reason"] == "kkt"

@@ -333,18 +333,24 @@ def test_reproduce_writes_figures_and_summary(tmp_path, capsys):
 @pytest.mark.timeout(1800)
 def test_reproduce_quick_with_design(tmp_path, capsys):
     """``motovg reproduce --quick`` with the design studies of the default protocol: K(s)
-    and the blended family, 3 trust-region iterations per start on the 12-point grid,
-    verification on 36 points, a 5 x 5 landscape."""
+    and the blended family (four starts each), the scheduled family (from the paper's
+    design and the K(s) optimum), 3 trust-region iterations per start on the 12-point grid,
+    verification on 36 points, the three fronts, a 5 x 5 landscape."""
     rc = main(["reproduce", "--out", str(tmp_path), "--json", "--quick"])
     assert rc == 0
     d = strict_loads(capsys.readouterr().out)
     assert d["quick"] is True
-    for study in ("compensator", "blended"):
+    for study, n in (("compensator", 4), ("blended", 4), ("scheduled", 2)):
         s = strict_loads((tmp_path / f"{study}_summary.json").read_text())
-        assert s["steps"] == 3 and s["method"] == "slsqp" and len(s["starts"]) == 4
+        assert s["steps"] == 3 and s["method"] == "slsqp" and len(s["starts"]) == n
+        assert s["compensator_mode"] == "dominant"
         assert s["actuator_limits"]["mode"] == "envelope" and s["config"]["forced_weave"]
         assert len(s["verification_grid"]["speeds_m_s"]) == 12
         assert s["optimised"]["verification"]["of"] == 36
+    front = strict_loads((tmp_path / "front.json").read_text())
+    assert set(front["families"]) == {"compensator", "blended", "scheduled"}
+    assert (tmp_path / "scheduled_schedule.png").stat().st_size > 0
+    assert any(r["quantity"].startswith("scheduled optimum") for r in d["summary"])
     land = strict_loads((tmp_path / "landscape.json").read_text())
     assert np.shape(land["kc_omega"]["worst"]) == (5, 5) and land["n_points"] == 12
 
@@ -361,10 +367,12 @@ def test_reproduce_complete_with_design(tmp_path, capsys):
     assert len(des) >= 8
     for stem in ("compensator_convergence", "compensator_root_loci", "compensator_forced",
                  "blended_convergence", "blended_root_loci", "blended_forced",
-                 "landscape"):
+                 "scheduled_convergence", "scheduled_root_loci", "scheduled_forced",
+                 "scheduled_schedule", "pareto", "landscape"):
         assert (tmp_path / f"{stem}.png").stat().st_size > 0
     for stem in ("compensator_history", "compensator_summary", "blended_history",
-                 "blended_summary", "landscape"):
+                 "blended_summary", "scheduled_history", "scheduled_summary", "front",
+                 "landscape"):
         assert strict_loads((tmp_path / f"{stem}.json").read_text())
 
 

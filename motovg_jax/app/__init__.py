@@ -13,5 +13,4 @@ from .studies import history_to_json as history_to_json
 from .studies import run_front as run_front
 from .studies import run_landscape as run_landscape
 from .studies import run_robust_study as run_robust_study
-from .studies import run_scheduled_study as run_scheduled_study
 from .studies import run_study as run_study

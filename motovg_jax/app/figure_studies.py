@@ -307,13 +307,25 @@ def run_design(out_dir, params=None, steps=30, quick=False, actuator_path=None):
     protocol"): the paper's K(s) (study ``compensator``) and the blended family (study
     ``blended``), each a multi-start minimax by SLSQP (the paper's design, no control and
     two random starts, each to its KKT stop or ``steps`` trust-region iterations) at equal
-    demand over the envelope; each winner verified on the 207-point grid and in the
-    forced simulation; then the Pareto fronts of both families with the full-state
-    reference (:func:`~motovg_jax.app.run_front`) and the kc x omega landscape. ``quick``:
+    demand over the envelope, then the scheduled family (study ``scheduled``, from the
+    paper's design and the K(s) optimum as constant schedules); each winner verified on
+    the 207-point grid and in the forced simulation; then the Pareto fronts of the three
+    families with the full-state reference (:func:`~motovg_jax.app.run_front`) and the
+    kc x omega landscape. ``quick``:
     the small grids and
     budgets of :data:`QUICK`. ``actuator_path``: the model's (default the models'
     default)."""
-    from ..design import BOUNDS, DEFAULT_GRID, QUICK_GRID, StopRule
+    from ..design import (
+        BOUNDS,
+        DEFAULT_GRID,
+        QUICK_GRID,
+        SLSQP,
+        StopRule,
+        continuation_of,
+        design_vector,
+    )
+    from ..models import DEFAULT_ACTUATOR_PATH, SELModel
+    from ..params import calibrated_parameters
     from .studies import FRONT_RATIOS, run_front, run_landscape, run_study
 
     out = Path(out_dir)
@@ -322,19 +334,29 @@ def run_design(out_dir, params=None, steps=30, quick=False, actuator_path=None):
         grid, n_land, steps = QUICK_GRID, QUICK["n_landscape"], QUICK["steps"]
         ratios = QUICK["front_ratios"]
         da0s = np.linspace(*BOUNDS["da0_m"], QUICK["n_da0"])
-    res, lp, fp = {}, None, None
-    for study in ("compensator", "blended"):
-        s_ = run_study(study, out, steps=steps, params=params, grid=grid,
-                       actuator_path=actuator_path, starts=2, stop=StopRule(),
-                       loci_paper=lp, forced_paper=fp, method="slsqp")
-        lp, fp = s_.pop("_loci_paper"), s_.pop("_forced_paper")
+    model = SELModel(calibrated_parameters() if params is None else params,
+                     actuator_path=actuator_path or DEFAULT_ACTUATOR_PATH)
+    solver = SLSQP(steps=steps, stop=StopRule())
+    res, shared, conts = {}, {}, {}
+    for study in ("compensator", "blended", "scheduled"):
+        # the scheduled family from the paper's design and from the K(s) optimum, each a
+        # constant schedule (docs/design.md "The scheduled family")
+        starts = 2 if study != "scheduled" else {
+            "paper": (design_vector(), None),
+            "compensator_optimum": (design_vector(res["compensator"]["optimised"]["x"]),
+                                    conts["compensator"])}
+        s_ = run_study(study, out, model=model, grid=grid, solver=solver, starts=starts,
+                       shared=shared)
+        conts[study] = continuation_of(s_)
         s_.pop("continuation", None)
         for tag in ("paper", "optimised"):
             s_[tag]["verification"].pop("zeta_weave", None)
             s_[tag]["verification"].pop("zeta_wobble", None)
         res[study] = s_
-    front = run_front(out, ratios=ratios, params=params, loci_paper=lp, grid=grid,
-                      actuator_path=actuator_path, steps=steps)
+    lp = shared["loci_paper"]
+    front = run_front(out, studies=("compensator", "blended", "scheduled"), ratios=ratios,
+                      params=params, loci_paper=lp, grid=grid, actuator_path=actuator_path,
+                      steps=steps)
     land = run_landscape(out, params=params, loci_paper=lp, n_kc=n_land, n_omega=n_land,
                          da0_values_m=da0s, grid=grid, actuator_path=actuator_path)
     return {"design": dict(res, front=front,

@@ -16,27 +16,27 @@ from ..design import (
     BOUNDS,
     DEFAULT_GRID,
     DESIGN_VARS,
+    FAMILIES,
     OUTPUT_NAMES,
     ROLLS_DEG,
     SCHEDULED_FAMILY,
     SLSQP,
     STUDIES,
+    Adam,
     DesignProblem,
     StartResult,
     StopRule,
     best_start,
-    continuation_of,
+    check_design,
     continue_spec,
     convergence,
     design_dict,
     design_loci,
     design_vector,
-    evaluate_design,
     forced_metrics,
     forced_window_peaks,
     loci_metrics,
     optimise,
-    optimise_starts,
     setup_problem,
     start_designs,
 )
@@ -88,146 +88,76 @@ def _design_record(ev, loci, loci_paper, cfg, grid):
         verification=loci_metrics(loci, loci_paper, grid))
 
 
-def run_study(study, out_dir, steps=30, params=None, learning_rate=0.03, forced=True,
-              progress=True, loci_paper=None, forced_paper=None, x0=None, continuation=None,
-              grid=DEFAULT_GRID, actuator_path=None, starts=None, stop=None, seed=0,
-              loss_options=None, method="slsqp"):
-    """Optimise ``study`` ("compensator": kc, zeta, omega, da0; "geometry": those and the
-    p13, p21 offsets) from ``x0`` (the paper's design if None; the geometry study in
-    ``motovg reproduce`` starts from the compensator study's optimum); write
-    ``<study>_history.json``, ``<study>_summary.json`` and the figures into ``out_dir``;
-    return the summary dict. The comparison is always against the paper's design.
+def _family_of(family):
+    """A family object from itself or its study name (``STUDIES``' or "scheduled")."""
+    if isinstance(family, str):
+        if family == SCHEDULED_FAMILY.name:
+            return SCHEDULED_FAMILY
+        if family not in FAMILIES:
+            raise ValueError(f"`family` must be one of {sorted(FAMILIES)} or "
+                             f"{SCHEDULED_FAMILY.name!r} (or a family object), got {family!r}")
+        return FAMILIES[family]
+    if not hasattr(family, "free") or not hasattr(family, "name"):
+        raise ValueError(f"`family` must be a design family (design.Family, "
+                         f"design.ScheduledFamily) or its name, got {family!r}")
+    return family
 
-    ``loci_paper`` / ``forced_paper`` may be passed to reuse the paper design's
-    verification loci and forced pair between studies; ``continuation`` (``{"refs": (P, 3)
-    complex, "y": (P, n)}``, the ``continuation`` entry of a previous study's summary) gives
-    the mode references at ``x0`` as that study's optimisation path left them (without it
-    they are continued along the straight line from the paper's design, which can swap
-    the compensator mode with the rider-lean mode where the two are close). ``grid``: the
+
+def _study_starts(prob, starts, seed):
+    """``{name: (fixed design x, spec)}``: each start's fixed design with the mode
+    references and trims continued onto it (see :func:`run_study`)."""
+    fam = prob.family
+    if starts is None:  # the family's default protocol
+        starts = {"paper": (design_vector(), None)} if prob.scheduled else 2
+    if not isinstance(starts, dict):
+        starts = {n: (x, None) for n, x in start_designs(fam.free, int(starts), seed).items()}
+    out = {}
+    for name, (x, cont) in starts.items():
+        x = check_design(np.asarray(x, dtype=float))
+        if cont is not None:  # the references its own optimisation path ended with
+            sp = eqx.tree_at(lambda q: (q.refs, q.y), prob.spec,
+                             (jnp.asarray(cont["refs"]), jnp.asarray(cont["y"])))
+        else:  # along the straight line from the paper's design, when the start is run
+            sp = None  # (a failed continuation is that start's error)
+        out[name] = (x, sp)
+    return out
+
+
+def run_study(family, out_dir, *, model=None, grid=DEFAULT_GRID, solver=None, starts=None,
+              seed=0, options=None, forced=True, progress=True, shared=None):
+    """Optimise one design family on the default protocol (docs/design.md) and write its
+    files: ``<name>_summary.json``, ``<name>_history.json``, the forced run's arrays and
+    the figures (a scheduled family's schedule too) in ``out_dir``; returns the summary.
+    The comparison is always against the paper's design, in the same model.
+
+    ``family``: a family object (``design.KS_FAMILY``, ``BLENDED_FAMILY``,
+    ``GEOMETRY_FAMILY``, ``SCHEDULED_FAMILY`` or a new one) or its name ("compensator",
+    "blended", "geometry", "scheduled"). ``model``: the ``SELModel`` (None: the calibrated
+    parameters on the default actuator path), recorded in the summary. ``grid``: the
     verification and optimisation grids (:data:`DEFAULT_GRID`; :data:`QUICK_GRID` for a
-    first look). ``actuator_path``: the model's (``SELModel``; None: its default), recorded
-    in the summary.
+    first look). ``solver``: ``design.SLSQP`` (default: the minimax to its KKT stop in at
+    most 30 trust-region iterations) or ``design.Adam`` (fixed families only).
 
-    ``starts``: None optimises from the one start above; an integer n runs the multi-start
-    study instead: from the paper's design, from no control (K = 0) and from n random
-    designs (:func:`~motovg_jax.design.start_designs`, reproducible from ``seed``), every
-    start's result in the summary's ``starts``, the best feasible one verified (``x0`` and
-    ``continuation`` must then be None). ``stop``: a
-    :class:`~motovg_jax.design.StopRule` (``steps`` is then each start's budget); the
-    summary's ``convergence`` says whether the verified optimum met it, and in how many
-    steps. ``loss_options``: keyword arguments of :class:`~motovg_jax.design.LossConfig`
-    (e.g. ``{"actuator_limits": "relative"}``) and ``compensator_mode`` (the spec's,
-    docs/design.md "The compensator mode"); the defaults are the default protocol of
-    docs/design.md. ``method``: "slsqp" (the minimax by SLSQP,
-    :func:`~motovg_jax.design.optimise`; ``steps`` its trust-region iterations) or "adam"
-    (projected Adam on the penalised loss)."""
-    from .plots import plot_design_convergence, plot_design_forced, plot_design_loci
+    ``starts``: an integer n (fixed families) is the multi-start study: the paper's
+    design, no control (K = 0) and n random designs
+    (:func:`~motovg_jax.design.start_designs`, reproducible from ``seed``); a dict
+    ``{name: (x, continuation)}`` gives the starts as fixed design vectors (a scheduled
+    family starts from each one's constant schedule), each with the mode references and
+    trims its own optimisation path left at ``x`` (``continuation``: the ``continuation``
+    entry of a previous study's summary, :func:`~motovg_jax.design.continuation_of`) or
+    None (continued along the straight line from the paper's design, which can swap close
+    modes); None is the family's default protocol (n = 2 for a fixed family, the paper's
+    design's constant schedule for a scheduled one). Every start's result is in the summary's
+    ``starts``, the best feasible one verified on the verification grid (fresh trims) and,
+    with ``forced``, in the nonlinear forced run; the summary's ``convergence`` says
+    whether it met the solver's stop rule.
 
-    if study not in STUDIES:
-        raise ValueError(f"`study` must be one of {sorted(STUDIES)}, got {study!r}")
-    if steps < 1:
-        raise ValueError(f"`steps` must be >= 1, got {steps}")
-    if starts is not None and (x0 is not None or continuation is not None):
-        raise ValueError("`starts` (the multi-start study) takes its own starts: leave `x0` "
-                         "and `continuation` None")
-    if starts is not None and not 0 <= int(starts) <= 64:
-        raise ValueError(f"`starts` (random starts beside the paper's design and no "
-                         f"control) must lie in [0, 64], got {starts}")
-    out, model = _study_model(out_dir, params, actuator_path)
-    commit = source_commit()  # the tree this process runs
-    t0 = time.perf_counter()
-    xp = design_vector()
-    if loci_paper is None:
-        loci_paper = design_loci(model, xp, progress, grid)
-    free = STUDIES[study]
-    spec, cfg, sref = setup_problem(model, loci_paper, free, grid=grid,
-                                    **(loss_options or {}))
-    t_setup = time.perf_counter() - t0
-    t1 = time.perf_counter()
-    x_start = xp if x0 is None else np.asarray(x0, dtype=float)
-    if x0 is not None and continuation is not None:
-        # the references and trims the previous study ended with at x0 (its own path)
-        spec = eqx.tree_at(lambda s: (s.refs, s.y), spec,
-                           (jnp.asarray(continuation["refs"]), jnp.asarray(continuation["y"])))
-    elif x0 is not None:  # references and trims continued from the paper's onto x0
-        spec = continue_spec(model, spec, cfg, sref, xp, x_start, free=free)
-    opt_kw = dict(free=free, steps=steps, learning_rate=learning_rate, progress=progress,
-                  stop=stop, method=method)
-    if starts is None:
-        best, hist = optimise(model, spec, cfg, sref, x0=x_start, **opt_kw)
-        results = [StartResult("start", x_start, best, hist)]
-        win = results[0]
-    else:
-        results = optimise_starts(model, spec, cfg, sref,
-                                  start_designs(free, int(starts), seed), **opt_kw)
-        win = best_start(results)
-        best, hist = win.best, win.history
-    t_opt = time.perf_counter() - t1
-    ev_p = evaluate_design(xp, model, spec, cfg, sref, free=free)
-    x_opt = best.x
-    loci_opt = design_loci(model, x_opt, progress, grid)
-    summ = {"study": study, "actuator_path": model.actuator_path, "commit": commit,
-            "free": list(STUDIES[study]), "steps": steps,
-            "learning_rate": learning_rate, "method": method, "setup_s": t_setup,
-            "optimise_s": t_opt,
-            **_protocol_record(cfg, grid, spec),
-            "start": design_dict(win.x0), "best_start": win.name,
-            "starts": [r.summary for r in results], "convergence": convergence(hist),
-            "paper": {"x": design_dict(xp)}, "optimised": {"x": design_dict(x_opt)}}
-    for tag, ev, lo in (("paper", ev_p, loci_paper), ("optimised", best, loci_opt)):
-        summ[tag].update(_design_record(ev, lo, loci_paper, cfg, grid))
-    if forced:
-        if forced_paper is None:
-            forced_paper = forced_metrics(model, xp)
-        fo = forced_metrics(model, x_opt)
-        for tag, f, x in (("paper", forced_paper, xp), ("optimised", fo, x_opt)):
-            summ[tag]["forced"] = {k: v for k, v in f[0].items() if k != "decay_error"}
-            summ[tag]["forced"]["forcing_window"] = forced_window_peaks(f, x)
-        save_npz(out / f"{study}_forced.npz",
-                 **{f"{tag}_{k}": np.asarray(f[2][k]) for tag, f in (("paper", forced_paper),
-                                                                   ("optimised", fo))
-                    for k in ("t_s", "roll", "steer", "yaw_rate", "da_m", "va_m_s",
-                              "actuator_force_N", "actuator_power_W")},
-                 uncontrolled_yaw_rate=np.asarray(forced_paper[1]["yaw_rate"]))
-        fig = plot_design_forced(forced_paper[2], fo[2], forced_paper[1],
-                                 forced_paper[0]["t_force_end_s"])
-        save_figure(fig, out / f"{study}_forced.png", dpi=120)
-    hists = {r.name: r.history for r in results if r.history is not None}
-    save_figure(plot_design_convergence(hists if starts is not None else hist,
-                                        title=f"{study} study"),
-                out / f"{study}_convergence.png", dpi=120)
-    save_figure(plot_design_loci(loci_paper, loci_opt), out / f"{study}_root_loci.png",
-                dpi=120)
-    write_json(out / f"{study}_history.json",
-               {"study": study, "design_vars": list(DESIGN_VARS), "best_start": win.name,
-                "history": hist, "starts": hists}, indent=1)
-    summ["continuation"] = {"refs_re": best.eigenvalues.real.tolist(),
-                            "refs_im": best.eigenvalues.imag.tolist(),
-                            "y": best.trim_y.tolist()}
-    # strict JSON (non-finite numbers null); an object it cannot write raises (TypeError)
-    write_json(out / f"{study}_summary.json", summ, indent=1)
-    import matplotlib.pyplot as plt
-
-    plt.close("all")
-    summ["_loci_paper"], summ["_forced_paper"] = loci_paper, forced_paper
-    return summ
-
-
-def run_scheduled_study(out_dir, ks_summary=None, steps=30, params=None, progress=True,
-                        loci_paper=None, forced_paper=None, grid=DEFAULT_GRID,
-                        actuator_path=None, family=None, compensator_mode="dominant"):
-    """The scheduled family's study (docs/design.md "The scheduled family"): the minimax
-    over the schedule's coefficients from the paper's design and from the fixed K(s)
-    study's optimum (``ks_summary``: its ``compensator_summary.json`` dict or path; None:
-    the paper's start only), each as a constant schedule; the best feasible one verified
-    on the verification grid (fresh trims at the scheduled offsets) and in the nonlinear
-    forced run (the schedule reading the simulated speed and roll). Writes
-    ``scheduled_summary.json`` (the keys of :func:`run_study`'s summaries),
-    ``scheduled_history.json`` and the figures (``scheduled_schedule.png`` the schedule
-    per roll and speed); returns the summary. ``compensator_mode``: the problem's
-    (docs/design.md "The compensator mode")."""
-    import json
-
+    ``options``: keyword arguments of :func:`~motovg_jax.design.setup_problem` beside the
+    grid (``LossConfig``'s, e.g. ``{"actuator_limits": "relative"}``, and
+    ``compensator_mode``); the defaults are the default protocol. ``shared``: a dict
+    shared between the studies of one model and grid: the paper design's verification loci
+    (``"loci_paper"``) and forced pair (``"forced_paper"``) are taken from it when there
+    and stored in it when computed."""
     from .plots import (
         plot_design_convergence,
         plot_design_forced,
@@ -235,48 +165,66 @@ def run_scheduled_study(out_dir, ks_summary=None, steps=30, params=None, progres
         plot_schedule,
     )
 
-    fam = SCHEDULED_FAMILY if family is None else family
-    out, model = _study_model(out_dir, params, actuator_path)
-    commit = source_commit()
+    fam = _family_of(family)
+    solver = SLSQP(steps=30, stop=StopRule()) if solver is None else solver
+    if not hasattr(solver, "run"):
+        raise ValueError(f"`solver` must be a design solver (design.SLSQP, design.Adam), "
+                         f"got {solver!r}")
+    if getattr(solver, "steps", 1) < 1:
+        raise ValueError(f"`solver.steps` must be >= 1, got {solver.steps}")
+    if hasattr(fam, "vector_names") and not isinstance(solver, SLSQP):
+        raise ValueError(f"a scheduled family is optimised by the minimax: pass "
+                         f"`solver=design.SLSQP(...)`, got {type(solver).__name__}")
+    if isinstance(starts, dict):
+        bad = [k for k, v in starts.items() if not (isinstance(v, tuple) and len(v) == 2)]
+        if bad:
+            raise ValueError(f"`starts` must map each name to (fixed design x, continuation "
+                             f"or None), got {bad} otherwise")
+    elif starts is not None:
+        if hasattr(fam, "vector_names"):
+            raise ValueError("`starts` for a scheduled family must be a dict {name: (x, "
+                             "continuation)} of fixed designs (its random starts are not "
+                             "defined)")
+        if isinstance(starts, bool) or not isinstance(starts, int) or not 0 <= starts <= 64:
+            raise ValueError(f"`starts` (random starts beside the paper's design and no "
+                             f"control) must be an integer in [0, 64] or a dict, got "
+                             f"{starts!r}")
+    shared = {} if shared is None else shared
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    if model is None:
+        _, model = _study_model(out, None, None)
+    commit = source_commit()  # the tree this process runs
     t0 = time.perf_counter()
     xp = design_vector()
-    if loci_paper is None:
-        loci_paper = design_loci(model, xp, progress, grid)
-    prob = DesignProblem.from_loci(model, loci_paper, fam, grid=grid,
-                                   compensator_mode=compensator_mode)
-    spec, cfg, sref = prob.spec, prob.cfg, prob.swingarm_ref
-    starts = {"paper": (fam.constant(xp), spec)}
-    if ks_summary is not None:
-        ks = (json.loads(Path(ks_summary).read_text()) if isinstance(ks_summary, (str, Path))
-              else ks_summary)
-        x_ks = np.array([ks["optimised"]["x"][k] for k in DESIGN_VARS])
-        if "continuation" in ks:  # the references its own optimisation path ended with
-            c = continuation_of(ks)
-            sp = eqx.tree_at(lambda q: (q.refs, q.y), spec,
-                             (jnp.asarray(c["refs"]), jnp.asarray(c["y"])))
-        else:  # along the straight line from the paper's design
-            sp = continue_spec(model, spec, cfg, sref, xp, x_ks, free=STUDIES["compensator"])
-        starts["compensator_optimum"] = (fam.constant(x_ks), sp)
+    if shared.get("loci_paper") is None:
+        shared["loci_paper"] = design_loci(model, xp, progress, grid)
+    loci_paper = shared["loci_paper"]
+    prob = DesignProblem.from_loci(model, loci_paper, fam, grid=grid, **(options or {}))
+    spec, cfg = prob.spec, prob.cfg
+    plan = _study_starts(prob, starts, seed)
+    sched = prob.scheduled
+    vec = fam.constant if sched else (lambda x: x)
+    names = fam.vector_names if sched else DESIGN_VARS
     t_setup = time.perf_counter() - t0
     t1 = time.perf_counter()
-    solver = SLSQP(steps=steps, stop=StopRule())
     results = []
-    for name, (th0, sp) in starts.items():
+    for name, (x, sp) in plan.items():
         try:
-            best, hist = dataclasses.replace(prob, spec=sp).optimise(th0, solver, progress)
+            pr = prob.continued_to(x) if sp is None else dataclasses.replace(prob, spec=sp)
+            best, hist = solver.run(pr, vec(x), progress)
         except ValueError as e:
-            results.append(StartResult(name, th0, None, None, str(e).splitlines()[0]))
+            results.append(StartResult(name, vec(x), None, None, str(e).splitlines()[0]))
             continue
-        results.append(StartResult(name, th0, best, hist))
+        results.append(StartResult(name, vec(x), best, hist))
     t_opt = time.perf_counter() - t1
     win = best_start(results)
     best, hist = win.best, win.history
-    names = fam.vector_names
 
     def named(x):
         return {n: float(v) for n, v in zip(names, x, strict=True)}
 
-    ev_p = prob.evaluate(fam.constant(xp))
+    ev_p = prob.evaluate(vec(xp))
     loci_opt = design_loci(model, best.x, progress, grid, family=fam)
     starts_summary = []
     for r in results:
@@ -287,50 +235,60 @@ def run_scheduled_study(out_dir, ks_summary=None, steps=30, params=None, progres
                        start_worst_weave_zeta=r.history[0]["worst_weave_zeta"],
                        **convergence(r.history))
         starts_summary.append(row)
-    summ = {"study": "scheduled", "actuator_path": model.actuator_path, "commit": commit,
-            "family": {"name": fam.name, "degrees": list(fam.degrees),
-                       "coefficients": list(names)},
-            "free": list(names), "steps": steps, "method": "slsqp", "setup_s": t_setup,
-            "optimise_s": t_opt,
+    summ = {"study": fam.name, "actuator_path": model.actuator_path, "commit": commit,
+            "free": list(fam.free), "steps": getattr(solver, "steps", None),
+            "solver": {"name": type(solver).__name__, **dataclasses.asdict(solver)},
+            "method": "slsqp" if isinstance(solver, SLSQP) else "adam",
+            "setup_s": t_setup, "optimise_s": t_opt,
             **_protocol_record(cfg, grid, spec),
             "start": named(win.x0), "best_start": win.name, "starts": starts_summary,
             "convergence": convergence(hist),
             "paper": {"x": design_dict(xp)}, "optimised": {"x": named(best.x)}}
-    sp_pts = np.asarray(spec.speeds_m_s), np.asarray(spec.rolls_rad)
-    summ["optimised"]["values_at_points"] = {
-        "speeds_m_s": sp_pts[0].tolist(), "rolls_deg": np.rad2deg(sp_pts[1]).tolist(),
-        **{p: v.tolist() for p, v in zip(("kc_m_rad", "zeta", "omega_rad_s", "da0_m"),
-                                          fam.values(best.x, *sp_pts).T, strict=True)}}
+    if isinstance(solver, Adam):
+        summ["learning_rate"] = solver.learning_rate
+    if sched:
+        summ["family"] = {"name": fam.name, "degrees": list(fam.degrees),
+                          "coefficients": list(names)}
+        pts = np.asarray(spec.speeds_m_s), np.asarray(spec.rolls_rad)
+        summ["optimised"]["values_at_points"] = {
+            "speeds_m_s": pts[0].tolist(), "rolls_deg": np.rad2deg(pts[1]).tolist(),
+            **{p: v.tolist() for p, v in zip(("kc_m_rad", "zeta", "omega_rad_s", "da0_m"),
+                                              fam.values(best.x, *pts).T, strict=True)}}
     for tag, ev, lo in (("paper", ev_p, loci_paper), ("optimised", best, loci_opt)):
         summ[tag].update(_design_record(ev, lo, loci_paper, cfg, grid))
-    if forced_paper is None:
-        forced_paper = forced_metrics(model, xp)
-    fo = forced_metrics(model, best.x, family=fam)
-    for tag, f, x, fm in (("paper", forced_paper, xp, None), ("optimised", fo, best.x, fam)):
-        summ[tag]["forced"] = {k: v for k, v in f[0].items() if k != "decay_error"}
-        summ[tag]["forced"]["forcing_window"] = forced_window_peaks(f, x, family=fm)
-    save_npz(out / "scheduled_forced.npz",
-             **{f"{tag}_{k}": np.asarray(f[2][k]) for tag, f in (("paper", forced_paper),
-                                                               ("optimised", fo))
-                for k in ("t_s", "roll", "steer", "yaw_rate", "u", "da_m", "va_m_s",
-                          "actuator_force_N", "actuator_power_W")},
-             uncontrolled_yaw_rate=np.asarray(forced_paper[1]["yaw_rate"]))
-    save_figure(plot_design_forced(forced_paper[2], fo[2], forced_paper[1],
-                                   forced_paper[0]["t_force_end_s"]),
-                out / "scheduled_forced.png", dpi=120)
+    if forced:
+        if shared.get("forced_paper") is None:
+            shared["forced_paper"] = forced_metrics(model, xp)
+        fp = shared["forced_paper"]
+        fo = forced_metrics(model, best.x, family=fam)
+        for tag, f, x, fm in (("paper", fp, xp, None), ("optimised", fo, best.x, fam)):
+            summ[tag]["forced"] = {k: v for k, v in f[0].items() if k != "decay_error"}
+            summ[tag]["forced"]["forcing_window"] = forced_window_peaks(f, x, family=fm)
+        save_npz(out / f"{fam.name}_forced.npz",
+                 **{f"{tag}_{k}": np.asarray(f[2][k]) for tag, f in (("paper", fp),
+                                                                   ("optimised", fo))
+                    for k in ("t_s", "roll", "steer", "yaw_rate", "u", "da_m", "va_m_s",
+                              "actuator_force_N", "actuator_power_W") if k in f[2]},
+                 uncontrolled_yaw_rate=np.asarray(fp[1]["yaw_rate"]))
+        save_figure(plot_design_forced(fp[2], fo[2], fp[1], fp[0]["t_force_end_s"]),
+                    out / f"{fam.name}_forced.png", dpi=120)
     hists = {r.name: r.history for r in results if r.history is not None}
-    save_figure(plot_design_convergence(hists, title="scheduled study"),
-                out / "scheduled_convergence.png", dpi=120)
-    save_figure(plot_design_loci(loci_paper, loci_opt), out / "scheduled_root_loci.png",
+    save_figure(plot_design_convergence(hists if len(plan) > 1 else hist,
+                                        title=f"{fam.name} study"),
+                out / f"{fam.name}_convergence.png", dpi=120)
+    save_figure(plot_design_loci(loci_paper, loci_opt), out / f"{fam.name}_root_loci.png",
                 dpi=120)
-    save_figure(plot_schedule(fam, best.x, spec), out / "scheduled_schedule.png", dpi=120)
-    write_json(out / "scheduled_history.json",
-               {"study": "scheduled", "design_vars": list(names), "best_start": win.name,
+    if sched:
+        save_figure(plot_schedule(fam, best.x, spec), out / f"{fam.name}_schedule.png",
+                    dpi=120)
+    write_json(out / f"{fam.name}_history.json",
+               {"study": fam.name, "design_vars": list(names), "best_start": win.name,
                 "history": hist, "starts": hists}, indent=1)
     summ["continuation"] = {"refs_re": best.eigenvalues.real.tolist(),
                             "refs_im": best.eigenvalues.imag.tolist(),
                             "y": best.trim_y.tolist()}
-    write_json(out / "scheduled_summary.json", summ, indent=1)
+    # strict JSON (non-finite numbers null); an object it cannot write raises (TypeError)
+    write_json(out / f"{fam.name}_summary.json", summ, indent=1)
     import matplotlib.pyplot as plt
 
     plt.close("all")

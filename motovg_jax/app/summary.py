@@ -269,7 +269,8 @@ def _forced_rows(f, f_other=None):
 
 
 #: the families of the main job's design studies and their labels
-_FAMILIES = (("compensator", "K(s) optimum"), ("blended", "blended optimum"))
+_FAMILIES = (("compensator", "K(s) optimum"), ("blended", "blended optimum"),
+             ("scheduled", "scheduled optimum"))
 
 
 def _design_rows(d):

@@ -116,6 +116,18 @@ class DesignProblem:
     def with_family(self, family):
         return dataclasses.replace(self, family=family)
 
+    def continued_to(self, x, x_ref=None):
+        """This problem with its mode references and trim guesses, valid at the fixed
+        design ``x_ref`` (default the paper's), continued onto the fixed design ``x``
+        (:func:`continue_spec`, along the straight line; itself if ``x`` is ``x_ref``)."""
+        x_ref = design_vector() if x_ref is None else x_ref
+        if np.array_equal(np.asarray(x), np.asarray(x_ref)):
+            return self
+        sp = continue_spec(self.model, self.spec, self.cfg, self.swingarm_ref, x_ref, x,
+                           forcing=self.forcing,
+                           free=self.jacobian_free or _base_free(self.family))
+        return dataclasses.replace(self, spec=sp)
+
     @property
     def scheduled(self):
         return hasattr(self.family, "vector_names")
@@ -148,13 +160,10 @@ class DesignProblem:
         if self.scheduled:
             raise ValueError("the scheduled family's starts are constant schedules of "
                              "fixed designs: call optimise(x0=family.constant(x)) per start")
-        xp, out = design_vector(), []
+        out = []
         for name, x0 in start_designs(self.family.free, n_random, seed).items():
             try:
-                sp = self.spec if np.array_equal(x0, xp) else continue_spec(
-                    self.model, self.spec, self.cfg, self.swingarm_ref, xp, x0,
-                    forcing=self.forcing, free=self.jacobian_free or self.family.free)
-                best, hist = solver.run(dataclasses.replace(self, spec=sp), x0, progress)
+                best, hist = solver.run(self.continued_to(x0), x0, progress)
             except ValueError as e:
                 out.append(StartResult(name, x0, None, None, str(e).splitlines()[0]))
                 continue

@@ -75,18 +75,20 @@ def cmd_optimise(args):
             raise ValueError(f"`--start` must be a *_summary.json written by `motovg "
                              f"optimise` (with optimised.x), got {args.start} ({why})"
                              ) from None
-    from ...design import StopRule
+    from ...design import SLSQP, Adam, StopRule, design_vector
 
     if args.robust is not None:
         return _robust(args, model, src)
-    s = run_study(args.study, args.out, steps=args.steps, params=model.params,
-                  learning_rate=args.lr, forced=not args.no_forced, progress=not args.json,
-                  x0=x0, continuation=cont, actuator_path=model.actuator_path,
-                  starts=args.starts, seed=args.seed,
-                  stop=None if args.no_stop else StopRule(),
-                  loss_options=_loss_options(args), method=args.method)
-    lp = s.pop("_loci_paper")
-    s.pop("_forced_paper")
+    stop = None if args.no_stop else StopRule()
+    solver = (SLSQP(steps=args.steps, stop=stop) if args.method == "slsqp" else
+              Adam(steps=args.steps, learning_rate=args.lr, stop=stop))
+    starts = ({"start": (design_vector() if x0 is None else x0, cont)}
+              if args.starts is None else args.starts)
+    shared = {}
+    s = run_study(args.study, args.out, model=model, solver=solver, starts=starts,
+                  seed=args.seed, options=_loss_options(args), forced=not args.no_forced,
+                  progress=not args.json, shared=shared)
+    lp = shared["loci_paper"]
     s.pop("continuation", None)
     if args.front:
         # the front's protocol: from the paper's design at the paper's demand, the
@@ -128,9 +130,10 @@ def cmd_optimise(args):
 
 
 def _scheduled(args):
-    """``--study scheduled``: app.run_scheduled_study (the default protocol only), from the
-    paper's design and from ``--start``'s K(s) optimum; ``--front`` adds its front."""
-    from ..studies import run_front, run_scheduled_study
+    """``--study scheduled``: app.run_study of the scheduled family (the default protocol
+    only), from the paper's design and from ``--start``'s K(s) optimum; ``--front`` adds
+    its front."""
+    from ..studies import run_front, run_study
 
     off = [o for o, on in (("--robust", args.robust is not None),
                            ("--starts", args.starts is not None),
@@ -160,8 +163,15 @@ def _scheduled(args):
             raise ValueError(f"`--start` {args.start} was optimised on actuator path "
                              f"{ks.get('actuator_path')!r}, this run is on "
                              f"{model.actuator_path!r}")
-    s = run_scheduled_study(args.out, ks_summary=ks, steps=args.steps, params=model.params,
-                            progress=not args.json, actuator_path=model.actuator_path)
+    from ...design import SLSQP, StopRule, continuation_of, design_vector
+
+    starts = {"paper": (design_vector(), None)}
+    if ks is not None:  # the K(s) optimum as a constant schedule, on its own path's modes
+        starts["compensator_optimum"] = (design_vector(ks["optimised"]["x"]),
+                                         continuation_of(ks) if "continuation" in ks else None)
+    s = run_study("scheduled", args.out, model=model,
+                  solver=SLSQP(steps=args.steps, stop=StopRule()), starts=starts,
+                  progress=not args.json)
     if args.front:
         s["front"] = run_front(args.out, studies=("scheduled",), params=model.params,
                                progress=not args.json, actuator_path=model.actuator_path,
