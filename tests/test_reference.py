@@ -102,3 +102,15 @@ def test_front_bookkeeping():
     zb2[0, 0, 1] = 0.03 - 0.0019
     np.testing.assert_allclose(dataclasses.replace(ref, zeta_wobble=zb2).best_at(0.05),
                                [0.05, 0.04])
+    # the rate budget: a weight within the d budget but over the rate budget does not count
+    va = np.array([[[0.1, 0.5, 2.0]], [[0.1, 0.2, 1.0]]])
+    ref3 = dataclasses.replace(ref, va_amp_m_s=va)
+    np.testing.assert_allclose(ref3.best_at(1.0), [0.08, 0.09])  # rate not budgeted
+    np.testing.assert_allclose(ref3.best_at(1.0, 0.3), [0.03, 0.04])
+    np.testing.assert_allclose(ref3.best_at(1.0, 0.05), [0.025, 0.015])  # nothing fits
+    np.testing.assert_allclose(ref3.front([1.0, 1.0], [0.3, 1.0]), [0.03, 0.05])
+    s3 = ref3.summary([1.0], [0.3])
+    assert s3["rate_budgeted"] and s3["front"][0]["budget_va_amp_m_s"] == 0.3
+    assert not ref3.summary([1.0])["rate_budgeted"]
+    with pytest.raises(ValueError, match="rate_budget_m_s"):
+        ref3.best_at(1.0, float("nan"))

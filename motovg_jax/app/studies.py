@@ -304,7 +304,7 @@ FRONT_RATIOS = (0.238, 0.5, 1.0, 2.0)
 def run_front(out_dir, studies=("compensator", "blended"), ratios=FRONT_RATIOS, params=None,
               loci_paper=None, progress=True, grid=DEFAULT_GRID, actuator_path=None,
               steps=30, starts=None, reference=True, extend=False,
-              compensator_mode="dominant"):
+              compensator_mode="dominant", reference_rate=True):
     """Pareto fronts (docs/design.md "Pareto fronts"): for each family in ``studies`` the
     minimax optimum at each demand ratio (:func:`~motovg_jax.design.demand_front`, from
     ``starts[study]`` — an ``x`` — or the paper's design, by continuation; ``"scheduled"``
@@ -316,7 +316,9 @@ def run_front(out_dir, studies=("compensator", "blended"), ratios=FRONT_RATIOS, 
     ``out_dir`` (same ratios; its other families and its reference kept, each family's
     commit in ``family_commits``) instead of starting a new one. ``compensator_mode``:
     the families' problems' (docs/design.md "The compensator mode"; recorded per family
-    in ``compensator_modes``)."""
+    in ``compensator_modes``). ``reference_rate``: the reference held to the rate budget
+    too (docs/design.md, the reference's second amendment; False: the d budget alone); a
+    kept reference of the other definition is recomputed."""
     from ..design import demand_front, full_state_reference
     from .plots import plot_pareto
 
@@ -341,9 +343,9 @@ def run_front(out_dir, studies=("compensator", "blended"), ratios=FRONT_RATIOS, 
                              f"{model.actuator_path!r}")
         fc = old.get("family_commits") or {f: old["commit"] for f in old["families"]}
         res = dict(old, families=dict(old["families"]), family_commits=fc)
-        reference = reference and "reference" not in old
+        reference = reference and ("reference" not in old or bool(
+            old["reference"].get("rate_budgeted", False)) != bool(reference_rate))
     t0 = time.perf_counter()
-    budgets = None
     bad = [s for s in studies if s not in STUDIES and s != SCHEDULED_FAMILY.name]
     if bad:
         raise ValueError(f"`studies` must name families of {sorted(STUDIES)} or "
@@ -377,20 +379,21 @@ def run_front(out_dir, studies=("compensator", "blended"), ratios=FRONT_RATIOS, 
         res.setdefault("compensator_modes", {})[study] = compensator_mode
         if "family_commits" in res:
             res["family_commits"][study] = commit
-        budgets = [fp.budget_da_amp_m for fp in pts]
         res["paper_demand"] = {"da_amp_m": cfg.da_ref_m, "va_amp_m_s": cfg.va_ref_m_s,
                                "force_peak_N": cfg.force_ref_N, "power_peak_W": cfg.power_ref_W}
     res["families_s"] = time.perf_counter() - t0
     if reference:
         t1 = time.perf_counter()
-        if budgets is None:
-            _, cfg, _ = setup_problem(model, loci_paper, STUDIES["compensator"], grid=grid)
-            budgets = [r * cfg.da_ref_m for r in ratios]
+        # the families' budgets: r x the paper design's largest proxies over the grid
+        _, cfg, _ = setup_problem(model, loci_paper, STUDIES["compensator"], grid=grid)
+        budgets = [r * cfg.da_ref_m for r in res["ratios"]]
+        rates = [r * cfg.va_ref_m_s for r in res["ratios"]] if reference_rate else None
         ref = full_state_reference(model, grid.speeds_m_s, np.deg2rad(ROLLS_DEG),
                                    BOUNDS["da0_m"][1], speed_index=grid.opt_speed_index,
                                    progress=progress)
-        res["reference"] = ref.summary(budgets)
+        res["reference"] = ref.summary(budgets, rates)
         res["reference_s"] = time.perf_counter() - t1
+        res["reference_commit"] = commit
     if "reference" in res:
         for rows in res["families"].values():  # the fraction of the reference's gain
             for row, rr in zip(rows, res["reference"]["front"], strict=True):

@@ -353,8 +353,10 @@ def _front_rows(front):
     out = []
     fams = front["families"]
     lab = {"compensator": "K(s)", "blended": "blended", "scheduled": "scheduled"}
+    held = ("d and rate budgets" if front["reference"].get("rate_budgeted") else
+            "d budget alone")
     src = ("design study (beyond the paper; Pareto fronts at equal demand budgets, "
-           "full-state LQR reference on the optimisation grid)")
+           f"full-state LQR reference on the optimisation grid, held to the {held})")
     for k, rr in enumerate(front["reference"]["front"]):
         zr = rr["worst_weave_zeta"]
         # an infeasible front point holds its start (a neighbour's optimum): not a result

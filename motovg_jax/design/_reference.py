@@ -18,8 +18,9 @@ well-posed). For each travel weight rho, q is swept upwards and the weave follow
 the open loop's by the nearest eigenvalue; each (rho, q) gives the closed-loop weave
 damping ratio and the demand: the steady-state amplitudes of d and v under the road
 forcing (the design's proxies ``da_amp_m`` and ``va_amp_m_s``). The reference at a
-budget B (m of d amplitude) is, per point, the best weave damping over the weights whose
-demand is at most B and whose wobble damping ratio is at most ``wobble_margin`` below the
+budget B (m of d amplitude, and a rate budget in m/s) is, per point, the best weave
+damping over the weights whose demand is within the budgets and whose wobble damping
+ratio is at most ``wobble_margin`` below the
 open loop's (the families' wobble constraint); its worst case over the points is what a
 family's worst case is compared with.
 """
@@ -58,34 +59,49 @@ class FullStateReference:
     zeta_wobble0: np.ndarray
     wobble_margin: float = 0.002
 
-    def best_at(self, budget_m):
+    def best_at(self, budget_m, rate_budget_m_s=None):
         """(P,) the best weave damping ratio per point over the weights whose d amplitude
-        is at most ``budget_m`` and whose wobble stays within ``wobble_margin`` of the open
-        loop's (the open loop's weave where none is)."""
+        is at most ``budget_m`` (m), whose da_dot amplitude is at most ``rate_budget_m_s``
+        (m/s; None: not budgeted) and whose wobble stays within ``wobble_margin`` of the
+        open loop's (the open loop's weave where none is)."""
+        if not budget_m >= 0 or (rate_budget_m_s is not None and not rate_budget_m_s >= 0):
+            raise ValueError(f"`budget_m` and `rate_budget_m_s` must be >= 0, got "
+                             f"{budget_m}, {rate_budget_m_s}")
         ok = ((self.da_amp_m <= budget_m)
               & (self.zeta_wobble >= self.zeta_wobble0[:, None, None] - self.wobble_margin))
+        if rate_budget_m_s is not None:
+            ok &= self.va_amp_m_s <= rate_budget_m_s
         z = np.where(ok, self.zeta_weave, -np.inf)
         return np.maximum(np.max(z.reshape(z.shape[0], -1), axis=1), self.zeta0)
 
-    def worst_at(self, budget_m):
-        """The reference's worst case over the points at a demand budget (m)."""
-        return float(np.min(self.best_at(budget_m)))
+    def worst_at(self, budget_m, rate_budget_m_s=None):
+        """The reference's worst case over the points at a demand budget (m, and m/s)."""
+        return float(np.min(self.best_at(budget_m, rate_budget_m_s)))
 
-    def front(self, budgets_m):
-        """The worst case at each budget (m)."""
-        return np.array([self.worst_at(b) for b in np.atleast_1d(budgets_m)])
+    def front(self, budgets_m, rate_budgets_m_s=None):
+        """The worst case at each budget (m; with ``rate_budgets_m_s`` each with its rate
+        budget, m/s)."""
+        bs = np.atleast_1d(budgets_m)
+        rs = [None] * bs.size if rate_budgets_m_s is None else np.atleast_1d(rate_budgets_m_s)
+        return np.array([self.worst_at(b, r) for b, r in zip(bs, rs, strict=True)])
 
-    def summary(self, budgets_m):
-        """JSON-ready: the front and, per budget, the point that sets the worst case."""
+    def summary(self, budgets_m, rate_budgets_m_s=None):
+        """JSON-ready: the front and, per budget (and rate budget), the point that sets the
+        worst case; ``rate_budgeted`` says whether the rate was budgeted."""
         rows = []
-        for b in np.atleast_1d(budgets_m):
-            best = self.best_at(b)
+        bs = np.atleast_1d(budgets_m)
+        rs = [None] * bs.size if rate_budgets_m_s is None else np.atleast_1d(rate_budgets_m_s)
+        for b, rb in zip(bs, rs, strict=True):
+            best = self.best_at(b, rb)
             k = int(np.argmin(best))
-            rows.append({"budget_da_amp_m": float(b), "worst_weave_zeta": float(best[k]),
+            rows.append({"budget_da_amp_m": float(b),
+                         "budget_va_amp_m_s": None if rb is None else float(rb),
+                         "worst_weave_zeta": float(best[k]),
                          "worst_at": {"speed_m_s": float(self.speeds_m_s[k]),
                                       "roll_deg": float(np.rad2deg(self.rolls_rad[k]))},
                          "mean_weave_zeta": float(np.mean(best))})
         return {"da0_m": self.da0_m, "points": int(self.speeds_m_s.size),
+                "rate_budgeted": rate_budgets_m_s is not None,
                 "wobble_margin": self.wobble_margin,
                 "open_loop_worst_weave_zeta": float(np.min(self.zeta0)),
                 "q": self.q.tolist(), "rho": self.rho.tolist(), "front": rows}
