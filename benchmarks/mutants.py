@@ -93,6 +93,7 @@ COMPENSATOR = "motovg_jax/control/_compensator.py"
 BLENDED = "motovg_jax/control/_blended.py"
 TRIM = "motovg_jax/analysis/_trim.py"
 LINEARISE = "motovg_jax/analysis/_linearise.py"
+PIPELINE = "motovg_jax/analysis/_pipeline.py"
 RECORDS = "motovg_jax/params/_records.py"
 DATA = "motovg_jax/params/data/gsxr1000.toml"
 
@@ -113,6 +114,7 @@ T_TYRE_SIGNS = f"{MODEL}::test_tyre_signs"
 T_FREE_ENERGY = f"{MODEL}::test_energy_conserved_in_free_flight"
 T_MOMENTA = f"{MODEL}::test_momenta_conserved_without_gravity"
 T_STATIC = f"{MODEL}::test_static_loads"
+T_SHARES = "tests/test_scheduled.py::test_compensator_mode_damping_reads_participation_not_position"
 
 TYRE_TESTS = (T_MF, T_SLOPES, T_RELAX, T_CAMBER_MODEL, T_TYRE_SIGNS)
 LINKAGE_TESTS = (LINK, T_DAMPER)
@@ -373,6 +375,15 @@ MUTANTS = (
         'p1 = self._frames(q)["main"](_p3(p.points.p1))',
         'p1 = self._frames(q)["main"](_p3(p.points.p8))',
         (T_AERO,), (T_AERO,)),
+    # ------------------------------------------------------------- design protocol
+    Mutant(
+        "compensator-share-states", "design",
+        "the compensator mode's participation share read from the first states (the plant's "
+        "lateral velocity and yaw) instead of the compensator's own last states",
+        PIPELINE,
+        "    return pf[-n_compensator:].sum(axis=0) / pf.sum(axis=0)",
+        "    return pf[:n_compensator].sum(axis=0) / pf.sum(axis=0)",
+        (T_SHARES,), (T_SHARES,)),
 )
 
 
