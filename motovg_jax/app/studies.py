@@ -322,6 +322,9 @@ def run_front(out_dir, studies=("compensator", "blended"), ratios=FRONT_RATIOS, 
     from ..design import demand_front, full_state_reference
     from .plots import plot_pareto
 
+    if not studies and not extend:
+        raise ValueError("`studies` is empty: name a family, or pass `extend=True` to "
+                         "recompute the reference of an existing front.json")
     out, model = _study_model(out_dir, params, actuator_path)
     commit = source_commit()
     if loci_paper is None:
