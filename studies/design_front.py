@@ -31,14 +31,15 @@ if __name__ == "__main__":
                          "compensator mode\"): the one its states dominate, or the followed "
                          "reference")
     ap.add_argument("--d-only-reference", action="store_true",
-                    help="the reference held to the d budget alone (not the rate budget)")
+                    help="the reference held to the d budget alone (not the rate, force "
+                         "and power budgets)")
     a = ap.parse_args()
     mv.enable_compilation_cache()
     t0 = time.perf_counter()
     studies = () if a.studies == "none" else tuple(a.studies.split(","))
     r = run_front(a.out, studies=studies, actuator_path=a.actuator_path, extend=a.extend,
                   compensator_mode=a.compensator_mode,
-                  reference_rate=not a.d_only_reference)
+                  reference_demand="travel" if a.d_only_reference else "all")
     for study, rows in ((k, v) for k, v in r["families"].items() if k in studies or not studies):
         for row, ref in zip(rows, r["reference"]["front"], strict=True):
             print(f"{study:11s} ratio {row['ratio']:5.3f} ({1e3 * row['budget_da_amp_m']:5.1f} mm):"

@@ -14,6 +14,9 @@ OMEGA_N, ZETA_N = 10.0, 0.02  # the toy "weave": rad/s, damping ratio
 
 
 B_RATE = 0.3  # the toy's actuator-rate input (as the damper sees da_dot on `unit`)
+# the toy's actuator force: F0 + g . (y, y', d, d') (the swing-arm angle and rate are the
+# toy's y and y', states 0 and 1)
+FORCE = (40.0, np.array([200.0, 3.0, -500.0, 20.0]), 0, 1)
 
 
 def _toy():
@@ -32,8 +35,8 @@ def test_lqr_sweep_on_one_mode():
     q = np.logspace(-4, 6, 21)
     rho = np.array([1e-2, 1e4])
     b_road = np.array([0.0, 1.0 + 0j])
-    out = _point_sweep(A, B, names, lam, lw, lam, b_road, q, rho, 7.0)
-    zeta, _, da, va = out
+    out = _point_sweep(A, B, names, lam, lw, lam, b_road, q, rho, 7.0, FORCE)
+    zeta, _, da, va, fpk, pw = out
     assert np.all(np.isfinite(out))
     # the lightest weights leave the open loop: its damping and almost no demand
     assert zeta[1, 0] == pytest.approx(ZETA_N, abs=1e-4) and da[1, 0] < 1e-5
@@ -44,7 +47,9 @@ def test_lqr_sweep_on_one_mode():
     assert da[0, -1] > 1e4 * da[0, 0]
     # heavier travel weight: less d amplitude at the same q
     assert np.all(da[1] <= da[0] + 1e-12)
-    assert np.all(va >= 0)
+    # one sinusoid: the rate amplitude is the road's frequency times the d amplitude
+    np.testing.assert_allclose(va, 7.0 * da, rtol=1e-12)
+    assert np.all(fpk >= FORCE[0]) and np.allclose(pw, fpk * va, rtol=1e-14)
 
 
 def test_demand_against_a_time_domain_run():
@@ -56,7 +61,8 @@ def test_demand_against_a_time_domain_run():
     A, B, names, lam, lw = _toy()
     q, rho, w = np.array([30.0]), np.array([1.0]), 7.0
     b_road = np.array([0.0, 1.0 + 0j])
-    da = _point_sweep(A, B, names, lam, lw, lam, b_road, q, rho, w)[2][0, 0]
+    out = _point_sweep(A, B, names, lam, lw, lam, b_road, q, rho, w, FORCE)
+    da, fpk = out[2][0, 0], out[4][0, 0]
     # the same loop built here: z = (y, y', d), v = d'
     Ah = np.zeros((3, 3))
     Ah[:2, :2], Ah[:2, 2] = A, B[:, 0]
@@ -70,8 +76,12 @@ def test_demand_against_a_time_domain_run():
         lambda t, z: Acl @ z + np.array([0.0, np.cos(w * t), 0.0]), (0.0, 60.0),
         np.zeros(3), max_step=0.01, rtol=1e-9, atol=1e-12, dense_output=True)
     t = np.linspace(50.0, 60.0, 20001)
-    d = sol.sol(t)[2]
+    z = sol.sol(t)
+    d = z[2]
     assert (d.max() - d.min()) / 2 == pytest.approx(da, rel=1e-4)
+    # the force proxy: F0 plus the amplitude of the force's oscillating part
+    f1 = FORCE[1] @ np.vstack([z[0], z[1], d, -(K @ z)[0]])
+    assert FORCE[0] + (f1.max() - f1.min()) / 2 == pytest.approx(fpk, rel=1e-4)
 
 
 def test_front_bookkeeping():
@@ -102,15 +112,26 @@ def test_front_bookkeeping():
     zb2[0, 0, 1] = 0.03 - 0.0019
     np.testing.assert_allclose(dataclasses.replace(ref, zeta_wobble=zb2).best_at(0.05),
                                [0.05, 0.04])
-    # the rate budget: a weight within the d budget but over the rate budget does not count
+    # the other budgets: a weight within the d budget but over another does not count
     va = np.array([[[0.1, 0.5, 2.0]], [[0.1, 0.2, 1.0]]])
-    ref3 = dataclasses.replace(ref, va_amp_m_s=va)
-    np.testing.assert_allclose(ref3.best_at(1.0), [0.08, 0.09])  # rate not budgeted
+    fpk = np.array([[[100.0, 200.0, 900.0]], [[100.0, 150.0, 300.0]]])
+    ref3 = dataclasses.replace(ref, va_amp_m_s=va, force_peak_N=fpk, power_peak_W=fpk * va)
+    np.testing.assert_allclose(ref3.best_at(1.0), [0.08, 0.09])  # only d budgeted
     np.testing.assert_allclose(ref3.best_at(1.0, 0.3), [0.03, 0.04])
     np.testing.assert_allclose(ref3.best_at(1.0, 0.05), [0.025, 0.015])  # nothing fits
-    np.testing.assert_allclose(ref3.front([1.0, 1.0], [0.3, 1.0]), [0.03, 0.05])
-    s3 = ref3.summary([1.0], [0.3])
-    assert s3["rate_budgeted"] and s3["front"][0]["budget_va_amp_m_s"] == 0.3
-    assert not ref3.summary([1.0])["rate_budgeted"]
+    np.testing.assert_allclose(ref3.best_at(1.0, force_budget_N=250.0), [0.05, 0.04])
+    np.testing.assert_allclose(ref3.best_at(1.0, power_budget_W=50.0), [0.03, 0.04])
+    np.testing.assert_allclose(
+        ref3.front([{"budget_m": 1.0, "rate_budget_m_s": 0.3},
+                    {"budget_m": 1.0, "rate_budget_m_s": 1.0}]), [0.03, 0.05])
+    s3 = ref3.summary([{"budget_m": 1.0, "rate_budget_m_s": 0.3, "force_budget_N": 1e3,
+                        "power_budget_W": 1e3}])
+    assert s3["budgeted"] == ["da_amp_m", "va_amp_m_s", "force_peak_N", "power_peak_W"]
+    assert s3["front"][0]["budget_va_amp_m_s"] == 0.3
+    assert ref3.summary([1.0])["budgeted"] == ["da_amp_m"]
     with pytest.raises(ValueError, match="rate_budget_m_s"):
         ref3.best_at(1.0, float("nan"))
+    with pytest.raises(ValueError, match="force_peak_N"):
+        ref.best_at(1.0, force_budget_N=1.0)  # no force recorded
+    with pytest.raises(ValueError, match="budget_m"):
+        ref3.front([{"rate_budget_m_s": 1.0}])

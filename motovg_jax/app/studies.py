@@ -295,6 +295,10 @@ def run_study(family, out_dir, *, model=None, grid=DEFAULT_GRID, solver=None, st
     return summ
 
 
+#: the proxies the full-state reference is held to (``run_front``'s ``reference_demand``)
+_REFERENCE_BUDGETS = {"all": ["da_amp_m", "va_amp_m_s", "force_peak_N", "power_peak_W"],
+                      "travel": ["da_amp_m"]}
+
 #: the demand ratios of the fronts (of the paper design's largest proxies over the grid):
 #: 25 mm of d amplitude on the default machine (the demand that never saturates under the
 #: road), half the paper's, the paper's and twice it
@@ -304,7 +308,7 @@ FRONT_RATIOS = (0.238, 0.5, 1.0, 2.0)
 def run_front(out_dir, studies=("compensator", "blended"), ratios=FRONT_RATIOS, params=None,
               loci_paper=None, progress=True, grid=DEFAULT_GRID, actuator_path=None,
               steps=30, starts=None, reference=True, extend=False,
-              compensator_mode="dominant", reference_rate=True):
+              compensator_mode="dominant", reference_demand="all"):
     """Pareto fronts (docs/design.md "Pareto fronts"): for each family in ``studies`` the
     minimax optimum at each demand ratio (:func:`~motovg_jax.design.demand_front`, from
     ``starts[study]`` — an ``x`` — or the paper's design, by continuation; ``"scheduled"``
@@ -316,12 +320,16 @@ def run_front(out_dir, studies=("compensator", "blended"), ratios=FRONT_RATIOS, 
     ``out_dir`` (same ratios; its other families and its reference kept, each family's
     commit in ``family_commits``) instead of starting a new one. ``compensator_mode``:
     the families' problems' (docs/design.md "The compensator mode"; recorded per family
-    in ``compensator_modes``). ``reference_rate``: the reference held to the rate budget
-    too (docs/design.md, the reference's second amendment; False: the d budget alone); a
-    kept reference of the other definition is recomputed."""
+    in ``compensator_modes``). ``reference_demand``: "all" holds the reference to the
+    families' four budgets (d, da_dot, force, power; docs/design.md, the reference's
+    second amendment), "travel" to the d budget alone; a kept reference held to other
+    budgets is recomputed."""
     from ..design import demand_front, full_state_reference
     from .plots import plot_pareto
 
+    if reference_demand not in ("all", "travel"):
+        raise ValueError(f"`reference_demand` must be 'all' or 'travel', got "
+                         f"{reference_demand!r}")
     if not studies and not extend:
         raise ValueError("`studies` is empty: name a family, or pass `extend=True` to "
                          "recompute the reference of an existing front.json")
@@ -346,8 +354,8 @@ def run_front(out_dir, studies=("compensator", "blended"), ratios=FRONT_RATIOS, 
                              f"{model.actuator_path!r}")
         fc = old.get("family_commits") or {f: old["commit"] for f in old["families"]}
         res = dict(old, families=dict(old["families"]), family_commits=fc)
-        reference = reference and ("reference" not in old or bool(
-            old["reference"].get("rate_budgeted", False)) != bool(reference_rate))
+        reference = reference and ("reference" not in old or old["reference"].get(
+            "budgeted", ["da_amp_m"]) != _REFERENCE_BUDGETS[reference_demand])
     t0 = time.perf_counter()
     bad = [s for s in studies if s not in STUDIES and s != SCHEDULED_FAMILY.name]
     if bad:
@@ -389,12 +397,14 @@ def run_front(out_dir, studies=("compensator", "blended"), ratios=FRONT_RATIOS, 
         t1 = time.perf_counter()
         # the families' budgets: r x the paper design's largest proxies over the grid
         _, cfg, _ = setup_problem(model, loci_paper, STUDIES["compensator"], grid=grid)
-        budgets = [r * cfg.da_ref_m for r in res["ratios"]]
-        rates = [r * cfg.va_ref_m_s for r in res["ratios"]] if reference_rate else None
+        budgets = [{"budget_m": r * cfg.da_ref_m} if reference_demand == "travel" else
+                   {"budget_m": r * cfg.da_ref_m, "rate_budget_m_s": r * cfg.va_ref_m_s,
+                    "force_budget_N": r * cfg.force_ref_N,
+                    "power_budget_W": r * cfg.power_ref_W} for r in res["ratios"]]
         ref = full_state_reference(model, grid.speeds_m_s, np.deg2rad(ROLLS_DEG),
                                    BOUNDS["da0_m"][1], speed_index=grid.opt_speed_index,
                                    progress=progress)
-        res["reference"] = ref.summary(budgets, rates)
+        res["reference"] = ref.summary(budgets)
         res["reference_s"] = time.perf_counter() - t1
         res["reference_commit"] = commit
     if "reference" in res:

@@ -353,8 +353,8 @@ def _front_rows(front):
     out = []
     fams = front["families"]
     lab = {"compensator": "K(s)", "blended": "blended", "scheduled": "scheduled"}
-    held = ("d and rate budgets" if front["reference"].get("rate_budgeted") else
-            "d budget alone")
+    held = ("d, rate, force and power budgets"
+            if len(front["reference"].get("budgeted", [])) == 4 else "d budget alone")
     src = ("design study (beyond the paper; Pareto fronts at equal demand budgets, "
            f"full-state LQR reference on the optimisation grid, held to the {held})")
     for k, rr in enumerate(front["reference"]["front"]):

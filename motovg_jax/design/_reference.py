@@ -29,7 +29,15 @@ import dataclasses
 
 import numpy as np
 
-from ..analysis import ForcingSpec, damping_ratio, grid_modes, road_input, root_loci
+from ..analysis import (
+    DISTANCE_STATES,
+    ForcingSpec,
+    damping_ratio,
+    grid_modes,
+    road_input,
+    root_loci,
+)
+from ._point import _force_terms
 from ._spec import named_index
 
 #: LQR weights of the sweep: the weave weight q (per unit of the modal coordinate) and
@@ -42,7 +50,8 @@ REFERENCE_RHO = (1e-2, 1.0, 1e2, 1e4)
 class FullStateReference:
     """The LQR sweep at each point (arrays indexed [point, rho, q]): the closed-loop weave
     and wobble damping ratios and the demand (d and v amplitudes under the road, m and
-    m/s); ``zeta0`` and ``zeta_wobble0`` (P,) the open loop's weave and wobble damping
+    m/s; the actuator's force peak |F0| + |F1|, N, and power bound, W, the families'
+    proxies); ``zeta0`` and ``zeta_wobble0`` (P,) the open loop's weave and wobble damping
     ratios; ``wobble_margin`` the drop of the wobble damping a weight may cause and still
     count (as in the families' wobble constraint)."""
 
@@ -58,53 +67,85 @@ class FullStateReference:
     va_amp_m_s: np.ndarray
     zeta_wobble0: np.ndarray
     wobble_margin: float = 0.002
+    force_peak_N: np.ndarray | None = None
+    power_peak_W: np.ndarray | None = None
 
-    def best_at(self, budget_m, rate_budget_m_s=None):
+    def best_at(self, budget_m, rate_budget_m_s=None, force_budget_N=None,
+                power_budget_W=None):
         """(P,) the best weave damping ratio per point over the weights whose d amplitude
-        is at most ``budget_m`` (m), whose da_dot amplitude is at most ``rate_budget_m_s``
-        (m/s; None: not budgeted) and whose wobble stays within ``wobble_margin`` of the
+        is at most ``budget_m`` (m), whose da_dot amplitude, force peak and power bound are
+        at most ``rate_budget_m_s`` (m/s), ``force_budget_N`` (N) and ``power_budget_W``
+        (W) (None: not budgeted) and whose wobble stays within ``wobble_margin`` of the
         open loop's (the open loop's weave where none is)."""
-        if not budget_m >= 0 or (rate_budget_m_s is not None and not rate_budget_m_s >= 0):
-            raise ValueError(f"`budget_m` and `rate_budget_m_s` must be >= 0, got "
-                             f"{budget_m}, {rate_budget_m_s}")
-        ok = ((self.da_amp_m <= budget_m)
-              & (self.zeta_wobble >= self.zeta_wobble0[:, None, None] - self.wobble_margin))
-        if rate_budget_m_s is not None:
-            ok &= self.va_amp_m_s <= rate_budget_m_s
+        lims = {"budget_m": (budget_m, self.da_amp_m),
+                "rate_budget_m_s": (rate_budget_m_s, self.va_amp_m_s),
+                "force_budget_N": (force_budget_N, self.force_peak_N),
+                "power_budget_W": (power_budget_W, self.power_peak_W)}
+        ok = self.zeta_wobble >= self.zeta_wobble0[:, None, None] - self.wobble_margin
+        for name, (b, arr) in lims.items():
+            if b is None and name != "budget_m":
+                continue
+            if not b >= 0:
+                raise ValueError(f"`{name}` must be >= 0, got {b}")
+            if arr is None:
+                raise ValueError(f"`{name}`: this reference records no {_PROXY[name]} "
+                                 "(computed before its force model)")
+            ok = ok & (arr <= b)
         z = np.where(ok, self.zeta_weave, -np.inf)
         return np.maximum(np.max(z.reshape(z.shape[0], -1), axis=1), self.zeta0)
 
-    def worst_at(self, budget_m, rate_budget_m_s=None):
-        """The reference's worst case over the points at a demand budget (m, and m/s)."""
-        return float(np.min(self.best_at(budget_m, rate_budget_m_s)))
+    def worst_at(self, budget_m, **budgets):
+        """The reference's worst case over the points at a demand budget (m; the other
+        budgets as :meth:`best_at`'s keywords)."""
+        return float(np.min(self.best_at(budget_m, **budgets)))
 
-    def front(self, budgets_m, rate_budgets_m_s=None):
-        """The worst case at each budget (m; with ``rate_budgets_m_s`` each with its rate
-        budget, m/s)."""
-        bs = np.atleast_1d(budgets_m)
-        rs = [None] * bs.size if rate_budgets_m_s is None else np.atleast_1d(rate_budgets_m_s)
-        return np.array([self.worst_at(b, r) for b, r in zip(bs, rs, strict=True)])
+    def front(self, budgets):
+        """The worst case at each budget: ``budgets`` a sequence of d budgets (m) or of
+        dicts of :meth:`best_at`'s keywords."""
+        return np.array([self.worst_at(**_budget(b)) for b in budgets])
 
-    def summary(self, budgets_m, rate_budgets_m_s=None):
-        """JSON-ready: the front and, per budget (and rate budget), the point that sets the
-        worst case; ``rate_budgeted`` says whether the rate was budgeted."""
-        rows = []
-        bs = np.atleast_1d(budgets_m)
-        rs = [None] * bs.size if rate_budgets_m_s is None else np.atleast_1d(rate_budgets_m_s)
-        for b, rb in zip(bs, rs, strict=True):
-            best = self.best_at(b, rb)
+    def summary(self, budgets):
+        """JSON-ready: the front and, per budget (``budgets`` as :meth:`front`'s), the point
+        that sets the worst case; ``budgeted`` names the demands the reference was held
+        to."""
+        rows, held = [], set()
+        for b in budgets:
+            kw = _budget(b)
+            held |= {k for k, v in kw.items() if v is not None}
+            best = self.best_at(**kw)
             k = int(np.argmin(best))
-            rows.append({"budget_da_amp_m": float(b),
-                         "budget_va_amp_m_s": None if rb is None else float(rb),
+            rows.append({"budget_da_amp_m": float(kw["budget_m"]),
+                         **{_ROW[k_]: (None if v is None else float(v))
+                            for k_, v in kw.items() if k_ != "budget_m"},
                          "worst_weave_zeta": float(best[k]),
                          "worst_at": {"speed_m_s": float(self.speeds_m_s[k]),
                                       "roll_deg": float(np.rad2deg(self.rolls_rad[k]))},
                          "mean_weave_zeta": float(np.mean(best))})
         return {"da0_m": self.da0_m, "points": int(self.speeds_m_s.size),
-                "rate_budgeted": rate_budgets_m_s is not None,
+                "budgeted": [_PROXY[k] for k in _PROXY if k in held],
                 "wobble_margin": self.wobble_margin,
                 "open_loop_worst_weave_zeta": float(np.min(self.zeta0)),
                 "q": self.q.tolist(), "rho": self.rho.tolist(), "front": rows}
+
+
+#: best_at's budget keywords -> the summary row's key and the proxy they budget
+_ROW = {"rate_budget_m_s": "budget_va_amp_m_s", "force_budget_N": "budget_force_peak_N",
+        "power_budget_W": "budget_power_peak_W"}
+_PROXY = {"budget_m": "da_amp_m", "rate_budget_m_s": "va_amp_m_s",
+          "force_budget_N": "force_peak_N", "power_budget_W": "power_peak_W"}
+
+
+def _budget(b):
+    """:meth:`FullStateReference.best_at`'s keywords from a d budget (m) or a dict."""
+    if isinstance(b, dict):
+        bad = sorted(set(b) - set(_PROXY))
+        if bad or "budget_m" not in b:
+            raise ValueError(f"a budget dict needs 'budget_m' and may hold "
+                             f"{sorted(set(_PROXY) - {'budget_m'})}, got {sorted(b)}")
+        return {"rate_budget_m_s": None, "force_budget_N": None, "power_budget_W": None,
+                **b}
+    return {"budget_m": b, "rate_budget_m_s": None, "force_budget_N": None,
+            "power_budget_W": None}
 
 
 def _nearest(lams, target):
@@ -112,8 +153,14 @@ def _nearest(lams, target):
     return lams[np.argmin(np.abs(up - target))]
 
 
-def _point_sweep(A, B, input_names, lam_w, l_w, lam_b, b_road, q, rho, omega):
+def _point_sweep(A, B, input_names, lam_w, l_w, lam_b, b_road, q, rho, omega, force):
+    """[quantity, rho, q]: the closed-loop weave and wobble damping ratios, the d and
+    da_dot amplitudes, the force peak and the power bound (``force``: the actuator force
+    at the trim, its gradient in (swing-arm angle, its rate, d, da_dot) and the angle's and
+    rate's state indices)."""
     import scipy.linalg
+
+    f0, gf, i_th, i_thd = force
 
     n = A.shape[0]
     b_da = B[:, input_names.index("da_m")]
@@ -123,7 +170,7 @@ def _point_sweep(A, B, input_names, lam_w, l_w, lam_b, b_road, q, rho, omega):
     bh = np.concatenate([b_dd, [1.0]])[:, None]
     Qw = np.real(np.outer(l_w.conj(), l_w))
     rhs = np.concatenate([b_road, [0.0]])
-    out = np.full((4, len(rho), len(q)), np.nan)
+    out = np.full((6, len(rho), len(q)), np.nan)
     for i, r in enumerate(rho):
         lw, lb = lam_w, lam_b
         for j, qq in enumerate(q):
@@ -139,8 +186,11 @@ def _point_sweep(A, B, input_names, lam_w, l_w, lam_b, b_road, q, rho, omega):
             lams = np.linalg.eigvals(Acl)
             lw, lb = _nearest(lams, lw), _nearest(lams, lb)
             Z = np.linalg.solve(1j * omega * np.eye(n + 1) - Acl, rhs)
-            out[:, i, j] = (damping_ratio(lw), damping_ratio(lb), abs(Z[n]),
-                            abs((K @ Z)[0]))
+            v = -(K @ Z)[0]
+            fpk = abs(f0) + abs(gf[0] * Z[i_th] + gf[1] * Z[i_thd] + gf[2] * Z[n]
+                                + gf[3] * v)
+            out[:, i, j] = (damping_ratio(lw), damping_ratio(lb), abs(Z[n]), abs(v), fpk,
+                            fpk * abs(v))
     return out
 
 
@@ -179,13 +229,17 @@ def full_state_reference(model, speeds_m_s, rolls_rad, da0_m=0.020, speed_index=
                 jobs.append((float(line.speeds_m_s[j]), float(line.rolls_rad[i]), kw, kb,
                              A[i, j], B[i, j], Y[i, j], en[i, j], vn[i, j],
                              line.input_names))
+    names = tuple(n for n in model.state_names if n not in DISTANCE_STATES)
+    i_th, i_thd = names.index("swingarm_angle"), names.index("swingarm_rate")
     sp, ro, z0, zb0, res = [], [], [], [], []
     for v_, r_, kw, kb, A_, B_, y, e, v, inames in tqdm(jobs, desc="full-state reference",
                                                         disable=not progress):
         lw = np.linalg.inv(v)[kw] * np.max(np.abs(v[:, kw]))  # eta ~ the states' scale
         b_road = B_ @ np.asarray(road_input(model, y, forcing))
+        f0, gf = _force_terms(model, y[model.index("swingarm_angle")], da0_m)
         res.append(_point_sweep(A_, B_, inames, e[kw], lw, e[kb], b_road, q, rho,
-                                forcing.freq_rad_s))
+                                forcing.freq_rad_s,
+                                (float(f0), np.asarray(gf, float), i_th, i_thd)))
         sp.append(v_)
         ro.append(r_)
         z0.append(damping_ratio(e[kw]))
@@ -195,4 +249,5 @@ def full_state_reference(model, speeds_m_s, rolls_rad, da0_m=0.020, speed_index=
                               da0_m=float(da0_m), q=q, rho=rho, zeta0=np.array(z0),
                               zeta_weave=r[:, 0], zeta_wobble=r[:, 1], da_amp_m=r[:, 2],
                               va_amp_m_s=r[:, 3], zeta_wobble0=np.array(zb0),
-                              wobble_margin=float(wobble_margin))
+                              wobble_margin=float(wobble_margin), force_peak_N=r[:, 4],
+                              power_peak_W=r[:, 5])
