@@ -135,3 +135,14 @@ def test_front_bookkeeping():
         ref.best_at(1.0, force_budget_N=1.0)  # no force recorded
     with pytest.raises(ValueError, match="budget_m"):
         ref3.front([{"rate_budget_m_s": 1.0}])
+    # several offsets: the sweeps side by side along the weight axis, each with its own
+    # open-loop wobble; the best over them per point
+    two = dataclasses.replace(
+        ref3, zeta_weave=np.concatenate([zw, zw[:, :, ::-1] * 0.5], axis=1),
+        zeta_wobble=np.concatenate([zb, zb - 0.01], axis=1),
+        da_amp_m=np.concatenate([da, da], axis=1), va_amp_m_s=np.concatenate([va, va], 1),
+        force_peak_N=np.concatenate([fpk, fpk], 1), power_peak_W=np.concatenate([fpk, fpk], 1),
+        rho=np.array([1.0]), zeta_wobble0=np.array([[0.03, 0.03], [0.03, 0.02]]))
+    # point 0: the second offset's wobble drops 0.01 below its open loop (does not count);
+    # point 1: its open loop is 0.02, so its 0.02 wobble counts (0.5 x the reversed weave)
+    np.testing.assert_allclose(two.best_at(0.05), [0.05, 0.045])

@@ -355,7 +355,8 @@ def run_front(out_dir, studies=("compensator", "blended"), ratios=FRONT_RATIOS, 
         fc = old.get("family_commits") or {f: old["commit"] for f in old["families"]}
         res = dict(old, families=dict(old["families"]), family_commits=fc)
         reference = reference and ("reference" not in old or old["reference"].get(
-            "budgeted", ["da_amp_m"]) != _REFERENCE_BUDGETS[reference_demand])
+            "budgeted", ["da_amp_m"]) != _REFERENCE_BUDGETS[reference_demand]
+            or np.ndim(old["reference"]["da0_m"]) == 0)
     t0 = time.perf_counter()
     bad = [s for s in studies if s not in STUDIES and s != SCHEDULED_FAMILY.name]
     if bad:
@@ -402,8 +403,7 @@ def run_front(out_dir, studies=("compensator", "blended"), ratios=FRONT_RATIOS, 
                     "force_budget_N": r * cfg.force_ref_N,
                     "power_budget_W": r * cfg.power_ref_W} for r in res["ratios"]]
         ref = full_state_reference(model, grid.speeds_m_s, np.deg2rad(ROLLS_DEG),
-                                   BOUNDS["da0_m"][1], speed_index=grid.opt_speed_index,
-                                   progress=progress)
+                                   speed_index=grid.opt_speed_index, progress=progress)
         res["reference"] = ref.summary(budgets)
         res["reference_s"] = time.perf_counter() - t1
         res["reference_commit"] = commit

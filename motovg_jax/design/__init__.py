@@ -44,6 +44,7 @@ from ._optimise import (
 from ._point import COMPENSATOR_MODES, OUTPUT_NAMES, point_outputs
 from ._problem import SLSQP, Adam, DesignProblem
 from ._reference import (
+    REFERENCE_OFFSETS_M,
     REFERENCE_Q,
     REFERENCE_RHO,
     FullStateReference,
@@ -102,7 +103,8 @@ __all__ = [
     "DesignProblem", "Family", "LOCAL_VARS", "SCHEDULED_FAMILY", "ScheduledFamily",
     "vector_space", "COMPENSATOR_SHARE", "compensator_mode_damping",
     "DesignFile", "read_design_file", "FEASIBILITY_TOL", "FrontPoint", "demand_cfg", "demand_front",
-    "REFERENCE_Q", "REFERENCE_RHO", "FullStateReference", "full_state_reference",
+    "REFERENCE_Q", "REFERENCE_RHO", "REFERENCE_OFFSETS_M", "FullStateReference",
+    "full_state_reference",
     "BLEND_VARS", "design_compensator", "ProblemSet", "RobustEvaluation", "RobustReport",
     "continue_to_model", "robust_report", "robust_sets", "sample_models",
     "ACTUATOR_LIMITS", "CONVERGED_REASONS", "NO_CONTROL_DESIGN", "OPTIMISE_METHODS",

@@ -44,11 +44,15 @@ from ._spec import named_index
 #: the travel weight rho (per m^2 of d; the rate weight is 1 per (m/s)^2)
 REFERENCE_Q = tuple(np.logspace(-4.0, 8.0, 49))
 REFERENCE_RHO = (1e-2, 1.0, 1e2, 1e4)
+#: the actuator offsets (m) the reference takes its best over, per point: the design box
+REFERENCE_OFFSETS_M = (0.0, 0.005, 0.010, 0.015, 0.020)
 
 
 @dataclasses.dataclass(frozen=True)
 class FullStateReference:
-    """The LQR sweep at each point (arrays indexed [point, rho, q]): the closed-loop weave
+    """The LQR sweep at each point (arrays indexed [point, rho, q]; with several offsets
+    [point, offset x rho, q], offset-major, and ``zeta_wobble0`` [point, offset x rho]): the
+    closed-loop weave
     and wobble damping ratios and the demand (d and v amplitudes under the road, m and
     m/s; the actuator's force peak |F0| + |F1|, N, and power bound, W, the families'
     proxies); ``zeta0`` and ``zeta_wobble0`` (P,) the open loop's weave and wobble damping
@@ -57,7 +61,7 @@ class FullStateReference:
 
     speeds_m_s: np.ndarray
     rolls_rad: np.ndarray
-    da0_m: float
+    da0_m: float | tuple
     q: np.ndarray
     rho: np.ndarray
     zeta0: np.ndarray
@@ -81,7 +85,8 @@ class FullStateReference:
                 "rate_budget_m_s": (rate_budget_m_s, self.va_amp_m_s),
                 "force_budget_N": (force_budget_N, self.force_peak_N),
                 "power_budget_W": (power_budget_W, self.power_peak_W)}
-        ok = self.zeta_wobble >= self.zeta_wobble0[:, None, None] - self.wobble_margin
+        zb0 = np.reshape(self.zeta_wobble0, (self.zeta_wobble0.shape[0], -1, 1))
+        ok = self.zeta_wobble >= zb0 - self.wobble_margin
         for name, (b, arr) in lims.items():
             if b is None and name != "budget_m":
                 continue
@@ -194,16 +199,39 @@ def _point_sweep(A, B, input_names, lam_w, l_w, lam_b, b_road, q, rho, omega, fo
     return out
 
 
-def full_state_reference(model, speeds_m_s, rolls_rad, da0_m=0.020, speed_index=None,
-                         forcing=ForcingSpec(), q=REFERENCE_Q, rho=REFERENCE_RHO,
-                         wobble_margin=0.002, progress=False):
-    """The :class:`FullStateReference` of ``model`` with the actuator offset ``da0_m`` (m;
-    default the design box's largest, the most leverage a design can have) on the
-    speed lines ``speeds_m_s`` x ``rolls_rad`` (:func:`~motovg_jax.analysis.root_loci`,
-    the weave and wobble named and tracked along each line), at the speeds
-    ``speed_index`` of each line (default all). ``forcing``: the road whose steady
-    response is the demand; ``wobble_margin``: see :class:`FullStateReference`. Raises
-    ``ValueError`` where a point did not trim or its weave or wobble is not named."""
+def full_state_reference(model, speeds_m_s, rolls_rad, da0_m=REFERENCE_OFFSETS_M,
+                         speed_index=None, forcing=ForcingSpec(), q=REFERENCE_Q,
+                         rho=REFERENCE_RHO, wobble_margin=0.002, progress=False):
+    """The :class:`FullStateReference` of ``model`` with the actuator offset ``da0_m`` (m)
+    or, for a sequence of offsets (default :data:`REFERENCE_OFFSETS_M`, the design box),
+    the best over them at each point, on the speed lines ``speeds_m_s`` x ``rolls_rad``
+    (:func:`~motovg_jax.analysis.root_loci`, the weave and wobble named and tracked along
+    each line), at the speeds ``speed_index`` of each line (default all). ``forcing``: the
+    road whose steady response is the demand; ``wobble_margin``: see
+    :class:`FullStateReference`. Raises ``ValueError`` where a point did not trim or its
+    weave or wobble is not named."""
+    if np.ndim(da0_m) == 0:
+        return _reference_at(model, speeds_m_s, rolls_rad, float(da0_m), speed_index,
+                             forcing, q, rho, wobble_margin, progress)
+    offs = [float(d) for d in da0_m]
+    if not offs:
+        raise ValueError("`da0_m` must hold at least one offset")
+    refs = [_reference_at(model, speeds_m_s, rolls_rad, d, speed_index, forcing, q, rho,
+                          wobble_margin, progress) for d in offs]
+    cat = lambda name: np.concatenate([getattr(r, name) for r in refs], axis=1)  # noqa: E731
+    nr = len(refs[0].rho)
+    return dataclasses.replace(
+        refs[0], da0_m=tuple(offs), zeta0=np.max([r.zeta0 for r in refs], axis=0),
+        zeta_weave=cat("zeta_weave"), zeta_wobble=cat("zeta_wobble"),
+        da_amp_m=cat("da_amp_m"), va_amp_m_s=cat("va_amp_m_s"),
+        force_peak_N=cat("force_peak_N"), power_peak_W=cat("power_peak_W"),
+        zeta_wobble0=np.concatenate([np.repeat(r.zeta_wobble0[:, None], nr, axis=1)
+                                     for r in refs], axis=1))
+
+
+def _reference_at(model, speeds_m_s, rolls_rad, da0_m, speed_index, forcing, q, rho,
+                  wobble_margin, progress):
+    """:func:`full_state_reference` at one offset."""
     from tqdm.auto import tqdm
 
     q, rho = np.asarray(q, float), np.asarray(rho, float)
@@ -232,8 +260,8 @@ def full_state_reference(model, speeds_m_s, rolls_rad, da0_m=0.020, speed_index=
     names = tuple(n for n in model.state_names if n not in DISTANCE_STATES)
     i_th, i_thd = names.index("swingarm_angle"), names.index("swingarm_rate")
     sp, ro, z0, zb0, res = [], [], [], [], []
-    for v_, r_, kw, kb, A_, B_, y, e, v, inames in tqdm(jobs, desc="full-state reference",
-                                                        disable=not progress):
+    for v_, r_, kw, kb, A_, B_, y, e, v, inames in tqdm(
+            jobs, desc=f"full-state reference, da0 {1e3 * da0_m:g} mm", disable=not progress):
         lw = np.linalg.inv(v)[kw] * np.max(np.abs(v[:, kw]))  # eta ~ the states' scale
         b_road = B_ @ np.asarray(road_input(model, y, forcing))
         f0, gf = _force_terms(model, y[model.index("swingarm_angle")], da0_m)
