@@ -47,7 +47,7 @@ def table(folder):
 
     cols = [("no control", {
         "worst": ver_p["worst_weave_zeta_uncontrolled"],
-        "mean": ver_p.get("mean_weave_zeta_uncontrolled"), "wobble": 0.0,
+        "mean": ver_p.get("mean_weave_zeta_uncontrolled"), "wobble": 0.0, "comp": None,
         # da is held at the paper's offset
         "da": None, "va": 0.0, "force": None, "half": fp.get("unc_half_time_s"),
         "at_limit": 0.0, "at_va": 0.0, "demand": 0.0, "frac": 0.0 if z_ref else None,
@@ -59,6 +59,7 @@ def table(folder):
         ver = v["verification"]
         dem = v.get("proxies_max", {}).get("da_amp_m")
         return {"worst": ver["worst_weave_zeta"], "mean": ver["mean_weave_zeta"],
+                "comp": ver.get("compensator_modes_zeta_min"),
                 "wobble": ver["wobble_margin_min"], "da": a.get("da_peak_m"),
                 "va": a.get("va_peak_m_s"), "force": a.get("force_peak_N"),
                 "half": f.get("ctl_half_time_s"), "at_limit": a.get("time_at_da_limit_s"),
@@ -78,6 +79,8 @@ def table(folder):
     rows = [("worst weave ζ, 207 points", "worst", "{:.4f}"),
             ("mean weave ζ", "mean", "{:.4f}"),
             ("least wobble margin (ζ − uncontrolled)", "wobble", "{:+.4f}"),
+            ("least ζ of the compensator's modes (share > 0.5), 207 points", "comp",
+             "{:.3f}"),
             ("linear demand: largest d amplitude over the 21 points (mm)", "demand",
              "{:.1f}"),
             ("fraction of the full-state reference's gain (21 points, paper's demand)",
@@ -127,6 +130,12 @@ def front_table(front):
     fc = front.get("family_commits")
     commits = (", ".join(f"{f} {_short(c)}" for f, c in fc.items()) if fc else
                _short(front.get("commit")))
+    rf = front.get("reference", {})
+    if ref:
+        commits += (f"; reference {_short(front.get('reference_commit', front.get('commit')))}"
+                    f", held to {', '.join(rf.get('budgeted', ['da_amp_m']))}, da0 "
+                    + (", ".join(f"{1e3 * d:g}" for d in rf["da0_m"]) + " mm (best per point)"
+                       if isinstance(rf.get("da0_m"), list) else f"{1e3 * rf['da0_m']:g} mm"))
     out = [f"Pareto fronts (commit {commits}; no control "
            f"{front['no_control_opt_grid_worst_weave_zeta']:.4f} on the 21 points)", "",
            "| " + " | ".join(head) + " |", "|---|" + "---|" * (len(head) - 1)]
