@@ -16,8 +16,10 @@ from motovg_jax.params import assemble_parameters, sample_parameters
 
 pytestmark = pytest.mark.xdist_group("lean_engine")
 
-#: max |lean - reference| / max |reference|, per field and per Jacobian
-TOL = 1e-12
+#: max |lean - reference| / max |reference|, per field and per Jacobian: round-off (the
+#: two engines order their sums differently). Measured worst 1.6e-12 (a sampled parameter
+#: set, jax 0.10.2 with numpy 2.4.6 and scipy 1.17.1); 1e-12 had held on an earlier install
+TOL = 5e-12
 
 
 @eqx.filter_jit
