@@ -324,9 +324,7 @@ def run_design(out_dir, params=None, steps=30, quick=False, actuator_path=None):
         continuation_of,
         design_vector,
     )
-    from ..models import DEFAULT_ACTUATOR_PATH, SELModel
-    from ..params import calibrated_parameters
-    from .studies import FRONT_RATIOS, run_front, run_landscape, run_study
+    from .studies import FRONT_RATIOS, _study_model, run_front, run_landscape, run_study
 
     out = Path(out_dir)
     grid, n_land, da0s, ratios = DEFAULT_GRID, 15, None, FRONT_RATIOS
@@ -334,8 +332,7 @@ def run_design(out_dir, params=None, steps=30, quick=False, actuator_path=None):
         grid, n_land, steps = QUICK_GRID, QUICK["n_landscape"], QUICK["steps"]
         ratios = QUICK["front_ratios"]
         da0s = np.linspace(*BOUNDS["da0_m"], QUICK["n_da0"])
-    model = SELModel(calibrated_parameters() if params is None else params,
-                     actuator_path=actuator_path or DEFAULT_ACTUATOR_PATH)
+    _, model = _study_model(out, params, actuator_path)
     solver = SLSQP(steps=steps, stop=StopRule())
     res, shared, conts = {}, {}, {}
     for study in ("compensator", "blended", "scheduled"):

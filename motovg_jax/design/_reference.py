@@ -90,7 +90,7 @@ class FullStateReference:
         for name, (b, arr) in lims.items():
             if b is None and name != "budget_m":
                 continue
-            if not b >= 0:
+            if b is None or not b >= 0:
                 raise ValueError(f"`{name}` must be >= 0, got {b}")
             if arr is None:
                 raise ValueError(f"`{name}`: this reference records no {_PROXY[name]} "
