@@ -1,6 +1,11 @@
 """The lean multibody engine against the reference (autodiff) engine: the vector field and
 its Jacobian on random states, inputs and parameter sets, every model configuration the
-engine serves, the joint tree's closed forms, and the size of the traced programs."""
+engine serves, the joint tree's closed forms, and the size of the traced programs.
+
+Both engines assemble M and h with one function (multibody._tree's
+mass_matrix_and_bias_from_partials), so their agreement here checks the partial velocities
+and accelerations, not the assembly: tests/test_equations_reference.py checks M and h of
+both against Lagrange's equations by autodiff of the kinetic energy."""
 
 import equinox as eqx
 import jax

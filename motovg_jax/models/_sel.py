@@ -102,7 +102,8 @@ class Inputs(eqx.Module):
     """Inputs held over a vector-field evaluation (all differentiable arrays).
 
     steer_torque_Nm: front frame relative to the main frame (positive steers left).
-    drive_torque_Nm: on the rear wheel, reacted by the swing arm (chain forces not modelled).
+    drive_torque_Nm: on the rear wheel, reacted by the main frame (or by the swing arm:
+        ``SELModel(drive_reaction=...)``; chain forces not modelled).
     da_m, da_dot_m_s: variable-geometry actuator displacement and rate (eqs 2-7).
     """
 
