@@ -89,6 +89,7 @@ REAR = "motovg_jax/forces/_rear_unit.py"
 LINKAGE = "motovg_jax/geometry/_linkage.py"
 SEL = "motovg_jax/models/_sel.py"
 KANE = "motovg_jax/multibody/_kane.py"
+TREE = "motovg_jax/multibody/_tree.py"
 COMPENSATOR = "motovg_jax/control/_compensator.py"
 BLENDED = "motovg_jax/control/_blended.py"
 TRIM = "motovg_jax/analysis/_trim.py"
@@ -114,6 +115,10 @@ T_TYRE_SIGNS = f"{MODEL}::test_tyre_signs"
 T_FREE_ENERGY = f"{MODEL}::test_energy_conserved_in_free_flight"
 T_MOMENTA = f"{MODEL}::test_momenta_conserved_without_gravity"
 T_STATIC = f"{MODEL}::test_static_loads"
+EQREF = "tests/test_equations_reference.py"
+T_LAGRANGE = f"{EQREF}::test_mass_matrix_and_velocity_terms_are_lagranges"
+T_POWER = f"{EQREF}::test_power_balance_with_dissipation"
+T_LAGS = f"{EQREF}::test_tyre_lags_relax_towards_the_steady_forces"
 T_SHARES = "tests/test_scheduled.py::test_compensator_mode_damping_reads_participation_not_position"
 
 TYRE_TESTS = (T_MF, T_SLOPES, T_RELAX, T_CAMBER_MODEL, T_TYRE_SIGNS)
@@ -197,16 +202,17 @@ MUTANTS = (
         "mass-front-wheel", "inertia",
         "a mass: the model gives the front wheel the front frame's mass",
         SEL,
-        "m = jnp.stack([getattr(b, n).mass_kg for n in BODIES])",
-        "m = jnp.stack([getattr(b, n).mass_kg for n in BODIES[:6]] + [b.front_frame.mass_kg])",
+        "m = jnp.stack([x.mass_kg for x in b])",
+        "m = jnp.stack([x.mass_kg for x in b[:6]] + [b[4].mass_kg])",
         (T_ENERGY_MASS, T_STATIC, T_FREE_ENERGY, T_NEWTON), (T_ENERGY_MASS, T_NEWTON)),
     Mutant(
         "kane-gyroscopic-sign", "inertia",
-        "Kane's equations: the gyroscopic term w x I w with the wrong sign",
-        KANE,
-        "gyro = mv(Iw, aw) + jnp.cross(w, mv(Iw, w))",
-        "gyro = mv(Iw, aw) - jnp.cross(w, mv(Iw, w))",
-        (T_FREE_ENERGY, T_MOMENTA), (T_FREE_ENERGY, T_MOMENTA)),
+        "Kane's equations: the gyroscopic term w x I w with the wrong sign (the one "
+        "assembly both engines use)",
+        TREE,
+        'gyro = jnp.einsum("bij,bj->bi", world_inertias, aw) + jnp.cross(w, Iw_w)',
+        'gyro = jnp.einsum("bij,bj->bi", world_inertias, aw) - jnp.cross(w, Iw_w)',
+        (T_FREE_ENERGY, T_MOMENTA, T_LAGRANGE), (T_FREE_ENERGY, T_MOMENTA, T_LAGRANGE)),
     # ------------------------------------------------------------- kinematics
     Mutant(
         "kin-caster-axis", "kinematics",
@@ -239,9 +245,9 @@ MUTANTS = (
         LINKAGE,
         "return jnp.sqrt(l0 * l0 - da * da)",
         "return jnp.sqrt(l0 * l0 + da * da)",
-        LINKAGE_TESTS,
+        LINKAGE_TESTS + (T_POWER,),
         (f"{LINK}::test_spring_length_by_construction",
-         f"{LINK}::test_actuator_path_damper_coupling")),
+         f"{LINK}::test_actuator_path_damper_coupling", T_POWER)),
     Mutant(
         "linkage-eq3-leverage", "linkage",
         "eq (3): dl/dtheta = (l/l0) dl0/dtheta (the ratio inverted)",
@@ -375,6 +381,87 @@ MUTANTS = (
         'p1 = self._frames(q)["main"](_p3(p.points.p1))',
         'p1 = self._frames(q)["main"](_p3(p.points.p8))',
         (T_AERO,), (T_AERO,)),
+    # ------------------------------------------------------------- dissipation
+    Mutant(
+        "damp-lean-sign", "dissipation",
+        "rider lean damper with the wrong sign (feeds energy in)",
+        SEL,
+        "- c * p.lean.damping_Nms_per_rad * qd[6])",
+        "+ c * p.lean.damping_Nms_per_rad * qd[6])",
+        (T_POWER,), (T_POWER,)),
+    Mutant(
+        "damp-twist-sign", "dissipation",
+        "frame twist damper with the wrong sign",
+        SEL,
+        "- c * p.twist.damping_Nms_per_rad * qd[9])",
+        "+ c * p.twist.damping_Nms_per_rad * qd[9])",
+        (T_POWER,), (T_POWER,)),
+    Mutant(
+        "damp-steering-sign", "dissipation",
+        "steering damper with the wrong sign",
+        SEL,
+        "- c * p.steering_damper.damping_Nms_per_rad * qd[10])",
+        "+ c * p.steering_damper.damping_Nms_per_rad * qd[10])",
+        (T_POWER,), (T_POWER,)),
+    Mutant(
+        "damp-fork-factor", "dissipation",
+        "fork damping doubled (a factor, not a sign)",
+        SEL,
+        "- c * p.fork.damping_Ns_per_m * qd[11])",
+        "- 2.0 * c * p.fork.damping_Ns_per_m * qd[11])",
+        (T_POWER,), (T_POWER,)),
+    Mutant(
+        "tyre-radial-damping-sign", "dissipation",
+        "tyre radial damping with the wrong sign (k rho - c rho_dot)",
+        TYRE,
+        "return softplus(f, width_N)",
+        "return softplus(f - 2.0 * tyre.radial_damping_Ns_per_m * penetration_rate_m_s, "
+        "width_N)",
+        (T_POWER,), (T_POWER,)),
+    Mutant(
+        "tyre-penetration-rate-sign", "dissipation",
+        "the tyre's penetration rate with the wrong sign: its damper pushes as the tyre "
+        "rebounds",
+        SEL,
+        'pen_rate = dg["penetration"] + slope * speed',
+        'pen_rate = -dg["penetration"] + slope * speed',
+        (T_POWER,), (T_POWER,)),
+    Mutant(
+        "rolling-resistance-sign", "dissipation",
+        "rolling resistance drives the wheel's spin instead of resisting it",
+        SEL,
+        'moment = moment - rr * g["axle"]',
+        'moment = moment + rr * g["axle"]',
+        (T_POWER,), (T_POWER,)),
+    Mutant(
+        "aero-drag-sign", "dissipation",
+        "aerodynamic drag pushes the machine forward",
+        SEL,
+        "fa = -qdyn * a.drag_area_m2 * fwd",
+        "fa = qdyn * a.drag_area_m2 * fwd",
+        (T_AERO, T_POWER), (T_AERO, T_POWER)),
+    Mutant(
+        "drive-reaction-sign", "dissipation",
+        "the drive torque's reaction on the main frame with the wrong sign (the couple no "
+        "longer internal: it does work at the swing-arm rate)",
+        SEL,
+        "Q = Q.at[7].add(-inputs.drive_torque_Nm)",
+        "Q = Q.at[7].add(inputs.drive_torque_Nm)",
+        (T_POWER,), (T_POWER,)),
+    Mutant(
+        "lag-sign", "dissipation",
+        "tyre lateral-force lag runs away from the steady force (lag - steady)",
+        SEL,
+        'dlag += [(tw["Fy_ss"] - tw["Fy"]) * rate, (tw["Mz_ss"] - tw["Mz"]) * rate]',
+        'dlag += [(tw["Fy"] - tw["Fy_ss"]) * rate, (tw["Mz_ss"] - tw["Mz"]) * rate]',
+        (T_LAGS,), (T_LAGS,)),
+    Mutant(
+        "lag-rate-inverted", "dissipation",
+        "tyre lag rate sigma / V instead of V / sigma",
+        SEL,
+        'rate = tw["vref"] / tw["sigma"]',
+        'rate = tw["sigma"] / tw["vref"]',
+        (T_LAGS,), (T_LAGS,)),
     # ------------------------------------------------------------- design protocol
     Mutant(
         "compensator-share-states", "design",

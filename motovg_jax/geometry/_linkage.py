@@ -225,9 +225,7 @@ def spring_length(points, theta, da=0.0):
         theta: swing-arm angle, rad (docs/conventions.md).
         da: actuator displacement of p21' from p21, m (perpendicular to the unit).
     """
-    da = jnp.asarray(da, dtype=jnp.float64)
-    l0 = _check_da(spring_length_l0(points, theta), da)
-    return jnp.sqrt(l0 * l0 - da * da)
+    return spring_length_from_l0(spring_length_l0(points, theta), da)
 
 
 def leverage_ratio(points, theta, da=0.0):

@@ -84,6 +84,14 @@ ENGINES = ("lean", "reference")
 ROAD_STATES = ("rear_distance", "front_distance")
 
 
+def _steering_and_twist_axes(eps):
+    """Unit steering axis (pointing up, leaning back by the caster ``eps``) and the twist
+    axis perpendicular to it in the plane of symmetry (pointing forward), main-frame axes."""
+    d = jnp.stack([-jnp.sin(eps), 0.0 * eps, jnp.cos(eps)])
+    t = jnp.stack([jnp.cos(eps), 0.0 * eps, jnp.sin(eps)])
+    return d, t
+
+
 def _p3(pt):
     """(x, z) point -> (x, 0, z)."""
     return jnp.stack([pt[0], jnp.zeros_like(pt[0]), pt[1]])
@@ -284,8 +292,7 @@ class SELModel(eqx.Module):
         R0 = mb.rot_zxy(q[3], q[4], q[5])
         th0 = swingarm_angle_nominal(p)
         eps = p.geometry.caster_rad
-        d = jnp.stack([-jnp.sin(eps), 0.0 * eps, jnp.cos(eps)])  # steering axis (up)
-        t = jnp.stack([jnp.cos(eps), 0.0 * eps, jnp.sin(eps)])  # twist axis
+        d, t = _steering_and_twist_axes(eps)
         Rlean = mb.rot_x(q[6])
         Rsa = mb.rot_y(-(q[7] - th0))  # +theta rotates x towards z about p11
         front = mb.mm(mb.rot_axis(t, q[9]), mb.rot_axis(d, q[10]))  # twist then steer
@@ -359,8 +366,7 @@ class SELModel(eqx.Module):
         p = self.params
         pts = p.points
         eps = p.geometry.caster_rad
-        d = jnp.stack([-jnp.sin(eps), 0.0 * eps, jnp.cos(eps)])  # steering axis (up)
-        t = jnp.stack([jnp.cos(eps), 0.0 * eps, jnp.sin(eps)])  # twist axis
+        d, t = _steering_and_twist_axes(eps)
         # yaw (z), roll (x), pitch (y), lean (x), swing arm (y, -(theta - theta0)), rear
         # spin (y), twist (t), steer (d), front spin (y)
         ang = q[np.array([3, 4, 5, 6, 7, 8, 9, 10, 12])] * _ANGLE_SIGN
