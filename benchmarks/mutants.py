@@ -119,6 +119,13 @@ EQREF = "tests/test_equations_reference.py"
 T_LAGRANGE = f"{EQREF}::test_mass_matrix_and_velocity_terms_are_lagranges"
 T_POWER = f"{EQREF}::test_power_balance_with_dissipation"
 T_LAGS = f"{EQREF}::test_tyre_lags_relax_towards_the_steady_forces"
+CRIT = "tests/test_criteria.py"
+T_PHASE = f"{CRIT}::test_phase_needed_against_the_perturbed_closed_loop"
+T_LOCI_CRIT = f"{CRIT}::test_each_loci_criterion_on_both_sides"
+T_FORCED_CRIT = f"{CRIT}::test_each_forced_criterion_on_both_sides"
+T_TOL_ROWS = f"{CRIT}::test_tolerance_rows_on_both_sides"
+LOCI = "motovg_jax/analysis/_loci.py"
+SUMMARY = "motovg_jax/app/summary.py"
 T_SHARES = "tests/test_scheduled.py::test_compensator_mode_damping_reads_participation_not_position"
 
 TYRE_TESTS = (T_MF, T_SLOPES, T_RELAX, T_CAMBER_MODEL, T_TYRE_SIGNS)
@@ -462,6 +469,66 @@ MUTANTS = (
         'rate = tw["vref"] / tw["sigma"]',
         'rate = tw["sigma"] / tw["vref"]',
         (T_LAGS,), (T_LAGS,)),
+    # ------------------------------------------------------------ Nyquist, C1
+    Mutant(
+        "nyquist-phase-sign", "criteria",
+        "C1: the phase needed as pi + angle(residue): the gain of that phase moves the "
+        "weave to the right",
+        LOCI,
+        "np.rad2deg(np.pi - np.angle(residue))",
+        "np.rad2deg(np.pi + np.angle(residue))",
+        (CRIT,), (T_PHASE,)),
+    Mutant(
+        "nyquist-left-eigenvector", "criteria",
+        "C1: the residue formed with a right eigenvector of A in place of the left one",
+        LOCI,
+        "ev, W = np.linalg.eig(A.T)  # left eigenvectors of A",
+        "ev, W = np.linalg.eig(A)",
+        (CRIT,), (T_PHASE,)),
+    # ------------------------------------------------------- summary verdicts
+    Mutant(
+        "criteria-tolerance-row", "criteria",
+        "a tolerance row holds within ten times its tolerance",
+        SUMMARY,
+        'verdict = "holds" if abs(rel) <= tol_rel else "does not hold"',
+        'verdict = "holds" if abs(rel) <= 10 * tol_rel else "does not hold"',
+        (CRIT,), (T_TOL_ROWS,)),
+    Mutant(
+        "criteria-c1-upper-bound", "criteria",
+        "C1 holds for any phase above the window's lower end",
+        SUMMARY,
+        "PHASE_WINDOW_DEG[0] <= ph <= PHASE_WINDOW_DEG[1]),",
+        "PHASE_WINDOW_DEG[0] <= ph),",
+        (CRIT,), (T_LOCI_CRIT,)),
+    Mutant(
+        "criteria-c8-stability-dropped", "criteria",
+        "C8 holds with an unstable low-speed wobble",
+        SUMMARY,
+        'lo < 0 and -lo <= WOBBLE_SLIGHT_REL and d["wobble_low_ctl_stable_45"]',
+        "lo < 0 and -lo <= WOBBLE_SLIGHT_REL",
+        (CRIT,), (T_LOCI_CRIT,)),
+    Mutant(
+        "criteria-c9-ratio-inverted", "criteria",
+        "C9: the decay-time reduction as 1 - t_unc / t_ctl",
+        SUMMARY,
+        "red = 100 * (1 - tc / tu)",
+        "red = 100 * (1 - tu / tc)",
+        (CRIT,), (T_FORCED_CRIT,)),
+    Mutant(
+        "criteria-c10-build-up-dropped", "criteria",
+        "C10 no longer asks that da reach its limit within the build-up time",
+        SUMMARY,
+        "first <= DA_BUILD_UP_S and t_lo <= last <= t_hi),",
+        "t_lo <= last <= t_hi),",
+        (CRIT,), (T_FORCED_CRIT,)),
+    Mutant(
+        "criteria-c11-reach-dropped", "criteria",
+        "C11 holds for any peak below the limit (the half that does not hold by construction "
+        "dropped)",
+        SUMMARY,
+        '0.99 * a["va_limit_m_s"] <= a["va_peak_m_s"]',
+        '0.0 * a["va_limit_m_s"] <= a["va_peak_m_s"]',
+        (CRIT,), (T_FORCED_CRIT,)),
     # ------------------------------------------------------------- design protocol
     Mutant(
         "compensator-share-states", "design",

@@ -22,4 +22,4 @@ def test_every_mutant_snippet_matches_exactly_once():
     assert len(rows) >= 40, len(rows)
     areas = {row[29:43].strip() for row in rows}
     assert {"tyre", "inertia", "kinematics", "linkage", "rear unit", "compensator",
-            "dissipation"} <= areas, areas
+            "dissipation", "criteria"} <= areas, areas

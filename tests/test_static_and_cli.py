@@ -285,7 +285,8 @@ def test_reproduce_writes_figures_and_summary(tmp_path, capsys):
     bench = (tmp_path / "benchmark_bicycle.md").read_text().splitlines()
     assert bench[0] == "| C (1/rad) | capsize | weave | castor |" and len(bench) >= 6, bench
     rows = {r["quantity"]: r for r in d["summary"]}
-    assert all(r["verdict"] in ("holds", "does not hold", "") for r in d["summary"])
+    assert all(r["verdict"] in ("holds", "does not hold", "", "holds (by construction)")
+               for r in d["summary"])
     # held-out numbers, recomputed here by an independent route:
     # eq (8) at 27.5 rad/s with the paper's kc = -5, zeta = 0.5, omega = 10
     s_ = 27.5j
@@ -305,7 +306,7 @@ def test_reproduce_writes_figures_and_summary(tmp_path, capsys):
             assert (r["verdict"] == "holds") == (abs(r["rel_diff_pct"]) <= r["tolerance_pct"])
     # the wobble at the design point and the forced rows (values from the runs, not fitted)
     assert 40 < rows["wobble frequency, 75 m/s 15 deg"]["ours"] < 56
-    assert rows["actuator displacement within +-25 mm"]["verdict"] == "holds"
+    assert rows["actuator displacement within +-25 mm"]["verdict"] == "holds (by construction)"
     # the controlled-machine rows C1-C11 on both actuator paths (docs/compensator.md): the
     # figures on the default path, the other path's beside them and in its own folder
     assert d["actuator_path"] == "spring"

@@ -36,6 +36,11 @@ def _row(name, ours, paper_key, unit, tol_rel=None, note=""):
             "verdict": verdict, "paper_source": source, "note": note}
 
 
+#: the note of the rows whose "paper" value is computed from eq (8), not printed
+_DERIVED = ("the 'paper' value is DERIVED: eq (8) evaluated with the paper's kc, zeta, omega "
+            "(the paper prints the formula and Fig. 7, not this number)")
+
+
 def summary_rows(res: dict, params=None) -> list[dict]:
     params = default_parameters() if params is None else params
     th0 = float(swingarm_angle_nominal(params))
@@ -46,9 +51,9 @@ def summary_rows(res: dict, params=None) -> list[dict]:
              "m/rad", 0.01),
         _row("dl/dtheta at theta=0.0794, da=30 mm", res["dl_dtheta_da30"], "dl_dtheta_da30",
              "m/rad", 0.01),
-        _row("abs K(j27.5)", res["K_db_27_5"], "K_db_27_5", "dB", 0.001),
-        _row("phase K(j27.5)", res["K_phase_27_5"], "K_phase_27_5", "deg", 0.001),
-        _row("peak abs K (omega_n)", res["K_peak_db"], "K_peak_db", "dB", 0.001),
+        _row("abs K(j27.5)", res["K_db_27_5"], "K_db_27_5", "dB", 0.001, _DERIVED),
+        _row("phase K(j27.5)", res["K_phase_27_5"], "K_phase_27_5", "deg", 0.001, _DERIVED),
+        _row("peak abs K (omega_n)", res["K_peak_db"], "K_peak_db", "dB", 0.001, _DERIVED),
         _row("rear unit free length (static calibration, provisional)", res["free_length_m"],
              "free_length_tum_m", "m", None,
              "not a paper number: TUM's value for comparison; fitted so theta=0.0794 at "
@@ -92,13 +97,16 @@ def _loci_rows(res):
     """Rows for §IV-A (Figs 6, 9-11). Held out: everything except theta at trim (fitted)."""
     identified = bool(res.get("identification"))
     if identified:
-        held = ("held out (fitted: the free length to theta at trim; "
-                + ", ".join(k for k in res["identification"] if k != "rear_unit.free_length")
-                + " to the 75 m/s, 15 deg weave and wobble frequencies and a stable wobble)")
         fitted = "FITTED (an identification target, docs/parameters.md), not a check"
+        ident = ("identified: " + ", ".join(k for k in res["identification"]
+                                             if k != "rear_unit.free_length")
+                 + " to the 75 m/s, 15 deg weave and wobble frequencies and a stable wobble")
+        weave_ends = ("the 7 m/s end held out, the 75 m/s end (27.5) FITTED; " + ident)
+        wobble_ends = ("the 75 m/s end (47.9, the range's lower end) FITTED, the low-speed "
+                       "end held out; " + ident)
     else:
-        held = "held out (only the rear free length is fitted, to theta at trim)"
-        fitted = held
+        fitted = "held out (only the rear free length is fitted, to theta at trim)"
+        weave_ends = wobble_ends = "both ends " + fitted
     wv, wb = res["weave_75"], res["wobble_75"]
     rows = [
         _row("weave frequency, 75 m/s 15 deg", abs(wv.imag), "weave_75", "rad/s", 0.05,
@@ -112,11 +120,11 @@ def _loci_rows(res):
     lo, hi = res["weave_range"]
     rows.append(_claim("weave frequency range 7-75 m/s, 15 deg (rad/s)", f"{lo:.1f}-{hi:.1f}",
                        "9-27.5", abs(lo - 9) <= 0.45 and abs(hi - 27.5) <= 1.4,
-                       "§IV-A, Fig. 9", f"5 % tolerance on each end; {held}"))
+                       "§IV-A, Fig. 9", f"5 % tolerance on each end; {weave_ends}"))
     lo, hi = res["wobble_range"]
     rows.append(_claim("wobble frequency range 7-75 m/s, 15 deg (rad/s)", f"{lo:.1f}-{hi:.1f}",
                        "48-56", abs(lo - 48) <= 2.4 and abs(hi - 56) <= 2.8, "§IV-A, Fig. 9",
-                       f"5 % tolerance on each end; {held}"))
+                       f"5 % tolerance on each end; {wobble_ends}"))
     return rows + _controlled_loci_rows(res)
 
 
@@ -240,9 +248,12 @@ def _forced_rows(f, f_other=None):
         _claim("weave half-amplitude decay time, uncontrolled (s)", f"{tu:.3g}", "0.74",
                np.isfinite(tu) and abs(tu - 0.74) <= 0.074, src,
                note + "; the nominal machine, the same on both actuator paths"),
-        _claim("actuator displacement within +-25 mm", f"peak {1e3 * a['da_peak_m']:.2f} mm",
-               "clipped at 25 mm", a["da_peak_m"] <= 0.025 + 1e-9, src,
-               "the saturation's bound (both paths)"),
+        dict(_claim("actuator displacement within +-25 mm",
+                    f"peak {1e3 * a['da_peak_m']:.2f} mm", "clipped at 25 mm",
+                    a["da_peak_m"] <= 0.025 + 1e-9, src,
+                    "BY CONSTRUCTION: the smooth saturation's bound (both paths); a check "
+                    "of the saturation, not of the paper"),
+             verdict=BY_CONSTRUCTION if a["da_peak_m"] <= 0.025 + 1e-9 else "does not hold"),
     ]
     if f_other is None:
         return rows
@@ -259,7 +270,8 @@ def _forced_rows(f, f_other=None):
          src, f"holds if at the limit (within 1 %) by {DA_BUILD_UP_S:g} s and last there in "
               f"[{t_lo:g}, {t_hi:g}] s"),
         ("C11", "actuator velocity confined to +-1.15 m/s", "reaches, never exceeds", src,
-         "holds if the peak is within 1 % below the limit"),
+         "holds if the peak is within 1 % below the limit; 'never exceeds' holds by "
+         "construction (the smooth saturation), so the row tests 'reaches'"),
     ]
     out = []
     for c, name, paper, source, nt in spec:
@@ -267,6 +279,9 @@ def _forced_rows(f, f_other=None):
                             (pb, *b[c]), nt))
     return rows + out
 
+
+#: the verdict of a row that holds by construction of the model (not counted as a check)
+BY_CONSTRUCTION = "holds (by construction)"
 
 #: the families of the main job's design studies and their labels
 _FAMILIES = (("compensator", "K(s) optimum"), ("blended", "blended optimum"),
@@ -392,6 +407,23 @@ def _fmt(x, unit):
     return str(x)
 
 
+#: every tolerance the rows use, as the header lists them (a test checks that each row's
+#: tolerance is among them)
+TOLERANCES = (
+    "0.5 %: lengths read from Fig. 4 (the printed axes' resolution)",
+    "1 %: slopes read from Fig. 4",
+    "0.1 %: numbers derived from eq (8) (the 'paper' value computed, not printed)",
+    "5 %: frequencies read from §IV-A: the 75 m/s, 15 deg weave and wobble, and each end of "
+    "the 7-75 m/s ranges",
+    "10 %: half-amplitude decay times read from §IV-B (0.74 s, 0.47 s)",
+    "0.0001 %: theta at trim, the calibration's target (a check of the fit, not of the paper)",
+    "0.5 %: the benchmark bicycle's worst relative eigenvalue error (Meijaard et al. 2007)",
+    "1e-12 m: the symmetry l(da) = l(-da)",
+    "C1-C11: the windows in each row's note (app/_criteria.py)",
+    "design rows: the default protocol's criteria (docs/design.md, \"The default protocol\")",
+)
+
+
 def write_summary(out_dir, rows, quick=False):
     out_dir = Path(out_dir)
     write_json(out_dir / "summary.json", rows, indent=1)
@@ -405,13 +437,17 @@ def write_summary(out_dir, rows, quick=False):
                     if "other_path" in r})
     main, other = paths[0] if paths else ("-", "-")
     lines += [
-        "Verdicts: 'holds' when |diff| is within the stated tolerance, chosen as the",
-        "reading resolution of the printed figure (0.5 % on lengths, 1 % on slopes) or",
-        "0.1 % for numbers computed from a stated formula. Rows C1-C11 are the",
-        "controlled-machine statements of the paper with the criteria fixed before the",
-        "numbers (docs/compensator.md, \"The actuator path\"); they are computed on both",
-        f"actuator paths: 'ours' on `{main}` (the figures), the last two columns on",
-        f"`{other}` (figures in actuator_path_{other}/). Other rows do not depend on the path.",
+        "Verdicts: 'holds' when |diff| is within the row's tolerance (column 'tol %' or",
+        "its note), each chosen before the numbers:",
+        "",
+        *[f"- {t}" for t in TOLERANCES],
+        "",
+        f"'{BY_CONSTRUCTION}': a bound the model enforces (the actuator's saturation), not a",
+        "check. Rows C1-C11 are the controlled-machine statements of the paper with the",
+        "criteria fixed before the numbers (docs/compensator.md, \"The actuator path\"); they",
+        f"are computed on both actuator paths: 'ours' on `{main}` (the figures), the last two",
+        f"columns on `{other}` (figures in actuator_path_{other}/). Other rows do not depend",
+        "on the path.",
         "",
         "| quantity | ours | paper | unit | diff % | tol % | verdict | paper source / note "
         f"| ours, `{other}` | verdict, `{other}` |",
