@@ -17,9 +17,9 @@ def test_every_mutant_snippet_matches_exactly_once():
     r = subprocess.run([sys.executable, str(ROOT / "benchmarks" / "mutants.py"), "--list"],
                        capture_output=True, text=True, timeout=120)
     assert r.returncode == 0, r.stderr
-    # rows: id (28 columns), area (14 columns), file; each followed by an indented line
+    # rows: id, area (may hold spaces), file; each followed by an indented line
     rows = [line for line in r.stdout.splitlines() if line and not line[0].isspace()]
     assert len(rows) >= 40, len(rows)
-    areas = {row[29:43].strip() for row in rows}
+    areas = {row.split(None, 1)[1].rsplit(None, 1)[0].strip() for row in rows}
     assert {"tyre", "inertia", "kinematics", "linkage", "rear unit", "compensator",
             "dissipation", "criteria"} <= areas, areas
