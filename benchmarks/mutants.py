@@ -578,6 +578,16 @@ def repository_files(root=ROOT):
     return [n for n in names if (root / n).is_file()]
 
 
+def source_commit(root=ROOT):
+    """The commit of the working tree the copies are made from, with "+dirty" when a
+    tracked file differs from it or an untracked file would be copied."""
+    head = subprocess.run(["git", "rev-parse", "HEAD"], cwd=root, capture_output=True,
+                          text=True, check=True).stdout.strip()
+    status = subprocess.run(["git", "status", "--porcelain"], cwd=root, capture_output=True,
+                            text=True, check=True).stdout.strip()
+    return head + ("+dirty" if status else "")
+
+
 def make_copy(dest, files, root=ROOT):
     for n in files:
         target = dest / n
@@ -772,7 +782,7 @@ def main(argv=None):
               "markers": MARKS, "timeout_s": args.timeout,
               "command": "python -m pytest -q --no-header -p no:cacheprovider -n "
                          f"{workers} -rf --junitxml=... -m '{MARKS}' <tests>",
-              "files_copied": len(files), "python": str(PYTHON)}
+              "files_copied": len(files), "python": str(PYTHON), "commit": source_commit()}
     rows = []
     try:
         base = work / "baseline"
