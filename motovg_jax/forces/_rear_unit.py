@@ -21,7 +21,12 @@ import equinox as eqx
 import jax.numpy as jnp
 
 from .._types import Scalar
-from ..geometry._linkage import spring_length_from_l0, spring_length_l0_and_rate
+from ..geometry._linkage import (
+    dl_dda_from_length,
+    leverage_from_lengths,
+    spring_length_from_l0,
+    spring_length_l0_and_rate,
+)
 
 #: The actuator paths and the damper coupling each one means (module docstring).
 ACTUATOR_PATHS = {"unit": 1.0, "spring": 0.0}
@@ -44,7 +49,12 @@ def rear_unit_force(rear_unit, l, l_dot=0.0):
         l: unit length, m. l_dot: its rate, m/s.
     """
     ru = rear_unit.rear_unit if hasattr(rear_unit, "rear_unit") else rear_unit
-    return ru.stiffness_N_per_m * (ru.free_length_m - l) - ru.damping_Ns_per_m * l_dot
+    return ru.stiffness_N_per_m * (ru.free_length_m - l) + _damper_force(ru, l_dot)
+
+
+def _damper_force(ru, rate):
+    """The damper's part of the unit's force, -c rate (N, compression > 0)."""
+    return -ru.damping_Ns_per_m * rate
 
 
 def actuator_force_static(spring_force_N, l, da):
@@ -98,14 +108,14 @@ def rear_suspension(params, theta, da=0.0, theta_dot=0.0, da_dot=0.0,
     da = jnp.asarray(da, dtype=jnp.float64)
     l0, dl0 = spring_length_l0_and_rate(params, theta)  # eq (1) and its derivative
     l = spring_length_from_l0(l0, da)  # eq (2)
-    lt = l0 / l * dl0  # eq (3)
-    ld = -da / l  # eq (4)
+    lt = leverage_from_lengths(l0, dl0, l)  # eq (3)
+    ld = dl_dda_from_length(l, da)  # eq (4)
     l_dot = lt * theta_dot + ld * da_dot
     kappa = jnp.asarray(damper_coupling, dtype=jnp.float64)
     rate = lt * theta_dot + kappa * ld * da_dot
     fs = rear_unit_force(params, l, rate)
     ru = params.rear_unit
-    fd = -ru.damping_Ns_per_m * rate
+    fd = _damper_force(ru, rate)
     fa = actuator_force_static(fs - (1.0 - kappa) * fd, l, da)
     return RearSuspensionState(
         l0_m=l0,

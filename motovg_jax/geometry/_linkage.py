@@ -228,18 +228,27 @@ def spring_length(points, theta, da=0.0):
     return spring_length_from_l0(spring_length_l0(points, theta), da)
 
 
+def leverage_from_lengths(l0, dl0, l):
+    """dl/dtheta = (l0/l) dl0/dtheta (m/rad) of eq (3) from l0, its derivative and l."""
+    return l0 / l * dl0
+
+
+def dl_dda_from_length(l, da):
+    """dl/dda = -da/l (dimensionless) of eq (4) from the unit length l and da."""
+    return -da / l
+
+
 def leverage_ratio(points, theta, da=0.0):
     """Leverage ratio dl/dtheta = (l0/l) dl0/dtheta (m/rad) — eq (3)."""
     da = jnp.asarray(da, dtype=jnp.float64)
     l0 = spring_length_l0(points, theta)
-    l = spring_length(points, theta, da)
-    return l0 / l * dl0_dtheta(points, theta)
+    return leverage_from_lengths(l0, dl0_dtheta(points, theta), spring_length_from_l0(l0, da))
 
 
 def dl_dda(points, theta, da=0.0):
     """Sensitivity of the unit length to the actuator, dl/dda = -da/l (dimensionless) — eq (4)."""
     da = jnp.asarray(da, dtype=jnp.float64)
-    return -da / spring_length(points, theta, da)
+    return dl_dda_from_length(spring_length(points, theta, da), da)
 
 
 def swingarm_point(points, theta, p):

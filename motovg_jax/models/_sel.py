@@ -92,6 +92,19 @@ def _steering_and_twist_axes(eps):
     return d, t
 
 
+def _relaxation_rate(tyre_out):
+    """The tyre lags' rate V/sigma (1/s) from one wheel's :meth:`SELModel.tyre_forces`
+    entry: d(lag)/dt = (steady - lag) V/sigma."""
+    return tyre_out["vref"] / tyre_out["sigma"]
+
+
+def _wheel_radii(p):
+    """(2, 2): the rim (centre to crown-circle centre) and crown radii of the rear and the
+    front tyre, m (the torus of :func:`torus_contact`)."""
+    return jnp.stack([jnp.stack([t.rim_radius_m, t.crown_radius_m])
+                      for t in (p.rear_tyre, p.front_tyre)])
+
+
 def _p3(pt):
     """(x, z) point -> (x, 0, z)."""
     return jnp.stack([pt[0], jnp.zeros_like(pt[0]), pt[1]])
@@ -484,8 +497,7 @@ class SELModel(eqx.Module):
         p = self.params
         centre = jnp.stack([f["swing"](_p3(pts.p7)), f["unsprung"](_p3(pts.p6))])
         axle = jnp.stack([f["R_rear_wheel"][:, 1], f["R_front_wheel"][:, 1]])
-        radii = jnp.stack([jnp.stack([t.rim_radius_m, t.crown_radius_m])
-                           for t in (p.rear_tyre, p.front_tyre)])
+        radii = _wheel_radii(p)
         geo = jax.vmap(torus_contact)(centre, axle, radii[:, 0], radii[:, 1],
                                       jnp.asarray(road_h) + jnp.zeros(2))
         return {which: {"centre": centre[k], "axle": axle[k],
@@ -513,8 +525,7 @@ class SELModel(eqx.Module):
             geo2, dgeo2 = stack(geo["rear"], geo["front"]), stack(dgeo["rear"], dgeo["front"])
             w2 = jnp.stack([w_all[3], w_all[6]])
         else:
-            radii = jnp.stack([jnp.stack([t.rim_radius_m, t.crown_radius_m])
-                               for t in (p.rear_tyre, p.front_tyre)])
+            radii = _wheel_radii(p)
 
             def one(c, a, vc, ad, rim, crown, h):
                 def geom(c_, a_):
@@ -645,7 +656,7 @@ class SELModel(eqx.Module):
         h, dh = jax.jvp(lambda s: self.road(s, road_args), (dist,), (jnp.ones_like(dist),))
         contact = self.lean_kinematics(q, nu)["contact"] if self.engine == "lean" else None
         t = self.tyre_forces(q, nu, lag, h, dh, contact)
-        rr, rf = (t[w]["vref"] / t[w]["sigma"] for w in ("rear", "front"))
+        rr, rf = (_relaxation_rate(t[w]) for w in ("rear", "front"))
         return jnp.stack([rr, rr, rf, rf])
 
     def vector_field(self, t, y, inputs=Inputs(), road_args=None):
@@ -675,7 +686,7 @@ class SELModel(eqx.Module):
             dlag = []
             for w in ("rear", "front"):
                 tw = tyres[w]
-                rate = tw["vref"] / tw["sigma"]
+                rate = _relaxation_rate(tw)
                 dlag += [(tw["Fy_ss"] - tw["Fy"]) * rate, (tw["Mz_ss"] - tw["Mz"]) * rate]
             extra = [jnp.stack(dlag), speeds]
         Q = self.generalised_forces(q, nu, inputs, tyres, partials, kin)
