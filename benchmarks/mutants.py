@@ -714,6 +714,27 @@ def print_table(rows, mode):
           f"{n - caught - other} survived")
 
 
+def markdown_table(record):
+    """A recorded run as a Markdown table: mutant, area, what it breaks (file), status, the
+    first physics catcher that failed and how many tests failed, its wall time."""
+    lines = [f"Run on {record.get('commit', 'an unrecorded commit')}, {record['date']} "
+             f"({record['mode']}); wall time {record['wall_s']:.0f} s.", "",
+             "| mutant | area | what it breaks (file) | status | first physics catcher "
+             "(failed tests in all) | s |", "|---|---|---|---|---|---|"]
+    for m in record["mutants"]:
+        first = m["physics_failed"][0].replace("tests/", "") if m["physics_failed"] else "–"
+        breaks = m["breaks"].replace("|", "\\|")
+        lines.append(f"| `{m['id']}` | {m['area']} | {breaks} "
+                     f"(`{m['file'].replace('motovg_jax/', '')}`) | {m['status']} | "
+                     f"`{first}` ({len(m['failed'])}) | {m['wall_s']:.0f} |")
+    n = len(record["mutants"])
+    by = {}
+    for m in record["mutants"]:
+        by[m["status"]] = by.get(m["status"], 0) + 1
+    lines += ["", f"{n} mutants: " + ", ".join(f"{v} {k}" for k, v in sorted(by.items()))]
+    return "\n".join(lines)
+
+
 def write_json(path, data):
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -737,6 +758,9 @@ def main(argv=None):
     ap.add_argument("--workers", type=int, default=None,
                     help="pytest-xdist workers (default 0, or 2 with --all)")
     ap.add_argument("--list", action="store_true", help="list the mutants and exit")
+    ap.add_argument("--markdown", metavar="JSON",
+                    help="print a recorded run (--json's file) as docs/mutants.md's table "
+                         "and exit")
     ap.add_argument("--keep", action="store_true", help="keep the temporary copies")
     ap.add_argument("--strict", action="store_true",
                     help="exit 1 also when a mutant is caught by non-physics tests only")
@@ -745,6 +769,9 @@ def main(argv=None):
                          "selection (e.g. to see what the suite caught without them)")
     args = ap.parse_args(argv)
     excluded = tuple(s.strip() for s in args.exclude.split(",") if s.strip())
+    if args.markdown:
+        print(markdown_table(json.loads(Path(args.markdown).read_text())))
+        return 0
 
     def kept(names):
         return [t for t in names if not any(t == e or t.startswith(e + "::") for e in excluded)]
