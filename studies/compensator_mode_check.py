@@ -2,11 +2,14 @@
 results folder (the fixed K(s), blended and scheduled optima, and the paper's design), on
 the 21 optimisation points: the least damping ratio of the modes whose participation in
 the compensator's two states is above one half (``design.compensator_mode_damping``:
-participation factors |l_k,i v_k,i|, scale-free), beside the damping ratio of the mode
+participation factors |l_k,i v_k,i|, scale-free), the damping ratio and the share of the
+mode with the largest share (``analysis.compensator_dominant``: the mode the
+compensator-mode constraint watches under the default rule), beside the damping ratio of the mode
 the optimiser followed as the "compensator" reference (the summary's continuation) and
 that mode's compensator share.
-A check of the design protocol's compensator-mode constraint (zeta >= 0.2), which is
-applied to the followed reference.
+A check of the design protocol's compensator-mode constraint (zeta >= 0.2; docs/design.md
+"The compensator mode": under the default rule it is applied to the mode the compensator's
+states dominate, under ``compensator_mode="followed"`` to the followed reference).
 
 Usage: python studies/compensator_mode_check.py benchmarks/results/design/spring [--json F]
 """
@@ -52,8 +55,11 @@ def check(folder):
             ev, V = np.linalg.eig(A)
             share = np.asarray(mv.analysis.compensator_shares(V))
             zeta = -ev.real / np.abs(ev)
+            kd = int(mv.analysis.compensator_dominant(ev, V, 2))
             row = {"speed_m_s": float(v), "roll_deg": float(np.rad2deg(r)),
-                   "compensator_modes_zeta_min": D.compensator_mode_damping(ev, V)}
+                   "compensator_modes_zeta_min": D.compensator_mode_damping(ev, V),
+                   "dominant": [float(ev[kd].real), float(ev[kd].imag)],
+                   "dominant_zeta": float(zeta[kd]), "dominant_share": float(share[kd])}
             if refs is not None:
                 k = int(np.argmin(np.abs(ev - refs[i, 2])))
                 row.update(followed=[float(ev[k].real), float(ev[k].imag)],
@@ -64,6 +70,8 @@ def check(folder):
               if r["compensator_modes_zeta_min"] is not None]
         out["designs"][name] = {
             "compensator_modes_zeta_min": min(zs) if zs else None,
+            "dominant_zeta_min": min(r["dominant_zeta"] for r in rows),
+            "dominant_share_min": min(r["dominant_share"] for r in rows),
             "followed_compensator_share_max": (max(r["followed_compensator_share"]
                                                    for r in rows) if refs is not None
                                                else None),
@@ -80,8 +88,10 @@ if __name__ == "__main__":
     res = check(a.folder)
     for name, d in res["designs"].items():
         print(f"{name:12s} least damping of the compensator's modes "
-              f"{d['compensator_modes_zeta_min']}; the followed reference's largest "
-              f"compensator share {d['followed_compensator_share_max']}")
+              f"{d['compensator_modes_zeta_min']}; of its dominant mode "
+              f"{d['dominant_zeta_min']:.4f} (least share {d['dominant_share_min']:.3f}); "
+              f"the followed reference's largest compensator share "
+              f"{d['followed_compensator_share_max']}")
     if a.json:
         from motovg_jax.app.io import write_json
 

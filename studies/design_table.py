@@ -36,6 +36,14 @@ def table(folder):
     ver_p, fp = s0["paper"]["verification"], s0["paper"].get("forced", {})
     fr = Path(folder) / "front.json"
     front = json.loads(fr.read_text()) if fr.exists() else None
+    cm = Path(folder) / "compensator_modes.json"
+    modes = json.loads(cm.read_text())["designs"] if cm.exists() else {}
+
+    def dominant(name):
+        d = modes.get(name)
+        if d is None or "dominant_zeta_min" not in d:
+            return None
+        return f"{d['dominant_zeta_min']:.3f} ({d['dominant_share_min']:.2f})"
     z_ref = z0 = None
     if front is not None and "reference" in front:
         z0 = front["no_control_opt_grid_worst_weave_zeta"]
@@ -51,9 +59,9 @@ def table(folder):
         # da is held at the paper's offset
         "da": None, "va": 0.0, "force": None, "half": fp.get("unc_half_time_s"),
         "at_limit": 0.0, "at_va": 0.0, "demand": 0.0, "frac": 0.0 if z_ref else None,
-        "conv": "–", "commit": "–"})]
+        "conv": "–", "commit": "–", "dominant": None})]
 
-    def col(v, conv, commit="–"):
+    def col(v, conv, commit="–", name=None):
         f = v.get("forced", {})
         a = f.get("actuator", {})
         ver = v["verification"]
@@ -66,21 +74,23 @@ def table(folder):
                 "at_va": a.get("time_at_va_limit_s"),
                 "demand": None if dem is None else 1e3 * dem,
                 "frac": fraction(v.get("opt_grid_worst_weave_zeta")), "conv": conv,
-                "commit": commit}
+                "commit": commit, "dominant": dominant(name)}
 
-    cols.append(("paper", col(s0["paper"], "–")))
+    cols.append(("paper", col(s0["paper"], "–", name="paper")))
     for s in sums:
         c = s.get("convergence")
         conv = "–" if c is None else (f"{'met' if c['converged'] else 'not met'} "
                                       f"({c['stop_reason']}, {c['steps']} steps)")
         tag = "robust" if s["study"] == "robust" else s.get("best_start", "start")
         cols.append((f"{s['study']} optimum ({tag})",
-                     col(s["optimised"], conv, _short(s.get("commit")))))
+                     col(s["optimised"], conv, _short(s.get("commit")), s["study"])))
     rows = [("worst weave ζ, 207 points", "worst", "{:.4f}"),
             ("mean weave ζ", "mean", "{:.4f}"),
             ("least wobble margin (ζ − uncontrolled)", "wobble", "{:+.4f}"),
             ("least ζ of the compensator's modes (share > 0.5), 207 points", "comp",
              "{:.3f}"),
+            ("least ζ of the mode the compensator's states dominate (its least share), "
+             "21 points (compensator_modes.json)", "dominant", "{}"),
             ("linear demand: largest d amplitude over the 21 points (mm)", "demand",
              "{:.1f}"),
             ("fraction of the full-state reference's gain (21 points, paper's demand)",
