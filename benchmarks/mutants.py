@@ -124,6 +124,7 @@ T_PHASE = f"{CRIT}::test_phase_needed_against_the_perturbed_closed_loop"
 T_LOCI_CRIT = f"{CRIT}::test_each_loci_criterion_on_both_sides"
 T_FORCED_CRIT = f"{CRIT}::test_each_forced_criterion_on_both_sides"
 T_TOL_ROWS = f"{CRIT}::test_tolerance_rows_on_both_sides"
+T_RANGE_ROWS = f"{CRIT}::test_range_row_each_end_within_5_percent"
 LOCI = "motovg_jax/analysis/_loci.py"
 SUMMARY = "motovg_jax/app/summary.py"
 T_SHARES = "tests/test_scheduled.py::test_compensator_mode_damping_reads_participation_not_position"
@@ -494,6 +495,13 @@ MUTANTS = (
         'verdict = "holds" if abs(rel) <= tol_rel else "does not hold"',
         'verdict = "holds" if abs(rel) <= 10 * tol_rel else "does not hold"',
         (CRIT,), (T_TOL_ROWS,)),
+    Mutant(
+        "criteria-range-end-tolerance", "criteria",
+        "the frequency-range rows' 5 % per end widened to 6 %",
+        SUMMARY,
+        "RANGE_TOL = 0.05",
+        "RANGE_TOL = 0.06",
+        (CRIT,), (T_RANGE_ROWS,)),
     Mutant(
         "criteria-c1-upper-bound", "criteria",
         "C1 holds for any phase above the window's lower end",

@@ -45,7 +45,8 @@ def _res():
             "symmetry_max_abs_m": 0.0, "benchmark_worst_rel_err": 1e-4,
             "weave_75": complex(-0.5, 27.5), "wobble_75": complex(-2.0, 47.9),
             "theta_trim_75_15": P["theta_trim"], "weave_range": (9.0, 27.5),
-            "wobble_range": (48.0, 56.0),
+            "wobble_range": (48.0, 56.0), "weave_range_speeds_m_s": (7.0, 75.0),
+            "wobble_range_speeds_m_s": (75.0, 7.0),
             "identification": {"rear_unit.free_length": 0.35, "tyre.x": 1.0}}
 
 
@@ -61,8 +62,8 @@ def test_range_rows_label_each_end_and_derived_rows_say_so():
     rows = {r["quantity"]: r for r in summary_rows(_res())}
     weave = rows["weave frequency range 7-75 m/s, 15 deg (rad/s)"]["note"]
     wobble = rows["wobble frequency range 7-75 m/s, 15 deg (rad/s)"]["note"]
-    assert "75 m/s end (27.5) FITTED" in weave and "7 m/s end held out" in weave
-    assert "75 m/s end (47.9" in wobble and "FITTED" in wobble
+    assert "the lower end (at 7 m/s) held out; the upper end (at 75 m/s) FITTED" in weave
+    assert "the lower end (at 75 m/s) FITTED; the upper end (at 7 m/s) held out" in wobble
     for q in ("abs K(j27.5)", "phase K(j27.5)", "peak abs K (omega_n)"):
         assert "DERIVED" in rows[q]["note"]
     # without an identification only the free length is fitted: both ends held out
@@ -70,16 +71,27 @@ def test_range_rows_label_each_end_and_derived_rows_say_so():
     r2["identification"] = {}
     rows2 = {r["quantity"]: r for r in summary_rows(r2)}
     assert "FITTED" not in rows2["weave frequency range 7-75 m/s, 15 deg (rad/s)"]["note"]
+    # the label follows the speed at which each end occurs
+    r3 = _res()
+    r3["wobble_range_speeds_m_s"] = (60.0, 7.0)
+    rows3 = {r["quantity"]: r for r in summary_rows(r3)}
+    assert "FITTED" not in rows3["wobble frequency range 7-75 m/s, 15 deg (rad/s)"][
+        "note"].split("; identified")[0]
+    sym = rows["l(da) = l(-da) at theta=0.0794 (max abs difference)"]
+    assert sym["verdict"] == BY_CONSTRUCTION and "BY CONSTRUCTION" in sym["note"]
 
 
-@pytest.mark.parametrize("lo, hi, holds", [
-    (9.0 * 1.049, 27.5, True), (9.0 * 1.051, 27.5, False),
-    (9.0, 27.5 * 0.951, True), (9.0, 27.5 * 0.949, False)])
-def test_range_row_each_end_within_5_percent(lo, hi, holds):
+@pytest.mark.parametrize("mode, ref", [("weave", (9.0, 27.5)), ("wobble", (48.0, 56.0))])
+@pytest.mark.parametrize("end", [0, 1])
+@pytest.mark.parametrize("side", [+1, -1])
+@pytest.mark.parametrize("k, holds", [(0.999, True), (1.001, False)])
+def test_range_row_each_end_within_5_percent(mode, ref, end, side, k, holds):
     r = _res()
-    r["weave_range"] = (lo, hi)
+    ends = list(ref)
+    ends[end] = ref[end] * (1 + side * k * 0.05)
+    r[f"{mode}_range"] = tuple(ends)
     rows = {x["quantity"]: x for x in summary_rows(r)}
-    assert rows["weave frequency range 7-75 m/s, 15 deg (rad/s)"]["verdict"] == (
+    assert rows[f"{mode} frequency range 7-75 m/s, 15 deg (rad/s)"]["verdict"] == (
         HOLDS if holds else FAILS)
 
 
@@ -115,9 +127,14 @@ def test_c1_to_c8_hold_on_the_nominal_synthetic_case():
     ("C2", {"G_at_weave": complex(2.01, 0.0)}, False),
     ("C2", {"G_at_weave": complex(-0.99, -0.99)}, True),
     ("C2", {"G_at_weave": complex(0.0, -1.01)}, False),
+    ("C2", {"G_at_weave": complex(-1.01, 0.0)}, False),
+    ("C2", {"G_at_weave": complex(0.0, 1.01)}, False),
     ("C3", {"weave_better_15": (68, 69)}, False),
     ("C3", {"weave_better_15": (0, 0)}, False),  # no speed: not "all"
     ("C5", {"weave_better_30": (68, 69)}, False),
+    ("C5", {"weave_better_30": (0, 0)}, False),
+    ("C7", {"weave_better_high_45": (0, 0)}, False),
+    ("C6", {"wobble_max_rel_change_30": cr.WOBBLE_UNAFFECTED_REL}, True),
     ("C4", {"wobble_max_rel_change_15": cr.WOBBLE_UNAFFECTED_REL}, True),
     ("C4", {"wobble_max_rel_change_15": cr.WOBBLE_UNAFFECTED_REL + 1e-4}, False),
     ("C6", {"wobble_max_rel_change_30": cr.WOBBLE_UNAFFECTED_REL + 1e-4}, False),
@@ -125,6 +142,7 @@ def test_c1_to_c8_hold_on_the_nominal_synthetic_case():
     ("C8", {"wobble_low_min_rel_45": -cr.WOBBLE_SLIGHT_REL}, True),
     ("C8", {"wobble_low_min_rel_45": -cr.WOBBLE_SLIGHT_REL - 1e-4}, False),  # not slight
     ("C8", {"wobble_low_min_rel_45": 0.01}, False),  # no decrease at low speed
+    ("C8", {"wobble_low_min_rel_45": 0.0}, False),
     ("C8", {"wobble_low_ctl_stable_45": False}, False),
     ("C8", {"wobble_rest_max_rel_45": cr.WOBBLE_UNAFFECTED_REL + 1e-4}, False),
 ])
@@ -150,6 +168,8 @@ def _forced(**kw):
 @pytest.mark.parametrize("c, kw, holds", [
     ("half", {"ctl_half_time_s": 0.47 * 1.099}, True),
     ("half", {"ctl_half_time_s": 0.47 + 0.0471}, False),
+    ("half", {"ctl_half_time_s": 0.47 * 0.901}, True),
+    ("half", {"ctl_half_time_s": 0.47 - 0.0471}, False),
     ("half", {"ctl_half_time_s": float("nan")}, False),
     ("C9", {"ctl_half_time_s": 0.74 * (1 - 0.2401)}, True),
     ("C9", {"ctl_half_time_s": 0.74 * (1 - 0.2399)}, False),

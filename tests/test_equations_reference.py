@@ -10,7 +10,8 @@
    joint tree or the assembly of M and h; both engines are compared with it.
 2. **The power balance with dissipation on.** Along the model's vector field, at random
    loaded states, d(T + V)/dt equals the sum of the powers of the non-conservative forces,
-   each written here from the parameters and the kinematics on its own: the input torques,
+   each written here from the parameters and the kinematics on its own: the input torques
+   (from the bodies' angular velocities about the steering axis and the axle),
    each joint damper (-c q_dot^2), the rear damper (-c r dl/dtheta theta_dot, r the
    damper's stroke rate on the actuator path), the tyres' contact forces at the wheels'
    material points (the normal force k rho + c rho_dot from the parameters, the lateral and
@@ -129,6 +130,12 @@ def _loaded_state(model, rng, da_m):
     return jnp.asarray(y), inputs
 
 
+def _steering_axis(p):
+    """The steering axis in the front frame's axes: up, leaning back by the caster."""
+    eps = p.geometry.caster_rad
+    return jnp.stack([-jnp.sin(eps), 0.0 * eps, jnp.cos(eps)])
+
+
 def power_terms(model, y, inputs):
     """The non-conservative powers (W) at ``y``, each from the parameters and the
     kinematics on its own (module docstring, 2), and the normal loads (N)."""
@@ -137,10 +144,13 @@ def power_terms(model, y, inputs):
     qd = model.qdot(q, nu)
     R, P, Pd, w = _body_motion(model, q, qd)
     out = {}
-    out["steer torque"] = inputs.steer_torque_Nm * qd[10]
-    # the drive torque acts between the rear wheel and the main frame (the default
-    # reaction): the wheel turns relative to the main frame at rear_spin - swingarm rate
-    out["drive torque"] = inputs.drive_torque_Nm * (qd[8] - qd[7])
+    # the steering torque acts between the front frame and the main frame about the
+    # steering axis, the drive torque between the rear wheel and its reaction body (the
+    # main frame, or the swing arm for a hub motor) about the wheel's axle
+    steer_axis = R[4] @ _steering_axis(p)
+    out["steer torque"] = inputs.steer_torque_Nm * jnp.dot(steer_axis, w[4] - w[0])
+    reaction = 0 if model.drive_reaction == "main_frame" else 2
+    out["drive torque"] = inputs.drive_torque_Nm * jnp.dot(R[3][:, 1], w[3] - w[reaction])
     out["lean damper"] = -p.lean.damping_Nms_per_rad * qd[6] ** 2
     out["twist damper"] = -p.twist.damping_Nms_per_rad * qd[9] ** 2
     out["steering damper"] = -p.steering_damper.damping_Nms_per_rad * qd[10] ** 2
@@ -207,13 +217,19 @@ def energy_rate(model, y, inputs):
     return jnp.dot(gq, yd[:13]) + jnp.dot(gnu, yd[13:26]) + gda * inputs.da_dot_m_s
 
 
-@pytest.mark.parametrize("engine", ENGINES)
-@pytest.mark.parametrize("path", ["spring", "unit"])
-def test_power_balance_with_dissipation(params, engine, path):
+@pytest.mark.parametrize("engine, path, reaction", [
+    ("lean", "spring", "main_frame"), ("lean", "unit", "main_frame"),
+    ("reference", "spring", "main_frame"), ("reference", "unit", "main_frame"),
+    ("lean", "spring", "swing_arm")])
+def test_power_balance_with_dissipation(params, engine, path, reaction):
     """d(T + V)/dt = the sum of the element powers (module docstring, 2), at 3 random
     loaded states per case with random torques, da and da_dot: to 1e-11 of the largest
-    element's power (measured 4e-14). Each damper's power is <= 0 and each is exercised."""
-    model = SELModel(params, full_state=True, engine=engine, actuator_path=path)
+    element's power (measured 4e-14). Every damper is exercised; each one's power is <= 0,
+    except the rear damper's on the ``unit`` path, where the actuator strokes it too and
+    can push power through it into the machine (there its own dissipation, -c r^2 with r
+    the stroke rate, is what is <= 0)."""
+    model = SELModel(params, full_state=True, engine=engine, actuator_path=path,
+                     drive_reaction=reaction)
     lhs_f = jax.jit(lambda y, i: energy_rate(model, y, i))
     rhs_f = jax.jit(lambda y, i: power_terms(model, y, i))
     rng = np.random.default_rng(11 if path == "spring" else 12)
@@ -232,7 +248,8 @@ def test_power_balance_with_dissipation(params, engine, path):
                                                           terms.items()})
         for k, v in terms.items():
             if "damper" in k:
-                assert float(v) <= 0.0, (k, float(v))
+                if not (k == "rear damper" and path == "unit"):
+                    assert float(v) <= 0.0, (k, float(v))
                 assert abs(float(v)) > 1e-6, (k, float(v))  # exercised
 
 

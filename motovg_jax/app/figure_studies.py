@@ -251,10 +251,16 @@ def run_root_loci(out_dir, params=None, n_speeds=69, actuator_path=None):
             tn = loci["nominal"][0]
             res["weave_75"] = complex(tn["weave"][-1])
             res["wobble_75"] = complex(tn["wobble"][-1])
-            res["weave_range"] = (float(np.nanmin(tn["weave"].imag)),
-                                  float(np.nanmax(tn["weave"].imag)))
-            res["wobble_range"] = (float(np.nanmin(tn["wobble"].imag)),
-                                   float(np.nanmax(tn["wobble"].imag)))
+            for m in ("weave", "wobble"):
+                f = np.abs(tn[m].imag)
+                ok = np.isfinite(f)
+                lo, hi = (int(np.argmin(np.where(ok, f, np.inf))),
+                          int(np.argmax(np.where(ok, f, -np.inf))))
+                res[f"{m}_range"] = ((float(f[lo]), float(f[hi])) if ok.any()
+                                     else (float("nan"), float("nan")))
+                # the speed of each end: the summary says which end is a fitted point
+                res[f"{m}_range_speeds_m_s"] = ((float(speeds[lo]), float(speeds[hi]))
+                                                if ok.any() else (float("nan"), float("nan")))
             res["theta_trim_75_15"] = float(loci["theta_rad"][0][-1])
         else:
             sub = out / f"actuator_path_{path}"

@@ -81,9 +81,21 @@ def summary_rows(res: dict, params=None) -> list[dict]:
     rows.append({"quantity": "l(da) = l(-da) at theta=0.0794 (max abs difference)",
                  "ours": res["symmetry_max_abs_m"], "paper": 0.0, "unit": "m",
                  "diff": res["symmetry_max_abs_m"], "rel_diff_pct": None,
-                 "verdict": "holds" if res["symmetry_max_abs_m"] < 1e-12 else "does not hold",
-                 "paper_source": "text below eq (7)", "note": ""})
+                 "verdict": (BY_CONSTRUCTION if res["symmetry_max_abs_m"] < 1e-12
+                             else "does not hold"),
+                 "paper_source": "text below eq (7)",
+                 "note": "BY CONSTRUCTION: eq (2) depends on da only through da^2"})
     return rows
+
+
+#: each end of the frequency-range rows: within 5 % of the paper's
+RANGE_TOL = 0.05
+#: the speed of the identification's target frequencies (75 m/s, 15 deg)
+FITTED_SPEED_M_S = 75.0
+
+
+def _within(x, ref, tol):
+    return bool(np.isfinite(x)) and abs(x - ref) <= tol * abs(ref)
 
 
 def _claim(name, ours, paper, holds, source, note=""):
@@ -101,12 +113,22 @@ def _loci_rows(res):
         ident = ("identified: " + ", ".join(k for k in res["identification"]
                                              if k != "rear_unit.free_length")
                  + " to the 75 m/s, 15 deg weave and wobble frequencies and a stable wobble")
-        weave_ends = ("the 7 m/s end held out, the 75 m/s end (27.5) FITTED; " + ident)
-        wobble_ends = ("the 75 m/s end (47.9, the range's lower end) FITTED, the low-speed "
-                       "end held out; " + ident)
     else:
         fitted = "held out (only the rear free length is fitted, to theta at trim)"
-        weave_ends = wobble_ends = "both ends " + fitted
+
+    def ends(mode):
+        """Which end of a range row is a fitted point (the 75 m/s, 15 deg frequencies are
+        identification targets), from the speed at which each end occurs."""
+        if not identified:
+            return "both ends " + fitted
+        sp = res.get(f"{mode}_range_speeds_m_s")
+        if sp is None:
+            return "the ends' speeds not recorded; " + ident
+        lab = [f"the {which} end (at {v:g} m/s) "
+               + ("FITTED" if v == FITTED_SPEED_M_S else "held out")
+               for which, v in zip(("lower", "upper"), sp, strict=True)]
+        return "; ".join(lab) + "; " + ident
+
     wv, wb = res["weave_75"], res["wobble_75"]
     rows = [
         _row("weave frequency, 75 m/s 15 deg", abs(wv.imag), "weave_75", "rad/s", 0.05,
@@ -119,12 +141,13 @@ def _loci_rows(res):
     ]
     lo, hi = res["weave_range"]
     rows.append(_claim("weave frequency range 7-75 m/s, 15 deg (rad/s)", f"{lo:.1f}-{hi:.1f}",
-                       "9-27.5", abs(lo - 9) <= 0.45 and abs(hi - 27.5) <= 1.4,
-                       "§IV-A, Fig. 9", f"5 % tolerance on each end; {weave_ends}"))
+                       "9-27.5", _within(lo, 9.0, RANGE_TOL) and _within(hi, 27.5, RANGE_TOL),
+                       "§IV-A, Fig. 9", f"5 % tolerance on each end; {ends('weave')}"))
     lo, hi = res["wobble_range"]
     rows.append(_claim("wobble frequency range 7-75 m/s, 15 deg (rad/s)", f"{lo:.1f}-{hi:.1f}",
-                       "48-56", abs(lo - 48) <= 2.4 and abs(hi - 56) <= 2.8, "§IV-A, Fig. 9",
-                       f"5 % tolerance on each end; {wobble_ends}"))
+                       "48-56", _within(lo, 48.0, RANGE_TOL) and _within(hi, 56.0, RANGE_TOL),
+                       "§IV-A, Fig. 9",
+                       f"5 % tolerance on each end; {ends('wobble')}"))
     return rows + _controlled_loci_rows(res)
 
 
@@ -442,8 +465,9 @@ def write_summary(out_dir, rows, quick=False):
         "",
         *[f"- {t}" for t in TOLERANCES],
         "",
-        f"'{BY_CONSTRUCTION}': a bound the model enforces (the actuator's saturation), not a",
-        "check. Rows C1-C11 are the controlled-machine statements of the paper with the",
+        f"'{BY_CONSTRUCTION}': what the model has by construction (the actuator's saturation,",
+        "eq (2)'s symmetry in da), not a check. Rows C1-C11 are the controlled-machine",
+        "statements of the paper with the",
         "criteria fixed before the numbers (docs/compensator.md, \"The actuator path\"); they",
         f"are computed on both actuator paths: 'ours' on `{main}` (the figures), the last two",
         f"columns on `{other}` (figures in actuator_path_{other}/). Other rows do not depend",

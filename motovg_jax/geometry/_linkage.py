@@ -174,9 +174,15 @@ def spring_length_l0(points, theta):
     ``points``: a :class:`LinkagePoints` or a ``MotorcycleParams``.
     """
     lp = _as_linkage(points)
-    _, _, (x21, z21), h2 = _solve(lp, theta)
-    l0 = jnp.sqrt((lp.p13[0] - x21) ** 2 + (lp.p13[1] - z21) ** 2)
+    l0, h2 = _l0_and_assembly(lp, theta)
     return _check_assembly(lp, theta, h2, l0)
+
+
+def _l0_and_assembly(lp, theta):
+    """eq (1): l0 = |p13 - p21| at ``theta`` from one solve of the linkage, and the solve's
+    assembly discriminant (for :func:`_check_assembly`)."""
+    _, _, (x21, z21), h2 = _solve(lp, theta)
+    return jnp.sqrt((lp.p13[0] - x21) ** 2 + (lp.p13[1] - z21) ** 2), h2
 
 
 def spring_length_l0_and_rate(points, theta):
@@ -185,11 +191,8 @@ def spring_length_l0_and_rate(points, theta):
     lp = _as_linkage(points)
     theta = jnp.asarray(theta, dtype=jnp.float64)
 
-    def l0_of(t):
-        _, _, (x21, z21), h2 = _solve(lp, t)
-        return jnp.sqrt((lp.p13[0] - x21) ** 2 + (lp.p13[1] - z21) ** 2), h2
-
-    (l0, h2), (dl0, _) = jax.jvp(l0_of, (theta,), (jnp.ones_like(theta),))
+    (l0, h2), (dl0, _) = jax.jvp(lambda t: _l0_and_assembly(lp, t), (theta,),
+                                 (jnp.ones_like(theta),))
     return _check_assembly(lp, theta, h2, l0), dl0
 
 
