@@ -189,6 +189,50 @@ def decay_time(t_s, x, t_start_s, x_ref=None, floor_rel=1e-3):
             "peak_t_s": pt, "peak_abs": pa}
 
 
+def window_decay_rate(t_s, x, centres_s, width_s, x_ref):
+    """Envelope decay rate sigma (1/s) of an oscillation ``x`` sampled at ``t_s``, smooth in
+    the samples (for gradients): the energies E_i = int w_i(t) (x - x_ref)^2 dt in two
+    Gaussian windows w_i of standard deviation ``width_s`` centred at ``centres_s``
+    (c1, c2), and sigma = ln(E1 / E2) / (2 (c2 - c1)).
+
+    For x - x_ref = A e^(-sigma t) sin(omega t + phi) this is sigma itself up to the
+    oscillating part of sin^2, which a Gaussian window suppresses by
+    exp(-2 (omega width)^2) (1e-6 at omega 27.5 rad/s, width 0.1 s) whatever the phase and
+    the frequency: the factor exp(2 sigma^2 width^2) the window adds to each energy is the
+    same in both and cancels. For a sum of modes it is the energy-weighted rate between
+    the windows. Each window must lie inside the samples to 3 ``width_s`` (checked on
+    concrete times); the integral is the trapezoidal rule on the samples. The half time
+    is ln 2 / sigma.
+    """
+    t = jnp.asarray(t_s, dtype=jnp.float64)
+    c1, c2 = (float(c) for c in centres_s)
+    if not isinstance(t, jax.core.Tracer):
+        lo, hi = float(t[0]), float(t[-1])
+        if not (c2 > c1 and c1 - 3 * width_s >= lo and c2 + 3 * width_s <= hi):
+            raise ValueError(f"`centres_s` {centres_s!r} with `width_s` {width_s!r}: need "
+                             f"c1 < c2 and both windows (3 widths each side) inside the "
+                             f"samples [{lo:g}, {hi:g}] s")
+    e2 = (jnp.asarray(x, dtype=jnp.float64) - x_ref) ** 2
+
+    def energy(c):
+        return jnp.trapezoid(jnp.exp(-0.5 * ((t - c) / width_s) ** 2) * e2, t)
+
+    return jnp.log(energy(c1) / energy(c2)) / (2.0 * (c2 - c1))
+
+
+def time_near_limit(t_s, x, limit, rel=0.01, width_rel=0.001):
+    """Smooth count of the time (s) that ``|x|`` spends within ``rel`` of ``limit`` (what
+    :func:`actuator_metrics` counts with a step): the integral of
+    sigmoid((|x| - (1 - rel) limit) / (width_rel limit)), |x| smoothed as
+    sqrt(x^2 + (width_rel limit)^2). At the limit itself the sigmoid reads
+    1 - exp(-rel / width_rel) (1 - 5e-5 at the defaults), so a signal held at the limit
+    counts in full. Differentiable in the samples and the limit."""
+    t = jnp.asarray(t_s, dtype=jnp.float64)
+    w = width_rel * limit
+    ax = jnp.sqrt(jnp.asarray(x, dtype=jnp.float64) ** 2 + w * w)
+    return jnp.trapezoid(jax.nn.sigmoid((ax - (1.0 - rel) * limit) / w), t)
+
+
 def actuator_metrics(run, comp):
     """Peaks of the actuator displacement (about 0), velocity, force and power, the time
     (s) spent within 1 % of the displacement and velocity limits, and the first and last
