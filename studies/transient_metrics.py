@@ -15,8 +15,17 @@ from pathlib import Path
 
 import numpy as np
 
-from motovg_jax.analysis import decay_time, time_near_limit, window_decay_rate
+import motovg_jax as mv
+from motovg_jax import design as D
+from motovg_jax.analysis import (
+    decay_time,
+    time_near_limit,
+    weave_band_decay_rate,
+    window_decay_rate,
+)
 from motovg_jax.app.io import source_commit, write_json
+from motovg_jax.control import compensator_at, offset_at
+from motovg_jax.models import Inputs, SELModel
 
 ROOT = Path(__file__).resolve().parent.parent
 RESULTS = ROOT / "benchmarks" / "results" / "design"
@@ -26,12 +35,41 @@ WINDOWS = (((0.95, 1.55), 0.10), ((1.0, 2.0), 0.15), ((0.9, 1.4), 0.08))
 DA_LIMIT_M = 0.025
 
 
-def metrics(t, yaw_rate, da):
+def closed_loop_weave(path, summary_file):
+    """The closed-loop weave eigenvalue (1/s) at 75 m/s, 15 deg of the design in
+    ``summary_file`` (None: the paper's design): the eigenvalue nearest the optimiser's
+    followed weave there (the paper's: nearest the uncontrolled weave)."""
+    model = SELModel(mv.calibrated_parameters(), actuator_path=path)
+    if summary_file is None:
+        m, comp = model, mv.CompensatorParams()
+        tr0 = mv.trim_continuation(model, 75.0, np.deg2rad(15.0), Inputs(da_m=0.015))
+        ev0 = np.linalg.eigvals(np.asarray(mv.linearise(model, tr0.y, tr0.inputs).A))
+        ref = ev0[np.argmin(np.abs(ev0 - (-0.84 + 27.09j)))]
+    else:
+        import json
+
+        d = D.read_design_file(summary_file)
+        m, comp = d.apply(model)
+        c = json.loads(Path(summary_file).read_text())["continuation"]
+        ref = complex(c["refs_re"][6][0], c["refs_im"][6][0])  # 75 m/s, 15 deg; weave
+    v, r = 75.0, np.deg2rad(15.0)
+    tr = mv.trim_continuation(m, v, r, Inputs(da_m=float(offset_at(comp, v, r))))
+    lin = mv.linearise(m, tr.y, tr.inputs)
+    ev = np.linalg.eigvals(np.asarray(mv.feedback(lin, compensator_at(comp, m.state_names,
+                                                                        tr.y)).A))
+    return complex(ev[np.argmin(np.abs(ev - ref))])
+
+
+def metrics(t, yaw_rate, da, weave):
     ref = float(yaw_rate[0])  # the run starts at the trim
     d = decay_time(t, yaw_rate, T_FORCE_END_S, x_ref=ref)
     dt = np.gradient(t)
+    sw = float(weave_band_decay_rate(t, yaw_rate, abs(weave.imag), x_ref=ref))
     return {
         "decay_time_half_s": d["half_time_s"],
+        "weave_band_half_s": float(np.log(2) / sw),
+        "linear_weave": [weave.real, weave.imag],
+        "linear_weave_half_s": float(np.log(2) / -weave.real),
         "window_half_s": [float(np.log(2) / window_decay_rate(t, yaw_rate, c, w, ref))
                           for c, w in WINDOWS],
         "time_at_da_limit_step_s": float(np.sum(dt[np.abs(da) >= 0.99 * DA_LIMIT_M])),
@@ -43,6 +81,7 @@ def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--json", default=None)
     a = ap.parse_args()
+    mv.enable_compilation_cache()
     rows = []
     for path in ("spring", "unit"):
         for fam in ("compensator", "blended", "scheduled"):
@@ -52,15 +91,21 @@ def main():
             with np.load(f) as z:
                 for who in (("paper", "optimised") if fam == "compensator" else
                             ("optimised",)):
-                    m = metrics(z[f"{who}_t_s"], z[f"{who}_yaw_rate"], z[f"{who}_da_m"])
+                    w = closed_loop_weave(path, None if who == "paper" else
+                                          RESULTS / path / f"{fam}_summary.json")
+                    m = metrics(z[f"{who}_t_s"], z[f"{who}_yaw_rate"], z[f"{who}_da_m"], w)
                     rows.append({"path": path, "design": "paper" if who == "paper" else
                                  f"{fam} optimum", **m})
-    print("| path | design | half time, extrema fit (s) | half time, windows "
-          + " / ".join(f"{c[0]:g}-{c[1]:g} s" for c, _ in WINDOWS)
+    print("| path | design | half time, extrema fit (s) | weave-band half time (s) | linear "
+          "weave at 75 m/s, 15 deg: lambda (1/s), ln 2 / abs(Re) (s) | half time, energy "
+          "windows " + " / ".join(f"{c[0]:g}-{c[1]:g} s" for c, _ in WINDOWS)
           + " (s) | time at da limit, step / smooth (s) |")
-    print("|---|---|---|---|---|")
+    print("|---|---|---|---|---|---|---|")
     for r in rows:
+        lw = complex(*r["linear_weave"])
         print(f"| {r['path']} | {r['design']} | {r['decay_time_half_s']:.3f} | "
+              f"{r['weave_band_half_s']:.3f} | {lw.real:.3f} {lw.imag:+.2f}j, "
+              f"{r['linear_weave_half_s']:.3f} | "
               + " / ".join(f"{x:.3f}" for x in r["window_half_s"])
               + f" | {r['time_at_da_limit_step_s']:.3f} / {r['time_at_da_limit_smooth_s']:.3f} |")
     if a.json:

@@ -10,7 +10,13 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from motovg_jax.analysis import actuator_metrics, decay_time, time_near_limit, window_decay_rate
+from motovg_jax.analysis import (
+    actuator_metrics,
+    decay_time,
+    time_near_limit,
+    weave_band_decay_rate,
+    window_decay_rate,
+)
 
 T = np.linspace(0.0, 2.5, 5001)
 CENTRES, WIDTH = (0.9, 1.8), 0.15
@@ -84,3 +90,45 @@ def test_time_near_limit_counts_what_actuator_metrics_counts(amp):
     h = 1e-4
     fd = (float(f(amp + h)) - float(f(amp - h))) / (2 * h)
     assert abs(float(jax.grad(f)(amp)) - fd) < 1e-4 * max(1.0, abs(fd))
+
+
+# ------------------------------------------------- the weave band's envelope
+T5 = np.linspace(0.0, 5.0, 10001)
+
+
+def test_weave_band_decay_rate_of_a_damped_sinusoid():
+    """A damped sinusoid at omega: sigma to 2e-4 1/s at any phase (the cut's sidelobe)."""
+    for sigma, omega in ((0.5, 22.0), (1.2, 27.5), (2.3, 33.0)):
+        for phase in (0.0, 1.3, 2.9):
+            x = _damped(sigma, omega, phase, T5)
+            est = float(weave_band_decay_rate(T5, x, omega))
+            assert abs(est - sigma) < 2e-4, (sigma, omega, phase, est)
+
+
+def test_weave_band_decay_rate_ignores_other_modes():
+    """The weave (sigma 1.0 at 27 rad/s) with a slow mode three times its size (0.3 1/s at
+    3 rad/s), a wobble (2 1/s at 48 rad/s) and an offset: the weave's sigma to 5e-3, where
+    the energy windows read the mixture."""
+    x = (0.04 + _damped(1.0, 27.0, 0.4, T5) + 3.0 * _damped(0.3, 3.0, 1.0, T5)
+         + _damped(2.0, 48.0, 2.0, T5))
+    est = float(weave_band_decay_rate(T5, x, 27.0, x_ref=0.04))
+    assert abs(est - 1.0) < 5e-3, est
+    mixed = float(window_decay_rate(T5, x, (1.65, 2.65), 0.25, 0.04))
+    assert abs(mixed - 1.0) > 0.3  # the energy is the slow mode's
+
+
+def test_weave_band_decay_rate_gradients_and_errors():
+    def f(p):
+        return weave_band_decay_rate(T5, _damped(p[0], p[1], p[2], T5), p[3])
+
+    p0 = jnp.array([1.1, 27.5, 0.7, 27.5])
+    g = np.asarray(jax.grad(f)(p0))
+    h = 1e-5
+    fd = np.array([(float(f(p0.at[k].add(h))) - float(f(p0.at[k].add(-h)))) / (2 * h)
+                   for k in range(4)])
+    np.testing.assert_allclose(g, fd, atol=1e-6)
+    assert abs(g[0] - 1.0) < 1e-3
+    with pytest.raises(ValueError, match="centres_s"):
+        weave_band_decay_rate(T5, T5, 27.0, centres_s=(0.5, 2.0))
+    with pytest.raises(ValueError, match="centres_s"):
+        weave_band_decay_rate(T, T, 27.0)  # a 2.5 s run: the second window does not fit

@@ -220,6 +220,38 @@ def window_decay_rate(t_s, x, centres_s, width_s, x_ref):
     return jnp.log(energy(c1) / energy(c2)) / (2.0 * (c2 - c1))
 
 
+def weave_band_decay_rate(t_s, x, omega_rad_s, centres_s=(1.65, 2.65), width_s=0.25,
+                          x_ref=0.0):
+    """Decay rate sigma (1/s) of the component of ``x`` at ``omega_rad_s`` (docs/forced.md,
+    "The weave's half time in a multi-mode run"): the complex envelope
+    Z(c) = int g(t - c) e^(-j omega t) (x - x_ref) dt with g a Gaussian of standard
+    deviation ``width_s`` cut at 4 widths, at the two ``centres_s``;
+    sigma = ln(|Z(c1)| / |Z(c2)|) / (c2 - c1). For a damped sinusoid at omega the two
+    windows see the same shape, so the ratio is exact up to the cut's sidelobe at 2 omega
+    (about 3e-4 / (2 omega width)); a component at a distance d omega enters scaled by
+    exp(-(d omega width)^2 / 2). Differentiable in the samples and in ``omega_rad_s``.
+    Both windows must lie inside the samples (checked on concrete times). The half time
+    is ln 2 / sigma.
+    """
+    t = jnp.asarray(t_s, dtype=jnp.float64)
+    c1, c2 = (float(c) for c in centres_s)
+    if not isinstance(t, jax.core.Tracer):
+        lo, hi = float(t[0]), float(t[-1])
+        if not (c2 > c1 and c1 - 4 * width_s >= lo and c2 + 4 * width_s <= hi):
+            raise ValueError(f"`centres_s` {centres_s!r} with `width_s` {width_s!r}: need "
+                             f"c1 < c2 and both windows (4 widths each side) inside the "
+                             f"samples [{lo:g}, {hi:g}] s")
+    e = jnp.asarray(x, dtype=jnp.float64) - x_ref
+    ph = omega_rad_s * t
+
+    def envelope(c):
+        u = (t - c) / width_s
+        g = jnp.where(jnp.abs(u) <= 4.0, jnp.exp(-0.5 * u * u), 0.0) * e
+        return jnp.hypot(jnp.trapezoid(g * jnp.cos(ph), t), jnp.trapezoid(g * jnp.sin(ph), t))
+
+    return jnp.log(envelope(c1) / envelope(c2)) / (c2 - c1)
+
+
 def time_near_limit(t_s, x, limit, rel=0.01, width_rel=0.001):
     """Smooth count of the time (s) that ``|x|`` spends within ``rel`` of ``limit`` (what
     :func:`actuator_metrics` counts with a step): the integral of
