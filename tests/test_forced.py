@@ -156,3 +156,41 @@ def test_blended_compensator_in_the_forced_run(setup):
     assert abs(float(c["da_m"][0]) - float(a["da_m"][0])) < 1e-12
     # the roll- and steer-rate channels act in the nonlinear loop
     assert np.max(np.abs(np.asarray(c["da_m"]) - np.asarray(d["da_m"]))) > 1e-4
+
+
+@pytest.mark.full
+@pytest.mark.xdist_group("compile_heavy")  # see tests/conftest.py
+@pytest.mark.timeout(900)
+def test_transient_objective_gradient_through_the_saturations(setup):
+    """The weave band's decay rate of the controlled 3.7 s forced run (the paper's design,
+    which rides both limits; analysis.transient_objectives, trim re-solved for da0):
+    its derivative along a direction in (kc, zeta, omega, da0) by forward mode through
+    diffrax against central differences with one Richardson step at h = 0.05, 0.025 of
+    the direction, relative 1e-4 (measured 2e-6; plain differences at h = 0.025 were
+    2.5e-5 off, at h = 1 9 %). Fixed steps of 1e-4 s (see the test above)."""
+    model, tr, _ = setup
+    base = mv.CompensatorParams()
+    weave = 27.08  # the paper design's closed-loop weave frequency there, rad/s
+
+    def J(x, adjoint=None):
+        c = eqx.tree_at(lambda c: (c.kc, c.zeta, c.omega_rad_s, c.da0_m), base,
+                        (x[0], x[1], x[2], x[3]))
+        tr_c = trim(model, 75.0, np.deg2rad(15.0), Inputs(da_m=x[3]), y_guess=tr.y,
+                    check_result=False)
+        o = mv.analysis.transient_objectives(model, tr_c, c, weave, constant_step_s=1e-4,
+                                             adjoint=adjoint)
+        return o["weave_sigma_1_s"]
+
+    x0 = jnp.array([base.kc, base.zeta, base.omega_rad_s, base.da0_m])
+    d = jnp.array([0.3, -0.02, 0.4, 0.0005])
+    f = eqx.filter_jit(J)
+    _, tangent = eqx.filter_jit(
+        lambda x: jax.jvp(lambda z: J(z, diffrax.ForwardMode()), (x,), (d,)))(x0)
+    sigma0 = float(f(x0))
+    assert 0.5 < sigma0 < 2.0  # a decaying weave (half time 0.35-1.4 s)
+
+    def cd(h):
+        return (float(f(x0 + h * d)) - float(f(x0 - h * d))) / (2 * h)
+
+    rich = (4 * cd(0.025) - cd(0.05)) / 3
+    assert abs(float(tangent) - rich) < 1e-4 * abs(rich), (float(tangent), rich)

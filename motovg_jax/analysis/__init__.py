@@ -18,6 +18,7 @@ from ._forced import forced_pair as forced_pair
 from ._forced import forced_simulation as forced_simulation
 from ._forced import sine_road as sine_road
 from ._forced import time_near_limit as time_near_limit
+from ._forced import transient_objectives as transient_objectives
 from ._forced import weave_band_decay_rate as weave_band_decay_rate
 from ._forced import window_decay_rate as window_decay_rate
 from ._freq import frequency_response as frequency_response

@@ -265,6 +265,29 @@ def time_near_limit(t_s, x, limit, rel=0.01, width_rel=0.001):
     return jnp.trapezoid(jax.nn.sigmoid((ax - (1.0 - rel) * limit) / w), t)
 
 
+def transient_objectives(model, trim, comp, weave_omega_rad_s, t1_s=3.7, n_save=741,
+                         centres_s=(1.65, 2.65), width_s=0.25, **run_kw):
+    """The forced run's smooth objectives (docs/forced.md, "Smooth metrics of the
+    transient"), differentiable in ``comp``, the model and the trim (pass
+    ``adjoint=diffrax.ForwardMode()`` in ``run_kw`` for forward mode): the weave band's
+    decay rate (1/s; :func:`weave_band_decay_rate` at ``weave_omega_rad_s``, the design's
+    closed-loop weave frequency, about the trim's yaw rate), its half time, and the time
+    (s) within 1 % of the displacement and velocity limits (:func:`time_near_limit`).
+    ``weave_omega_rad_s`` is held (not differentiated): at the component's own frequency
+    its envelope is stationary in omega, so the rate's derivative in it vanishes to first
+    order. ``run_kw``: :func:`forced_simulation`'s solver keywords."""
+    run = forced_simulation(model, trim, comp, t1_s=t1_s, n_save=n_save, **run_kw)
+    t = run["t_s"]
+    w = jax.lax.stop_gradient(jnp.asarray(weave_omega_rad_s, dtype=jnp.float64))
+    sigma = weave_band_decay_rate(t, run["yaw_rate"], w, centres_s, width_s,
+                                  x_ref=trim["yaw_rate"])
+    dlim = jnp.maximum(jnp.abs(comp.da_min_m), jnp.abs(comp.da_max_m))
+    vlim = jnp.maximum(jnp.abs(comp.va_min_m_s), jnp.abs(comp.va_max_m_s))
+    return {"weave_sigma_1_s": sigma, "weave_half_time_s": jnp.log(2.0) / sigma,
+            "time_at_da_limit_s": time_near_limit(t, run["da_m"], dlim),
+            "time_at_va_limit_s": time_near_limit(t, run["va_m_s"], vlim)}
+
+
 def actuator_metrics(run, comp):
     """Peaks of the actuator displacement (about 0), velocity, force and power, the time
     (s) spent within 1 % of the displacement and velocity limits, and the first and last
