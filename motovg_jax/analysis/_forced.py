@@ -189,6 +189,19 @@ def decay_time(t_s, x, t_start_s, x_ref=None, floor_rel=1e-3):
             "peak_t_s": pt, "peak_abs": pa}
 
 
+def _window_centres(t, centres_s, width_s, reach):
+    """``(c1, c2)`` as floats, checked on concrete times: c1 < c2 and both windows
+    (``reach`` widths each side) inside the samples; a one-line error otherwise."""
+    c1, c2 = (float(c) for c in centres_s)
+    if not isinstance(t, jax.core.Tracer):
+        lo, hi = float(t[0]), float(t[-1])
+        if not (c2 > c1 and c1 - reach * width_s >= lo and c2 + reach * width_s <= hi):
+            raise ValueError(f"`centres_s` {centres_s!r} with `width_s` {width_s!r}: need "
+                             f"c1 < c2 and both windows ({reach} widths each side) inside "
+                             f"the samples [{lo:g}, {hi:g}] s")
+    return c1, c2
+
+
 def window_decay_rate(t_s, x, centres_s, width_s, x_ref):
     """Envelope decay rate sigma (1/s) of an oscillation ``x`` sampled at ``t_s``, smooth in
     the samples (for gradients): the energies E_i = int w_i(t) (x - x_ref)^2 dt in two
@@ -205,13 +218,7 @@ def window_decay_rate(t_s, x, centres_s, width_s, x_ref):
     is ln 2 / sigma.
     """
     t = jnp.asarray(t_s, dtype=jnp.float64)
-    c1, c2 = (float(c) for c in centres_s)
-    if not isinstance(t, jax.core.Tracer):
-        lo, hi = float(t[0]), float(t[-1])
-        if not (c2 > c1 and c1 - 3 * width_s >= lo and c2 + 3 * width_s <= hi):
-            raise ValueError(f"`centres_s` {centres_s!r} with `width_s` {width_s!r}: need "
-                             f"c1 < c2 and both windows (3 widths each side) inside the "
-                             f"samples [{lo:g}, {hi:g}] s")
+    c1, c2 = _window_centres(t, centres_s, width_s, 3)
     e2 = (jnp.asarray(x, dtype=jnp.float64) - x_ref) ** 2
 
     def energy(c):
@@ -234,13 +241,7 @@ def weave_band_decay_rate(t_s, x, omega_rad_s, centres_s=(1.65, 2.65), width_s=0
     is ln 2 / sigma.
     """
     t = jnp.asarray(t_s, dtype=jnp.float64)
-    c1, c2 = (float(c) for c in centres_s)
-    if not isinstance(t, jax.core.Tracer):
-        lo, hi = float(t[0]), float(t[-1])
-        if not (c2 > c1 and c1 - 4 * width_s >= lo and c2 + 4 * width_s <= hi):
-            raise ValueError(f"`centres_s` {centres_s!r} with `width_s` {width_s!r}: need "
-                             f"c1 < c2 and both windows (4 widths each side) inside the "
-                             f"samples [{lo:g}, {hi:g}] s")
+    c1, c2 = _window_centres(t, centres_s, width_s, 4)
     e = jnp.asarray(x, dtype=jnp.float64) - x_ref
     ph = omega_rad_s * t
 
