@@ -100,6 +100,8 @@ def test_mass_matrix_and_velocity_terms_are_lagranges(params, engine):
         worst_M = max(worst_M, float(jnp.abs(Ml - Me).max() / jnp.abs(Ml).max()))
         worst_h = max(worst_h, float(jnp.abs(hl - he).max() / jnp.abs(hl).max()))
         assert float(jnp.abs(hl).max()) > 1.0  # the velocity terms are exercised
+    print(f"Lagrange, {engine} engine: worst relative residual M {worst_M:.1e}, "
+          f"h {worst_h:.1e}")
     assert worst_M < 1e-12, worst_M
     assert worst_h < 1e-12, worst_h
 
@@ -233,6 +235,7 @@ def test_power_balance_with_dissipation(params, engine, path, reaction):
     lhs_f = jax.jit(lambda y, i: energy_rate(model, y, i))
     rhs_f = jax.jit(lambda y, i: power_terms(model, y, i))
     rng = np.random.default_rng(11 if path == "spring" else 12)
+    worst = 0.0
     for da in (0.012, -0.008, 0.02):
         y, inputs = _loaded_state(model, rng, da)
         terms, loads = rhs_f(y, inputs)
@@ -244,6 +247,7 @@ def test_power_balance_with_dissipation(params, engine, path, reaction):
             assert abs(float(vn + rho_dot)) < 1e-9 * (1.0 + abs(float(rho_dot)))
         lhs, rhs = float(lhs_f(y, inputs)), sum(float(v) for v in terms.values())
         scale = max(abs(float(v)) for v in terms.values())
+        worst = max(worst, abs(lhs - rhs) / scale)
         assert abs(lhs - rhs) < 1e-11 * scale, (lhs, rhs, {k: float(v) for k, v in
                                                           terms.items()})
         for k, v in terms.items():
@@ -251,6 +255,8 @@ def test_power_balance_with_dissipation(params, engine, path, reaction):
                 if not (k == "rear damper" and path == "unit"):
                     assert float(v) <= 0.0, (k, float(v))
                 assert abs(float(v)) > 1e-6, (k, float(v))  # exercised
+    print(f"power balance, {engine} engine, {path}, {reaction}: worst residual {worst:.1e} "
+          "of the largest element's power")
 
 
 def test_tyre_lags_relax_towards_the_steady_forces(params):

@@ -166,8 +166,8 @@ def test_transient_objective_gradient_through_the_saturations(setup):
     which rides both limits; analysis.transient_objectives, trim re-solved for da0):
     its derivative along a direction in (kc, zeta, omega, da0) by forward mode through
     diffrax against central differences with one Richardson step at h = 0.05, 0.025 of
-    the direction, relative 1e-4 (measured 2e-6; plain differences at h = 0.025 were
-    2.5e-5 off, at h = 1 9 %). Fixed steps of 1e-4 s (see the test above)."""
+    the direction, relative 1e-4 (plain differences along it: benchmarks/bench_transient.py,
+    docs/forced.md). Fixed steps of 1e-4 s (see the test above)."""
     model, tr, _ = setup
     base = mv.CompensatorParams()
     weave = 27.08  # the paper design's closed-loop weave frequency there, rad/s
@@ -193,4 +193,6 @@ def test_transient_objective_gradient_through_the_saturations(setup):
         return (float(f(x0 + h * d)) - float(f(x0 - h * d))) / (2 * h)
 
     rich = (4 * cd(0.025) - cd(0.05)) / 3
+    print(f"weave band rate {sigma0:.6f} 1/s; derivative {float(tangent):.8f}, Richardson "
+          f"{rich:.8f}, relative {abs(float(tangent) - rich) / abs(rich):.1e}")
     assert abs(float(tangent) - rich) < 1e-4 * abs(rich), (float(tangent), rich)
