@@ -24,7 +24,7 @@ from motovg_jax.analysis import (
     window_decay_rate,
 )
 from motovg_jax.app.io import source_commit, write_json
-from motovg_jax.control import compensator_at, offset_at
+from motovg_jax.control import offset_at
 from motovg_jax.models import Inputs, SELModel
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -53,11 +53,9 @@ def closed_loop_weave(path, summary_file):
         c = json.loads(Path(summary_file).read_text())["continuation"]
         ref = complex(c["refs_re"][6][0], c["refs_im"][6][0])  # 75 m/s, 15 deg; weave
     v, r = 75.0, np.deg2rad(15.0)
-    tr = mv.trim_continuation(m, v, r, Inputs(da_m=float(offset_at(comp, v, r))))
-    lin = mv.linearise(m, tr.y, tr.inputs)
-    ev = np.linalg.eigvals(np.asarray(mv.feedback(lin, compensator_at(comp, m.state_names,
-                                                                        tr.y)).A))
-    return complex(ev[np.argmin(np.abs(ev - ref))])
+    da0 = float(offset_at(comp, v, r))
+    tr = mv.trim_continuation(m, v, r, Inputs(da_m=da0))
+    return complex(mv.mode_eigenvalue(m, comp, da0, v, r, tr.y, ref))
 
 
 def metrics(t, yaw_rate, da, weave):
