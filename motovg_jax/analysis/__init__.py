@@ -16,6 +16,7 @@ from ._forced import actuator_metrics as actuator_metrics
 from ._forced import decay_time as decay_time
 from ._forced import forced_pair as forced_pair
 from ._forced import forced_simulation as forced_simulation
+from ._forced import near_limit as near_limit
 from ._forced import sine_road as sine_road
 from ._forced import time_near_limit as time_near_limit
 from ._forced import transient_objectives as transient_objectives

@@ -69,14 +69,58 @@ class _CompensatorLoop(eqx.Module):
     def outputs(self, y, c):
         return compensator_outputs(self.params(y), c, self.signal(y))
 
-    def __call__(self, t, y, c, inputs):
+    def step(self, y, c, inputs):
+        """``(inputs, dc/dt, outputs)`` at the plant state ``y`` and block state ``c``."""
         r = self.signal(y)
         blk = self.params(y)
         out = compensator_outputs(blk, c, r)
         inp = eqx.tree_at(lambda i: (i.da_m, i.da_dot_m_s), inputs,
                           (out.da_m * jnp.ones_like(inputs.da_m),
                            out.da_dot_m_s * jnp.ones_like(inputs.da_dot_m_s)))
-        return inp, compensator_vector_field(blk, c, r)
+        return inp, compensator_vector_field(blk, c, r), out
+
+    def __call__(self, t, y, c, inputs):
+        inp, dc, _ = self.step(y, c, inputs)
+        return inp, dc
+
+
+def near_limit(x, limit, rel=0.01, width_rel=0.001):
+    """Smooth indicator (0 to 1) of ``|x|`` within ``rel`` of ``limit``:
+    sigmoid((|x| - (1 - rel) limit) / (width_rel limit)), |x| smoothed as
+    sqrt(x^2 + (width_rel limit)^2); its time integral is :func:`time_near_limit`."""
+    w = width_rel * limit
+    ax = jnp.sqrt(jnp.asarray(x, dtype=jnp.float64) ** 2 + w * w)
+    return jax.nn.sigmoid((ax - (1.0 - rel) * limit) / w)
+
+
+class _WithLimitTimes(eqx.Module):
+    """``loop`` with two quadrature states appended to its block state: the running
+    integrals of :func:`near_limit` of the actuator displacement and of the saturated
+    velocity command (the times, s, spent within 1 % of each limit), integrated by the
+    ODE solver with the run so that they are smooth in the design."""
+
+    loop: _CompensatorLoop
+    da_limit_m: jnp.ndarray
+    va_limit_m_s: jnp.ndarray
+
+    def outputs(self, y, c):
+        return self.loop.outputs(y, c[:-2])
+
+    def params(self, y):
+        return self.loop.params(y)
+
+    def __call__(self, t, y, c, inputs):
+        inp, dc, out = self.loop.step(y, c[:-2], inputs)
+        dq = jnp.stack([near_limit(out.da_m, self.da_limit_m),
+                        near_limit(out.va_m_s, self.va_limit_m_s)])
+        return inp, jnp.concatenate([dc, dq])
+
+
+def actuator_limits(comp):
+    """``(da_limit_m, va_limit_m_s)`` of a Fig. 8 block (:class:`CompensatorParams`): the
+    larger magnitude of each pair of limits."""
+    return (jnp.maximum(jnp.abs(comp.da_min_m), jnp.abs(comp.da_max_m)),
+            jnp.maximum(jnp.abs(comp.va_min_m_s), jnp.abs(comp.va_max_m_s)))
 
 
 def wheelbase_on_ground(model, y):
@@ -88,7 +132,8 @@ def wheelbase_on_ground(model, y):
 
 def forced_simulation(model, trim, comp=None, amplitude_m=0.005, freq_rad_s=27.7,
                       t1_s=5.0, n_save=2001, n_cycles=N_CYCLES, rtol=1e-7, atol=1e-9,
-                      max_steps=400_000, throw=True, adjoint=None, constant_step_s=None):
+                      max_steps=400_000, throw=True, adjoint=None, constant_step_s=None,
+                      limit_times=False):
     """Road-forced run from a trim (module docstring). ``comp=None``: uncontrolled.
 
     ``model`` is used with its road replaced by :func:`sine_road`. Differentiable with
@@ -110,6 +155,12 @@ def forced_simulation(model, trim, comp=None, amplitude_m=0.005, freq_rad_s=27.7
     true rate: da0, 0, 0 when uncontrolled), ``actuator_force_N`` (eq 5 with the dynamic
     forces the actuator carries on the model's actuator path), ``actuator_power_W``
     (Fa x da_dot), ``road_front_m``, ``road_rear_m``; and ``num_steps``.
+
+    ``limit_times=True`` (controlled runs): also ``time_at_da_limit_s`` and
+    ``time_at_va_limit_s`` (n_save,), the running time (s) within 1 % of the displacement
+    and velocity limits, integrated as two more ODE states (:func:`near_limit`), so that
+    their derivatives in the design are those of the continuous-time integral, not of a
+    sum over samples.
     """
     import dataclasses
 
@@ -128,6 +179,9 @@ def forced_simulation(model, trim, comp=None, amplitude_m=0.005, freq_rad_s=27.7
         ctl = _CompensatorLoop(block=block, weights=w, idx=idx,
                                state_names=tuple(model.state_names))
         c0 = compensator_equilibrium(ctl.params(trim.y), ctl.signal(trim.y))
+        if limit_times:
+            ctl = _WithLimitTimes(ctl, *actuator_limits(ctl.params(trim.y)))
+            c0 = jnp.concatenate([c0, jnp.zeros(2)])
         trim_inputs = eqx.tree_at(lambda i: i.da_m, trim.inputs,
                                   offset_at(comp, trim["u"], trim["roll"]))
     inputs = trim.inputs if comp is None else trim_inputs
@@ -144,6 +198,8 @@ def forced_simulation(model, trim, comp=None, amplitude_m=0.005, freq_rad_s=27.7
     else:
         co = jax.vmap(lambda y: ctl.outputs(y[:n], y[n:]))(sim.ys)
         da, va, dd = co.da_m, co.va_m_s, co.da_dot_m_s
+        if limit_times:
+            out.update(time_at_da_limit_s=sim.ys[:, -2], time_at_va_limit_s=sim.ys[:, -1])
     st = rear_suspension(model.params, out["swingarm_angle"], da, out["swingarm_rate"], dd,
                          model.damper_coupling)
     out.update(da_m=da, va_m_s=va, da_dot_m_s=dd, actuator_force_N=st.actuator_force_N,
@@ -259,11 +315,12 @@ def time_near_limit(t_s, x, limit, rel=0.01, width_rel=0.001):
     sigmoid((|x| - (1 - rel) limit) / (width_rel limit)), |x| smoothed as
     sqrt(x^2 + (width_rel limit)^2). At the limit itself the sigmoid reads
     1 - exp(-rel / width_rel) (1 - 5e-5 at the defaults), so a signal held at the limit
-    counts in full. Differentiable in the samples and the limit."""
+    counts in full. Differentiable in the samples and the limit; a sum over samples,
+    whose derivative in a design is only as good as the sampling resolves the crossings
+    (:func:`forced_simulation` with ``limit_times=True`` integrates the same indicator in
+    the ODE instead)."""
     t = jnp.asarray(t_s, dtype=jnp.float64)
-    w = width_rel * limit
-    ax = jnp.sqrt(jnp.asarray(x, dtype=jnp.float64) ** 2 + w * w)
-    return jnp.trapezoid(jax.nn.sigmoid((ax - (1.0 - rel) * limit) / w), t)
+    return jnp.trapezoid(near_limit(x, limit, rel, width_rel), t)
 
 
 def transient_objectives(model, trim, comp, weave_omega_rad_s, t1_s=3.7, n_save=741,
@@ -273,20 +330,25 @@ def transient_objectives(model, trim, comp, weave_omega_rad_s, t1_s=3.7, n_save=
     ``adjoint=diffrax.ForwardMode()`` in ``run_kw`` for forward mode): the weave band's
     decay rate (1/s; :func:`weave_band_decay_rate` at ``weave_omega_rad_s``, the design's
     closed-loop weave frequency, about the trim's yaw rate), its half time, and the time
-    (s) within 1 % of the displacement and velocity limits (:func:`time_near_limit`).
+    (s) within 1 % of the displacement and velocity limits (:func:`near_limit` integrated
+    in the ODE, ``forced_simulation(..., limit_times=True)``), and the peaks of the
+    actuator displacement about zero, its rate, force and power over the samples.
     ``weave_omega_rad_s`` is held (not differentiated): at the component's own frequency
     its envelope is stationary in omega, so the rate's derivative in it vanishes to first
     order. ``run_kw``: :func:`forced_simulation`'s solver keywords."""
-    run = forced_simulation(model, trim, comp, t1_s=t1_s, n_save=n_save, **run_kw)
+    run = forced_simulation(model, trim, comp, t1_s=t1_s, n_save=n_save, limit_times=True,
+                            **run_kw)
     t = run["t_s"]
     w = jax.lax.stop_gradient(jnp.asarray(weave_omega_rad_s, dtype=jnp.float64))
     sigma = weave_band_decay_rate(t, run["yaw_rate"], w, centres_s, width_s,
                                   x_ref=trim["yaw_rate"])
-    dlim = jnp.maximum(jnp.abs(comp.da_min_m), jnp.abs(comp.da_max_m))
-    vlim = jnp.maximum(jnp.abs(comp.va_min_m_s), jnp.abs(comp.va_max_m_s))
     return {"weave_sigma_1_s": sigma, "weave_half_time_s": jnp.log(2.0) / sigma,
-            "time_at_da_limit_s": time_near_limit(t, run["da_m"], dlim),
-            "time_at_va_limit_s": time_near_limit(t, run["va_m_s"], vlim)}
+            "time_at_da_limit_s": run["time_at_da_limit_s"][-1],
+            "time_at_va_limit_s": run["time_at_va_limit_s"][-1],
+            "da_peak_m": jnp.max(jnp.abs(run["da_m"])),
+            "da_dot_peak_m_s": jnp.max(jnp.abs(run["da_dot_m_s"])),
+            "force_peak_N": jnp.max(jnp.abs(run["actuator_force_N"])),
+            "power_peak_W": jnp.max(jnp.abs(run["actuator_power_W"]))}
 
 
 def actuator_metrics(run, comp):
