@@ -17,6 +17,7 @@ import pytest
 
 import motovg_jax as mv
 from motovg_jax import _limits
+from motovg_jax import design as D
 from motovg_jax._errors import ComputationError
 from motovg_jax.app.cli import main
 from motovg_jax.design import PAPER_DESIGN
@@ -42,6 +43,9 @@ def _files(tmp):
         "calibration_unit": '[calibrated."rear_unit.free_length"]\nvalue = 340.4\nunit = "mm"\n',
         "calibration_key": '[calibrated."rear_unit.free_lenght"]\nvalue = 0.34\nunit = "m"\n',
         "calibration_empty": "# no table\n",
+        "start_blended": json.dumps({"study": "blended", "actuator_path": "spring",
+                                     "optimised": {"x": dict(PAPER_DESIGN),
+                                                   "opt_grid_worst_weave_zeta": 0.04}}),
         "start_out_of_bounds": json.dumps({"optimised": {"x": {
             **{k: v for k, v in PAPER_DESIGN.items()}, "kc_m_rad": 99.0}}}),
     }
@@ -153,6 +157,23 @@ CLI = [
     ("optimise-robust-slsqp",
      "optimise --study compensator --robust 2 --start {truncated_start} --method slsqp "
      "--out {out}", 2, r"`--robust` optimises by `--method adam` only", "out"),
+    ("optimise-transient-no-start", "optimise --study compensator --transient --out {out}",
+     2, r"`--transient` starts from the family's default-protocol optimum: pass `--start`",
+     "out"),
+    ("optimise-transient-adam",
+     "optimise --study compensator --transient --method adam --start {start_no_x} "
+     "--out {out}", 2, r"`--transient` optimises a fixed family .*: drop --method adam",
+     "out"),
+    ("optimise-transient-scheduled",
+     "optimise --study scheduled --transient --start {start_no_x} --out {out}", 2,
+     r"drop --study scheduled", "out"),
+    ("optimise-transient-floor-alone",
+     "optimise --study compensator --transient-floor none --out {out}", 2,
+     r"`--transient-floor` and `--transient-limits` go with `--transient`", "out"),
+    ("optimise-transient-other-family",
+     "optimise --study compensator --transient --start {start_blended} --out {out}", 2,
+     r"is a 'blended' study; the transient protocol starts from the 'compensator' "
+     r"family's own", "out"),
     ("optimise-penalty-0", "optimise --study compensator --penalty 0 --out {out}", 2,
      r"`--penalty` must be finite and > 0, got 0\.0", "out"),
     ("optimise-penalty-nan", "optimise --study compensator --penalty nan --out {out}", 2,
@@ -379,6 +400,15 @@ API = [
      r"`devices` must be a non-empty sequence of jax\.Device"),
     ("uncertainty-speed", lambda: _uncertainty(speed_m_s=0.0), ValueError,
      r"`speed_m_s` must lie in \[5, 100\] m/s, got 0"),
+    ("transient-t1", lambda: D.TransientObjective(t1_s=2.0), ValueError,
+     r"`t1_s` must lie in \[3\.3, 10\] s"),
+    ("transient-limit-negative",
+     lambda: D.TransientObjective(time_at_da_limit_max_s=-0.1), ValueError,
+     r"`time_at_da_limit_max_s` must be None or a finite time >= 0 s, got -0\.1"),
+    ("transient-floor", lambda: D.TransientObjective(worst_zeta_min=1.5), ValueError,
+     r"`worst_zeta_min` must be None or in \(-1, 1\), got 1\.5"),
+    ("transient-limits-word", lambda: D.DesignProblem(None, None, None, None).with_transient(
+        limits="half"), ValueError, r"`limits` must be 'paper' or 'none', got 'half'"),
     ("sample-scale", lambda: _samples(scale=-1.0), ValueError, r"`scale` must lie in \(0, 10\]"),
     ("sample-fixed-unknown", lambda: _samples(fixed=("no.key",)), ValueError,
      r"`fixed`: unknown parameter key\(s\) \['no\.key'\]"),

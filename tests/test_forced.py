@@ -163,14 +163,17 @@ def test_blended_compensator_in_the_forced_run(setup):
 @pytest.mark.timeout(900)
 def test_transient_objective_gradient_through_the_saturations(setup):
     """The weave band's decay rate of the controlled 3.7 s forced run (the paper's design,
-    which rides both limits; analysis.transient_objectives, trim re-solved for da0):
-    its derivative along a direction in (kc, zeta, omega, da0) by forward mode through
-    diffrax against central differences with one Richardson step at h = 0.05, 0.025 of
-    the direction, relative 1e-4 (plain differences along it: benchmarks/bench_transient.py,
-    docs/forced.md). Fixed steps of 1e-4 s (see the test above)."""
+    which rides both limits; analysis.transient_objectives, trim re-solved for da0) and
+    the times within 1 % of the displacement and velocity limits (the ODE's quadrature
+    states, the transient protocol's constraints): their derivatives along a direction in
+    (kc, zeta, omega, da0) by forward mode through diffrax against central differences
+    with one Richardson step at h = 0.05, 0.025 of the direction, relative 1e-4 (plain
+    differences along it: benchmarks/bench_transient.py, docs/forced.md). Fixed steps of
+    1e-4 s (see the test above)."""
     model, tr, _ = setup
     base = mv.CompensatorParams()
     weave = 27.08  # the paper design's closed-loop weave frequency there, rad/s
+    names = ("weave_sigma_1_s", "time_at_da_limit_s", "time_at_va_limit_s")
 
     def J(x, adjoint=None):
         c = eqx.tree_at(lambda c: (c.kc, c.zeta, c.omega_rad_s, c.da0_m), base,
@@ -179,20 +182,22 @@ def test_transient_objective_gradient_through_the_saturations(setup):
                     check_result=False)
         o = mv.analysis.transient_objectives(model, tr_c, c, weave, constant_step_s=1e-4,
                                              adjoint=adjoint)
-        return o["weave_sigma_1_s"]
+        return jnp.stack([o[k] for k in names])
 
     x0 = jnp.array([base.kc, base.zeta, base.omega_rad_s, base.da0_m])
     d = jnp.array([0.3, -0.02, 0.4, 0.0005])
     f = eqx.filter_jit(J)
-    _, tangent = eqx.filter_jit(
+    v0, tangent = eqx.filter_jit(
         lambda x: jax.jvp(lambda z: J(z, diffrax.ForwardMode()), (x,), (d,)))(x0)
-    sigma0 = float(f(x0))
-    assert 0.5 < sigma0 < 2.0  # a decaying weave (half time 0.35-1.4 s)
+    v0, tangent = np.asarray(v0), np.asarray(tangent)
+    assert 0.5 < v0[0] < 2.0  # a decaying weave (half time 0.35-1.4 s)
+    assert v0[1] > 0.3 and v0[2] > 0.05  # the run rides both limits
 
     def cd(h):
-        return (float(f(x0 + h * d)) - float(f(x0 - h * d))) / (2 * h)
+        return (np.asarray(f(x0 + h * d)) - np.asarray(f(x0 - h * d))) / (2 * h)
 
     rich = (4 * cd(0.025) - cd(0.05)) / 3
-    print(f"weave band rate {sigma0:.6f} 1/s; derivative {float(tangent):.8f}, Richardson "
-          f"{rich:.8f}, relative {abs(float(tangent) - rich) / abs(rich):.1e}")
-    assert abs(float(tangent) - rich) < 1e-4 * abs(rich), (float(tangent), rich)
+    rel = np.abs(tangent - rich) / np.abs(rich)
+    for k, v, t, r, e in zip(names, v0, tangent, rich, rel, strict=True):
+        print(f"{k} {v:.6f}; derivative {t:.8f}, Richardson {r:.8f}, relative {e:.1e}")
+    assert np.all(rel < 1e-4), (tangent, rich)

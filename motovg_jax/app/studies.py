@@ -36,6 +36,7 @@ from ..design import (
     forced_metrics,
     forced_window_peaks,
     loci_metrics,
+    named_values,
     optimise,
     setup_problem,
     start_designs,
@@ -88,6 +89,15 @@ def _design_record(ev, loci, loci_paper, cfg, grid):
         verification=loci_metrics(loci, loci_paper, grid))
 
 
+def _row_of(hist, x, names):
+    """The history row of the design ``x`` (the minimax's best is one of its iterates)."""
+    want = dict(zip(names, np.asarray(x, dtype=float).tolist(), strict=True))
+    for row in hist:
+        if row["x"] == want:
+            return row
+    raise ValueError("the optimum is not among the history's iterates")
+
+
 def _family_of(family):
     """A family object from itself or its study name (``STUDIES``' or "scheduled")."""
     if isinstance(family, str):
@@ -124,7 +134,8 @@ def _study_starts(prob, starts, seed):
 
 
 def run_study(family, out_dir, *, model=None, grid=DEFAULT_GRID, solver=None, starts=None,
-              seed=0, options=None, forced=True, progress=True, shared=None):
+              seed=0, options=None, forced=True, progress=True, shared=None,
+              transient=None):
     """Optimise one design family on the default protocol (docs/design.md) and write its
     files: ``<name>_summary.json``, ``<name>_history.json``, the forced run's arrays and
     the figures (a scheduled family's schedule too) in ``out_dir``; returns the summary.
@@ -157,7 +168,14 @@ def run_study(family, out_dir, *, model=None, grid=DEFAULT_GRID, solver=None, st
     ``compensator_mode``); the defaults are the default protocol. ``shared``: a dict
     shared between the studies of one model and grid: the paper design's verification loci
     (``"loci_paper"``) and forced pair (``"forced_paper"``) are taken from it when there
-    and stored in it when computed."""
+    and stored in it when computed.
+
+    ``transient``: None (the linear worst case is the objective) or a dict of
+    :meth:`~motovg_jax.design.DesignProblem.with_transient`'s keywords
+    (``worst_zeta_min``, ``limits``): the forced run's weave decay is the objective
+    (docs/design.md "The transient protocol"; fixed families, ``design.SLSQP``); the
+    summary's ``transient`` then holds the objective and the forced-run values of the
+    paper's design, each start and the optimum."""
     from .plots import (
         plot_design_convergence,
         plot_design_forced,
@@ -189,6 +207,13 @@ def run_study(family, out_dir, *, model=None, grid=DEFAULT_GRID, solver=None, st
             raise ValueError(f"`starts` (random starts beside the paper's design and no "
                              f"control) must be an integer in [0, 64] or a dict, got "
                              f"{starts!r}")
+    if transient is not None:
+        if hasattr(fam, "vector_names") or not isinstance(solver, SLSQP):
+            raise ValueError("`transient` takes a fixed family (compensator, blended, "
+                             "geometry) and `solver=design.SLSQP(...)`")
+        if not isinstance(transient, dict):
+            raise ValueError(f"`transient` must be None or a dict of "
+                             f"DesignProblem.with_transient's keywords, got {transient!r}")
     shared = {} if shared is None else shared
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -201,6 +226,8 @@ def run_study(family, out_dir, *, model=None, grid=DEFAULT_GRID, solver=None, st
         shared["loci_paper"] = design_loci(model, xp, progress, grid)
     loci_paper = shared["loci_paper"]
     prob = DesignProblem.from_loci(model, loci_paper, fam, grid=grid, **(options or {}))
+    if transient is not None:  # its bounds from the paper's design on the paper's spec
+        prob, transient_paper = prob.with_transient(**transient)
     spec, cfg = prob.spec, prob.cfg
     plan = _study_starts(prob, starts, seed)
     sched = prob.scheduled
@@ -246,6 +273,13 @@ def run_study(family, out_dir, *, model=None, grid=DEFAULT_GRID, solver=None, st
             "paper": {"x": design_dict(xp)}, "optimised": {"x": named(best.x)}}
     if isinstance(solver, Adam):
         summ["learning_rate"] = solver.learning_rate
+    if transient is not None:
+        summ["transient"] = {
+            "objective": dataclasses.asdict(prob.transient),
+            "paper": named_values(transient_paper),
+            "starts": {r.name: r.history[0]["transient"] for r in results
+                       if r.history is not None},
+            "optimised": _row_of(hist, best.x, names)["transient"]}
     if sched:
         summ["family"] = {"name": fam.name, "degrees": list(fam.degrees),
                           "coefficients": list(names)}

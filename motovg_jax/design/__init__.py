@@ -76,6 +76,13 @@ from ._studies import (
     loci_metrics,
     setup_problem,
 )
+from ._transient import (
+    TRANSIENT_NAMES,
+    TransientObjective,
+    named_values,
+    paper_limits,
+    transient_values,
+)
 from ._variables import (
     BLEND_VARS,
     BLENDED_FAMILY,
@@ -100,7 +107,8 @@ from ._variables import (
 
 __all__ = [
     "BLENDED_FAMILY", "FAMILIES", "GEOMETRY_FAMILY", "KS_FAMILY", "SLSQP", "Adam",
-    "DesignProblem", "Family", "LOCAL_VARS", "SCHEDULED_FAMILY", "ScheduledFamily",
+    "DesignProblem", "Family", "TRANSIENT_NAMES", "TransientObjective", "named_values",
+    "paper_limits", "transient_values", "LOCAL_VARS", "SCHEDULED_FAMILY", "ScheduledFamily",
     "vector_space", "COMPENSATOR_SHARE", "compensator_mode_damping",
     "DesignFile", "read_design_file", "FEASIBILITY_TOL", "FrontPoint", "demand_cfg", "demand_front",
     "REFERENCE_Q", "REFERENCE_RHO", "REFERENCE_OFFSETS_M", "FullStateReference",

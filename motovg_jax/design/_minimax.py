@@ -26,6 +26,7 @@ import numpy as np
 
 from ..analysis import ForcingSpec
 from ._loss import constraint_values
+from ._optimise import FEASIBILITY_TOL
 from ._variables import DESIGN_VARS, bounds_arrays, check_design, design_vector
 
 
@@ -82,25 +83,27 @@ def design_kkt_residual(ev, spec, cfg, swingarm_ref, free, family=None):
     fi = np.array([names.index(v) for v in free])
     if ev.jacobian is None:
         raise ValueError("`ev` must be a forward-mode evaluation (with its Jacobian)")
-    return kkt_residual(ev, *_derivatives(ev, spec, cfg, swingarm_ref, fi, family),
+    g, jg, jz = _derivatives(ev, spec, cfg, swingarm_ref, fi, family)
+    return kkt_residual(100.0 * ev.outputs[:, 0], 100.0 * jz, g, jg,
                         free_u=(ev.x[fi] - lo[fi]) / (hi - lo)[fi])
 
 
-def kkt_residual(ev, g, jg, jz, free_u, active_zeta=1e-4, active_g=1e-3):
-    """KKT residual of the epigraph problem (module docstring) at the design ``ev``: the
-    least ||grad of the Lagrangian|| over multipliers >= 0 on the active weave points
-    (within ``active_zeta`` of the worst; they sum to 1), the active constraints
+def kkt_residual(p, jp, g, jg, free_u, active_piece=1e-2, active_g=1e-3):
+    """KKT residual of the epigraph problem (module docstring) at a design whose
+    objective pieces are ``p`` (k,) (the level s is their minimum: 100 x the weave
+    damping ratio at each point, or the one transient piece) with Jacobian ``jp`` (k, n),
+    and constraints ``g`` (m,) with Jacobian ``jg`` (m, n), all in the normalised free
+    variables: the least ||grad of the Lagrangian|| over multipliers >= 0 on the active
+    pieces (within ``active_piece`` of the least; they sum to 1), the active constraints
     (g >= -``active_g``) and the bound faces the free variables ``free_u`` (normalised)
-    lie on; by non-negative least squares. ``g`` (m,), ``jg`` (m, n) and ``jz`` (P, n):
-    the constraints and the Jacobians in the normalised free variables. 0 at a KKT point
-    (units: 100 x damping ratio per unit of normalised variable)."""
+    lie on; by non-negative least squares. 0 at a KKT point (units of ``p`` per unit of
+    normalised variable)."""
     from scipy.optimize import nnls
 
-    z = ev.outputs[:, 0]
-    cols = [np.concatenate([100.0 * jz[i], [1.0]])
-            for i in np.flatnonzero(z <= z.min() + active_zeta)]
+    cols = [np.concatenate([jp[i], [1.0]])
+            for i in np.flatnonzero(p <= p.min() + active_piece)]
     cols += [np.concatenate([-jg[j], [0.0]]) for j in np.flatnonzero(g >= -active_g)]
-    n = jz.shape[1]
+    n = jp.shape[1]
     for k in range(n):
         e = np.zeros(n + 1)
         e[k] = 1.0
@@ -113,15 +116,30 @@ def kkt_residual(ev, g, jg, jz, free_u, active_zeta=1e-4, active_g=1e-3):
     return float(nnls(np.stack(cols, axis=1), b)[1])
 
 
-def _merit(ev):
-    """Order of designs: feasible ones by worst case, above infeasible ones by violation."""
-    return (1, ev.worst_weave_zeta) if ev.feasible else (0, -ev.max_violation)
+class _Iterate:
+    """One design of the minimax with its linear evaluation ``ev`` and, with a transient
+    objective, its forced run's values ``tv``: the objective pieces ``p`` (k,), the
+    constraints ``g`` (m,) and their Jacobians in the normalised free variables; the
+    level (the least piece, / 100: damping-ratio units), the violation and feasibility
+    over every constraint."""
+
+    def __init__(self, ev, p, jp, g, jg, tv=None, tg=None):
+        self.ev, self.p, self.jp, self.g, self.jg, self.tv = ev, p, jp, g, jg, tv
+        self.tg = {} if tg is None else tg
+        tmax = max((float(np.max(v)) for v in self.tg.values()), default=-np.inf)
+        self.max_violation = max(ev.max_violation, tmax)
+        self.feasible = self.max_violation <= FEASIBILITY_TOL
+        self.level = float(p.min()) / 100.0
+
+    def merit(self):
+        """Order of designs: feasible ones by level, above infeasible ones by violation."""
+        return (1, self.level) if self.feasible else (0, -self.max_violation)
 
 
 def optimise_minimax(model, spec, cfg, swingarm_ref, x0=None, free=DESIGN_VARS, steps=30,
                      trust_radius=0.05, max_radius=0.2, inner_steps=15,
                      kkt_tol=1e-2, forcing=ForcingSpec(), progress=True, callback=None,
-                     jacobian_free=None, stop=None, family=None):
+                     jacobian_free=None, stop=None, family=None, transient=None):
     """Maximise the worst-case weave damping ratio on ``spec`` subject to the constraints
     of ``cfg`` (module docstring) over the variables ``free``.
 
@@ -145,11 +163,20 @@ def optimise_minimax(model, spec, cfg, swingarm_ref, x0=None, free=DESIGN_VARS, 
     ``family``: a scheduled family (``design.ScheduledFamily``) optimises its coefficient
     vector instead (``x0`` default: the paper's design as a constant schedule; ``free``
     and ``jacobian_free`` then name its coefficients; every coefficient's Jacobian is
-    computed)."""
+    computed).
+
+    ``transient``: a :class:`~motovg_jax.design.TransientObjective` (fixed families only):
+    the objective is then the forced run's weave band decay rate at the forcing point
+    ``cfg.forcing_index`` (as 100 sigma / omega_weave, the envelope's equivalent damping
+    ratio, the level's unit), the linear worst case and the times at the limits its
+    constraints (docs/design.md "The transient protocol"); each row then also holds
+    ``transient`` (:func:`~motovg_jax.design.transient_values` by name) and
+    ``transient_violations``, and ``feasible`` counts them."""
     from scipy.optimize import minimize
     from tqdm.auto import tqdm
 
     from ._optimise import _stop_reason, evaluate_design, history_row
+    from ._transient import named_values, transient_values
 
     names, lo, hi = vector_space(family)
     scheduled = names is not DESIGN_VARS
@@ -167,71 +194,95 @@ def optimise_minimax(model, spec, cfg, swingarm_ref, x0=None, free=DESIGN_VARS, 
     if not 0 < trust_radius <= max_radius <= 1:
         raise ValueError(f"`trust_radius` and `max_radius` must satisfy 0 < trust_radius <= "
                          f"max_radius <= 1, got {trust_radius}, {max_radius}")
+    if transient is not None and (scheduled or not hasattr(transient, "constraints")):
+        raise ValueError("`transient` must be a design.TransientObjective, with a fixed "
+                         "family (a scheduled family's forced-run objective is not built)")
     scale = hi - lo
     fi = np.array([names.index(v) for v in free])
     if scheduled:
         x = family.check(family.constant() if x0 is None else x0)
     else:
         x = check_design(design_vector() if x0 is None else x0)
+    fp = cfg.forcing_index
 
     def evaluate(xx, sp):
+        """The :class:`_Iterate` of design ``xx`` with the references of ``sp``."""
         if scheduled:
-            return family.evaluate(xx, model, sp, cfg, swingarm_ref, forcing)
-        return evaluate_design(xx, model, sp, cfg, swingarm_ref, forcing, free=jfree)
+            e = family.evaluate(xx, model, sp, cfg, swingarm_ref, forcing)
+        else:
+            e = evaluate_design(xx, model, sp, cfg, swingarm_ref, forcing, free=jfree)
+        g, jg, jz = _derivatives(e, sp, cfg, swingarm_ref, fi, family)
+        if transient is None:
+            return _Iterate(e, 100.0 * e.outputs[:, 0], 100.0 * jz, g, jg)
+        w = float(abs(e.eigenvalues[fp, 0].imag))
+        tv, tj = transient_values(transient, model, xx, free, float(sp.speeds_m_s[fp]),
+                                  float(sp.rolls_rad[fp]), sp.y[fp], w, forcing)
+        tj = tj * scale[fi]
+        tg = transient.constraints(tv, e.outputs[:, 0])
+        jt = {"worst_zeta_floor": -100.0 * jz,
+              "time_at_da_limit": tj[1:2] / transient.time_scale_s,
+              "time_at_va_limit": tj[2:3] / transient.time_scale_s}
+        g2 = np.concatenate([g] + [np.ravel(v) for v in tg.values()])
+        jg2 = np.concatenate([jg] + [jt[k] for k in tg])
+        return _Iterate(e, np.array([100.0 * tv[0] / w]), 100.0 * tj[:1] / w, g2, jg2,
+                        tv, tg)
 
-    def local_problem(ev, sp, r):
-        """SLSQP on the trust region around ``ev``; returns the evaluation it ends on and
-        SciPy's result."""
+    def kkt_of(it):
+        return kkt_residual(it.p, it.jp, it.g, it.jg,
+                            free_u=(it.ev.x[fi] - lo[fi]) / scale[fi])
+
+    def local_problem(it, sp, r):
+        """SLSQP on the trust region around ``it``; returns the iterate it ends on and
+        whether the step ended inside the region."""
         memo = {}
-        u0 = (ev.x - lo) / scale
+        u0 = (it.ev.x - lo) / scale
 
         def at(w):
             key = tuple(np.asarray(w[:-1], float).round(14))
             if key not in memo:
-                xx = ev.x.copy()
+                xx = it.ev.x.copy()
                 xx[fi] = lo[fi] + np.clip(w[:-1], 0.0, 1.0) * scale[fi]
                 try:
-                    e = evaluate(xx, sp)
+                    memo[key] = evaluate(xx, sp)
                 except ValueError as err:
                     raise _Failed(str(err)) from None
-                memo[key] = (e, *_derivatives(e, sp, cfg, swingarm_ref, fi, family))
             return memo[key]
 
         def cons(w):
-            e, g, _, _ = at(w)
+            e = at(w)
             # a small margin, so that SLSQP's tolerance lands on the feasible side
-            return np.concatenate([100.0 * e.outputs[:, 0] - w[-1], -g - _MARGIN])
+            return np.concatenate([e.p - w[-1], -e.g - _MARGIN])
 
         def cons_jac(w):
-            e, _, jg, jz = at(w)
-            top = np.concatenate([100.0 * jz, -np.ones((jz.shape[0], 1))], axis=1)
-            return np.concatenate([top, np.concatenate([-jg, np.zeros((jg.shape[0], 1))],
+            e = at(w)
+            top = np.concatenate([e.jp, -np.ones((e.jp.shape[0], 1))], axis=1)
+            return np.concatenate([top, np.concatenate([-e.jg, np.zeros((e.jg.shape[0], 1))],
                                                        axis=1)])
 
         bounds = [(max(0.0, u0[i] - r), min(1.0, u0[i] + r)) for i in fi] + [(None, None)]
-        w0 = np.concatenate([u0[fi], [100.0 * ev.worst_weave_zeta]])
+        w0 = np.concatenate([u0[fi], [100.0 * it.level]])
         res = minimize(lambda w: -w[-1], w0, jac=lambda w: np.eye(w.size)[-1] * -1.0,
                        bounds=bounds, constraints=[{"type": "ineq", "fun": cons,
                                                     "jac": cons_jac}],
                        method="SLSQP", options={"maxiter": inner_steps, "ftol": 1e-8})
-        e = at(res.x)[0]
+        e = at(res.x)
         du = np.abs(res.x[:-1] - u0[fi])
         on_box = (res.x[:-1] <= 1e-9) | (res.x[:-1] >= 1 - 1e-9)
         interior = bool(np.all((du < 0.99 * r) | on_box))
-        return e, res, interior
+        return e, interior
 
     hist, best, failed = [], None, 0
     t0 = time.perf_counter()
-    ev = ev0 = evaluate(x, spec)
+    it = it0 = evaluate(x, spec)
     r, reason = trust_radius, None
-    kkt = design_kkt_residual(ev, spec, cfg, swingarm_ref, free, family)
+    kkt = kkt_of(it)
     merit_hist = []
-    it = tqdm(range(steps + 1), desc="minimax", disable=not progress)
-    for k in it:
-        if ev.feasible and (best is None or ev.worst_weave_zeta > best.worst_weave_zeta):
-            best = ev
-        merit_hist.append(-np.inf if best is None else best.worst_weave_zeta)
-        if ev.feasible and kkt <= kkt_tol:
+    bar = tqdm(range(steps + 1), desc="minimax", disable=not progress)
+    for k in bar:
+        if it.feasible and (best is None or it.level > best.level):
+            best = it
+        merit_hist.append(-np.inf if best is None else best.level)
+        if it.feasible and kkt <= kkt_tol:
             reason = "kkt"
         elif stop is not None and failed >= stop.window:
             reason = "steps_failing"
@@ -239,28 +290,32 @@ def optimise_minimax(model, spec, cfg, swingarm_ref, x0=None, free=DESIGN_VARS, 
             reason = "trust_region_collapsed"
         else:  # the stall test and the budget, as in optimise (no gradient test here)
             reason = _stop_reason(stop, np.inf, merit_hist, k, steps)
-        row = history_row(k, ev, -ev.worst_weave_zeta, float(r), None, reason,
+        row = history_row(k, it.ev, -it.level, float(r), None, reason,
                           reason == "kkt", failed > 0, t0, names)
         row["kkt_residual"] = float(kkt)
+        if transient is not None:
+            row["transient"] = named_values(it.tv)
+            row["transient_violations"] = {g: float(np.max(v)) for g, v in it.tg.items()}
+            row["max_violation"], row["feasible"] = it.max_violation, it.feasible
         hist.append(row)
         if callback is not None:
             callback(row)
-        it.set_postfix(zeta=f"{ev.worst_weave_zeta:.4f}", viol=f"{ev.max_violation:.2f}",
-                       r=f"{r:.3f}")
+        bar.set_postfix(level=f"{it.level:.4f}", viol=f"{it.max_violation:.2f}",
+                        r=f"{r:.3f}")
         if reason is not None:
             break
         try:
-            e, res, interior = local_problem(ev, spec, r)
+            e, interior = local_problem(it, spec, r)
         except _Failed:
             r, failed = r * 0.5, failed + 1
             continue
         failed = 0
-        if _merit(e) > _merit(ev):
-            spec = spec.moved_to(e)
-            ev = e
-            kkt = design_kkt_residual(ev, spec, cfg, swingarm_ref, free, family)
+        if e.merit() > it.merit():
+            spec = spec.moved_to(e.ev)
+            it = e
+            kkt = kkt_of(it)
             if not interior:  # the step was held by the region: widen it
                 r = min(2.0 * r, max_radius)
-        else:  # no better design in this region (ev and its residual stay): a smaller one
+        else:  # no better design in this region (it and its residual stay): a smaller one
             r *= 0.5
-    return (ev0 if best is None else best), hist
+    return (it0 if best is None else best).ev, hist

@@ -26,6 +26,7 @@ from ._optimise import (
 )
 from ._spec import spec_at_points
 from ._studies import DEFAULT_GRID, setup_problem
+from ._transient import TransientObjective, paper_limits
 from ._variables import KS_FAMILY, Family, design_vector
 
 
@@ -52,7 +53,7 @@ class SLSQP:
                                 max_radius=self.max_radius, forcing=problem.forcing,
                                 progress=progress, callback=callback,
                                 jacobian_free=problem.jacobian_free, stop=self.stop,
-                                family=problem.family)
+                                family=problem.family, transient=problem.transient)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -68,6 +69,8 @@ class Adam:
     def run(self, problem, x0=None, progress=False, callback=None):
         if hasattr(problem.family, "vector_names"):
             raise ValueError("a scheduled family is optimised by the minimax: use SLSQP()")
+        if problem.transient is not None:
+            raise ValueError("a transient objective is optimised by the minimax: use SLSQP()")
         return optimise(problem.model, problem.spec, problem.cfg, problem.swingarm_ref,
                         x0=x0, free=problem.family.free, steps=self.steps,
                         learning_rate=self.learning_rate, forcing=problem.forcing,
@@ -81,7 +84,10 @@ class DesignProblem:
     (:class:`GridSpec`), the loss configuration ``cfg`` (:class:`LossConfig`), the
     ride-height reference ``swingarm_ref`` (P,), the ``family`` optimised and the road
     ``forcing``. ``jacobian_free`` (default the family's variables): the Jacobian columns
-    the compiled program computes (a superset reuses a program compiled for it)."""
+    the compiled program computes (a superset reuses a program compiled for it).
+    ``transient``: None (the linear worst case is the objective) or a
+    :class:`TransientObjective` (the forced run's weave decay is, docs/design.md "The
+    transient protocol"; :meth:`with_transient` builds it)."""
 
     model: object
     spec: object
@@ -90,6 +96,7 @@ class DesignProblem:
     family: Family = KS_FAMILY
     forcing: ForcingSpec = ForcingSpec()
     jacobian_free: tuple | None = None
+    transient: TransientObjective | None = None
 
     @classmethod
     def from_loci(cls, model, loci_paper, family=KS_FAMILY, grid=None,
@@ -115,6 +122,24 @@ class DesignProblem:
 
     def with_family(self, family):
         return dataclasses.replace(self, family=family)
+
+    def with_transient(self, worst_zeta_min=None, limits="paper", **kw):
+        """This problem with the forced run as its objective (docs/design.md "The
+        transient protocol"): the linear worst case on its points at least
+        ``worst_zeta_min`` (None: no floor), the times at the actuator limits at most the
+        paper design's in the same run (``limits="paper"``) or free (``"none"``);
+        ``kw``: :class:`TransientObjective`'s run settings. Returns ``(problem, the paper
+        design's transient values)`` (:data:`TRANSIENT_NAMES`)."""
+        if limits not in ("paper", "none"):
+            raise ValueError(f"`limits` must be 'paper' or 'none', got {limits!r}")
+        if self.scheduled:
+            raise ValueError("the transient objective takes a fixed family (K(s), blended)")
+        obj = TransientObjective(worst_zeta_min=worst_zeta_min, **kw)
+        # the band at the paper design's linear closed-loop weave frequency at the point
+        ev = self.evaluate(design_vector())
+        w = abs(float(np.asarray(ev.eigenvalues)[self.cfg.forcing_index, 0].imag))
+        lim, paper = paper_limits(obj, self.model, self.spec, self.cfg, self.forcing, w)
+        return dataclasses.replace(self, transient=lim if limits == "paper" else obj), paper
 
     def continued_to(self, x, x_ref=None):
         """This problem with its mode references and trim guesses, valid at the fixed

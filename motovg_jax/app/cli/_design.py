@@ -26,6 +26,20 @@ def cmd_optimise(args):
         raise ValueError(f"`--lr` must lie in (0, 0.5] (fraction of each bound range per "
                          f"step), got {args.lr}")
     check_out(args)
+    if args.transient:
+        bad = [f for f, on in (("--study scheduled", args.study == "scheduled"),
+                               ("--robust", args.robust is not None),
+                               ("--starts", args.starts is not None),
+                               ("--front", args.front), ("--landscape", args.landscape),
+                               ("--method adam", args.method != "slsqp")) if on]
+        if bad:
+            raise ValueError(f"`--transient` optimises a fixed family by the minimax from "
+                             f"`--start`: drop {', '.join(bad)}")
+        if args.start is None:
+            raise ValueError("`--transient` starts from the family's default-protocol "
+                             "optimum: pass `--start` with its *_summary.json")
+    elif args.transient_floor != "start" or args.transient_limits != "paper":
+        raise ValueError("`--transient-floor` and `--transient-limits` go with `--transient`")
     if args.study == "scheduled":
         return _scheduled(args)
     if args.robust is not None:
@@ -84,10 +98,24 @@ def cmd_optimise(args):
               Adam(steps=args.steps, learning_rate=args.lr, stop=stop))
     starts = ({"start": (design_vector() if x0 is None else x0, cont)}
               if args.starts is None else args.starts)
+    transient = None
+    if args.transient:
+        if prev.get("study") != args.study:
+            raise ValueError(f"`--start` {args.start} is a {prev.get('study')!r} study; the "
+                             f"transient protocol starts from the {args.study!r} family's "
+                             f"own default-protocol optimum")
+        floor = prev["optimised"].get("opt_grid_worst_weave_zeta")
+        if args.transient_floor == "start" and not (isinstance(floor, float)
+                                                    and math.isfinite(floor)):
+            raise ValueError(f"`--start` {args.start} has no finite "
+                             f"optimised.opt_grid_worst_weave_zeta for the linear floor "
+                             f"(or pass --transient-floor none)")
+        transient = {"worst_zeta_min": floor if args.transient_floor == "start" else None,
+                     "limits": args.transient_limits}
     shared = {}
     s = run_study(args.study, args.out, model=model, solver=solver, starts=starts,
                   seed=args.seed, options=_loss_options(args), forced=not args.no_forced,
-                  progress=not args.json, shared=shared)
+                  progress=not args.json, shared=shared, transient=transient)
     lp = shared["loci_paper"]
     s.pop("continuation", None)
     if args.front:
@@ -123,6 +151,14 @@ def cmd_optimise(args):
             f"{s['setup_s']:.1f} s\n{starts}\nbest start {s['best_start']}: "
             f"{cv['stop_reason']} after {cv['steps']} steps\n" + "\n".join(rows)
             + f"\nwritten to {args.out}")
+    if transient is not None:
+        tr = s["transient"]
+        text += "".join(
+            f"\ntransient {tag:10s} sigma_w {v['weave_sigma_1_s']:.4f} 1/s, at the d limit "
+            f"{v['time_at_da_limit_s']:.3f} s, at the da_dot limit "
+            f"{v['time_at_va_limit_s']:.3f} s"
+            for tag, v in (("paper", tr["paper"]), ("start", tr["starts"].get("start")),
+                           ("optimised", tr["optimised"])) if v is not None)
     for tag in ("paper", "optimised"):
         s[tag]["verification"].pop("zeta_weave", None)
         s[tag]["verification"].pop("zeta_wobble", None)
@@ -292,6 +328,17 @@ def add_parsers(sub):
                    help="also the Pareto front of the study's family (worst-case weave "
                         "damping against the demand budget, 0.238-2 x the paper design's) "
                         "with the full-state reference: front.json, pareto.png")
+    p.add_argument("--transient", action="store_true",
+                   help="the forced run at 75 m/s, 15 deg as the objective: its weave decay "
+                        "rate maximised from --start (the family's default-protocol "
+                        "optimum) under the protocol's constraints (docs/design.md \"The "
+                        "transient protocol\")")
+    p.add_argument("--transient-floor", choices=("start", "none"), default="start",
+                   help="with --transient: the linear worst-case weave zeta on the "
+                        "optimisation points at least --start's (default) or free")
+    p.add_argument("--transient-limits", choices=("paper", "none"), default="paper",
+                   help="with --transient: the times at the travel and rate limits in the "
+                        "run at most the paper design's (default) or free")
     p.add_argument("--landscape", action="store_true",
                    help="also the kc x omega heat map and the da0 line")
     p.set_defaults(fn=cmd_optimise)
