@@ -174,6 +174,9 @@ CLI = [
      "optimise --study compensator --transient --start {start_blended} --out {out}", 2,
      r"is a 'blended' study; the transient protocol starts from the 'compensator' "
      r"family's own", "out"),
+    ("optimise-robust-references-alone",
+     "optimise --study compensator --robust-references nominal --out {out}", 2,
+     r"`--robust-references` goes with `--robust`", "out"),
     ("optimise-penalty-0", "optimise --study compensator --penalty 0 --out {out}", 2,
      r"`--penalty` must be finite and > 0, got 0\.0", "out"),
     ("optimise-penalty-nan", "optimise --study compensator --penalty nan --out {out}", 2,
@@ -409,6 +412,9 @@ API = [
      r"`worst_zeta_min` must be None or in \(-1, 1\), got 1\.5"),
     ("transient-limits-word", lambda: D.DesignProblem(None, None, None, None).with_transient(
         limits="half"), ValueError, r"`limits` must be 'paper' or 'none', got 'half'"),
+    ("robust-references", lambda: D.robust_sets(None, None, None, None, [],
+                                                 references="drawn"), ValueError,
+     r"`references` must be one of \('per_set', 'nominal'\), got 'drawn'"),
     ("sample-scale", lambda: _samples(scale=-1.0), ValueError, r"`scale` must lie in \(0, 10\]"),
     ("sample-fixed-unknown", lambda: _samples(fixed=("no.key",)), ValueError,
      r"`fixed`: unknown parameter key\(s\) \['no\.key'\]"),

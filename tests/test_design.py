@@ -650,6 +650,18 @@ def test_robust_aggregation_and_report():
     assert s["a"]["p_stable"] == 0.75 and s["a"]["n"] == 3
     assert s["dead"]["n"] == 0 and np.isnan(s["dead"]["mean"])
     assert s["dead"]["p_better_than_no_control"] == 0.0
+    assert "p_weave_stable" not in s["a"]  # the names were not checked
+    # with the names checked: the weave's and the wobble's stability apart, renamed sets
+    b = np.array([1, 0, 1, 1], bool)
+    rep = D.RobustReport(
+        worst=rep.worst, stable=rep.stable, reference="no_control",
+        worst_followed=rep.worst, renamed={k: np.array([0, 3, 0, 1]) for k in rep.worst},
+        wobble_renamed={k: np.zeros(4, int) for k in rep.worst},
+        weave_stable={k: b for k in rep.worst},
+        wobble_stable={k: ~b for k in rep.worst})
+    s = rep.summary()
+    assert s["a"]["p_weave_stable"] == 0.75 and s["a"]["p_wobble_stable"] == 0.25
+    assert s["a"]["n_sets_weave_renamed"] == 2 and s["a"]["n_sets_wobble_renamed"] == 0
 
 
 def test_study_grids():
@@ -704,9 +716,10 @@ def test_default_protocol_beats_the_paper_and_no_control(tmp_path):
 @pytest.mark.xdist_group("compile_heavy")  # see tests/conftest.py
 @pytest.mark.timeout(3300)
 def test_heavy_design_tests_in_a_fresh_process():
-    """The ``heavy`` tests of this file in two fresh interpreters (see the module
+    """The ``heavy`` tests of this file in three fresh interpreters (see the module
     docstring), one after the other: the gradient test alone (forward and reverse programs),
-    then the rest. All five in one interpreter ran out of jaxlib's CPU code memory ("LLVM
+    the transient minimax and the mode names, then the rest. All five in one interpreter
+    ran out of jaxlib's CPU code memory ("LLVM
     compilation error: Cannot allocate memory", then a segfault) compiling the fourth large
     program, at 11 GB RSS of 24 GB."""
     import os
@@ -720,7 +733,9 @@ def test_heavy_design_tests_in_a_fresh_process():
     base = [sys.executable, "-m", "pytest", "-o", "addopts=", "-q", "-s", "-m", "heavy", "-p",
             "no:cacheprovider", here, "-k"]
     grad = "test_gradients_match_central_differences"
-    for sel, n, timeout in ((grad, 1, 1700), (f"not {grad}", 8, 1800)):
+    own = "test_transient_minimax_step or test_mode_names_along_the_grid"
+    for sel, n, timeout in ((grad, 1, 1700), (own, 2, 1500),
+                            (f"not {grad} and not ({own})", 8, 1800)):
         r = subprocess.run(base + [sel], capture_output=True, text=True, timeout=timeout,
                            cwd=root)
         tail = r.stdout[-6000:] + r.stderr[-3000:]
@@ -733,6 +748,68 @@ def test_heavy_design_tests_in_a_fresh_process():
             m = re.search(r"programs loaded from the persistent cache: (\d+)", r.stdout)
             assert m, tail
             assert os.environ.get("MOTOVG_NO_CACHE") or int(m.group(1)) >= 1, tail
+
+
+@pytest.mark.timeout(1500)
+@pytest.mark.heavy
+def test_transient_minimax_step(problem):
+    """The transient protocol's minimax (docs/design.md "The transient protocol") on the
+    fixture's two points, from the paper's design: the time-at-limit bounds are the
+    paper's own run's; one trust region later each row holds the forced run's values and
+    violations, the accepted iterate is feasible on every constraint, linear and
+    transient, and its forced-run decay rate is above the paper's."""
+    model, spec, cfg, sref = problem
+    prob = D.DesignProblem(model, spec, cfg, sref, D.KS_FAMILY)
+    tp, paper = prob.with_transient(worst_zeta_min=None)
+    names = D.TRANSIENT_NAMES
+    obj = tp.transient
+    assert obj.time_at_da_limit_max_s == paper[names.index("time_at_da_limit_s")] > 0.3
+    assert obj.time_at_va_limit_max_s == paper[names.index("time_at_va_limit_s")] > 0.05
+    assert obj.worst_zeta_min is None and paper[-1] < 1e-9  # the trim residual
+    _, hist = tp.optimise(solver=D.SLSQP(steps=2, stop=None))
+    for row in hist:
+        assert set(row["transient"]) == set(names) | {"weave_half_time_s"}
+        assert set(row["transient_violations"]) == {"time_at_da_limit", "time_at_va_limit"}
+        assert row["max_violation"] >= max(row["transient_violations"].values())
+    # the start is the paper's design: its own limits (within the adaptive run's noise)
+    r0 = hist[0]["transient"]
+    assert abs(r0["time_at_da_limit_s"] - obj.time_at_da_limit_max_s) < 1e-4
+    best = max((r for r in hist if r["feasible"]), key=lambda r: -r["loss"])
+    print(f"transient minimax: sigma_w {r0['weave_sigma_1_s']:.4f} -> "
+          f"{best['transient']['weave_sigma_1_s']:.4f} 1/s in {len(hist) - 1} regions")
+    assert best["transient"]["weave_sigma_1_s"] > r0["weave_sigma_1_s"] + 1e-3
+    assert best["transient"]["time_at_da_limit_s"] <= obj.time_at_da_limit_max_s + 1e-9
+
+
+@pytest.mark.timeout(1200)
+@pytest.mark.heavy
+def test_mode_names_along_the_grid_and_per_set_references(problem):
+    """``design.mode_names_along``: the paper design's followed weave and wobble are the
+    shape-named ones at every point (status "kept", the same eigenvalues), and with the
+    two swapped both are "renamed"; ``robust_sets``' design-point weave reference is the
+    paper design's on the drawn machine ("per_set") or the nominal one ("nominal")."""
+    import dataclasses
+
+    model, spec, cfg, sref = problem
+    x = D.design_vector()
+    ev = D.evaluate_design(x, model, spec, cfg, sref)
+    names = D.mode_names_along(model, x, ev, spec)
+    for k, col in (("weave", 0), ("wobble", 1)):
+        assert list(names[k][0]) == ["kept"] * spec.n_points, (k, names[k])
+        np.testing.assert_allclose(names[k][1], ev.eigenvalues[:, col], rtol=1e-9)
+    sw = D.mode_names_along(model, x, dataclasses.replace(
+        ev, eigenvalues=ev.eigenvalues[:, [1, 0, 2]]), spec)
+    assert list(sw["weave"][0]) == list(sw["wobble"][0]) == ["renamed"] * spec.n_points
+    models = D.sample_models(model, mv.sample_parameters(model.params, 1, seed=3))
+    per = D.robust_sets(model, spec, cfg, sref, models)[0]
+    nom = D.robust_sets(model, spec, cfg, sref, models, references="nominal")[0]
+    assert nom.cfg.forced_weave_ref == cfg.forced_weave_ref
+    on_it = D.evaluate_design(x, per.model, per.spec, per.cfg, per.swingarm_ref)
+    k = cfg.forcing_index
+    print(f"design-point weave reference: nominal {cfg.forced_weave_ref:.5f}, drawn "
+          f"machine {per.cfg.forced_weave_ref:.5f}")
+    assert per.cfg.forced_weave_ref == pytest.approx(on_it.outputs[k, 0], abs=1e-9)
+    assert abs(per.cfg.forced_weave_ref - cfg.forced_weave_ref) > 1e-5
 
 
 def _analytic_problem(monkeypatch, limits="relative", da0_gain=0.0):

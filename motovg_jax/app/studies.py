@@ -501,13 +501,18 @@ def history_to_json(hist, path, extra=None):
 
 def run_robust_study(out_dir, nominal_summary, params=None, n_train=8, n_test=24, seed=0,
                      steps=200, learning_rate=0.03, loci_paper=None, progress=True,
-                     grid=DEFAULT_GRID, actuator_path=None, loss_options=None, scale=1.0):
+                     grid=DEFAULT_GRID, actuator_path=None, loss_options=None, scale=1.0,
+                     references="per_set", check_names=True):
     """Robust design (docs/design.md, "Robust design"): from the nominal optimum in
     ``nominal_summary`` (a ``*_summary.json`` dict of :func:`run_study`, its study's free
     variables), optimise the mean over ``n_train`` parameter sets drawn from the
     provenance (:func:`~motovg_jax.params.sample_parameters`, ``seed``, ``scale``) of the
     worst-case weave damping, feasible on every set; then report on ``n_test`` other draws
     (held out) for no control, the paper's design, the nominal and the robust optimum.
+    ``references``: each set's design-point weave reference
+    (:data:`~motovg_jax.design.REFERENCE_RULES`, default the paper design's on that
+    machine); ``check_names``: the held-out report names the weave and the wobble by
+    their shapes at every point (docs/design.md "Robust design, second protocol").
     Writes ``robust_summary.json``, ``robust_history.json`` and ``robust_heldout.png``;
     returns the summary dict."""
     from ..design import (
@@ -540,9 +545,9 @@ def run_robust_study(out_dir, nominal_summary, params=None, n_train=8, n_test=24
     samples = sample_parameters(model.params, n_train + n_test, seed=seed, scale=scale)
     models = sample_models(model, samples)
     train = robust_sets(model, spec, cfg, sref, models[:n_train], free=free,
-                        progress=progress, on_failure="skip")
+                        progress=progress, on_failure="skip", references=references)
     test = robust_sets(model, spec, cfg, sref, models[n_train:], free=free,
-                       progress=progress, on_failure="skip")
+                       progress=progress, on_failure="skip", references=references)
     if not train or not test:
         raise ValueError(f"every training or every held-out parameter set failed to trim "
                          f"({len(train)} of {n_train}, {len(test)} of {n_test} kept): "
@@ -567,14 +572,15 @@ def run_robust_study(out_dir, nominal_summary, params=None, n_train=8, n_test=24
     t_opt = time.perf_counter() - t1
     designs = {"no_control": design_vector(dict(NO_CONTROL_DESIGN, da0_m=float(xp[3]))),
                "paper": xp, "nominal_optimum": x_nom, "robust_optimum": best.x}
-    rep = robust_report(test, designs, free=free, progress=progress)
+    rep = robust_report(test, designs, free=free, progress=progress,
+                        check_names=check_names)
     # the robust optimum on the nominal machine: the verification grid and the forced run
     loci = design_loci(model, best.x, progress, grid)
     f = forced_metrics(model, best.x)
     forced = {k: v for k, v in f[0].items() if k != "decay_error"}
     forced["forcing_window"] = forced_window_peaks(f, best.x)
     summ = {"study": "robust", "actuator_path": model.actuator_path, "free": list(free),
-            "seed": seed,
+            "seed": seed, "references": references, "check_names": check_names,
             "scale": scale, "n_train": n_train, "n_test": n_test,
             "sampled_keys": list(samples.sampled), "rejected_draws": samples.rejected,
             "skipped_sets": {"train": [list(t) for t in train.skipped],
@@ -593,6 +599,11 @@ def run_robust_study(out_dir, nominal_summary, params=None, n_train=8, n_test=24
                           "forced": forced},
             "held_out": rep.summary(),
             "held_out_worst": {k: np.asarray(v).tolist() for k, v in rep.worst.items()}}
+    if check_names:
+        summ["held_out_per_set"] = {
+            f: {k: np.asarray(v).tolist() for k, v in getattr(rep, f).items()}
+            for f in ("worst_followed", "renamed", "wobble_renamed", "weave_stable",
+                      "wobble_stable")}
     write_json(out / "robust_summary.json", summ, indent=1)
     write_json(out / "robust_history.json", {"history": hist}, indent=1)
     save_figure(plot_robust_report(rep.worst, f"held-out sets ({n_test}), actuator path "

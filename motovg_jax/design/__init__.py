@@ -51,8 +51,10 @@ from ._reference import (
     full_state_reference,
 )
 from ._robust import (
+    REFERENCE_RULES,
     RobustReport,
     continue_to_model,
+    mode_names_along,
     robust_report,
     robust_sets,
     sample_models,
@@ -115,6 +117,7 @@ __all__ = [
     "full_state_reference",
     "BLEND_VARS", "design_compensator", "ProblemSet", "RobustEvaluation", "RobustReport",
     "continue_to_model", "robust_report", "robust_sets", "sample_models",
+    "REFERENCE_RULES", "mode_names_along",
     "ACTUATOR_LIMITS", "CONVERGED_REASONS", "NO_CONTROL_DESIGN", "OPTIMISE_METHODS",
     "design_kkt_residual", "optimise_minimax", "STOP_REASONS", "StartResult", "StopRule",
     "best_start", "convergence", "optimise_starts", "projected_gradient_norm",

@@ -3,11 +3,14 @@ the held-out report (docs/design.md, "Robust design").
 
 Each drawn machine gets its own mode references and trims by continuation from the
 nominal one (the parameters moved along the straight line in a few steps, the design held),
-its own uncontrolled wobble damping (the wobble constraint's reference) and ride-height
-reference; the actuator's limits and rating (the loss configuration) are the actuator's,
-the same for every machine. :func:`~motovg_jax.design.optimise` with ``robust=`` then
-maximises the mean over the sets of the worst-case weave damping, feasible only where
-every set is.
+its own uncontrolled wobble damping (the wobble constraint's reference), ride-height
+reference and design-point weave reference (the reference design's own weave damping at
+the forced point on that machine); the actuator's limits and rating are the actuator's,
+the same for every machine. The held-out report names the weave and the wobble by their
+shapes at every point of every set (:func:`mode_names_along`) and counts the weave the
+shapes name where the followed one is another mode.
+:func:`~motovg_jax.design.optimise` with ``robust=`` maximises the mean over the sets
+of the worst-case weave damping, feasible only where every set is.
 """
 
 import dataclasses
@@ -17,17 +20,35 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ..analysis import ForcingSpec
+from ..analysis import (
+    DISTANCE_STATES,
+    ForcingSpec,
+    check_mode_names,
+    closed_loop_matrix,
+    damping_ratio,
+    linearise,
+    operating_point,
+)
+from ..control import CompensatorParams
+from ..models import Inputs
 from ._landscape import continue_spec
 from ._optimise import ProblemSet, evaluate_design
 from ._variables import (
     BLEND_VARS,
     COMPENSATOR_VARS,
     NO_CONTROL_DESIGN,
+    apply_design,
     check_design,
     design_vector,
     index_of,
 )
+
+#: how :func:`robust_sets` sets each machine's design-point weave reference (the
+#: ``forced_weave`` constraint's): ``"per_set"`` the reference design's own weave damping
+#: at the forced point on that machine, ``"nominal"`` the nominal machine's on every set
+REFERENCE_RULES = ("per_set", "nominal")
+_OPERATING_POINT = eqx.filter_jit(operating_point)
+_LINEARISE = eqx.filter_jit(linearise)
 
 
 def sample_models(model, samples):
@@ -61,7 +82,7 @@ def continue_to_model(model, spec, cfg, swingarm_ref, target, x, n_steps=4,
 
 def robust_sets(model, spec, cfg, swingarm_ref, models, x_ref=None, n_steps=8,
                 forcing=ForcingSpec(), free=COMPENSATOR_VARS, progress=False,
-                on_failure="raise"):
+                on_failure="raise", references="per_set"):
     """A :class:`~motovg_jax.design.ProblemSet` per machine of ``models`` (e.g.
     :func:`sample_models`) for a robust objective.
 
@@ -82,6 +103,9 @@ def robust_sets(model, spec, cfg, swingarm_ref, models, x_ref=None, n_steps=8,
     """
     if on_failure not in ("raise", "skip"):
         raise ValueError(f"`on_failure` must be 'raise' or 'skip', got {on_failure!r}")
+    if references not in REFERENCE_RULES:
+        raise ValueError(f"`references` must be one of {REFERENCE_RULES}, got "
+                         f"{references!r}")
     from tqdm.auto import tqdm
 
     x_ref = design_vector() if x_ref is None else check_design(x_ref)
@@ -104,7 +128,9 @@ def robust_sets(model, spec, cfg, swingarm_ref, models, x_ref=None, n_steps=8,
             continue
         sp = eqx.tree_at(lambda s: s.zeta_wobble_nominal, sp,
                          jnp.asarray(ev_nc.outputs[:, 1]))
-        out.append(ProblemSet(model=m, spec=sp, cfg=cfg,
+        cfg_j = cfg if references == "nominal" else dataclasses.replace(
+            cfg, forced_weave_ref=float(ev.outputs[cfg.forcing_index, 0]))
+        out.append(ProblemSet(model=m, spec=sp, cfg=cfg_j,
                               swingarm_ref=jnp.asarray(ev.outputs[:, 3])))
     out.skipped = skipped
     return out
@@ -116,15 +142,52 @@ class _Sets(list):
     skipped = ()
 
 
+def mode_names_along(model, x, ev, spec):
+    """The weave and the wobble of design ``x`` on ``model`` named by their shapes at
+    every point of its evaluation ``ev`` on ``spec`` (the trims ``ev.trim_y``; the closed
+    loop's eigenvectors, :func:`~motovg_jax.analysis.check_mode_names`) against the
+    eigenvalues the evaluation followed: ``{mode: (status (P,) "kept" / "renamed" /
+    "missing", the shape-named eigenvalue (P,) complex, NaN where missing)}``."""
+    m, c = apply_design(model, CompensatorParams(), np.asarray(x, dtype=float))
+    da0 = float(x[index_of("da0_m")[0]])
+    out = {k: (np.full(spec.n_points, "missing", dtype=object),
+               np.full(spec.n_points, np.nan + 0j)) for k in ("weave", "wobble")}
+    for i in range(spec.n_points):
+        tr = _OPERATING_POINT(m, jnp.float64(spec.speeds_m_s[i]),
+                              jnp.float64(spec.rolls_rad[i]), Inputs(da_m=jnp.float64(da0)),
+                              jnp.asarray(ev.trim_y[i]))
+        lin = _LINEARISE(m, tr.y, tr.inputs)
+        lam, vec = np.linalg.eig(np.asarray(closed_loop_matrix(lin, c)))
+        names = tuple(n for n in m.state_names if n not in DISTANCE_STATES)
+        checked, status, _ = check_mode_names(
+            lam, vec, names, m.params,
+            {"weave": ev.eigenvalues[i, 0], "wobble": ev.eigenvalues[i, 1]},
+            ("weave", "wobble"))
+        for k in out:
+            out[k][0][i], out[k][1][i] = status[k], checked[k]
+    return out
+
+
 @dataclasses.dataclass
 class RobustReport:
     """:func:`robust_report`'s result: per design name, the worst-case weave damping ratio
     on each held-out set (``worst``, (N,)), and whether its three selected modes are all
-    stable there (``stable``, (N,) bool); :meth:`summary` the statistics."""
+    stable there (``stable``, (N,) bool); with the names checked
+    (``robust_report(..., check_names=True)``) also ``worst_followed`` (the worst case of
+    the eigenvalue the continuation followed, where ``worst`` counts the shape-named weave
+    at the points where they differ), ``renamed`` and ``wobble_renamed`` (the points per
+    set where the followed weave or wobble is not the shape-named one, (N,) int),
+    ``weave_stable`` and ``wobble_stable`` ((N,) bool: that mode stable at every point);
+    :meth:`summary` the statistics."""
 
     worst: dict
     stable: dict
     reference: str
+    worst_followed: dict | None = None
+    renamed: dict | None = None
+    wobble_renamed: dict | None = None
+    weave_stable: dict | None = None
+    wobble_stable: dict | None = None
 
     def summary(self, quantiles=(0.1, 0.5, 0.9)):
         """Per design: P(worst weave damping above the reference design's, set by set),
@@ -144,22 +207,41 @@ class RobustReport:
                               else float("nan") for q in quantiles},
                 "mean": float(np.mean(fin)) if fin.size else float("nan"),
                 "n": int(fin.size)}
+            if self.renamed is not None:
+                out[name].update(
+                    p_weave_stable=float(np.mean(self.weave_stable[name])),
+                    p_wobble_stable=float(np.mean(self.wobble_stable[name])),
+                    n_sets_weave_renamed=int(np.sum(self.renamed[name] > 0)),
+                    n_sets_wobble_renamed=int(np.sum(self.wobble_renamed[name] > 0)))
         return out
 
 
 def robust_report(sets, designs, x_ref=None, reference="no_control", n_steps=4,
-                  forcing=ForcingSpec(), free=COMPENSATOR_VARS, progress=False):
+                  forcing=ForcingSpec(), free=COMPENSATOR_VARS, progress=False,
+                  check_names=False):
     """Evaluate each design of ``designs`` (``{name: x}``; must contain ``reference``) on
     every :class:`~motovg_jax.design.ProblemSet` of ``sets`` (held-out draws, built by
     :func:`robust_sets` for ``x_ref``): references continued from ``x_ref`` to each design
-    on each set. A set where a continuation fails counts as NaN (not stable)."""
+    on each set. A set where a continuation fails counts as NaN (not stable).
+
+    ``check_names``: name the weave and the wobble by their shapes at every point
+    (:func:`mode_names_along`); where the followed weave is another mode, the worst case
+    and the weave's stability count the shape-named weave (docs/design.md "Robust design,
+    second protocol"); the report then holds the renamed points and the weave's and the
+    wobble's stability apart."""
     from tqdm.auto import tqdm
 
     if reference not in designs:
         raise ValueError(f"`designs` must contain the reference {reference!r}")
     x_ref = design_vector() if x_ref is None else check_design(x_ref)
-    worst = {k: np.full(len(sets), np.nan) for k in designs}
-    stable = {k: np.zeros(len(sets), dtype=bool) for k in designs}
+    n = len(sets)
+    worst = {k: np.full(n, np.nan) for k in designs}
+    stable = {k: np.zeros(n, dtype=bool) for k in designs}
+    extra = {f: {k: np.full(n, np.nan) for k in designs} for f in ("worst_followed",)}
+    extra.update({f: {k: np.zeros(n, dtype=int) for k in designs}
+                  for f in ("renamed", "wobble_renamed")})
+    extra.update({f: {k: np.zeros(n, dtype=bool) for k in designs}
+                  for f in ("weave_stable", "wobble_stable")})
     for j, p in enumerate(tqdm(sets, desc="held-out sets", disable=not progress)):
         for name, x in designs.items():
             try:
@@ -169,6 +251,20 @@ def robust_report(sets, designs, x_ref=None, reference="no_control", n_steps=4,
                                      free=free)
             except ValueError:
                 continue
-            worst[name][j] = ev.worst_weave_zeta
-            stable[name][j] = bool(np.all(np.real(ev.eigenvalues) < 0))
-    return RobustReport(worst=worst, stable=stable, reference=reference)
+            lam = np.array(ev.eigenvalues)
+            if check_names:
+                names = mode_names_along(p.model, x, ev, sp)
+                st, named = names["weave"]
+                swap = st == "renamed"
+                extra["worst_followed"][name][j] = ev.worst_weave_zeta
+                extra["renamed"][name][j] = int(np.sum(swap))
+                extra["wobble_renamed"][name][j] = int(np.sum(names["wobble"][0] == "renamed"))
+                lam[swap, 0] = named[swap]  # the weave is the mode of the weave's shape
+                extra["weave_stable"][name][j] = bool(np.all(lam[:, 0].real < 0))
+                extra["wobble_stable"][name][j] = bool(np.all(lam[:, 1].real < 0))
+                worst[name][j] = float(np.min(damping_ratio(lam[:, 0])))
+            else:
+                worst[name][j] = ev.worst_weave_zeta
+            stable[name][j] = bool(np.all(lam.real < 0))
+    return RobustReport(worst=worst, stable=stable, reference=reference,
+                        **(extra if check_names else {}))

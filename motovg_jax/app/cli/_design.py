@@ -38,7 +38,10 @@ def cmd_optimise(args):
         if args.start is None:
             raise ValueError("`--transient` starts from the family's default-protocol "
                              "optimum: pass `--start` with its *_summary.json")
-    elif args.transient_floor != "start" or args.transient_limits != "paper":
+    if args.robust is None and args.robust_references != "per_set":
+        raise ValueError("`--robust-references` goes with `--robust`")
+    if not args.transient and (args.transient_floor != "start"
+                               or args.transient_limits != "paper"):
         raise ValueError("`--transient-floor` and `--transient-limits` go with `--transient`")
     if args.study == "scheduled":
         return _scheduled(args)
@@ -257,15 +260,20 @@ def _robust(args, model, src):
                          n_test=args.held_out, seed=args.seed, steps=args.steps,
                          learning_rate=args.lr, progress=not args.json,
                          actuator_path=model.actuator_path,
-                         loss_options=_loss_options(args))
+                         loss_options=_loss_options(args),
+                         references=args.robust_references)
     rows = [f"{k:16s} P(better than no control) {v['p_better_than_no_control']:.2f}, "
-            f"P(stable) {v['p_stable']:.2f}, worst-case zeta 10/50/90 % "
-            + "/".join(f"{q:.4f}" for q in v["quantiles"].values())
+            f"P(weave stable) {v['p_weave_stable']:.2f}, P(wobble stable) "
+            f"{v['p_wobble_stable']:.2f}, P(all stable) {v['p_stable']:.2f}, worst-case "
+            f"zeta 10/50/90 % " + "/".join(f"{q:.4f}" for q in v["quantiles"].values())
+            + f", weave renamed on {v['n_sets_weave_renamed']} sets"
             for k, v in s["held_out"].items()]
     cv = s["convergence"]
     text = (f"robust design ({src}; actuator path {model.actuator_path}), {args.robust} "
             f"training sets, {args.held_out} held out; {cv['stop_reason']} after "
             f"{cv['steps']} steps\n" + "\n".join(rows) + f"\nwritten to {args.out}")
+    text = text.replace("\nwritten", f"\n{s['n_test_kept']} of {args.held_out} held-out sets "
+                                      f"trim\nwritten")
     s.pop("held_out_worst")
     emit(args, s, text)
 
@@ -318,8 +326,12 @@ def add_parsers(sub):
     p.add_argument("--robust", type=int, default=None, metavar="N",
                    help="robust design from --start's optimum: the mean worst case over N "
                         "parameter sets drawn from the provenance (seed --seed)")
-    p.add_argument("--held-out", type=int, default=24, metavar="M",
+    p.add_argument("--held-out", type=int, default=32, metavar="M",
                    help="with --robust: the held-out draws the designs are compared on")
+    p.add_argument("--robust-references", choices=("per_set", "nominal"), default="per_set",
+                   help="with --robust: each drawn machine's design-point weave reference: "
+                        "the paper design's on that machine (default) or the nominal "
+                        "machine's on every set")
     p.add_argument("--lr", type=float, default=0.03,
                    help="Adam step, fraction of each variable's bound range")
     p.add_argument("--no-forced", action="store_true",
