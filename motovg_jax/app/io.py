@@ -78,6 +78,21 @@ def save_npz(path, **arrays):
         np.savez(fh, **arrays)
 
 
+def read_forced_runs(path):
+    """The forced runs a design study saved (``<family>_forced.npz`` of
+    :func:`~motovg_jax.app.run_study`): ``{"paper": run, "optimised": run, "uncontrolled":
+    run}``, each a dict of arrays by the run's keys (``t_s``, ``roll``, ``da_m``, ...; the
+    uncontrolled run holds ``t_s`` and ``yaw_rate``, on the paper run's times)."""
+    import numpy as np
+
+    with np.load(path) as z:
+        runs = {tag: {k[len(tag) + 1:]: z[k] for k in z.files if k.startswith(tag + "_")}
+                for tag in ("paper", "optimised")}
+        runs["uncontrolled"] = {"t_s": runs["paper"]["t_s"],
+                                "yaw_rate": z["uncontrolled_yaw_rate"]}
+    return runs
+
+
 def check_writable(path, name="--out", kind="dir"):
     """Raise ``ValueError`` naming ``name`` when ``path`` cannot be written as a ``kind``
     ("dir": a folder to write files into, "file"): an existing path of the other kind, a

@@ -78,18 +78,22 @@ def plot_design_loci(loci_before, loci_after, names=("weave", "wobble")):
     return fig
 
 
-def plot_design_forced(ctl_paper, ctl_opt, unc=None, t_force_end_s=None):
+def plot_design_forced(ctl_paper, ctl_opt, unc=None, t_force_end_s=None, more=None,
+                       opt_label="optimised"):
     """Fig. 12/13-style forced responses: roll, steer, yaw rate and da for the paper's and
-    the optimised compensator (and the uncontrolled machine, dotted)."""
+    the optimised compensator (labelled ``opt_label``), the uncontrolled machine (dotted)
+    and the runs of ``more`` (``{label: run}``, dash-dotted), each a forced run's dict."""
     plt = _plt()
     from ._loci import FORCED_ROWS, time_panels
 
     fig, axs = plt.subplots(4, 1, figsize=(7, 9), sharex=True)
     u = None if unc is None else {k: v for k, v in unc.items() if k != "da_m"}
-    time_panels(axs, FORCED_ROWS, [(u, ":", "uncontrolled", {"color": "0.5"}),
-                                   (ctl_paper, "--", "paper design", {}),
-                                   (ctl_opt, "-", "optimised", {})], t_force_end_s)
-    fig.suptitle("road-forced response at 75 m/s, 15 deg: paper vs optimised design")
+    runs = [(u, ":", "uncontrolled", {"color": "0.5"}),
+            (ctl_paper, "--", "paper design", {}), (ctl_opt, "-", opt_label, {})]
+    runs += [(r, "-.", lab, {}) for lab, r in (more or {}).items()]
+    time_panels(axs, FORCED_ROWS, runs, t_force_end_s)
+    fig.suptitle("road-forced response at 75 m/s, 15 deg: "
+                 + ("paper vs optimised design" if not more else "the designs"))
     fig.tight_layout()
     return fig
 
