@@ -40,7 +40,7 @@ def cmd_optimise(args):
                              "optimum: pass `--start` with its *_summary.json")
     if args.robust is None and args.robust_references != "per_set":
         raise ValueError("`--robust-references` goes with `--robust`")
-    if not args.transient and (args.transient_floor != "start"
+    if not args.transient and (args.transient_floor != "paper"
                                or args.transient_limits != "paper"):
         raise ValueError("`--transient-floor` and `--transient-limits` go with `--transient`")
     if args.study == "scheduled":
@@ -107,14 +107,15 @@ def cmd_optimise(args):
             raise ValueError(f"`--start` {args.start} is a {prev.get('study')!r} study; the "
                              f"transient protocol starts from the {args.study!r} family's "
                              f"own default-protocol optimum")
-        floor = prev["optimised"].get("opt_grid_worst_weave_zeta")
-        if args.transient_floor == "start" and not (isinstance(floor, float)
-                                                    and math.isfinite(floor)):
+        # the linear floor: the paper design's worst case on the optimisation points
+        # (default), the start's own, or none (docs/design.md "The transient protocol")
+        tag = {"paper": "paper", "start": "optimised"}.get(args.transient_floor)
+        floor = None if tag is None else prev.get(tag, {}).get("opt_grid_worst_weave_zeta")
+        if tag is not None and not (isinstance(floor, float) and math.isfinite(floor)):
             raise ValueError(f"`--start` {args.start} has no finite "
-                             f"optimised.opt_grid_worst_weave_zeta for the linear floor "
+                             f"{tag}.opt_grid_worst_weave_zeta for the linear floor "
                              f"(or pass --transient-floor none)")
-        transient = {"worst_zeta_min": floor if args.transient_floor == "start" else None,
-                     "limits": args.transient_limits}
+        transient = {"worst_zeta_min": floor, "limits": args.transient_limits}
     shared = {}
     s = run_study(args.study, args.out, model=model, solver=solver, starts=starts,
                   seed=args.seed, options=_loss_options(args), forced=not args.no_forced,
@@ -345,9 +346,10 @@ def add_parsers(sub):
                         "rate maximised from --start (the family's default-protocol "
                         "optimum) under the protocol's constraints (docs/design.md \"The "
                         "transient protocol\")")
-    p.add_argument("--transient-floor", choices=("start", "none"), default="start",
+    p.add_argument("--transient-floor", choices=("paper", "start", "none"), default="paper",
                    help="with --transient: the linear worst-case weave zeta on the "
-                        "optimisation points at least --start's (default) or free")
+                        "optimisation points at least the paper design's there (default), "
+                        "--start's own (its optimum: no room left) or free")
     p.add_argument("--transient-limits", choices=("paper", "none"), default="paper",
                    help="with --transient: the times at the travel and rate limits in the "
                         "run at most the paper design's (default) or free")
