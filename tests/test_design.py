@@ -714,7 +714,7 @@ def test_default_protocol_beats_the_paper_and_no_control(tmp_path):
 
 @pytest.mark.full
 @pytest.mark.xdist_group("compile_heavy")  # see tests/conftest.py
-@pytest.mark.timeout(3300)
+@pytest.mark.timeout(5100)
 def test_heavy_design_tests_in_a_fresh_process():
     """The ``heavy`` tests of this file in three fresh interpreters (see the module
     docstring), one after the other: the gradient test alone (forward and reverse programs),
@@ -744,6 +744,8 @@ def test_heavy_design_tests_in_a_fresh_process():
         assert f"{n} passed" in r.stdout, tail
         if sel == grad:
             assert "worst relative error" in r.stdout, tail
+        elif sel == own:
+            assert "transient minimax: sigma_w" in r.stdout, tail
         else:  # the reverse program came from the cache (when the cache is on)
             m = re.search(r"programs loaded from the persistent cache: (\d+)", r.stdout)
             assert m, tail
@@ -807,9 +809,9 @@ def test_mode_names_along_the_grid_and_per_set_references(problem):
     on_it = D.evaluate_design(x, per.model, per.spec, per.cfg, per.swingarm_ref)
     k = cfg.forcing_index
     print(f"design-point weave reference: nominal {cfg.forced_weave_ref:.5f}, drawn "
-          f"machine {per.cfg.forced_weave_ref:.5f}")
-    assert per.cfg.forced_weave_ref == pytest.approx(on_it.outputs[k, 0], abs=1e-9)
-    assert abs(per.cfg.forced_weave_ref - cfg.forced_weave_ref) > 1e-5
+          f"machine {float(per.cfg.forced_weave_ref):.5f}")
+    assert float(per.cfg.forced_weave_ref) == pytest.approx(on_it.outputs[k, 0], abs=1e-9)
+    assert abs(float(per.cfg.forced_weave_ref) - cfg.forced_weave_ref) > 1e-5
 
 
 def _analytic_problem(monkeypatch, limits="relative", da0_gain=0.0):

@@ -214,6 +214,10 @@ def run_study(family, out_dir, *, model=None, grid=DEFAULT_GRID, solver=None, st
         if not isinstance(transient, dict):
             raise ValueError(f"`transient` must be None or a dict of "
                              f"DesignProblem.with_transient's keywords, got {transient!r}")
+        if not (isinstance(starts, dict) and len(starts) == 1):
+            raise ValueError("`transient` starts from one design: pass `starts={name: (x, "
+                             "continuation)}` with one entry (the family's default-protocol "
+                             "optimum)")
     shared = {} if shared is None else shared
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -280,6 +284,11 @@ def run_study(family, out_dir, *, model=None, grid=DEFAULT_GRID, solver=None, st
             "starts": {r.name: r.history[0]["transient"] for r in results
                        if r.history is not None},
             "optimised": _row_of(hist, best.x, names)["transient"]}
+        row = _row_of(hist, best.x, names)
+        # the minimax returns its start when no iterate met every constraint
+        summ["transient"].update(optimised_feasible=row["feasible"],
+                                 optimised_violations=row["transient_violations"],
+                                 optimised_max_violation=row["max_violation"])
     if sched:
         summ["family"] = {"name": fam.name, "degrees": list(fam.degrees),
                           "coefficients": list(names)}
@@ -499,7 +508,7 @@ def history_to_json(hist, path, extra=None):
     write_json(path, {"history": hist, **(extra or {})}, indent=1)
 
 
-def run_robust_study(out_dir, nominal_summary, params=None, n_train=8, n_test=24, seed=0,
+def run_robust_study(out_dir, nominal_summary, params=None, n_train=8, n_test=32, seed=0,
                      steps=200, learning_rate=0.03, loci_paper=None, progress=True,
                      grid=DEFAULT_GRID, actuator_path=None, loss_options=None, scale=1.0,
                      references="per_set", check_names=True):

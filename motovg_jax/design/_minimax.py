@@ -123,8 +123,9 @@ class _Iterate:
     level (the least piece, / 100: damping-ratio units), the violation and feasibility
     over every constraint."""
 
-    def __init__(self, ev, p, jp, g, jg, tv=None, tg=None):
+    def __init__(self, ev, p, jp, g, jg, tv=None, tg=None, omega=None):
         self.ev, self.p, self.jp, self.g, self.jg, self.tv = ev, p, jp, g, jg, tv
+        self.omega = omega  # the transient band's frequency (rad/s), or None
         self.tg = {} if tg is None else tg
         tmax = max((float(np.max(v)) for v in self.tg.values()), default=-np.inf)
         self.max_violation = max(ev.max_violation, tmax)
@@ -168,8 +169,9 @@ def optimise_minimax(model, spec, cfg, swingarm_ref, x0=None, free=DESIGN_VARS, 
     ``transient``: a :class:`~motovg_jax.design.TransientObjective` (fixed families only):
     the objective is then the forced run's weave band decay rate at the forcing point
     ``cfg.forcing_index`` (as 100 sigma / omega_weave, the envelope's equivalent damping
-    ratio, the level's unit), the linear worst case and the times at the limits its
-    constraints (docs/design.md "The transient protocol"); each row then also holds
+    ratio, the level's unit; the band and omega_weave held at the trust region's centre's
+    linear weave frequency within each region), the linear worst case and the times at
+    the limits its constraints (docs/design.md "The transient protocol"); each row then also holds
     ``transient`` (:func:`~motovg_jax.design.transient_values` by name) and
     ``transient_violations``, and ``feasible`` counts them."""
     from scipy.optimize import minimize
@@ -205,8 +207,10 @@ def optimise_minimax(model, spec, cfg, swingarm_ref, x0=None, free=DESIGN_VARS, 
         x = check_design(design_vector() if x0 is None else x0)
     fp = cfg.forcing_index
 
-    def evaluate(xx, sp):
-        """The :class:`_Iterate` of design ``xx`` with the references of ``sp``."""
+    def evaluate(xx, sp, omega=None):
+        """The :class:`_Iterate` of design ``xx`` with the references of ``sp``; with a
+        transient, its band at ``omega`` (rad/s; None: the design's own linear weave
+        frequency at the forcing point), held in the objective piece and its Jacobian."""
         if scheduled:
             e = family.evaluate(xx, model, sp, cfg, swingarm_ref, forcing)
         else:
@@ -214,7 +218,7 @@ def optimise_minimax(model, spec, cfg, swingarm_ref, x0=None, free=DESIGN_VARS, 
         g, jg, jz = _derivatives(e, sp, cfg, swingarm_ref, fi, family)
         if transient is None:
             return _Iterate(e, 100.0 * e.outputs[:, 0], 100.0 * jz, g, jg)
-        w = float(abs(e.eigenvalues[fp, 0].imag))
+        w = float(abs(e.eigenvalues[fp, 0].imag)) if omega is None else float(omega)
         tv, tj = transient_values(transient, model, xx, free, float(sp.speeds_m_s[fp]),
                                   float(sp.rolls_rad[fp]), sp.y[fp], w, forcing)
         tj = tj * scale[fi]
@@ -225,7 +229,7 @@ def optimise_minimax(model, spec, cfg, swingarm_ref, x0=None, free=DESIGN_VARS, 
         g2 = np.concatenate([g] + [np.ravel(v) for v in tg.values()])
         jg2 = np.concatenate([jg] + [jt[k] for k in tg])
         return _Iterate(e, np.array([100.0 * tv[0] / w]), 100.0 * tj[:1] / w, g2, jg2,
-                        tv, tg)
+                        tv, tg, w)
 
     def kkt_of(it):
         return kkt_residual(it.p, it.jp, it.g, it.jg,
@@ -242,8 +246,8 @@ def optimise_minimax(model, spec, cfg, swingarm_ref, x0=None, free=DESIGN_VARS, 
             if key not in memo:
                 xx = it.ev.x.copy()
                 xx[fi] = lo[fi] + np.clip(w[:-1], 0.0, 1.0) * scale[fi]
-                try:
-                    memo[key] = evaluate(xx, sp)
+                try:  # the band's frequency held at the region's centre's
+                    memo[key] = evaluate(xx, sp, it.omega)
                 except ValueError as err:
                     raise _Failed(str(err)) from None
             return memo[key]
@@ -311,8 +315,14 @@ def optimise_minimax(model, spec, cfg, swingarm_ref, x0=None, free=DESIGN_VARS, 
             continue
         failed = 0
         if e.merit() > it.merit():
-            spec = spec.moved_to(e.ev)
-            it = e
+            moved = spec.moved_to(e.ev)
+            if transient is not None:  # the new centre's band at its own frequency
+                try:
+                    e = evaluate(e.ev.x, moved)
+                except ValueError:
+                    r, failed = r * 0.5, failed + 1
+                    continue
+            spec, it = moved, e
             kkt = kkt_of(it)
             if not interior:  # the step was held by the region: widen it
                 r = min(2.0 * r, max_radius)

@@ -138,7 +138,8 @@ class DesignProblem:
         # the band at the paper design's linear closed-loop weave frequency at the point
         ev = self.evaluate(design_vector())
         w = abs(float(np.asarray(ev.eigenvalues)[self.cfg.forcing_index, 0].imag))
-        lim, paper = paper_limits(obj, self.model, self.spec, self.cfg, self.forcing, w)
+        lim, paper = paper_limits(obj, self.model, self.spec, self.cfg, self.forcing, w,
+                                  free=self.family.free)
         return dataclasses.replace(self, transient=lim if limits == "paper" else obj), paper
 
     def continued_to(self, x, x_ref=None):

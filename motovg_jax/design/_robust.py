@@ -128,8 +128,10 @@ def robust_sets(model, spec, cfg, swingarm_ref, models, x_ref=None, n_steps=8,
             continue
         sp = eqx.tree_at(lambda s: s.zeta_wobble_nominal, sp,
                          jnp.asarray(ev_nc.outputs[:, 1]))
+        # an array, not a float: the loss program traces it (one program for every set)
         cfg_j = cfg if references == "nominal" else dataclasses.replace(
-            cfg, forced_weave_ref=float(ev.outputs[cfg.forcing_index, 0]))
+            cfg, forced_weave_ref=jnp.asarray(ev.outputs[cfg.forcing_index, 0],
+                                              dtype=jnp.float64))
         out.append(ProblemSet(model=m, spec=sp, cfg=cfg_j,
                               swingarm_ref=jnp.asarray(ev.outputs[:, 3])))
     out.skipped = skipped
@@ -260,6 +262,9 @@ def robust_report(sets, designs, x_ref=None, reference="no_control", n_steps=4,
                 extra["renamed"][name][j] = int(np.sum(swap))
                 extra["wobble_renamed"][name][j] = int(np.sum(names["wobble"][0] == "renamed"))
                 lam[swap, 0] = named[swap]  # the weave is the mode of the weave's shape
+                wst, wnamed = names["wobble"]
+                wswap = wst == "renamed"
+                lam[wswap, 1] = wnamed[wswap]  # and the wobble the wobble's
                 extra["weave_stable"][name][j] = bool(np.all(lam[:, 0].real < 0))
                 extra["wobble_stable"][name][j] = bool(np.all(lam[:, 1].real < 0))
                 worst[name][j] = float(np.min(damping_ratio(lam[:, 0])))

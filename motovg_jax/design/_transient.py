@@ -126,17 +126,19 @@ def transient_values(objective, model, x, free, speed_m_s, roll_rad, y_guess,
     return v, jac
 
 
-def paper_limits(objective, model, spec, cfg, forcing, weave_omega_rad_s, x_paper=None):
+def paper_limits(objective, model, spec, cfg, forcing, weave_omega_rad_s, x_paper=None,
+                 free=("kc_m_rad",)):
     """``objective`` with its time-at-limit bounds set to the paper design's (``x_paper``,
     default :data:`~motovg_jax.design.PAPER_DESIGN`) in the same run, from the trim guess
     of ``spec`` at the forcing point ``cfg.forcing_index``, the band at
     ``weave_omega_rad_s`` (the paper design's linear closed-loop weave frequency there);
-    returns ``(objective, paper values)``."""
+    ``free``: the Jacobian columns computed (pass the optimisation's, whose program is
+    then compiled once); returns ``(objective, paper values)``."""
     from ._variables import design_vector
 
     xp = design_vector() if x_paper is None else x_paper
     i = cfg.forcing_index
-    v, _ = transient_values(objective, model, xp, ("kc_m_rad",),
+    v, _ = transient_values(objective, model, xp, free,
                             float(spec.speeds_m_s[i]), float(spec.rolls_rad[i]),
                             spec.y[i], weave_omega_rad_s, forcing)
     return dataclasses.replace(

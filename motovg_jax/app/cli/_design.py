@@ -31,7 +31,8 @@ def cmd_optimise(args):
                                ("--robust", args.robust is not None),
                                ("--starts", args.starts is not None),
                                ("--front", args.front), ("--landscape", args.landscape),
-                               ("--method adam", args.method != "slsqp")) if on]
+                               ("--method adam",
+                                args.method != "slsqp" and args.robust is None)) if on]
         if bad:
             raise ValueError(f"`--transient` optimises a fixed family by the minimax from "
                              f"`--start`: drop {', '.join(bad)}")
