@@ -788,8 +788,10 @@ def test_transient_minimax_step(problem):
 def test_mode_names_along_the_grid_and_per_set_references(problem):
     """``design.mode_names_along``: the paper design's followed weave and wobble are the
     shape-named ones at every point (status "kept", the same eigenvalues), and with the
-    two swapped both are "renamed"; ``robust_sets``' design-point weave reference is the
-    paper design's on the drawn machine ("per_set") or the nominal one ("nominal")."""
+    two swapped both are "renamed"; ``robust_sets``' references are the paper design's
+    on the drawn machine ("per_set": the design-point weave, the demand budget, the
+    wobble margin, under which the paper's design is feasible there) or the nominal ones
+    ("nominal")."""
     import dataclasses
 
     model, spec, cfg, sref = problem
@@ -812,6 +814,11 @@ def test_mode_names_along_the_grid_and_per_set_references(problem):
           f"machine {float(per.cfg.forced_weave_ref):.5f}")
     assert float(per.cfg.forced_weave_ref) == pytest.approx(on_it.outputs[k, 0], abs=1e-9)
     assert abs(float(per.cfg.forced_weave_ref) - cfg.forced_weave_ref) > 1e-5
+    # every re-derived reference holds the paper's design on the drawn machine feasible
+    for g in ("wobble", "actuator_travel", "actuator_speed", "actuator_force",
+              "actuator_power"):
+        assert np.max(on_it.constraints[g]) <= 1e-9, (g, on_it.constraints[g])
+    assert float(per.cfg.da_ref_m) != cfg.da_ref_m
 
 
 def _analytic_problem(monkeypatch, limits="relative", da0_gain=0.0):

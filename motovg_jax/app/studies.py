@@ -539,6 +539,7 @@ def run_robust_study(out_dir, nominal_summary, params=None, n_train=8, n_test=32
         raise ValueError(f"`n_train` must lie in [1, 256] and `n_test` in [1, 1024], got "
                          f"{n_train}, {n_test}")
     out, model = _study_model(out_dir, params, actuator_path)
+    commit = source_commit()  # the tree this process runs
     if nominal_summary.get("actuator_path") != model.actuator_path:
         raise ValueError(f"`nominal_summary` is on actuator path "
                          f"{nominal_summary.get('actuator_path')!r}, this study on "
@@ -588,7 +589,8 @@ def run_robust_study(out_dir, nominal_summary, params=None, n_train=8, n_test=32
     f = forced_metrics(model, best.x)
     forced = {k: v for k, v in f[0].items() if k != "decay_error"}
     forced["forcing_window"] = forced_window_peaks(f, best.x)
-    summ = {"study": "robust", "actuator_path": model.actuator_path, "free": list(free),
+    summ = {"study": "robust", "actuator_path": model.actuator_path, "commit": commit,
+            "free": list(free),
             "seed": seed, "references": references, "check_names": check_names,
             "scale": scale, "n_train": n_train, "n_test": n_test,
             "sampled_keys": list(samples.sampled), "rejected_draws": samples.rejected,

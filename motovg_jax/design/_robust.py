@@ -43,9 +43,9 @@ from ._variables import (
     index_of,
 )
 
-#: how :func:`robust_sets` sets each machine's design-point weave reference (the
-#: ``forced_weave`` constraint's): ``"per_set"`` the reference design's own weave damping
-#: at the forced point on that machine, ``"nominal"`` the nominal machine's on every set
+#: how :func:`robust_sets` sets each machine's references (the demand budget, the
+#: design-point weave reference, the wobble margin): ``"per_set"`` the reference design's
+#: own on that machine (:func:`per_set_config`), ``"nominal"`` the nominal machine's
 REFERENCE_RULES = ("per_set", "nominal")
 _OPERATING_POINT = eqx.filter_jit(operating_point)
 _LINEARISE = eqx.filter_jit(linearise)
@@ -128,14 +128,32 @@ def robust_sets(model, spec, cfg, swingarm_ref, models, x_ref=None, n_steps=8,
             continue
         sp = eqx.tree_at(lambda s: s.zeta_wobble_nominal, sp,
                          jnp.asarray(ev_nc.outputs[:, 1]))
-        # an array, not a float: the loss program traces it (one program for every set)
-        cfg_j = cfg if references == "nominal" else dataclasses.replace(
-            cfg, forced_weave_ref=jnp.asarray(ev.outputs[cfg.forcing_index, 0],
-                                              dtype=jnp.float64))
+        cfg_j = cfg if references == "nominal" else per_set_config(
+            cfg, ev.outputs, ev_nc.outputs[:, 1])
         out.append(ProblemSet(model=m, spec=sp, cfg=cfg_j,
                               swingarm_ref=jnp.asarray(ev.outputs[:, 3])))
     out.skipped = skipped
     return out
+
+
+def per_set_config(cfg, outputs_ref, zeta_wobble_uncontrolled):
+    """``cfg`` with every reference :func:`~motovg_jax.design.make_config` derives from
+    the reference design re-derived on one drawn machine (docs/design.md "Robust design,
+    second protocol"): from the reference design's outputs there ``outputs_ref`` (P, 8),
+    the demand references (their largest over the points with ``"envelope"`` limits, else
+    at the forced point), the design-point weave reference, and the wobble margin raised
+    to the reference design's own largest drop below ``zeta_wobble_uncontrolled`` (P,)
+    (no control on that machine), so that the reference design is feasible on every set.
+    The values are arrays, not floats: the loss program traces them (one program for
+    every set)."""
+    out = np.asarray(outputs_ref, dtype=float)
+    o = np.nanmax(out, axis=0) if cfg.actuator_limits == "envelope" else out[cfg.forcing_index]
+    drop = float(np.nanmax(np.asarray(zeta_wobble_uncontrolled) - out[:, 1]))
+    f64 = lambda v: jnp.asarray(v, dtype=jnp.float64)  # noqa: E731
+    return dataclasses.replace(
+        cfg, da_ref_m=f64(o[4]), va_ref_m_s=f64(o[5]), force_ref_N=f64(o[6]),
+        power_ref_W=f64(o[7]), forced_weave_ref=f64(out[cfg.forcing_index, 0]),
+        wobble_margin=f64(max(float(cfg.wobble_margin), drop + 1e-12)))
 
 
 class _Sets(list):
