@@ -176,7 +176,7 @@ CLI = [
      r"family's own", "out"),
     ("optimise-robust-references-alone",
      "optimise --study compensator --robust-references nominal --out {out}", 2,
-     r"`--robust-references` goes with `--robust`", "out"),
+     r"`--robust-references` and `--robust-start` go with `--robust`", "out"),
     ("optimise-penalty-0", "optimise --study compensator --penalty 0 --out {out}", 2,
      r"`--penalty` must be finite and > 0, got 0\.0", "out"),
     ("optimise-penalty-nan", "optimise --study compensator --penalty nan --out {out}", 2,

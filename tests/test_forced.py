@@ -167,9 +167,11 @@ def test_transient_objective_gradient_through_the_saturations(setup):
     the times within 1 % of the displacement and velocity limits (the ODE's quadrature
     states, the transient protocol's constraints): their derivatives along a direction in
     (kc, zeta, omega, da0) by forward mode through diffrax against central differences
-    with one Richardson step at h = 0.05, 0.025 of the direction, relative 1e-4 (plain
-    differences along it: benchmarks/bench_transient.py, docs/forced.md). Fixed steps of
-    1e-4 s (see the test above)."""
+    with one Richardson step at h = 0.00625, 0.003125 of the direction, relative 1e-4
+    (plain differences along it: benchmarks/bench_transient.py, docs/forced.md; at
+    h = 0.05, 0.025 the limit times' differences had not converged, 5e-4 off: their
+    integrand is a smooth step 25 um wide in d). Fixed steps of 1e-4 s (see the test
+    above)."""
     model, tr, _ = setup
     base = mv.CompensatorParams()
     weave = 27.08  # the paper design's closed-loop weave frequency there, rad/s
@@ -196,7 +198,7 @@ def test_transient_objective_gradient_through_the_saturations(setup):
     def cd(h):
         return (np.asarray(f(x0 + h * d)) - np.asarray(f(x0 - h * d))) / (2 * h)
 
-    rich = (4 * cd(0.025) - cd(0.05)) / 3
+    rich = (4 * cd(0.003125) - cd(0.00625)) / 3
     rel = np.abs(tangent - rich) / np.abs(rich)
     for k, v, t, r, e in zip(names, v0, tangent, rich, rel, strict=True):
         print(f"{k} {v:.6f}; derivative {t:.8f}, Richardson {r:.8f}, relative {e:.1e}")

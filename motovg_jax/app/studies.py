@@ -511,7 +511,7 @@ def history_to_json(hist, path, extra=None):
 def run_robust_study(out_dir, nominal_summary, params=None, n_train=8, n_test=32, seed=0,
                      steps=200, learning_rate=0.03, loci_paper=None, progress=True,
                      grid=DEFAULT_GRID, actuator_path=None, loss_options=None, scale=1.0,
-                     references="per_set", check_names=True):
+                     references="per_set", check_names=True, start="paper"):
     """Robust design (docs/design.md, "Robust design"): from the nominal optimum in
     ``nominal_summary`` (a ``*_summary.json`` dict of :func:`run_study`, its study's free
     variables), optimise the mean over ``n_train`` parameter sets drawn from the
@@ -522,7 +522,9 @@ def run_robust_study(out_dir, nominal_summary, params=None, n_train=8, n_test=32
     (:data:`~motovg_jax.design.REFERENCE_RULES`, default the paper design's on that
     machine); ``check_names``: the held-out report names the weave and the wobble by
     their shapes at every point (docs/design.md "Robust design, second protocol").
-    Writes ``robust_summary.json``, ``robust_history.json`` and ``robust_heldout.png``;
+    ``start``: the robust optimisation's start, ``"paper"`` (default: the paper's design,
+    feasible on every set under per-set references) or ``"nominal"`` (the nominal
+    optimum). Writes ``robust_summary.json``, ``robust_history.json`` and ``robust_heldout.png``;
     returns the summary dict."""
     from ..design import (
         NO_CONTROL_DESIGN,
@@ -546,6 +548,8 @@ def run_robust_study(out_dir, nominal_summary, params=None, n_train=8, n_test=32
                          f"{model.actuator_path!r}")
     free = tuple(nominal_summary["free"])
     x_nom = design_vector(nominal_summary["optimised"]["x"])
+    if start not in ("paper", "nominal"):
+        raise ValueError(f"`start` must be 'paper' or 'nominal', got {start!r}")
     xp = design_vector()
     t0 = time.perf_counter()
     if loci_paper is None:
@@ -564,21 +568,25 @@ def run_robust_study(out_dir, nominal_summary, params=None, n_train=8, n_test=32
                          "lower `scale` or fix the parameters with the widest spread")
     t_sets = time.perf_counter() - t0
     # the training sets' references continued from the paper's design to the start
-    start = []
+    x0 = xp if start == "paper" else x_nom
+    sets0 = []
     kept = [j for j in range(n_train) if j not in {i for i, _ in train.skipped}]
     for j, p in zip(kept, train, strict=True):
+        if start == "paper":  # the sets' own references are the paper design's
+            sets0.append(p)
+            continue
         try:
-            start.append(dataclasses.replace(p, spec=continue_spec(
+            sets0.append(dataclasses.replace(p, spec=continue_spec(
                 p.model, p.spec, p.cfg, p.swingarm_ref, xp, x_nom, free=free)))
         except ValueError as e:  # the nominal optimum does not trim on this machine
             train.skipped.append((j, "the nominal optimum: " + str(e).splitlines()[0][:180]))
-    if not start:
+    if not sets0:
         raise ValueError("the nominal optimum does not trim on any training set")
     t1 = time.perf_counter()
-    best, hist = optimise(model, spec, cfg, sref, x0=x_nom, free=free, steps=steps,
+    best, hist = optimise(model, spec, cfg, sref, x0=x0, free=free, steps=steps,
                           learning_rate=learning_rate, progress=progress, stop=StopRule(),
-                          robust=start)
-    n_train_used = len(start)
+                          robust=sets0)
+    n_train_used = len(sets0)
     t_opt = time.perf_counter() - t1
     designs = {"no_control": design_vector(dict(NO_CONTROL_DESIGN, da0_m=float(xp[3]))),
                "paper": xp, "nominal_optimum": x_nom, "robust_optimum": best.x}
@@ -592,6 +600,7 @@ def run_robust_study(out_dir, nominal_summary, params=None, n_train=8, n_test=32
     summ = {"study": "robust", "actuator_path": model.actuator_path, "commit": commit,
             "free": list(free),
             "seed": seed, "references": references, "check_names": check_names,
+            "start": start,
             "scale": scale, "n_train": n_train, "n_test": n_test,
             "sampled_keys": list(samples.sampled), "rejected_draws": samples.rejected,
             "skipped_sets": {"train": [list(t) for t in train.skipped],

@@ -39,8 +39,9 @@ def cmd_optimise(args):
         if args.start is None:
             raise ValueError("`--transient` starts from the family's default-protocol "
                              "optimum: pass `--start` with its *_summary.json")
-    if args.robust is None and args.robust_references != "per_set":
-        raise ValueError("`--robust-references` goes with `--robust`")
+    if args.robust is None and (args.robust_references != "per_set"
+                                or args.robust_start != "paper"):
+        raise ValueError("`--robust-references` and `--robust-start` go with `--robust`")
     if not args.transient and (args.transient_floor != "paper"
                                or args.transient_limits != "paper"):
         raise ValueError("`--transient-floor` and `--transient-limits` go with `--transient`")
@@ -263,7 +264,8 @@ def _robust(args, model, src):
                          learning_rate=args.lr, progress=not args.json,
                          actuator_path=model.actuator_path,
                          loss_options=_loss_options(args),
-                         references=args.robust_references)
+                         references=args.robust_references,
+                         start=args.robust_start)
     rows = [f"{k:16s} P(better than no control) {v['p_better_than_no_control']:.2f}, "
             f"P(weave stable) {v['p_weave_stable']:.2f}, P(wobble stable) "
             f"{v['p_wobble_stable']:.2f}, P(all stable) {v['p_stable']:.2f}, worst-case "
@@ -334,6 +336,9 @@ def add_parsers(sub):
                    help="with --robust: each drawn machine's design-point weave reference: "
                         "the paper design's on that machine (default) or the nominal "
                         "machine's on every set")
+    p.add_argument("--robust-start", choices=("paper", "nominal"), default="paper",
+                   help="with --robust: start from the paper's design (default; feasible "
+                        "on every set under per-set references) or --start's optimum")
     p.add_argument("--lr", type=float, default=0.03,
                    help="Adam step, fraction of each variable's bound range")
     p.add_argument("--no-forced", action="store_true",
