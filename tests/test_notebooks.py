@@ -104,8 +104,10 @@ assert [fp.ratio for fp in front] == [0.5, 1.0, 2.0] and all(fp.feasible for fp 
 assert front[2].best.worst_weave_zeta >= front[1].best.worst_weave_zeta - 1e-12
 assert land['worst_by_group'].shape[0] == 2
 # the ride figure: the three designs' committed forced runs, on one time base each
+# (read again: the landscape cell reuses the name `lin` for a linearisation)
 if lin_file is not None and tr_file is not None:
-    for _r in (lin['paper'], lin['optimised'], trn['optimised']):
+    _lin = mv.app.io.read_forced_runs(lin_file)
+    for _r in (_lin['paper'], _lin['optimised'], trn['optimised']):
         assert _r['t_s'].size > 100 and _r['da_m'].shape == _r['t_s'].shape
     assert s_tr['transient']['objective']['time_at_da_limit_max_s'] > 0
 print('jacobian vs fd', _np.abs(_g / fd - 1).max(), 'table', z,
