@@ -83,8 +83,6 @@ def read_forced_runs(path):
     :func:`~motovg_jax.app.run_study`): ``{"paper": run, "optimised": run, "uncontrolled":
     run}``, each a dict of arrays by the run's keys (``t_s``, ``roll``, ``da_m``, ...; the
     uncontrolled run holds ``t_s`` and ``yaw_rate``, on the paper run's times)."""
-    import numpy as np
-
     with np.load(path) as z:
         runs = {tag: {k[len(tag) + 1:]: z[k] for k in z.files if k.startswith(tag + "_")}
                 for tag in ("paper", "optimised")}

@@ -283,8 +283,7 @@ def run_study(family, out_dir, *, model=None, grid=DEFAULT_GRID, solver=None, st
             "paper": named_values(transient_paper),
             "starts": {r.name: r.history[0]["transient"] for r in results
                        if r.history is not None},
-            "optimised": _row_of(hist, best.x, names)["transient"]}
-        row = _row_of(hist, best.x, names)
+            "optimised": (row := _row_of(hist, best.x, names))["transient"]}
         # the minimax returns its start when no iterate met every constraint
         summ["transient"].update(optimised_feasible=row["feasible"],
                                  optimised_violations=row["transient_violations"],

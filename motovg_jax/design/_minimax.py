@@ -27,6 +27,7 @@ import numpy as np
 from ..analysis import ForcingSpec
 from ._loss import constraint_values
 from ._optimise import FEASIBILITY_TOL
+from ._transient import named_values, transient_values
 from ._variables import DESIGN_VARS, bounds_arrays, check_design, design_vector
 
 
@@ -178,7 +179,6 @@ def optimise_minimax(model, spec, cfg, swingarm_ref, x0=None, free=DESIGN_VARS, 
     from tqdm.auto import tqdm
 
     from ._optimise import _stop_reason, evaluate_design, history_row
-    from ._transient import named_values, transient_values
 
     names, lo, hi = vector_space(family)
     scheduled = names is not DESIGN_VARS

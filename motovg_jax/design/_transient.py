@@ -20,7 +20,7 @@ import numpy as np
 from ..analysis import transient_objectives, trim
 from ..control import CompensatorParams
 from ..models import Inputs
-from ._variables import DESIGN_VARS, apply_design, index_of
+from ._variables import DESIGN_VARS, apply_design, design_vector, index_of
 
 #: the values :func:`transient_values` returns, in order
 TRANSIENT_NAMES = ("weave_sigma_1_s", "time_at_da_limit_s", "time_at_va_limit_s",
@@ -134,8 +134,6 @@ def paper_limits(objective, model, spec, cfg, forcing, weave_omega_rad_s, x_pape
     ``weave_omega_rad_s`` (the paper design's linear closed-loop weave frequency there);
     ``free``: the Jacobian columns computed (pass the optimisation's, whose program is
     then compiled once); returns ``(objective, paper values)``."""
-    from ._variables import design_vector
-
     xp = design_vector() if x_paper is None else x_paper
     i = cfg.forcing_index
     v, _ = transient_values(objective, model, xp, free,
